@@ -1,0 +1,103 @@
+"""Orientation columns <-> :class:`scipy.spatial.transform.Rotation`.
+
+Convention (SPEC s2): the rotation maps body to lab; its matrix columns are the
+directors ``[xi1 xi2 xi3]`` in lab coordinates; ``xi3`` points from the head towards
+the flagellum; ``xi2 = xi3 x xi1``. Quaternions are scalar first ``(qw, qx, qy, qz)``.
+Every conversion goes through ``Rotation``; nothing here hand-rolls quaternion algebra.
+"""
+from __future__ import annotations
+
+from typing import Literal
+
+import numpy as np
+import pandas as pd
+from scipy.spatial.transform import Rotation
+
+QUAT_COLUMNS = ["qw", "qx", "qy", "qz"]
+E3_COLUMNS = ["e3x", "e3y", "e3z"]
+E1_COLUMNS = ["e1x", "e1y", "e1z"]
+
+OrientationKind = Literal["quaternion", "directors", "e3", None]
+
+
+def orientation_kind(df: pd.DataFrame) -> OrientationKind:
+    """Which orientation information a track table carries.
+
+    Returns ``"quaternion"`` (full, from qw..qz), ``"directors"`` (full, from e3 and e1),
+    ``"e3"`` (head long axis only) or ``None``. Columns that are present but entirely
+    NaN count as absent.
+    """
+
+    def has(cols):
+        return all(c in df.columns for c in cols) and bool(df[cols].notna().all(axis=1).any())
+
+    if has(QUAT_COLUMNS):
+        return "quaternion"
+    if has(E3_COLUMNS) and has(E1_COLUMNS):
+        return "directors"
+    if has(E3_COLUMNS):
+        return "e3"
+    return None
+
+
+def rotations_from_quaternions(q: np.ndarray) -> Rotation:
+    """``(n, 4)`` scalar-first quaternions -> ``Rotation`` (normalised by scipy)."""
+    return Rotation.from_quat(np.asarray(q, dtype=float), scalar_first=True)
+
+
+def rotations_from_directors(e3: np.ndarray, e1: np.ndarray) -> Rotation:
+    """Directors xi3 and xi1 ``(n, 3)`` -> ``Rotation`` with columns ``[xi1, xi3 x xi1, xi3]``.
+
+    The inputs must be close to orthonormal (see :func:`spermtrack.io` for repair); the
+    matrix is passed to ``Rotation.from_matrix``, which projects onto SO(3).
+    """
+    e3 = np.asarray(e3, float)
+    e1 = np.asarray(e1, float)
+    e2 = np.cross(e3, e1)
+    mat = np.stack([e1, e2, e3], axis=-1)
+    return Rotation.from_matrix(mat)
+
+
+def track_rotations(df: pd.DataFrame) -> Rotation | None:
+    """Full orientation of every row of one track as a ``Rotation`` (None if not available)."""
+    kind = orientation_kind(df)
+    if kind == "quaternion":
+        return rotations_from_quaternions(df[QUAT_COLUMNS].to_numpy(float))
+    if kind == "directors":
+        return rotations_from_directors(df[E3_COLUMNS].to_numpy(float), df[E1_COLUMNS].to_numpy(float))
+    return None
+
+
+def track_axes(df: pd.DataFrame) -> dict[str, np.ndarray]:
+    """Body axes of one track in lab coordinates.
+
+    Returns a dict with ``"e1"``, ``"e2"``, ``"e3"`` arrays ``(n, 3)`` when the full
+    orientation is known, ``{"e3": ...}`` when only the head axis is known, else ``{}``.
+    """
+    rot = track_rotations(df)
+    if rot is not None:
+        m = rot.as_matrix()
+        return {"e1": m[:, :, 0], "e2": m[:, :, 1], "e3": m[:, :, 2]}
+    if orientation_kind(df) == "e3":
+        e3 = df[E3_COLUMNS].to_numpy(float)
+        return {"e3": e3 / np.linalg.norm(e3, axis=1, keepdims=True)}
+    return {}
+
+
+def continuous_quaternions(rot: Rotation) -> np.ndarray:
+    """Scalar-first quaternions of ``rot`` with the sign chosen continuous along the sequence.
+
+    ``q`` and ``-q`` are the same rotation; consecutive samples are made to have a
+    non-negative dot product so the columns are smooth in time.
+    """
+    q = rot.as_quat(scalar_first=True)
+    if len(q) > 1:
+        flips = np.einsum("ij,ij->i", q[1:], q[:-1]) < 0
+        sign = np.concatenate([[1.0], np.where(np.cumsum(flips) % 2 == 1, -1.0, 1.0)])
+        q = q * sign[:, None]
+    return q
+
+
+def rotation_columns(rot: Rotation) -> pd.DataFrame:
+    """``Rotation`` -> DataFrame with columns qw, qx, qy, qz (sign-continuous)."""
+    return pd.DataFrame(continuous_quaternions(rot), columns=QUAT_COLUMNS)

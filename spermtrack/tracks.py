@@ -1,0 +1,127 @@
+"""The canonical track table (SPEC s2) and its metadata, as one thin object.
+
+A :class:`Tracks` is a tidy :class:`pandas.DataFrame` (one row per track per
+sample, columns declared in ``data_schema/tracks.schema.json``) plus the sidecar
+metadata dict (``data_schema/meta.schema.json``) and the problems found while
+importing it. Lab files and simulations produce the same object.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Iterator
+
+import numpy as np
+import pandas as pd
+
+from .orientation import OrientationKind, orientation_kind, track_axes, track_rotations
+from .problems import Problem
+
+POSITION_COLUMNS = ["x", "y", "z"]
+
+
+@dataclass
+class Tracks:
+    """Canonical track table + sidecar metadata + import problems.
+
+    Parameters
+    ----------
+    data : pandas.DataFrame
+        Canonical columns (``track_id`` string, ``t`` float, ``x, y[, z]`` float, optional
+        ``qw..qz`` or ``e3x..e3z`` [+ ``e1x..e1z``]). Sorted by ``track_id`` then ``t``
+        on construction.
+    meta : dict
+        Sidecar metadata (fps, beat_frequency_hz, flagellum_length_um, units, ...).
+    problems : list of Problem
+        What the importer could not use or had to repair (never silently dropped).
+
+    Notes
+    -----
+    Units: positions in ``meta["units"]["length"]`` (``"um"`` by default, ``"L"``
+    for dimensionless simulations), time in ``meta["units"]["time"]`` (``"s"`` or
+    ``"beat"``).
+    """
+
+    data: pd.DataFrame
+    meta: dict = field(default_factory=dict)
+    problems: list[Problem] = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        df = self.data
+        if "track_id" not in df.columns:
+            raise ValueError("a track table needs a 'track_id' column")
+        if not (pd.api.types.is_string_dtype(df["track_id"]) and not pd.api.types.is_object_dtype(df["track_id"])):
+            df = df.assign(track_id=df["track_id"].astype(str))
+        df = df.sort_values(["track_id", "t"], kind="stable").reset_index(drop=True)
+        self.data = df
+        self.meta = dict(self.meta)
+        self.meta.setdefault("units", {"length": "um", "time": "s"})
+
+    # ---- metadata shortcuts -------------------------------------------------
+    @property
+    def fps(self) -> float | None:
+        """Nominal sampling rate (frames per time unit), from the metadata, or None."""
+        return self.meta.get("fps")
+
+    @property
+    def beat_frequency(self) -> float | None:
+        """Beat frequency in Hz (1 per beat for dimensionless simulations), or None."""
+        if self.time_unit == "beat":
+            return 1.0
+        return self.meta.get("beat_frequency_hz")
+
+    @property
+    def length_unit(self) -> str:
+        return self.meta.get("units", {}).get("length", "um")
+
+    @property
+    def time_unit(self) -> str:
+        return self.meta.get("units", {}).get("time", "s")
+
+    # ---- structure -----------------------------------------------------------
+    @property
+    def track_ids(self) -> list[str]:
+        return list(pd.unique(self.data["track_id"]))
+
+    def __len__(self) -> int:
+        return self.data["track_id"].nunique()
+
+    def __iter__(self) -> Iterator[tuple[str, pd.DataFrame]]:
+        """Iterate ``(track_id, rows)`` in track order."""
+        for tid, g in self.data.groupby("track_id", sort=False):
+            yield tid, g
+
+    def track(self, track_id: str) -> pd.DataFrame:
+        return self.data[self.data["track_id"] == str(track_id)]
+
+    def subset(self, track_ids) -> "Tracks":
+        ids = {str(t) for t in track_ids}
+        return Tracks(self.data[self.data["track_id"].isin(ids)], self.meta, [p for p in self.problems if p.track_id in ids or p.track_id is None])
+
+    @property
+    def is_3d(self) -> bool:
+        return "z" in self.data.columns and bool(self.data["z"].notna().any())
+
+    @property
+    def orientation_kind(self) -> OrientationKind:
+        return orientation_kind(self.data)
+
+    @staticmethod
+    def positions(rows: pd.DataFrame) -> np.ndarray:
+        """``(n, 3)`` positions of one track (z = 0 when absent)."""
+        cols = [c for c in POSITION_COLUMNS if c in rows.columns]
+        p = rows[cols].to_numpy(float)
+        if p.shape[1] == 2:
+            p = np.column_stack([p, np.zeros(len(p))])
+        return p
+
+    rotations = staticmethod(track_rotations)
+    axes = staticmethod(track_axes)
+
+    def copy(self) -> "Tracks":
+        import copy
+
+        return Tracks(self.data.copy(), copy.deepcopy(self.meta), list(self.problems))
+
+    def __repr__(self) -> str:
+        return (f"Tracks({len(self)} tracks, {len(self.data)} rows, orientation={self.orientation_kind}, "
+                f"units={self.length_unit}/{self.time_unit}, fps={self.fps})")
