@@ -1,0 +1,79 @@
+"""Regularized Stokeslet kernel (Cortez, Fauci & Medovikov 2005) and its nearest-neighbour blocks.
+
+Viscosity 1.  With r = x − X and blob φε = 15ε⁴ / (8π (r² + ε²)^{7/2}),
+
+    G_ε(x, X) = [(r² + 2ε²) I + r rᵀ] / (8π (r² + ε²)^{3/2}),
+
+so that u(x) = Σ_q G_ε(x, X_q) F_q is the velocity due to point forces F_q (force on the fluid).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["stokeslet", "stokeslet_matrix", "nn_block"]
+
+
+def stokeslet(x: np.ndarray, X: np.ndarray, eps: float) -> np.ndarray:
+    """Regularized Stokeslet tensors between field points and source points.
+
+    Parameters
+    ----------
+    x : (n, 3) array
+        Field points [L].
+    X : (Q, 3) array
+        Source (quadrature) points [L].
+    eps : float
+        Regularisation length ε [L].
+
+    Returns
+    -------
+    (n, Q, 3, 3) array
+        G_ε(x_i, X_q) [1/(viscosity·L)].
+    """
+    r = x[:, None, :] - X[None, :, :]
+    r2 = np.einsum("nqi,nqi->nq", r, r)
+    e2 = eps * eps
+    inv = 1.0 / (8 * np.pi * (r2 + e2) ** 1.5)
+    G = (inv[..., None, None] * r[..., :, None]) * r[..., None, :]
+    iso = (r2 + 2 * e2) * inv
+    for a in range(3):
+        G[..., a, a] += iso
+    return G
+
+
+def stokeslet_matrix(x: np.ndarray, X: np.ndarray, eps: float) -> np.ndarray:
+    """Dense (3n, 3Q) matrix S with S[3i+a, 3q+b] = G_ε(x_i, X_q)_ab (point-major ordering)."""
+    G = stokeslet(x, X, eps)
+    n, Q = G.shape[:2]
+    return G.transpose(0, 2, 1, 3).reshape(3 * n, 3 * Q)
+
+
+def nn_block(x: np.ndarray, X: np.ndarray, w: np.ndarray, starts: np.ndarray,
+             eps: float) -> np.ndarray:
+    """The nearest-neighbour block S(x, X) · ν · diag(w), reduced onto force points.
+
+    Parameters
+    ----------
+    x : (n, 3) array
+        Field (force) points [L].
+    X : (Q, 3) array
+        Quadrature points, **sorted by owner** (all points owned by force point 0 first, ...).
+    w : (Q,) array
+        Quadrature weights (area or length elements) [L² or L].
+    starts : (N,) int array
+        Index of the first quadrature point owned by each force point (every force point must
+        own at least one, see :func:`sim.geometry.check_ownership`).
+    eps : float
+        Regularisation length ε [L].
+
+    Returns
+    -------
+    (3n, 3N) array
+        Velocity at ``x`` per unit force density at the N force points: entry [3i+a, 3j+b] is
+        Σ_{q owned by j} G_ε(x_i, X_q)_ab w_q.  Equivalent to
+        ``stokeslet_matrix(x, X) @ kron(diag(w) ν, I3)``, without forming ν.
+    """
+    G = stokeslet(x, X, eps) * w[None, :, None, None]
+    R = np.add.reduceat(G, starts, axis=1)  # (n, N, 3, 3)
+    n, N = R.shape[:2]
+    return R.transpose(0, 2, 1, 3).reshape(3 * n, 3 * N)

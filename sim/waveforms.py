@@ -1,0 +1,318 @@
+"""Body-frame flagellar waveforms (SPEC §3.1).
+
+Everything is dimensionless: flagellum length 1, beat phase ``t`` in radians (one beat = 2π).
+
+Conventions shared by every waveform
+------------------------------------
+* ``s`` is the flagellum parameter in [0, 1], with ``s = 0`` at the head junction.  For the
+  built-in models it is the arclength (except for ``XYZWaveform(length_convention="zeta")``,
+  where it is the axial coordinate ζ, see there).
+* ``centreline(s, t)`` returns body-frame positions **relative to the junction**: the simulator
+  adds the junction point ξ = (0, 0, a3) of the head.  The flagellum leaves the junction along
+  +ξ3.
+* ``velocity(s, t)`` returns the material velocity ∂/∂t at fixed ``s`` (body frame, length per
+  unit beat phase).
+"""
+from __future__ import annotations
+
+from collections import OrderedDict
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+__all__ = ["Waveform", "XYZWaveform", "KappaWaveform"]
+
+
+@runtime_checkable
+class Waveform(Protocol):
+    """What the simulator needs from a flagellar waveform (any object with these is simulable).
+
+    Attributes
+    ----------
+    name : str
+        Short model name, recorded in simulation metadata.
+    """
+
+    name: str
+
+    def centreline(self, s: np.ndarray, t: float) -> np.ndarray:
+        """Body-frame centreline points relative to the junction.
+
+        Parameters
+        ----------
+        s : (P,) array
+            Flagellum parameter in [0, 1] (arclength for inextensible waveforms), 0 at the junction.
+        t : float
+            Beat phase [rad].
+
+        Returns
+        -------
+        (P, 3) array
+            Positions [flagellum lengths], body frame, relative to the junction (0, 0, a3).
+        """
+        ...
+
+    def velocity(self, s: np.ndarray, t: float) -> np.ndarray:
+        """Material velocity ∂ξ/∂t at fixed ``s``, (P, 3) [lengths per radian of beat phase]."""
+        ...
+
+    def params(self) -> dict:
+        """JSON-able dict of the waveform parameters (model name included)."""
+        ...
+
+
+def _gauss_legendre(n: int) -> tuple[np.ndarray, np.ndarray]:
+    x, w = np.polynomial.legendre.leggauss(n)
+    return 0.5 * (x + 1.0), 0.5 * w  # nodes and weights on [0, 1]
+
+
+class XYZWaveform:
+    """The xyz-model travelling wave (SPEC §3.1).
+
+    ξ1 = A(ζ)[cos(kζ − t) + B], ξ2 = −α A(ζ) sin(kζ − t), ξ3 − a3 = ζ, A(ζ) = amplitude·ζ.
+
+    Parameters
+    ----------
+    k : float
+        Wavenumber [rad per flagellum length]; the paper uses π, 2π, 3π.
+    B : float
+        One-sided shift asymmetry (0: symmetric beat).
+    alpha : float
+        Out-of-plane amplitude ratio (0: planar beat in the ξ1–ξ3 plane, 1: circular cross-section).
+    amplitude : float
+        Slope of the linear amplitude envelope A(ζ) = amplitude·ζ (0.2 in the paper).
+    length_convention : {"arclength", "zeta"}
+        ``"arclength"`` (default): at every phase the curve is cut at unit arclength, ``s`` is
+        arclength, and the material velocity at fixed ``s`` includes the motion of ζ(s, t) (the
+        cut point moves along the curve as it bends).  ``"zeta"``: the curve is ζ ∈ [0, 1],
+        ``s`` is ζ itself (points uniform in ζ), velocities are ∂/∂t at fixed ζ and the
+        flagellum is longer than 1 when it bends.
+
+    Notes
+    -----
+    In the arclength convention ζ(s, t) solves σ(ζ, t) = s with σ(ζ, t) = ∫₀^ζ |∂r/∂ζ'| dζ'
+    (Gauss–Legendre quadrature, Newton iteration to 1e-14).  Differentiating σ(ζ(s,t), t) = s
+    at fixed s gives ∂ζ/∂t = −(∂σ/∂t)/|∂r/∂ζ|, with ∂σ/∂t = ∫₀^ζ (r_ζ · r_ζt)/|r_ζ| dζ', so the
+    material velocity r_t + r_ζ ∂ζ/∂t is exact to quadrature accuracy (no finite differences).
+    """
+
+    name = "xyz"
+
+    def __init__(self, k: float = 2 * np.pi, B: float = 0.0, alpha: float = 0.0,
+                 amplitude: float = 0.2, length_convention: str = "arclength"):
+        if length_convention not in ("arclength", "zeta"):
+            raise ValueError(f"length_convention must be 'arclength' or 'zeta', got {length_convention!r}")
+        self.k = float(k)
+        self.B = float(B)
+        self.alpha = float(alpha)
+        self.amplitude = float(amplitude)
+        self.length_convention = length_convention
+        # enough nodes for the oscillating integrand (k up to a few π): error ~ machine precision
+        self._gl = _gauss_legendre(max(48, int(4 * abs(self.k)) + 16))
+
+    def params(self) -> dict:
+        return {"model": self.name, "k": self.k, "B": self.B, "alpha": self.alpha,
+                "amplitude": self.amplitude, "length_convention": self.length_convention}
+
+    def __repr__(self) -> str:
+        return (f"XYZWaveform(k={self.k:.6g}, B={self.B:.6g}, alpha={self.alpha:.6g}, "
+                f"amplitude={self.amplitude:.6g}, length_convention={self.length_convention!r})")
+
+    # --- the curve as a function of the axial coordinate ζ -----------------------------------
+    def _r(self, z, t):
+        phi = self.k * z - t
+        A = self.amplitude * z
+        return np.stack([A * (np.cos(phi) + self.B), -self.alpha * A * np.sin(phi), z], axis=-1)
+
+    def _r_t(self, z, t):
+        phi = self.k * z - t
+        A = self.amplitude * z
+        return np.stack([A * np.sin(phi), self.alpha * A * np.cos(phi), np.zeros_like(z)], axis=-1)
+
+    def _r_z(self, z, t):
+        phi = self.k * z - t
+        a, k = self.amplitude, self.k
+        c, s = np.cos(phi), np.sin(phi)
+        return np.stack([a * (c + self.B) - a * z * k * s,
+                         -self.alpha * (a * s + a * z * k * c),
+                         np.ones_like(z)], axis=-1)
+
+    def _r_zt(self, z, t):
+        phi = self.k * z - t
+        a, k = self.amplitude, self.k
+        c, s = np.cos(phi), np.sin(phi)
+        return np.stack([a * s + a * z * k * c, self.alpha * (a * c - a * z * k * s),
+                         np.zeros_like(z)], axis=-1)
+
+    def _speed(self, z, t):
+        return np.linalg.norm(self._r_z(z, t), axis=-1)
+
+    def _integral(self, f, z, t):
+        """∫₀^z f(z', t) dz' for each z (vectorised Gauss–Legendre)."""
+        x, w = self._gl
+        nodes = z[:, None] * x[None, :]
+        return z * (f(nodes, t) @ w)
+
+    def arclength(self, zeta: np.ndarray, t: float) -> np.ndarray:
+        """Arclength σ(ζ, t) from the junction to axial coordinate ``zeta`` [flagellum lengths]."""
+        zeta = np.asarray(zeta, dtype=float)
+        return self._integral(self._speed, zeta.ravel(), t).reshape(zeta.shape)
+
+    def zeta_of_s(self, s: np.ndarray, t: float) -> np.ndarray:
+        """Axial coordinate ζ(s, t) of the point at arclength ``s`` (Newton, tolerance 1e-14)."""
+        s = np.asarray(s, dtype=float)
+        if self.length_convention == "zeta":
+            return s.copy()
+        flat = s.ravel()
+        total = self.arclength(np.array([1.0]), t)[0]
+        z = flat / total
+        for _ in range(50):
+            dz = (self._integral(self._speed, z, t) - flat) / self._speed(z, t)
+            z = z - dz
+            if np.max(np.abs(dz), initial=0.0) < 1e-14:
+                break
+        else:  # pragma: no cover - Newton on a monotone smooth function always converges here
+            raise RuntimeError(f"{self!r}: arclength inversion did not converge at t={t}")
+        return z.reshape(s.shape)
+
+    def centreline(self, s: np.ndarray, t: float) -> np.ndarray:
+        s = np.asarray(s, dtype=float)
+        return self._r(self.zeta_of_s(s, t), t)
+
+    def velocity(self, s: np.ndarray, t: float) -> np.ndarray:
+        s = np.asarray(s, dtype=float)
+        z = self.zeta_of_s(s, t)
+        v = self._r_t(z, t)
+        if self.length_convention == "arclength":
+            def dspeed_dt(zz, tt):
+                rz = self._r_z(zz, tt)
+                return np.einsum("...i,...i->...", rz, self._r_zt(zz, tt)) / np.linalg.norm(rz, axis=-1)
+
+            flat = z.ravel()
+            sigma_t = self._integral(dspeed_dt, flat, t).reshape(z.shape)
+            z_t = -sigma_t / self._speed(z, t)
+            v = v + self._r_z(z, t) * z_t[..., None]
+        return v
+
+
+class KappaWaveform:
+    """The κ-model: curvature-driven wave integrated with the Frenet–Serret equations (SPEC §3.1).
+
+    κ(s, t) = κ0 + A_κ cos(k s − t), constant torsion τ, s ∈ [0, 1] arclength.
+    ξ' = T, T' = κN, N' = −κT + τB, B' = −τN from the junction with T(0) = +e3, N(0) = e1,
+    B(0) = T(0) × N(0) = e2.
+
+    Parameters
+    ----------
+    kappa0 : float
+        Static curvature bias [1/L] (0 … 0.6 in the paper; 0 is symmetric).
+    tau : float
+        Torsion [1/L] (0 is planar, in the ξ1–ξ3 plane).
+    k : float
+        Wavenumber [rad/L], default 2π.
+    A_kappa : float
+        Curvature amplitude [1/L], default 1.
+    n_phases : int
+        Number of beat phases at which the shape is integrated (once, at first use for a set of
+        ``s``) and from which positions and velocities at any phase follow by trigonometric
+        (spectral) interpolation and differentiation.  The shape's t-harmonics decay
+        geometrically; 64 gives ~1e-12 agreement with direct integration.
+    rtol, atol : float
+        Tolerances of the DOP853 Frenet–Serret integration.
+
+    Notes
+    -----
+    This is a small-amplitude beat (tangent angle up to ~18°) that swims about ten times slower
+    than the xyz-model.
+    """
+
+    name = "kappa"
+
+    def __init__(self, kappa0: float = 0.0, tau: float = 0.0, k: float = 2 * np.pi,
+                 A_kappa: float = 1.0, n_phases: int = 64, rtol: float = 1e-12, atol: float = 1e-13):
+        if n_phases < 4 or n_phases % 2:
+            raise ValueError(f"n_phases must be an even integer >= 4, got {n_phases}")
+        self.kappa0 = float(kappa0)
+        self.tau = float(tau)
+        self.k = float(k)
+        self.A_kappa = float(A_kappa)
+        self.n_phases = int(n_phases)
+        self.rtol, self.atol = float(rtol), float(atol)
+        self._cache: OrderedDict[bytes, np.ndarray] = OrderedDict()
+
+    def params(self) -> dict:
+        return {"model": self.name, "kappa0": self.kappa0, "tau": self.tau, "k": self.k,
+                "A_kappa": self.A_kappa, "n_phases": self.n_phases}
+
+    def __repr__(self) -> str:
+        return (f"KappaWaveform(kappa0={self.kappa0:.6g}, tau={self.tau:.6g}, k={self.k:.6g}, "
+                f"A_kappa={self.A_kappa:.6g})")
+
+    def curvature(self, s: np.ndarray, t) -> np.ndarray:
+        """κ(s, t) [1/L]; broadcasts ``s`` against ``t``."""
+        return self.kappa0 + self.A_kappa * np.cos(self.k * np.asarray(s) - np.asarray(t))
+
+    def integrate(self, s: np.ndarray, t) -> np.ndarray:
+        """Direct Frenet–Serret integration at phases ``t`` (scalar or (M,) array).
+
+        Returns
+        -------
+        (P, 3) array for scalar ``t``, (M, P, 3) for an array: positions relative to the junction.
+        """
+        s = np.asarray(s, dtype=float)
+        if s.ndim != 1 or np.any(s < 0) or np.any(s > 1):
+            raise ValueError("s must be a 1-D array of arclengths in [0, 1]")
+        scalar = np.ndim(t) == 0
+        phases = np.atleast_1d(np.asarray(t, dtype=float))
+        M = phases.size
+        y0 = np.tile(np.array([0, 0, 0, 0, 0, 1, 1, 0, 0, 0, 1, 0], dtype=float), M)
+        tau = self.tau
+
+        def rhs(si, y):
+            Y = y.reshape(M, 4, 3)
+            kap = self.curvature(si, phases)[:, None]
+            T, N, Bn = Y[:, 1], Y[:, 2], Y[:, 3]
+            return np.stack([T, kap * N, -kap * T + tau * Bn, -tau * N], axis=1).ravel()
+
+        order = np.argsort(s)
+        sol = solve_ivp(rhs, (0.0, 1.0), y0, method="DOP853", t_eval=None, dense_output=True,
+                        rtol=self.rtol, atol=self.atol)
+        if not sol.success:  # pragma: no cover
+            raise RuntimeError(f"{self!r}: Frenet–Serret integration failed: {sol.message}")
+        Y = sol.sol(s[order]).T.reshape(s.size, M, 4, 3)[:, :, 0, :]  # (P, M, 3)
+        out = np.empty_like(Y)
+        out[order] = Y
+        out = out.transpose(1, 0, 2)
+        return out[0] if scalar else out
+
+    def _coefficients(self, s: np.ndarray) -> np.ndarray:
+        key = s.tobytes()
+        if key in self._cache:
+            self._cache.move_to_end(key)
+            return self._cache[key]
+        grid = 2 * np.pi * np.arange(self.n_phases) / self.n_phases
+        coeff = np.fft.rfft(self.integrate(s, grid), axis=0) / self.n_phases  # (M/2+1, P, 3)
+        coeff[1:-1] *= 2.0  # one-sided spectrum of a real signal; the Nyquist term stays single
+        self._cache[key] = coeff
+        if len(self._cache) > 16:
+            self._cache.popitem(last=False)
+        return coeff
+
+    def _evaluate(self, s: np.ndarray, t: float, derivative: bool) -> np.ndarray:
+        s = np.asarray(s, dtype=float)
+        c = self._coefficients(s)
+        m = np.arange(c.shape[0])
+        if derivative:
+            e = 1j * m * np.exp(1j * m * t)
+            e[-1] = 0.0  # the Nyquist mode has no well-defined derivative (and is ~0 anyway)
+        else:
+            e = np.exp(1j * m * t)
+            e[-1] = np.cos(m[-1] * t)  # Nyquist: the real cosine interpolant
+        return np.real(np.einsum("m,mpc->pc", e, c))
+
+    def centreline(self, s: np.ndarray, t: float) -> np.ndarray:
+        return self._evaluate(s, t, derivative=False)
+
+    def velocity(self, s: np.ndarray, t: float) -> np.ndarray:
+        return self._evaluate(s, t, derivative=True)
