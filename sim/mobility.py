@@ -238,7 +238,7 @@ class MobilitySolver:
         """
         with self._blas:
             A, b, points, W = self._assemble(float(t))
-            sol = la.solve(A, b, overwrite_a=True, overwrite_b=True, check_finite=False)
+            sol = np.linalg.solve(A, b)
         if not np.all(np.isfinite(sol)):
             raise FloatingPointError(f"mobility solve at t={t} gave non-finite values "
                                      f"({self.waveform!r}, {self.disc!r})")

@@ -73,7 +73,24 @@ def nn_block(x: np.ndarray, X: np.ndarray, w: np.ndarray, starts: np.ndarray,
         Σ_{q owned by j} G_ε(x_i, X_q)_ab w_q.  Equivalent to
         ``stokeslet_matrix(x, X) @ kron(diag(w) ν, I3)``, without forming ν.
     """
-    G = stokeslet(x, X, eps) * w[None, :, None, None]
-    R = np.add.reduceat(G, starts, axis=1)  # (n, N, 3, 3)
-    n, N = R.shape[:2]
-    return R.transpose(0, 2, 1, 3).reshape(3 * n, 3 * N)
+    # Reduce the isotropic part and the six distinct r_a r_b terms before expanding to 3×3:
+    # about half the work and memory of reducing the full tensors.
+    r = x[:, None, :] - X[None, :, :]
+    d = np.einsum("nqi,nqi->nq", r, r) + eps * eps
+    inv = w[None, :] / (8 * np.pi * d * np.sqrt(d))
+    iso = np.add.reduceat((d + eps * eps) * inv, starts, axis=1)  # (n, N)
+    pairs = np.empty(r.shape[:2] + (6,))
+    for c, (a, b) in enumerate(_PAIRS):
+        np.multiply(r[..., a] * r[..., b], inv, out=pairs[..., c])
+    red = np.add.reduceat(pairs, starts, axis=1)  # (n, N, 6)
+    n, N = iso.shape
+    out = np.empty((n, 3, N, 3))
+    for c, (a, b) in enumerate(_PAIRS):
+        out[:, a, :, b] = red[..., c]
+        out[:, b, :, a] = red[..., c]
+    for a in range(3):
+        out[:, a, :, a] += iso
+    return out.reshape(3 * n, 3 * N)
+
+
+_PAIRS = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))

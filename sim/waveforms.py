@@ -108,8 +108,10 @@ class XYZWaveform:
         self.alpha = float(alpha)
         self.amplitude = float(amplitude)
         self.length_convention = length_convention
-        # enough nodes for the oscillating integrand (k up to a few π): error ~ machine precision
-        self._gl = _gauss_legendre(max(48, int(4 * abs(self.k)) + 16))
+        # Composite Gauss–Legendre on panels of [0, 1] in ζ: 10 nodes on panels a fraction of a
+        # wavelength wide integrate |r_ζ| (smooth, oscillating with k) to ~machine precision.
+        self._panels = max(16, int(np.ceil(4 * abs(self.k))))
+        self._gl = _gauss_legendre(10)
 
     def params(self) -> dict:
         return {"model": self.name, "k": self.k, "B": self.B, "alpha": self.alpha,
@@ -148,31 +150,48 @@ class XYZWaveform:
     def _speed(self, z, t):
         return np.linalg.norm(self._r_z(z, t), axis=-1)
 
-    def _integral(self, f, z, t):
-        """∫₀^z f(z', t) dz' for each z (vectorised Gauss–Legendre)."""
+    def _integral(self, f, z, t, table=None):
+        """∫₀^z f(z', t) dz' for each z ≥ 0 (composite Gauss–Legendre, vectorised).
+
+        ``table`` is the cumulative integral at the panel edges (from :meth:`_panel_table`)."""
         x, w = self._gl
-        nodes = z[:, None] * x[None, :]
-        return z * (f(nodes, t) @ w)
+        h = 1.0 / self._panels
+        if table is None:
+            table = self._panel_table(f, t)
+        i = np.minimum((z / h).astype(int), self._panels - 1)
+        lo = i * h
+        width = z - lo
+        nodes = lo[:, None] + width[:, None] * x[None, :]
+        return table[i] + width * (f(nodes, t) @ w)
+
+    def _panel_table(self, f, t):
+        x, w = self._gl
+        h = 1.0 / self._panels
+        nodes = (np.arange(self._panels)[:, None] + x[None, :]) * h
+        return np.concatenate([[0.0], np.cumsum(h * (f(nodes, t) @ w))])
 
     def arclength(self, zeta: np.ndarray, t: float) -> np.ndarray:
-        """Arclength σ(ζ, t) from the junction to axial coordinate ``zeta`` [flagellum lengths]."""
+        """Arclength σ(ζ, t) from the junction to axial coordinate ``zeta`` ∈ [0, 1] [L]."""
         zeta = np.asarray(zeta, dtype=float)
         return self._integral(self._speed, zeta.ravel(), t).reshape(zeta.shape)
 
     def zeta_of_s(self, s: np.ndarray, t: float) -> np.ndarray:
-        """Axial coordinate ζ(s, t) of the point at arclength ``s`` (Newton, tolerance 1e-14)."""
+        """Axial coordinate ζ(s, t) of the point at arclength ``s`` (Newton, tolerance 1e-14).
+
+        In the ``"zeta"`` convention this is ``s`` itself."""
         s = np.asarray(s, dtype=float)
         if self.length_convention == "zeta":
             return s.copy()
         flat = s.ravel()
-        total = self.arclength(np.array([1.0]), t)[0]
-        z = flat / total
-        for _ in range(50):
-            dz = (self._integral(self._speed, z, t) - flat) / self._speed(z, t)
-            z = z - dz
+        table = self._panel_table(self._speed, t)
+        edges = np.linspace(0.0, 1.0, self._panels + 1)
+        z = np.interp(flat, table, edges)  # σ ≥ ζ, so ζ(s ≤ 1) ≤ 1 lies inside the table
+        for _ in range(30):
+            dz = (self._integral(self._speed, z, t, table) - flat) / self._speed(z, t)
+            z = np.clip(z - dz, 0.0, 1.0)
             if np.max(np.abs(dz), initial=0.0) < 1e-14:
                 break
-        else:  # pragma: no cover - Newton on a monotone smooth function always converges here
+        else:  # pragma: no cover - Newton on a smooth increasing function converges here
             raise RuntimeError(f"{self!r}: arclength inversion did not converge at t={t}")
         return z.reshape(s.shape)
 
