@@ -40,12 +40,14 @@ class BodyVelocity:
         Velocity of the head centre [L per rad of beat phase].
     Omega : (3,) array
         Angular velocity [rad per rad of beat phase].
-    forces : (N,) × 3 array
+    forces : (N, 3) array
         Force exerted on the fluid by the patch (head area or flagellum length) owned by each force
         point, W_j f_j [viscosity·L²/rad]; head points first, then flagellum from the junction.
         Sums to zero (force-free swimmer).
     points : (N, 3) array
         The force points [L].
+    force_density : (N, 3) array
+        The unknowns f_j: force per unit area (head) or length (flagellum) on the fluid.
     """
 
     t: float
@@ -53,6 +55,7 @@ class BodyVelocity:
     Omega: np.ndarray
     forces: np.ndarray
     points: np.ndarray
+    force_density: np.ndarray
 
 
 def _skew(v: np.ndarray) -> np.ndarray:
@@ -145,9 +148,7 @@ class MobilitySolver:
         self._fp = _Part(self.s_force, s_quad, "flagellum")
         self.s_quad = s_quad[self._fp.order]
         # quadrature-cell boundaries (for the chord-length weights), in owner order
-        edges = np.linspace(0.0, 1.0, d.flag_quad + 1)
-        self._s_lo, self._s_hi = edges[:-1][self._fp.order], edges[1:][self._fp.order]
-        self._s_all = np.concatenate([self.s_force, self.s_quad, self._s_lo, self._s_hi])
+        self._s_all = np.concatenate([self.s_force, self.s_quad, np.linspace(0, 1, d.flag_quad + 1)])
         self.junction = h.junction
 
         self.n_head = len(self.head_points)
@@ -202,9 +203,9 @@ class MobilitySolver:
         pos = self.waveform.centreline(self._s_all, t) + self.junction
         vel = self.waveform.velocity(self.s_force, t)
         xf, Xq = pos[:Nf], pos[Nf:Nf + Qf]
-        lo, hi = pos[Nf + Qf:Nf + 2 * Qf], pos[Nf + 2 * Qf:]
+        chords = np.linalg.norm(np.diff(pos[Nf + Qf:], axis=0), axis=1)[self._fp.order]
         return {"force_points": xf, "force_velocity": vel, "quad_points": Xq,
-                "quad_weights": np.linalg.norm(hi - lo, axis=1)}
+                "quad_weights": chords}
 
     def system(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """The dense linear system (A, b) at phase ``t``; unknowns [f (point-major), U, Ω]."""
@@ -245,7 +246,8 @@ class MobilitySolver:
         N = self.n_force
         f = sol[:3 * N].reshape(N, 3)
         return BodyVelocity(t=float(t), U=sol[3 * N:3 * N + 3].copy(),
-                            Omega=sol[3 * N + 3:].copy(), forces=f * W[:, None], points=points)
+                            Omega=sol[3 * N + 3:].copy(), forces=f * W[:, None], points=points,
+                            force_density=f)
 
     def velocities(self, phases) -> tuple[np.ndarray, np.ndarray]:
         """Body-frame U and Ω at each phase.

@@ -112,6 +112,7 @@ class XYZWaveform:
         # wavelength wide integrate |r_ζ| (smooth, oscillating with k) to ~machine precision.
         self._panels = max(16, int(np.ceil(4 * abs(self.k))))
         self._gl = _gauss_legendre(10)
+        self._last_zeta = None
 
     def params(self) -> dict:
         return {"model": self.name, "k": self.k, "B": self.B, "alpha": self.alpha,
@@ -148,7 +149,13 @@ class XYZWaveform:
                          np.zeros_like(z)], axis=-1)
 
     def _speed(self, z, t):
-        return np.linalg.norm(self._r_z(z, t), axis=-1)
+        """|∂r/∂ζ| (hot path of the arclength inversion: written out, no stacking)."""
+        phi = self.k * z - t
+        a, k = self.amplitude, self.k
+        c, s = np.cos(phi), np.sin(phi)
+        d1 = a * (c + self.B - z * k * s)
+        d2 = self.alpha * a * (s + z * k * c)
+        return np.sqrt(d1 * d1 + d2 * d2 + 1.0)
 
     def _integral(self, f, z, t, table=None):
         """∫₀^z f(z', t) dz' for each z ≥ 0 (composite Gauss–Legendre, vectorised).
@@ -180,8 +187,14 @@ class XYZWaveform:
 
         In the ``"zeta"`` convention this is ``s`` itself."""
         s = np.asarray(s, dtype=float)
+        if s.size and (s.min() < 0.0 or s.max() > 1.0):
+            raise ValueError(f"{self!r}: flagellum parameter s must lie in [0, 1] "
+                             f"(got {s.min():.6g} .. {s.max():.6g})")
         if self.length_convention == "zeta":
             return s.copy()
+        key = (s.tobytes(), float(t))
+        if self._last_zeta is not None and self._last_zeta[0] == key:
+            return self._last_zeta[1].copy()
         flat = s.ravel()
         table = self._panel_table(self._speed, t)
         edges = np.linspace(0.0, 1.0, self._panels + 1)
@@ -193,7 +206,9 @@ class XYZWaveform:
                 break
         else:  # pragma: no cover - Newton on a smooth increasing function converges here
             raise RuntimeError(f"{self!r}: arclength inversion did not converge at t={t}")
-        return z.reshape(s.shape)
+        z = z.reshape(s.shape)
+        self._last_zeta = (key, z)  # centreline and velocity at the same (s, t) share it
+        return z.copy()
 
     def centreline(self, s: np.ndarray, t: float) -> np.ndarray:
         s = np.asarray(s, dtype=float)

@@ -175,9 +175,7 @@ def test_solution_satisfies_system_and_is_force_free():
     solver = sim.MobilitySolver(sim.XYZWaveform(B=0.2, alpha=0.5))
     A, b = solver.system(0.9)
     bv = solver.solve(0.9)
-    x = np.concatenate([(bv.forces / np.concatenate(
-        [solver._W_head, solver._fp.reduce(solver.flagellum(0.9)["quad_weights"])])[:, None]).ravel(),
-        bv.U, bv.Omega])
+    x = np.concatenate([bv.force_density.ravel(), bv.U, bv.Omega])
     assert np.allclose(A @ x, b, atol=1e-12 * np.abs(b).max())
     assert np.max(np.abs(bv.forces.sum(axis=0))) < 1e-12 * np.abs(bv.forces).max()
     assert bv.points.shape == (136, 3) and bv.forces.shape == (136, 3)
@@ -299,3 +297,15 @@ def test_converges_under_refinement_slow():
     dU = [np.abs(res[i + 1][0] - res[i][0]).max() for i in range(2)]
     dO = [np.abs(res[i + 1][1] - res[i][1]).max() for i in range(2)]
     assert dU[1] < dU[0] and dO[1] < dO[0]
+
+
+def test_user_waveform_example_runs(capsys):
+    import runpy
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "examples" / "user_waveform.py"
+    runpy.run_path(str(path), run_name="__main__")
+    out = capsys.readouterr().out
+    assert "swimming speed" in out
+    err = float(out.split("max error")[1].split()[0])
+    assert err < 1e-8
