@@ -25,7 +25,8 @@ from .geometry import (Discretisation, Head, check_ownership, flagellum_paramete
 from .stokeslet import nn_block
 from .waveforms import Waveform
 
-__all__ = ["BodyVelocity", "MobilitySolver", "rigid_resistance", "resistance_matrix"]
+__all__ = ["BodyVelocity", "MobilitySolver", "rigid_resistance", "resistance_matrix",
+           "refinement_study"]
 
 
 @dataclass(frozen=True)
@@ -319,3 +320,50 @@ def rigid_resistance(U, Omega, head: Head | None = None,
     R = resistance_matrix(head, disc)
     FT = R @ np.concatenate([np.asarray(U, float), np.asarray(Omega, float)])
     return FT[:3], FT[3:]
+
+
+def refinement_study(waveform: Waveform, phases, head: Head | None = None,
+                     disc: Discretisation | None = None,
+                     factors=(1.0, 1.5, 2.0)) -> dict:
+    """How much the body-frame velocities change when the discretisation is refined.
+
+    Parameters
+    ----------
+    waveform : Waveform
+    phases : (M,) array
+        Beat phases [rad] at which to solve.
+    head, disc : optional
+        Head and base discretisation (defaults as in :class:`MobilitySolver`).
+    factors : sequence of float
+        Refinement factors passed to :meth:`Discretisation.refined` (ε fixed); the last is the
+        reference.
+
+    Returns
+    -------
+    dict
+        ``factors``, ``n_force`` (per factor), ``U_mean`` and ``Omega_mean`` ((F, 3), per
+        radian), and ``dU_mean``, ``dOmega_mean``, ``dU_max``, ``dOmega_max`` (F,): relative
+        change from the finest of the beat-mean velocities and the worst phase-wise change
+        (relative to the largest value over the phases).
+    """
+    disc = Discretisation() if disc is None else disc
+    phases = np.atleast_1d(np.asarray(phases, dtype=float))
+    runs = []
+    for f in factors:
+        d = disc.refined(f)
+        runs.append((d, *MobilitySolver(waveform, head, d).velocities(phases)))
+    U_ref, O_ref = runs[-1][1], runs[-1][2]
+
+    def rel_mean(X, ref):
+        return np.linalg.norm(X.mean(0) - ref.mean(0)) / max(np.linalg.norm(ref.mean(0)), 1e-300)
+
+    def rel_max(X, ref):
+        return np.abs(X - ref).max() / max(np.abs(ref).max(), 1e-300)
+
+    return {"factors": list(factors), "n_force": [d.n_force for d, _, _ in runs],
+            "U_mean": np.array([U.mean(0) for _, U, _ in runs]),
+            "Omega_mean": np.array([O.mean(0) for _, _, O in runs]),
+            "dU_mean": np.array([rel_mean(U, U_ref) for _, U, _ in runs]),
+            "dOmega_mean": np.array([rel_mean(O, O_ref) for _, _, O in runs]),
+            "dU_max": np.array([rel_max(U, U_ref) for _, U, _ in runs]),
+            "dOmega_max": np.array([rel_max(O, O_ref) for _, _, O in runs])}

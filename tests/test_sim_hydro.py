@@ -272,31 +272,25 @@ def test_bad_waveform_is_rejected():
         sim.MobilitySolver(object())
 
 
-def _mean_velocities(disc, wf, ph):
-    U, Om = sim.MobilitySolver(wf, disc=disc).velocities(ph)
-    return U.mean(axis=0), Om.mean(axis=0), U, Om
-
-
 def test_converges_under_refinement():
-    wf = sim.XYZWaveform(B=0.2, alpha=0.5)
-    ph = np.array([0.0, 1.5, 3.0])
-    d0 = Discretisation()
-    results = [_mean_velocities(d, wf, ph) for d in (d0, d0.refined(1.5))]
-    (U0, Om0, Ua, Oa), (U1, Om1, Ub, Ob) = results
     # refining every point set 1.5× at fixed ε changes the phase velocities by ~1 %
-    assert np.max(np.abs(Ub - Ua)) < 0.03 * np.abs(Ua).max()
-    assert np.max(np.abs(Ob - Oa)) < 0.03 * np.abs(Oa).max()
+    study = sim.refinement_study(sim.XYZWaveform(B=0.2, alpha=0.5), [0.0, 1.5, 3.0],
+                                 factors=(1.0, 1.5))
+    assert study["n_force"] == [136, 276]
+    assert study["dU_max"][0] < 0.03 and study["dOmega_max"][0] < 0.03
+    assert study["dU_mean"][0] < 0.01 and study["dOmega_mean"][0] < 0.01
+    assert study["dU_max"][-1] == 0.0
 
 
 @pytest.mark.slow
 def test_converges_under_refinement_slow():
-    wf = sim.XYZWaveform(B=0.2, alpha=0.5)
+    # default, ×1.5, ×2 against ×3 (984 force points): the changes shrink towards the finest
     ph = np.linspace(0, 2 * np.pi, 8, endpoint=False)
-    d0 = Discretisation()
-    res = [_mean_velocities(d, wf, ph)[2:] for d in (d0, d0.refined(2), d0.refined(3))]
-    dU = [np.abs(res[i + 1][0] - res[i][0]).max() for i in range(2)]
-    dO = [np.abs(res[i + 1][1] - res[i][1]).max() for i in range(2)]
-    assert dU[1] < dU[0] and dO[1] < dO[0]
+    for wf in (sim.XYZWaveform(B=0.2, alpha=0.5), sim.KappaWaveform(kappa0=0.3, tau=2.0)):
+        st = sim.refinement_study(wf, ph, factors=(1.0, 1.5, 2.0, 3.0))
+        assert st["dU_mean"][2] < st["dU_mean"][0] and st["dOmega_mean"][2] < st["dOmega_mean"][0]
+        assert st["dU_max"][2] < st["dU_max"][0] and st["dOmega_max"][2] < st["dOmega_max"][0]
+        assert np.all(st["dU_mean"][:3] < 0.01) and np.all(st["dOmega_mean"][:3] < 0.005)
 
 
 def test_user_waveform_example_runs(capsys):
