@@ -12,7 +12,6 @@ only the blocks involving the flagellum are rebuilt at each phase.
 """
 from __future__ import annotations
 
-import contextlib
 from dataclasses import dataclass
 
 import numpy as np
