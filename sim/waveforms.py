@@ -257,6 +257,7 @@ class KappaWaveform:
 
     Notes
     -----
+    Parameters are fixed at construction (the phase samples are cached per set of ``s``).
     This is a small-amplitude beat (tangent angle up to ~18°) that swims about ten times slower
     than the xyz-model.
     """
