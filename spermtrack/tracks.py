@@ -33,6 +33,11 @@ class Tracks:
         Sidecar metadata (fps, beat_frequency_hz, flagellum_length_um, units, ...).
     problems : list of Problem
         What the importer could not use or had to repair (never silently dropped).
+    centreline : pandas.DataFrame, optional
+        Flagellum centreline the track was derived from (SpermQ-MF imports), long form with
+        columns ``track_id, t, s, x, y, z`` (``s``: arclength from the head end, um; positions
+        in the table's length unit). ``None`` for head-only data. Written next to the table as
+        ``<file>.centreline.parquet`` (named in the sidecar's ``centreline_file``).
 
     Notes
     -----
@@ -44,6 +49,7 @@ class Tracks:
     data: pd.DataFrame
     meta: dict = field(default_factory=dict)
     problems: list[Problem] = field(default_factory=list)
+    centreline: pd.DataFrame | None = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
         df = self.data
@@ -95,7 +101,11 @@ class Tracks:
 
     def subset(self, track_ids) -> "Tracks":
         ids = {str(t) for t in track_ids}
-        return Tracks(self.data[self.data["track_id"].isin(ids)], self.meta, [p for p in self.problems if p.track_id in ids or p.track_id is None])
+        cl = self.centreline
+        if cl is not None:
+            cl = cl[cl["track_id"].astype(str).isin(ids)]
+        return Tracks(self.data[self.data["track_id"].isin(ids)], self.meta,
+                      [p for p in self.problems if p.track_id in ids or p.track_id is None], cl)
 
     @property
     def is_3d(self) -> bool:
@@ -120,7 +130,8 @@ class Tracks:
     def copy(self) -> "Tracks":
         import copy
 
-        return Tracks(self.data.copy(), copy.deepcopy(self.meta), list(self.problems))
+        cl = None if self.centreline is None else self.centreline.copy()
+        return Tracks(self.data.copy(), copy.deepcopy(self.meta), list(self.problems), cl)
 
     def __repr__(self) -> str:
         return (f"Tracks({len(self)} tracks, {len(self.data)} rows, orientation={self.orientation_kind}, "

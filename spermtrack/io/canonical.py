@@ -1,4 +1,10 @@
-"""Canonical CSV / Parquet track tables with their JSON sidecar."""
+"""Canonical CSV / Parquet track tables with their JSON sidecar (and optional centreline table).
+
+Files: ``tracks.csv`` (or ``.parquet``) with the columns of ``data_schema/tracks.schema.json``,
+``tracks.csv.meta.json`` (``data_schema/meta.schema.json``) and, for tracks derived from a
+flagellum centreline (SpermQ-MF), ``tracks.csv.centreline.parquet`` named in the sidecar's
+``centreline_file``.
+"""
 from __future__ import annotations
 
 import json
@@ -7,8 +13,11 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from ..problems import Problem
 from ..schema import track_columns, track_fields, validate_meta
 from ..tracks import Tracks
+
+CENTRELINE_COLUMNS = ["track_id", "t", "s", "x", "y", "z"]
 
 
 def canonical_dtypes() -> dict:
@@ -22,28 +31,79 @@ def sidecar_path(path: str | Path) -> Path:
     return path.with_name(path.name + ".meta.json")
 
 
-def read_sidecar(path: str | Path) -> dict:
+def centreline_path(path: str | Path) -> Path:
+    """``tracks.csv`` -> ``tracks.csv.centreline.parquet``."""
+    path = Path(path)
+    return path.with_name(path.name + ".centreline.parquet")
+
+
+def read_sidecar(path: str | Path, problems: list[Problem] | None = None) -> dict:
+    """The sidecar of ``path`` (``{}`` when there is none).
+
+    Schema violations are appended to ``problems`` (kind ``sidecar_schema``) when a list is
+    given, else raised as ``ValueError``; a sidecar that is not JSON always raises.
+    """
     side = sidecar_path(path)
     if not side.exists():
         return {}
-    with open(side, encoding="utf-8") as fh:
-        meta = json.load(fh)
+    try:
+        with open(side, encoding="utf-8") as fh:
+            meta = json.load(fh)
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"{side}: not valid JSON ({exc})") from None
     errors = validate_meta(meta)
-    if errors:
+    if errors and problems is None:
         raise ValueError(f"{side}: sidecar does not follow data_schema/meta.schema.json: " + "; ".join(errors))
+    for e in errors:
+        problems.append(Problem("sidecar_schema", f"sidecar does not follow meta.schema.json: {e}", file=str(side)))
     return meta
 
 
-def read_canonical(path: str | Path) -> Tracks:
-    """Read a canonical ``.csv`` or ``.parquet`` track table and its sidecar (no repair)."""
-    path = Path(path)
+def read_canonical_frame(path: Path, **read_csv_kw) -> pd.DataFrame:
+    """Raw canonical table: canonical columns read as strings are coerced later (reported)."""
     if path.suffix.lower() in (".parquet", ".pq"):
-        df = pd.read_parquet(path)
-    else:
-        df = pd.read_csv(path, dtype=canonical_dtypes())
-    meta = read_sidecar(path)
+        return pd.read_parquet(path)
+    # read numbers as float where possible; a bad cell makes the column object -> coerced + reported
+    try:
+        return pd.read_csv(path, dtype=canonical_dtypes(), **read_csv_kw)
+    except ValueError:
+        return pd.read_csv(path, dtype={"track_id": str}, **read_csv_kw)
+
+
+def read_canonical(path: str | Path, *, head_axis_forward: bool = False) -> Tracks:
+    """Read a canonical ``.csv`` or ``.parquet`` track table with its sidecar.
+
+    Cells that are empty or not numbers, rows without a required value and non-unit or
+    sign-flipped quaternions are repaired or removed *and reported* in ``Tracks.problems``;
+    a clean file is read back bit for bit.
+
+    Parameters
+    ----------
+    path : str or Path
+        ``.csv`` or ``.parquet`` file.
+    head_axis_forward : bool
+        The file's head axis points forward: flip it (recorded in the sidecar).
+    """
+    from .finalize import finalize_tracks
+
+    path = Path(path)
+    problems: list[Problem] = []
+    df = read_canonical_frame(path)
+    meta = read_sidecar(path, problems)
     meta.setdefault("source_file", str(path))
-    return Tracks(df, meta)
+    canon = set(track_columns())
+    extra = [c for c in df.columns if c not in canon]
+    tracks = finalize_tracks(df, meta, problems, file=str(path), source_format="canonical",
+                             canonical_units=True, head_axis_forward=head_axis_forward, keep_columns=extra)
+    cl = meta.get("centreline_file")
+    if cl:
+        cl_path = path.with_name(cl)
+        if cl_path.exists():
+            tracks.centreline = pd.read_parquet(cl_path)
+        else:
+            tracks.problems.append(Problem("missing_centreline", f"sidecar names centreline file {cl!r}, "
+                                           "which does not exist", severity="warning", file=str(path)))
+    return tracks
 
 
 def _json_default(o):
@@ -51,6 +111,8 @@ def _json_default(o):
         return int(o)
     if isinstance(o, (np.floating,)):
         return float(o)
+    if isinstance(o, np.bool_):
+        return bool(o)
     if isinstance(o, np.ndarray):
         return o.tolist()
     raise TypeError(f"not JSON serialisable: {type(o)}")
@@ -60,7 +122,9 @@ def write_tracks(tracks: Tracks, path: str | Path) -> Path:
     """Write the canonical table (``.csv`` or ``.parquet`` by suffix) and ``<path>.meta.json``.
 
     Columns are written in schema order; non-canonical columns are kept after them.
-    Floats are written with full precision (round trip without loss).
+    Floats are written with full precision (CSV round trip without loss). When the tracks
+    carry a centreline (``tracks.centreline``), it goes to ``<path>.centreline.parquet`` and
+    the sidecar's ``centreline_file`` names it.
     """
     path = Path(path)
     canon = [c for c in track_columns() if c in tracks.data.columns]
@@ -70,6 +134,14 @@ def write_tracks(tracks: Tracks, path: str | Path) -> Path:
         df.to_parquet(path, index=False)
     else:
         df.to_csv(path, index=False, float_format="%.17g")
+    meta = dict(tracks.meta)
+    centreline = getattr(tracks, "centreline", None)
+    if centreline is not None:
+        cl = centreline_path(path)
+        centreline.to_parquet(cl, index=False)
+        meta["centreline_file"] = cl.name
+    else:
+        meta.pop("centreline_file", None)
     with open(sidecar_path(path), "w", encoding="utf-8") as fh:
-        json.dump(tracks.meta, fh, indent=2, default=_json_default)
+        json.dump(meta, fh, indent=2, default=_json_default)
     return path

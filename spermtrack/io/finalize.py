@@ -1,0 +1,168 @@
+"""The last step of every importer: raw columns -> canonical :class:`~spermtrack.Tracks`.
+
+An importer builds a DataFrame with canonical column names (``track_id``, ``t`` or
+``frame``, ``x y [z]``, optional orientation) in the *source* units, plus a ``_row`` column
+holding each row's 0-based data-row number in the source file. :func:`finalize_tracks` then
+
+1. converts lengths to um and time to s (``length_unit``, ``pixel_size_um``, ``time_unit``,
+   ``fps``; time from ``frame / fps`` when there is no time column);
+2. turns non-numeric cells into NaN and reports them;
+3. removes rows that lack a required value (track, time, x, y) and reports them per track;
+4. repairs orientation (:mod:`spermtrack.io.repair`) and, with ``head_axis_forward``, flips it;
+5. sorts by track and time (reported as info when the source was not sorted).
+
+Nothing is dropped silently: every removed or changed row is in ``Tracks.problems``.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from ..orientation import E1_COLUMNS, E3_COLUMNS, QUAT_COLUMNS
+from ..problems import Problem
+from ..schema import required_columns, track_columns
+from ..tracks import Tracks
+from .repair import flip_head_axis, repair_directors, repair_quaternions
+from .units import length_factor, normalise_unit, time_factor
+
+NUMERIC = [c for c in track_columns() if c != "track_id"]
+
+
+def rows_of(df: pd.DataFrame, mask) -> np.ndarray:
+    """Source row numbers of the rows selected by ``mask``."""
+    mask = np.asarray(mask, bool)
+    return df["_row"].to_numpy()[mask] if "_row" in df.columns else np.flatnonzero(mask)
+
+
+def report_rows(problems: list[Problem], df: pd.DataFrame, mask, kind: str, message: str, *,
+                severity: str = "error", file: str | None = None, column: str | None = None) -> None:
+    """Append one Problem per track for the rows selected by ``mask``."""
+    mask = np.asarray(mask, bool)
+    if not mask.any():
+        return
+    tids = df["track_id"].astype(str).to_numpy() if "track_id" in df.columns else np.full(len(df), None)
+    for tid in pd.unique(tids[mask]):
+        m = mask & (tids == tid)
+        problems.append(Problem.for_rows(kind, message, rows_of(df, m), severity=severity, file=file,
+                                         track_id=None if tid in (None, "nan") else str(tid), column=column))
+
+
+def finalize_tracks(df: pd.DataFrame, meta: dict, problems: list[Problem] | None = None, *,
+                    file: str | None = None, source_format: str,
+                    length_unit: str | None = "um", pixel_size_um: float | None = None,
+                    time_unit: str | None = "s", fps: float | None = None,
+                    head_axis_forward: bool = False, e2: np.ndarray | None = None,
+                    keep_columns: list[str] | None = None, canonical_units: bool = False) -> Tracks:
+    """Convert an importer's raw table (source units) into canonical :class:`Tracks`.
+
+    Parameters
+    ----------
+    df : DataFrame
+        Canonical column names in source units, optional ``frame`` and ``_row``.
+    meta : dict
+        Sidecar metadata gathered by the importer (kept; units and provenance added).
+    length_unit : str
+        Unit of ``x y z`` in the source (``um``, ``nm``, ``mm``, ``px`` ...).
+    pixel_size_um : float, optional
+        um per pixel, needed when ``length_unit`` is ``px``.
+    time_unit : str
+        Unit of ``t`` (``s``, ``ms``, ``frame``).
+    fps : float, optional
+        Frames per second; needed for ``frame`` times; stored in the sidecar.
+    head_axis_forward : bool
+        The source's head axis points forward (towards the head tip): flip to the spermtrack
+        convention and record ``head_axis_convention = "forward_flipped"``.
+    e2 : array (n, 3), optional
+        A third director given by the source (checked for right-handedness, then discarded).
+    keep_columns : list of str, optional
+        Extra source columns to keep after the canonical ones.
+    canonical_units : bool
+        The table is already canonical (um/s, or L/beat for simulations, as ``meta["units"]``
+        says): no conversion, the sidecar's units are kept.
+    """
+    problems = list(problems or [])
+    where = f"{file}: " if file else ""
+    df = df.copy()
+    if "_row" not in df.columns:
+        df["_row"] = np.arange(len(df))
+    if "track_id" not in df.columns:
+        raise ValueError(f"{where}no track identifier column (map one with track_id=COLUMN)")
+    for col in ("x", "y"):
+        if col not in df.columns:
+            raise ValueError(f"{where}required column {col!r} is missing (map one with {col}=COLUMN)")
+    fps = meta.get("fps") if fps is None else fps
+    if "t" not in df.columns:
+        if "frame" not in df.columns:
+            raise ValueError(f"{where}no time column: map t=COLUMN or frame=COLUMN (with fps)")
+        if fps is None:
+            raise ValueError(f"{where}time comes from the frame column: give the frame rate (fps=..., CLI --fps)")
+        df["t"] = pd.to_numeric(df["frame"], errors="coerce")
+        time_unit = "frame"
+    # non-numeric cells -> NaN, reported (empty cells are NaN already)
+    for col in [c for c in NUMERIC if c in df.columns]:
+        raw = df[col]
+        num = pd.to_numeric(raw, errors="coerce")
+        bad = num.isna().to_numpy() & raw.notna().to_numpy() & (raw.astype(str).str.strip() != "").to_numpy()
+        report_rows(problems, df, bad, "not_a_number", f"non-numeric value in column {col!r}", file=file, column=col)
+        df[col] = num.astype("float64")
+    lf = 1.0 if canonical_units else length_factor(length_unit, pixel_size_um, where=where)
+    tf = 1.0 if canonical_units else time_factor(time_unit, fps, where=where)
+    for col in ("x", "y", "z"):
+        if col in df.columns and lf != 1.0:
+            df[col] = df[col] * lf
+    if tf != 1.0:
+        df["t"] = df["t"] * tf
+    # rows without a required value cannot be used: removed and reported
+    tid = df["track_id"]
+    no_tid = tid.isna() | (tid.astype(str).str.strip().isin(["", "nan", "None", "<NA>"]))
+    report_rows(problems, df.assign(track_id=None), no_tid.to_numpy(), "missing_track_id",
+                "row has no track identifier: not used", file=file, column="track_id")
+    df = df[~no_tid.to_numpy()].copy()
+    df["track_id"] = df["track_id"].astype(str).str.strip()
+    missing = np.zeros(len(df), bool)
+    for col in [c for c in required_columns() if c != "track_id"]:
+        m = df[col].isna().to_numpy()
+        report_rows(problems, df, m & ~missing, "missing_value", f"empty/NaN {col!r}: row not used", file=file, column=col)
+        missing |= m
+    df = df[~missing]
+    # orientation
+    df = repair_quaternions(df, problems, file)
+    if e2 is not None:
+        e2 = np.asarray(e2, float)[df["_row"].to_numpy()] if len(e2) != len(df) else e2
+    df = repair_directors(df, problems, file, e2=e2)
+    if head_axis_forward:
+        df = flip_head_axis(df)
+    # order
+    key = df[["track_id", "t"]]
+    sorted_ = key.sort_values(["track_id", "t"], kind="stable").index
+    if not (sorted_ == key.index).all():
+        problems.append(Problem("rows_reordered", "rows were not sorted by track and time; sorted on import",
+                                severity="info", file=file))
+    canon = [c for c in track_columns() if c in df.columns]
+    extra = [c for c in (keep_columns or []) if c in df.columns and c not in canon]
+    out = df[canon + extra].reset_index(drop=True)
+    for group in (QUAT_COLUMNS, E3_COLUMNS, E1_COLUMNS):
+        present = [c for c in group if c in out.columns]
+        if present and len(present) < len(group):
+            raise ValueError(f"{where}orientation columns {present} given without {sorted(set(group) - set(present))}")
+    meta = dict(meta)
+    if canonical_units:
+        meta.setdefault("source_format", source_format)
+    else:
+        meta["source_format"] = source_format
+    if file:
+        meta.setdefault("source_file", str(file))
+    if not canonical_units:
+        meta["units"] = {"length": "um", "time": "s"}
+        src_units = dict(meta.get("source_units") or {})
+        src_units.setdefault("length", normalise_unit(length_unit) or "um")
+        src_units.setdefault("time", normalise_unit(time_unit) or "s")
+        if pixel_size_um is not None:
+            src_units.setdefault("pixel_size_um", float(pixel_size_um))
+        meta["source_units"] = src_units
+    if fps is not None:
+        meta["fps"] = float(fps)
+    if any(c in out.columns for c in QUAT_COLUMNS + E3_COLUMNS):
+        meta["head_axis_convention"] = "forward_flipped" if head_axis_forward else meta.get(
+            "head_axis_convention", "towards_flagellum")
+    return Tracks(out, meta, problems)
