@@ -26,6 +26,7 @@ from .repair import flip_head_axis, repair_directors, repair_quaternions
 from .units import length_factor, normalise_unit, time_factor
 
 NUMERIC = [c for c in track_columns() if c != "track_id"]
+E2_TMP = ["_e2x", "_e2y", "_e2z"]
 
 
 def rows_of(df: pd.DataFrame, mask) -> np.ndarray:
@@ -85,6 +86,8 @@ def finalize_tracks(df: pd.DataFrame, meta: dict, problems: list[Problem] | None
     df = df.copy()
     if "_row" not in df.columns:
         df["_row"] = np.arange(len(df))
+    if e2 is not None:  # travels with its rows through removal and sorting
+        df[E2_TMP] = np.asarray(e2, float)
     if "track_id" not in df.columns:
         raise ValueError(f"{where}no track identifier column (map one with track_id=COLUMN)")
     for col in ("x", "y"):
@@ -125,19 +128,17 @@ def finalize_tracks(df: pd.DataFrame, meta: dict, problems: list[Problem] | None
         report_rows(problems, df, m & ~missing, "missing_value", f"empty/NaN {col!r}: row not used", file=file, column=col)
         missing |= m
     df = df[~missing]
-    # orientation
-    df = repair_quaternions(df, problems, file)
-    if e2 is not None:
-        e2 = np.asarray(e2, float)[df["_row"].to_numpy()] if len(e2) != len(df) else e2
-    df = repair_directors(df, problems, file, e2=e2)
-    if head_axis_forward:
-        df = flip_head_axis(df)
-    # order
-    key = df[["track_id", "t"]]
-    sorted_ = key.sort_values(["track_id", "t"], kind="stable").index
-    if not (sorted_ == key.index).all():
+    # order (before orientation: sign continuity runs in time order)
+    order = df.sort_values(["track_id", "t"], kind="stable").index
+    if not (order == df.index).all():
         problems.append(Problem("rows_reordered", "rows were not sorted by track and time; sorted on import",
                                 severity="info", file=file))
+        df = df.loc[order]
+    # orientation
+    df = repair_quaternions(df, problems, file)
+    df = repair_directors(df, problems, file, e2=df[E2_TMP].to_numpy(float, copy=True) if e2 is not None else None)
+    if head_axis_forward:
+        df = flip_head_axis(df)
     canon = [c for c in track_columns() if c in df.columns]
     extra = [c for c in (keep_columns or []) if c in df.columns and c not in canon]
     out = df[canon + extra].reset_index(drop=True)

@@ -157,7 +157,8 @@ def head_frame_from_centreline(arc: np.ndarray, c: np.ndarray, fps: float, *, be
     rel = c - head[:, None, :]
     along = np.einsum("fpk,fk->fp", rel, e3)
     lat = rel - along[..., None] * e3[:, None, :]
-    use = valid & (s > 0)[None, :] & (s <= beat_plane_length_um + 1e-9)[None, :] & np.isfinite(e3).all(axis=1)[:, None]
+    use = (valid & (s > 0)[None, :] & (s <= beat_plane_length_um + 1e-9)[None, :]
+           & (np.isfinite(e3).all(axis=1) & np.isfinite(head).all(axis=1))[:, None])
     lat = np.where(use[..., None], lat, 0.0)
     if beat_frequency_hz is None:
         beat_frequency_hz = estimate_beat_frequency(np.where(use[..., None], lat, np.nan), fps)
@@ -243,7 +244,8 @@ def read_spermq(path: str | Path, *, fps: float | None = None, beat_frequency_hz
     t = frames / float(fps)
     for mask, kind, why in [(~np.isfinite(e3).all(axis=1) & np.isfinite(head).all(axis=1), "no_head_axis",
                              f"fewer than 3 centreline points within {proximal_length_um} um of the head: no xi3"),
-                            (np.isfinite(e3).all(axis=1) & ~np.isfinite(e1).all(axis=1), "no_beat_plane",
+                            (np.isfinite(e3).all(axis=1) & np.isfinite(head).all(axis=1) & ~np.isfinite(e1).all(axis=1),
+                             "no_beat_plane",
                              "no lateral displacement to define xi1: orientation e3 only")]:
         if mask.any():
             problems.append(Problem.for_rows(kind, why, np.flatnonzero(mask), severity="warning",

@@ -45,7 +45,7 @@ class _Collector:
         tids, rows = tids[order], rows[order]
         uniq, start = np.unique(tids, return_index=True)
         for tid, part in zip(uniq, np.split(rows, start[1:])):
-            key = (kind, None if tid is None else str(tid), column)
+            key = (kind, severity, None if tid is None else str(tid), column)
             entry = self.found.setdefault(key, {"severity": severity, "message": message, "rows": [], "n": 0, "kept": 0})
             entry["n"] += len(part)
             if entry["kept"] < MAX_ROWS_KEPT:
@@ -55,7 +55,7 @@ class _Collector:
 
     def problems(self) -> list[Problem]:
         out = []
-        for (kind, tid, column), e in self.found.items():
+        for (kind, _, tid, column), e in self.found.items():
             rows = np.concatenate(e["rows"]) if e["rows"] else np.array([], int)
             p = Problem(kind, e["message"], severity=e["severity"], file=self.file, track_id=tid,
                         rows=format_rows(rows) + (",..." if e["n"] > e["kept"] else ""), n_rows=int(e["n"]),
@@ -217,7 +217,7 @@ def _check_chunk(df: pd.DataFrame, offset: int, numeric: list[str], state: _Stat
 def _finish(state: _State, col: _Collector) -> None:
     singles = [t for t, n in state.counts.items() if n == 1]
     for tid in singles:
-        col.found[("single_sample", tid, None)] = {"severity": "warning", "message": "track has a single sample "
+        col.found[("single_sample", "warning", tid, None)] = {"severity": "warning", "message": "track has a single sample "
                                                    "(no motion can be measured)", "rows": [], "n": 1, "kept": 0}
 
 
