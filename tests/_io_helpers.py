@@ -67,7 +67,7 @@ def trackmate_xml(path: Path, df: pd.DataFrame, fps: float, spatial="micron", ti
     for i, r in enumerate(df.itertuples(index=False)):
         ids.append(sid + i)
         spots.append((frames[i], f'<Spot ID="{sid + i}" name="ID{sid + i}" QUALITY="1.0" POSITION_X="{r.x!r}" '
-                      f'POSITION_Y="{r.y!r}" POSITION_Z="{r.z!r}" POSITION_T="{tval[i]!r}" FRAME="{frames[i]}" />'))
+                      f'POSITION_Y="{r.y!r}" POSITION_Z="{r.z!r}" POSITION_T="{float(tval[i])!r}" FRAME="{frames[i]}" />'))
     for j in range(extra_lonely):
         spots.append((0, f'<Spot ID="{9000 + j}" name="lonely" QUALITY="1.0" POSITION_X="1.0" POSITION_Y="1.0" '
                       f'POSITION_Z="0.0" POSITION_T="0.0" FRAME="0" />'))

@@ -41,11 +41,12 @@ def report_rows(problems: list[Problem], df: pd.DataFrame, mask, kind: str, mess
     mask = np.asarray(mask, bool)
     if not mask.any():
         return
-    tids = df["track_id"].astype(str).to_numpy() if "track_id" in df.columns else np.full(len(df), None)
-    for tid in pd.unique(tids[mask]):
-        m = mask & (tids == tid)
-        problems.append(Problem.for_rows(kind, message, rows_of(df, m), severity=severity, file=file,
-                                         track_id=None if tid in (None, "nan") else str(tid), column=column))
+    rows = rows_of(df, mask)
+    tids = df["track_id"].to_numpy(dtype=object)[mask] if "track_id" in df.columns else np.full(mask.sum(), None)
+    keys = np.array(["" if pd.isna(v) else str(v) for v in tids], dtype=object)
+    for key in pd.unique(keys):
+        problems.append(Problem.for_rows(kind, message, rows[keys == key], severity=severity, file=file,
+                                         track_id=key or None, column=column))
 
 
 def finalize_tracks(df: pd.DataFrame, meta: dict, problems: list[Problem] | None = None, *,

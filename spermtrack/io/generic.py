@@ -203,5 +203,5 @@ def read_generic(path: str | Path, *, sep: str | None = None, decimal: str | Non
         raise ValueError(f"{path}: cannot parse as a delimited table ({exc})") from None
     for c in df.columns:  # numbers stay strings until finalize (bad cells are reported there)
         if (decimal or d) == ",":
-            df[c] = df[c].str.replace(",", ".", regex=False) if df[c].dtype == object else df[c]
+            df[c] = df[c].str.replace(",", ".", regex=False) if pd.api.types.is_string_dtype(df[c]) else df[c]
     return from_dataframe(df, file=str(path), **options)

@@ -28,19 +28,11 @@ def _has(df: pd.DataFrame, cols: list[str]) -> bool:
     return all(c in df.columns for c in cols)
 
 
-def _rows(df: pd.DataFrame, mask: np.ndarray) -> np.ndarray:
-    return df["_row"].to_numpy()[mask] if "_row" in df.columns else np.flatnonzero(mask)
-
-
 def _report(problems, df, mask, kind, message, severity, file, column):
     """One Problem per track for the rows in ``mask``."""
-    if not mask.any():
-        return
-    tids = df["track_id"].to_numpy()
-    for tid in pd.unique(tids[mask]):
-        m = mask & (tids == tid)
-        problems.append(Problem.for_rows(kind, message, _rows(df, m), severity=severity, file=file,
-                                         track_id=str(tid), column=column))
+    from .finalize import report_rows
+
+    report_rows(problems, df, mask, kind, message, severity=severity, file=file, column=column)
 
 
 def polar_rotation(mat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
