@@ -88,8 +88,8 @@ def read_mat(path: str | Path, *, map: dict | None = None, fps: float | None = N
                          "save(FILE, '-v7') or export the variables to CSV")
     try:
         mat = loadmat(path, squeeze_me=False)
-    except (ValueError, NotImplementedError, OSError) as exc:
-        raise ValueError(f"{where}cannot read MATLAB file ({exc})") from None
+    except Exception as exc:  # scipy raises many kinds on corrupt files; all mean "unreadable"
+        raise ValueError(f"{where}cannot read MATLAB file ({type(exc).__name__}: {exc})") from None
     variables = {k: v for k, v in mat.items() if not k.startswith("__")}
     lower = {k.lower(): k for k in variables}
     mapping = {"e3": "tangent", "e1": "normal", "e2": "binormal"}
@@ -102,7 +102,10 @@ def read_mat(path: str | Path, *, map: dict | None = None, fps: float | None = N
                                  f"{sorted(variables)}")
             found[role] = roles[role]
         else:
-            hit = next((lower[n] for n in names if n in lower), None)
+            # exact names first (MATLAB is case-sensitive: T may be a tangent, t a time)
+            hit = next((n for n in names if n in variables and n not in found.values()), None) or \
+                next((lower[n] for n in names if n in lower and lower[n] not in found.values()
+                      and lower[n] not in roles.values()), None)
             if hit is not None and hit not in found.values():
                 found[role] = hit
     if "position" in found and "x" not in roles:

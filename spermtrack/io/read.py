@@ -56,7 +56,7 @@ def detect_format(path: str | Path) -> str:
     if looks_like_trackmate_csv(first):
         return "trackmate-csv"
     names = set(_header_names(first))
-    if set(required_columns()) <= names:
+    if {"track_id", "t"} <= names or set(required_columns()) <= names:
         return "canonical"
     if {"x", "y", "frame", "particle"} <= names:
         return "trackpy"

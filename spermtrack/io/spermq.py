@@ -239,7 +239,9 @@ def read_spermq(path: str | Path, *, fps: float | None = None, beat_frequency_hz
     if smooth_frames:
         ok = np.isfinite(head).all(axis=1)
         if ok.sum() > smooth_frames:
-            head[ok] = savgol_filter(head[ok], smooth_frames | 1, 2, axis=0)
+            # missing frames are bridged linearly for the filter (uniform spacing), then left missing
+            filled = np.column_stack([np.interp(frames, frames[ok], head[ok, k]) for k in range(3)])
+            head = np.where(ok[:, None], savgol_filter(filled, smooth_frames | 1, 2, axis=0), np.nan)
     name = track_id or _SUFFIX.sub("", files["X"].name)
     t = frames / float(fps)
     for mask, kind, why in [(~np.isfinite(e3).all(axis=1) & np.isfinite(head).all(axis=1), "no_head_axis",

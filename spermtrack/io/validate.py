@@ -69,6 +69,7 @@ class _State:
     """What one chunk passes to the next: last sample per track, row counts, step estimates."""
 
     last_t: dict = field(default_factory=dict)
+    last_row: dict = field(default_factory=dict)
     last_q: dict = field(default_factory=dict)
     counts: dict = field(default_factory=dict)
     step: dict = field(default_factory=dict)
@@ -210,6 +211,7 @@ def _check_chunk(df: pd.DataFrame, offset: int, numeric: list[str], state: _Stat
     last = np.flatnonzero(np.append(first[1:], True))
     for i in last:
         state.last_t[uniq[codes_s[i]]] = t_s[i]
+        state.last_row[uniq[codes_s[i]]] = r_s[i]
         if q is not None:
             state.last_q[uniq[codes_s[i]]] = q_s[i]
 
@@ -217,8 +219,10 @@ def _check_chunk(df: pd.DataFrame, offset: int, numeric: list[str], state: _Stat
 def _finish(state: _State, col: _Collector) -> None:
     singles = [t for t, n in state.counts.items() if n == 1]
     for tid in singles:
-        col.found[("single_sample", "warning", tid, None)] = {"severity": "warning", "message": "track has a single sample "
-                                                   "(no motion can be measured)", "rows": [], "n": 1, "kept": 0}
+        row = state.last_row.get(tid)
+        col.found[("single_sample", "warning", tid, None)] = {
+            "severity": "warning", "message": "track has a single sample (no motion can be measured)",
+            "rows": [np.array([row])] if row is not None else [], "n": 1, "kept": 1}
 
 
 def validate_table(df: pd.DataFrame, meta: dict | None = None, *, file: str | None = None,
