@@ -31,7 +31,7 @@ def validate(
     output: Path = typer.Option(None, "-o", "--output", help="Write the report to .csv/.parquet/.json."),
     fail_on: FailOn = typer.Option(FailOn.warning, "--fail-on",
                                    help="Exit 1 on problems of this severity or worse (info notes never fail)."),
-    chunksize: int = typer.Option(200_000, "--chunksize", help="Rows per chunk when streaming canonical files."),
+    chunksize: int = typer.Option(100_000, "--chunksize", help="Rows per chunk when streaming canonical files."),
 ) -> None:
     """Check a track file: schema (columns, types, groups, sidecar) and data (empty cells, time order,
     duplicates, gaps, single samples, quaternion norms, directors, units).

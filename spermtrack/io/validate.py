@@ -146,21 +146,27 @@ def _check_chunk(df: pd.DataFrame, offset: int, numeric: list[str], state: _Stat
         ok = ~nan.any(axis=1)
         dev = np.abs(np.linalg.norm(np.where(ok[:, None], m, 0), axis=1) - 1)
         kind = "quaternion_norm" if group == "quaternion" else "director_norm"
-        err = ok & (dev > tol["quaternion_norm_error"])
-        warn = ok & ~err & (dev > tol["quaternion_norm_warn"])
-        col.add(kind, "error", f"{group} norm differs from 1 by more than {tol['quaternion_norm_error']}",
+        # full director frames (e1 and e3) follow the repair tolerance, as the importer does
+        full_frame = group != "quaternion" and all(c in vals for c in ("e1x", "e1y", "e1z"))
+        e_tol = tol["director_orthonormal_repair"] if full_frame else tol["quaternion_norm_error"]
+        w_tol = 1e-6 if full_frame else tol["quaternion_norm_warn"]
+        err = ok & (dev > e_tol)
+        warn = ok & ~err & (dev > w_tol)
+        col.add(kind, "error", f"{group} norm differs from 1 by more than {e_tol}: orientation unusable",
                 tids[err], rows[err], cols[0])
-        col.add(kind, "warning", f"{group} norm differs from 1 by more than {tol['quaternion_norm_warn']}",
+        col.add(kind, "warning", f"{group} norm differs from 1 by more than {w_tol} (normalised on import)",
                 tids[warn], rows[warn], cols[0])
     if all(c in vals for c in ("e1x", "e1y", "e1z", "e3x", "e3y", "e3z")):
         e1 = np.column_stack([vals[c] for c in ("e1x", "e1y", "e1z")])
         e3 = np.column_stack([vals[c] for c in ("e3x", "e3y", "e3z")])
         dot = np.abs(np.einsum("ij,ij->i", e1, e3))
         with np.errstate(invalid="ignore"):
-            err = dot > tol["director_orthonormal_error"]
-            warn = ~err & (dot > tol["director_orthonormal_repair"])
-        col.add("director_orthonormality", "error", f"|e1 . e3| > {tol['director_orthonormal_error']}", tids[err], rows[err], "e1x")
-        col.add("director_orthonormality", "warning", f"|e1 . e3| > {tol['director_orthonormal_repair']}", tids[warn], rows[warn], "e1x")
+            err = dot > tol["director_orthonormal_repair"]
+            warn = ~err & (dot > 1e-6)
+        col.add("director_orthonormality", "error", f"|e1 . e3| > {tol['director_orthonormal_repair']}: orientation "
+                "unusable", tids[err], rows[err], "e1x")
+        col.add("director_orthonormality", "warning", "e1 and e3 not orthogonal (|e1 . e3| > 1e-6; repaired on import)",
+                tids[warn], rows[warn], "e1x")
     # ---- per-track sequence checks (carry the previous chunk's last sample) ----
     has_t = "t" in vals
     keep = ~no_tid & (np.isfinite(vals["t"]) if has_t else True)
@@ -251,7 +257,7 @@ def _iter_chunks(path: Path, chunksize: int):
                            engine="c", low_memory=False)
 
 
-def validate_file(path: str | Path, *, chunksize: int = 200_000, gap_factor: float = 1.5) -> list[Problem]:
+def validate_file(path: str | Path, *, chunksize: int = 100_000, gap_factor: float = 1.5) -> list[Problem]:
     """Validate a canonical CSV/Parquet file chunk by chunk (memory bounded by ``chunksize`` rows)."""
     from .canonical import read_sidecar
 
@@ -277,7 +283,7 @@ def validate_file(path: str | Path, *, chunksize: int = 200_000, gap_factor: flo
     return problems + col.problems()
 
 
-def validate(tracks_or_path: Tracks | str | Path, *, format: str = "auto", chunksize: int = 200_000,
+def validate(tracks_or_path: Tracks | str | Path, *, format: str = "auto", chunksize: int = 100_000,
              gap_factor: float = 1.5, **options) -> list[Problem]:
     """Every schema and data problem of a track table or file.
 
