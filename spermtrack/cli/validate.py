@@ -53,6 +53,9 @@ def validate(
                       highlight=False)
     fmt = OutputFormat.json if as_json else out_format
     if problems or fmt != OutputFormat.table or output is not None:
-        emit(problems_frame(problems), fmt, output, title=f"problems in {file}")
+        frame = problems_frame(problems)
+        if fmt == OutputFormat.table and output is None:
+            frame = frame.astype(object).where(frame.notna(), "")
+        emit(frame, fmt, output, title=f"problems in {file}")
     failing = counts["error"] + (counts["warning"] if fail_on == FailOn.warning else 0)
     raise typer.Exit(EXIT_PROBLEMS if failing else EXIT_OK)
