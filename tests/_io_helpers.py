@@ -36,11 +36,7 @@ def trackmate_csv(path: Path, spots: pd.DataFrame, header_rows: int = 4, length_
                   time_unit: str = "sec") -> Path:
     """Write a TrackMate spots CSV; ``spots`` has TRACK_ID, POSITION_X/Y/Z/T, FRAME (TRACK_ID may be '')."""
     units = ["", "", "", "quality", length_unit, length_unit, length_unit, time_unit, ""]
-    rows = [TM_KEYS, TM_NAMES, TM_SHORT, units]
-    if header_rows == 2:
-        rows = [TM_KEYS, TM_NAMES]
-    elif header_rows == 1:
-        rows = [TM_KEYS]
+    rows = [TM_KEYS, TM_NAMES, TM_SHORT, units][:header_rows]
     lines = [",".join(r) for r in rows]
     for i, s in enumerate(spots.itertuples(index=False)):
         lines.append(",".join([f"ID{i}", str(i), str(s.TRACK_ID), "1.0", repr(s.POSITION_X), repr(s.POSITION_Y),

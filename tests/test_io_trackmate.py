@@ -14,7 +14,7 @@ def _truth():
     return pd.concat([helix_frame(25, FPS, "a"), helix_frame(18, FPS, "b", offset=(40, 5, 0))], ignore_index=True)
 
 
-@pytest.mark.parametrize("header_rows", [1, 2, 4])
+@pytest.mark.parametrize("header_rows", [1, 2, 3, 4])
 def test_spots_csv_header_rows(tmp_path, header_rows):
     truth = _truth()
     spots = trackmate_spots(truth, FPS)

@@ -70,7 +70,7 @@ def read_canonical_frame(path: Path, **read_csv_kw) -> pd.DataFrame:
         return pd.read_csv(path, dtype={"track_id": str}, **read_csv_kw)
 
 
-def read_canonical(path: str | Path, *, head_axis_forward: bool = False) -> Tracks:
+def read_canonical(path: str | Path, *, head_axis_forward: bool = False, fps: float | None = None) -> Tracks:
     """Read a canonical ``.csv`` or ``.parquet`` track table with its sidecar.
 
     Cells that are empty or not numbers, rows without a required value and non-unit or
@@ -83,6 +83,8 @@ def read_canonical(path: str | Path, *, head_axis_forward: bool = False) -> Trac
         ``.csv`` or ``.parquet`` file.
     head_axis_forward : bool
         The file's head axis points forward: flip it (recorded in the sidecar).
+    fps : float, optional
+        Frame rate to record in the sidecar (overrides the sidecar's value).
     """
     from .finalize import finalize_tracks
 
@@ -91,6 +93,8 @@ def read_canonical(path: str | Path, *, head_axis_forward: bool = False) -> Trac
     df = read_canonical_frame(path)
     meta = read_sidecar(path, problems)
     meta.setdefault("source_file", str(path))
+    if fps is not None:
+        meta["fps"] = float(fps)
     canon = set(track_columns())
     extra = [c for c in df.columns if c not in canon]
     tracks = finalize_tracks(df, meta, problems, file=str(path), source_format="canonical",

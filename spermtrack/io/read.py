@@ -93,10 +93,13 @@ def read_tracks(path: str | Path, format: str = "auto", **options) -> Tracks:
     if fmt == "canonical":
         from .canonical import read_canonical
 
-        extra = set(options) - {"head_axis_forward"}
-        if extra and format == "auto":
-            # options such as map= make no sense for a canonical table: treat it as generic
-            return read_generic(path, **options)
+        extra = set(options) - {"head_axis_forward", "fps"}
+        if extra:
+            if format == "auto":
+                # map=, units= ... make no sense for a canonical table: read it as a generic one
+                return read_generic(path, **options)
+            raise ValueError(f"{path}: option(s) {sorted(extra)} not accepted by the canonical reader "
+                             "(use format='generic' to remap or convert units)")
         return read_canonical(path, **options)
     readers = {"generic": read_generic, "trackmate-csv": read_trackmate_csv, "trackmate-xml": read_trackmate_xml,
                "trackpy": read_trackpy, "mat": read_mat, "spermq-mf": read_spermq}

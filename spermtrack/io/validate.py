@@ -314,4 +314,4 @@ def validate(tracks_or_path: Tracks | str | Path, *, format: str = "auto", chunk
     fmt = detect_format(path) if format == "auto" else format
     if fmt == "canonical" and not options:
         return validate_file(path, chunksize=chunksize, gap_factor=gap_factor)
-    return validate(read_tracks(path, format=fmt, **options), gap_factor=gap_factor)
+    return validate(read_tracks(path, format=format, **options), gap_factor=gap_factor)
