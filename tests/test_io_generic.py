@@ -106,3 +106,13 @@ def test_from_dataframe_single_track_is_noted():
     tr = from_dataframe(df.drop(columns="track_id"), track_id="solo")
     assert tr.track_ids == ["solo"] and [p.kind for p in tr.problems] == ["single_track"]
     assert tr.orientation_kind == "quaternion"
+
+
+def test_header_unit_conflicting_with_given_units_is_reported(tmp_path):
+    df = _lab_table(5)
+    pd.DataFrame({"track": df.track_id, "t": df.t, "x [mm]": df.x, "y [mm]": df.y}).to_csv(tmp_path / "c.csv", index=False)
+    tr = read_tracks(tmp_path / "c.csv", units="um")
+    conflicts = [p for p in tr.problems if p.kind == "unit_conflict"]
+    assert {p.column for p in conflicts} == {"x", "y"}
+    np.testing.assert_allclose(tr.data["x"], df["x"])           # the given unit wins
+    assert read_tracks(tmp_path / "c.csv").data["x"].iloc[0] == pytest.approx(df["x"].iloc[0] * 1e3)

@@ -94,6 +94,10 @@ def finalize_tracks(df: pd.DataFrame, meta: dict, problems: list[Problem] | None
     for col in ("x", "y"):
         if col not in df.columns:
             raise ValueError(f"{where}required column {col!r} is missing (map one with {col}=COLUMN)")
+    for group in (QUAT_COLUMNS, E3_COLUMNS, E1_COLUMNS):
+        present = [c for c in group if c in df.columns]
+        if present and len(present) < len(group):
+            raise ValueError(f"{where}orientation columns {present} given without {sorted(set(group) - set(present))}")
     fps = meta.get("fps") if fps is None else fps
     if "t" not in df.columns:
         if "frame" not in df.columns:
@@ -143,10 +147,6 @@ def finalize_tracks(df: pd.DataFrame, meta: dict, problems: list[Problem] | None
     canon = [c for c in track_columns() if c in df.columns]
     extra = [c for c in (keep_columns or []) if c in df.columns and c not in canon]
     out = df[canon + extra].reset_index(drop=True)
-    for group in (QUAT_COLUMNS, E3_COLUMNS, E1_COLUMNS):
-        present = [c for c in group if c in out.columns]
-        if present and len(present) < len(group):
-            raise ValueError(f"{where}orientation columns {present} given without {sorted(set(group) - set(present))}")
     meta = dict(meta)
     if canonical_units:
         meta.setdefault("source_format", source_format)

@@ -23,7 +23,7 @@ from ..problems import Problem
 from ..schema import track_columns
 from ..tracks import Tracks
 from .finalize import finalize_tracks
-from .units import length_factor, normalise_unit, split_header_unit
+from .units import LENGTH_UM, PIXEL_NAMES, length_factor, normalise_unit, split_header_unit
 
 #: Extra names recognised for canonical columns (lower case) when no mapping is given.
 ALIASES = {
@@ -82,6 +82,12 @@ def resolve_columns(columns: list[str], mapping: dict[str, str], where: str = ""
                 break
     units = {c: u for c, (_, u) in bare.items() if u}
     return chosen, units
+
+
+def _unit_key(unit: str) -> str | float:
+    """Comparable form of a length unit: um per unit, or "px"."""
+    u = normalise_unit(unit)
+    return "px" if u in PIXEL_NAMES else LENGTH_UM.get(u, u)
 
 
 def _sniff(text: str, suffix: str) -> tuple[str, str]:
@@ -164,13 +170,14 @@ def from_dataframe(df: pd.DataFrame, *, map: str | dict | None = None, fps: floa
                                     "converted to um", severity="warning", file=file))
         for c in pos:
             f = length_factor(head_len[c], pixel_size_um, where=where)
-            raw[c] = pd.to_numeric(raw[c], errors="coerce") * f if f != 1.0 else raw[c]
+            if f != 1.0:  # convert numbers, keep bad cells as they are so finalize reports them
+                num = pd.to_numeric(raw[c], errors="coerce")
+                raw[c] = (num * f).astype(object).where(num.notna(), raw[c])
         src_units["length"] = declared if len(set(declared.values())) > 1 else (next(iter(declared.values()), "um"))
         length_unit = "um"
     else:
         for c, u in head_len.items():
-            if u and normalise_unit(u) != normalise_unit(units) and length_factor(u, pixel_size_um or 1) != \
-                    length_factor(units, pixel_size_um or 1):
+            if u and _unit_key(u) != _unit_key(units):
                 problems.append(Problem("unit_conflict", f"header of {chosen[c]!r} says {u}, but units={units!r} "
                                         "was given: using the given unit", severity="warning", file=file, column=c))
         length_unit = units
