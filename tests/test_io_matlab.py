@@ -2,7 +2,6 @@
 import numpy as np
 import pytest
 from scipy.io import savemat
-from scipy.spatial.transform import Rotation
 
 from spermtrack.io import read_tracks
 from spermtrack.orientation import track_axes, track_rotations

@@ -24,7 +24,7 @@ import numpy as np
 import pandas as pd
 
 from ..problems import Problem, format_rows
-from ..schema import column_groups, load_schema, tolerances, track_fields
+from ..schema import column_groups, tolerances, track_fields
 from ..tracks import Tracks
 
 MAX_ROWS_KEPT = 10_000  # per (kind, track, column): beyond this only the count grows
