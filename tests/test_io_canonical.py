@@ -115,16 +115,28 @@ def _rigid(df: pd.DataFrame, rot: Rotation, shift: np.ndarray) -> pd.DataFrame:
     return out
 
 
+def _export_import(tr: Tracks, path) -> Tracks:
+    """Canonical CSV/Parquet, or a lab-style CSV in mm with its own column names."""
+    if path.suffix != ".mm":
+        return read_tracks(write_tracks(tr, path))
+    d = tr.data
+    lab = pd.DataFrame({"Cell": d.track_id, "Time": d.t, "PosX": d.x / 1e3, "PosY": d.y / 1e3, "PosZ": d.z / 1e3,
+                        **{c: d[c] for c in QUAT_COLUMNS}})
+    lab.to_csv(path.with_suffix(".csv"), index=False, float_format="%.17g")
+    return read_tracks(path.with_suffix(".csv"), units="mm",
+                       map={"track_id": "Cell", "t": "Time", "x": "PosX", "y": "PosY", "z": "PosZ"})
+
+
 @settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(rotvec=st.lists(st.floats(-3, 3), min_size=3, max_size=3),
        shift=st.lists(st.floats(-1e3, 1e3), min_size=3, max_size=3),
-       suffix=st.sampled_from([".csv", ".parquet"]))
+       suffix=st.sampled_from([".csv", ".parquet", ".mm"]))
 def test_rigid_motion_commutes_with_import_export(tmp_path, rotvec, shift, suffix):
-    """write(move(T)) then read == move(read(write(T))), positions and rotations alike."""
+    """import(export(move(T))) == move(import(export(T))), positions and rotations alike."""
     rot, shift = Rotation.from_rotvec(rotvec), np.asarray(shift)
     tr = helix_tracks(1, n=30)
-    a = read_tracks(write_tracks(Tracks(_rigid(tr.data, rot, shift), tr.meta), tmp_path / f"moved{suffix}"))
-    b0 = read_tracks(write_tracks(tr, tmp_path / f"plain{suffix}"))
+    a = _export_import(Tracks(_rigid(tr.data, rot, shift), tr.meta), tmp_path / f"moved{suffix}")
+    b0 = _export_import(tr, tmp_path / f"plain{suffix}")
     b = Tracks(_rigid(b0.data, rot, shift), b0.meta)
     np.testing.assert_allclose(a.data[["x", "y", "z"]], b.data[["x", "y", "z"]], atol=1e-9)
     ra, rb = track_rotations(a.data), track_rotations(b.data)
