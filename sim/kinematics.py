@@ -1,0 +1,274 @@
+"""Long-time kinematics from one beat (SPEC s3.4).
+
+The body-frame velocities ``U_b(t)``, ``Omega_b(t)`` of a swimmer with a 2*pi-periodic beat are
+themselves 2*pi-periodic, so the rigid motion ``g(t) = (R(t), x(t))`` (body -> lab, from the
+identity at ``t = 0``) obeys ``g(t + 2*pi*n) = G**n g(t)`` with ``G = g(2*pi)``. One beat of
+integration plus powers of the screw motion ``G`` gives a trajectory of any length.
+
+Pieces (all dimensionless: flagellum length 1, beat phase t in radians):
+
+* :class:`PeriodicVelocities` -- trigonometric (spectral) interpolation of ``M`` equispaced
+  samples of ``U_b``, ``Omega_b``;
+* :func:`integrate_motion` -- ``dx/dt = R U_b``, ``dR/dt = R [Omega_b]x`` with scipy's DOP853
+  (8th order, dense 7th-order output) at tight tolerance. The state is ``(x, R)`` with ``R`` as
+  its 9 matrix entries; it leaves SO(3) only by the integration error (~1e-12), and every output
+  is projected back onto SO(3) by :meth:`scipy.spatial.transform.Rotation.from_matrix` (nearest
+  rotation). A Lie-group integrator would preserve SO(3) exactly, but at tolerance 1e-12 the
+  projection error is below everything else, and DOP853 gives error control and dense output
+  for free;
+* :class:`Screw` -- the screw (Chasles) decomposition of ``G``: axis direction, a point on the
+  axis, advance per beat, and the roll per beat **followed continuously through the beat**
+  (:func:`continuous_roll`), which may exceed 180 degrees, unlike the angle read off ``G``.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+from scipy.integrate import solve_ivp
+from scipy.spatial.transform import Rotation
+
+TWO_PI = 2.0 * np.pi
+
+#: Tolerances of the one-beat integration (relative, absolute).
+RTOL, ATOL = 1e-12, 1e-14
+
+#: Below this roll per beat (rad) the swimmer is treated as not rotating (SPEC s3.4).
+NO_ROTATION_RAD = 1e-9
+
+VelocityFunction = Callable[[float], tuple[np.ndarray, np.ndarray]]
+
+
+# ---------------------------------------------------------------------------------------------
+# spectral interpolation
+# ---------------------------------------------------------------------------------------------
+class PeriodicVelocities:
+    """Trigonometric interpolant of body-frame velocities sampled at ``M`` equispaced phases.
+
+    Parameters
+    ----------
+    U, Omega : array_like, shape (M, 3)
+        Body-frame translational [L / rad of phase] and angular [1 / rad of phase] velocities
+        at the phases ``t_j = 2*pi*j/M``, ``j = 0..M-1``.
+
+    Notes
+    -----
+    The interpolant is the unique trigonometric polynomial of degree ``M // 2`` through the
+    samples (the Nyquist term of even ``M`` as a cosine), evaluated exactly from the FFT
+    coefficients. For the analytic velocities of a smooth beat it converges geometrically
+    in ``M``.
+    """
+
+    def __init__(self, U: np.ndarray, Omega: np.ndarray) -> None:
+        samples = np.hstack([np.asarray(U, float), np.asarray(Omega, float)])
+        if samples.ndim != 2 or samples.shape[1] != 6 or samples.shape[0] < 3:
+            raise ValueError(f"need U and Omega of shape (M, 3) with M >= 3, got {np.shape(U)}, {np.shape(Omega)}")
+        self.n_phases = M = samples.shape[0]
+        c = np.fft.rfft(samples, axis=0) / M
+        c[1:] *= 2.0
+        if M % 2 == 0:  # Nyquist term: cos(M/2 t) with its real coefficient once
+            c[-1] = c[-1].real / 2.0
+        self._coef = c
+        self._k = np.arange(c.shape[0])
+        self.samples = samples
+
+    @property
+    def mean(self) -> tuple[np.ndarray, np.ndarray]:
+        """Beat-averaged ``(U_b, Omega_b)`` (the zeroth Fourier mode, exact)."""
+        m = self._coef[0].real
+        return m[:3].copy(), m[3:].copy()
+
+    def __call__(self, t) -> tuple[np.ndarray, np.ndarray]:
+        """Velocities at phase(s) ``t`` [rad]: ``(U, Omega)``, each (3,) or (n, 3)."""
+        t_arr = np.asarray(t, float)
+        e = np.exp(1j * np.multiply.outer(np.atleast_1d(t_arr), self._k))
+        v = (e @ self._coef).real
+        if t_arr.ndim == 0:
+            v = v[0]
+        return v[..., :3], v[..., 3:]
+
+
+# ---------------------------------------------------------------------------------------------
+# integration
+# ---------------------------------------------------------------------------------------------
+def _rhs(velocity: VelocityFunction):
+    def f(t, y):
+        U, Om = velocity(t)
+        R = y[3:].reshape(3, 3)
+        # dR/dt = R [Omega]x : columns of R are the directors xi_i in lab coordinates
+        wx = np.array([[0.0, -Om[2], Om[1]], [Om[2], 0.0, -Om[0]], [-Om[1], Om[0], 0.0]])
+        return np.concatenate([R @ U, (R @ wx).ravel()])
+
+    return f
+
+
+@dataclass
+class Motion:
+    """Densely integrated rigid motion ``g(t)`` on ``[0, t_end]`` from the identity at t = 0."""
+
+    solution: object  # scipy OdeSolution
+    t_end: float
+    n_fun_evals: int
+
+    def __call__(self, t) -> tuple[np.ndarray, Rotation]:
+        """Positions (n, 3) [L] and orientations (Rotation of n) at phases ``t`` in [0, t_end]."""
+        t = np.atleast_1d(np.asarray(t, float))
+        if t.size and (t.min() < -1e-12 or t.max() > self.t_end * (1 + 1e-12) + 1e-12):
+            raise ValueError(f"phase outside the integrated interval [0, {self.t_end}]")
+        y = np.atleast_2d(self.solution(np.clip(t, 0.0, self.t_end)).T)
+        return y[:, :3], Rotation.from_matrix(y[:, 3:].reshape(-1, 3, 3))
+
+
+def integrate_motion(velocity: VelocityFunction, t_end: float = TWO_PI, rtol: float = RTOL,
+                     atol: float = ATOL) -> Motion:
+    """Integrate ``dx/dt = R U_b(t)``, ``dR/dt = R [Omega_b(t)]x`` from ``g(0) = identity``.
+
+    Parameters
+    ----------
+    velocity : callable
+        ``velocity(t) -> (U_b (3,), Omega_b (3,))`` at beat phase ``t`` [rad]; body frame.
+    t_end : float
+        End phase [rad] (``2*pi`` for one beat).
+    rtol, atol : float
+        DOP853 tolerances.
+
+    Returns
+    -------
+    Motion
+        Dense solution; ``motion(t) -> (x (n,3) [L], Rotation)``.
+    """
+    y0 = np.concatenate([np.zeros(3), np.eye(3).ravel()])
+    sol = solve_ivp(_rhs(velocity), (0.0, float(t_end)), y0, method="DOP853", rtol=rtol, atol=atol,
+                    dense_output=True)
+    if not sol.success:
+        raise RuntimeError(f"one-beat integration failed: {sol.message}")
+    return Motion(sol.sol, float(t_end), int(sol.nfev))
+
+
+# ---------------------------------------------------------------------------------------------
+# screw decomposition
+# ---------------------------------------------------------------------------------------------
+def twist_angle(rot: Rotation, axis: np.ndarray) -> np.ndarray:
+    """Angle [rad] of the twist of ``rot`` about the unit ``axis`` (swing-twist decomposition).
+
+    ``rot = swing * twist`` with ``twist`` a rotation about ``axis`` and ``swing`` about an axis
+    normal to it. Returned in (-2*pi, 2*pi]; equal rotations may differ by 2*pi (unwrap it).
+    """
+    q = rot.as_quat()  # scalar last (x, y, z, w)
+    return 2.0 * np.arctan2(q[..., :3] @ axis, q[..., 3])
+
+
+def continuous_roll(motion: Motion, axis: np.ndarray, n_samples: int = 4096,
+                    t_end: float = TWO_PI) -> np.ndarray:
+    """Roll about ``axis`` [rad] followed continuously through ``[0, t_end]`` (one beat).
+
+    The twist angle of ``R(t)`` about the fixed lab ``axis`` is sampled densely and unwrapped,
+    so a roll of more than 180 degrees per beat (which ``G`` alone cannot tell from its
+    complement) is followed correctly. Returns the angle at ``n_samples`` equispaced phases,
+    starting at 0.
+    """
+    t = np.linspace(0.0, t_end, n_samples)
+    phi = np.unwrap(twist_angle(motion(t)[1], axis))
+    return phi - phi[0]
+
+
+@dataclass(frozen=True)
+class Screw:
+    """Screw (Chasles) decomposition of the one-beat rigid motion ``G = g(2*pi)``.
+
+    ``G(x) = p + R_G (x - p) + advance * axis`` with ``R_G`` the rotation by ``roll`` about
+    ``axis``. When the swimmer does not rotate (``rotates`` False) ``G`` is a pure translation:
+    ``axis`` is the direction of travel and ``point`` the origin.
+
+    Attributes
+    ----------
+    axis : (3,) unit vector (lab = initial body frame)
+    point : (3,) point on the screw axis closest to the origin [L]
+    roll : float, roll about ``axis`` per beat [rad], followed continuously (any magnitude)
+    advance : float, translation along ``axis`` per beat [L]
+    rotates : bool
+    R : Rotation, the rotation part of G;  x : (3,) its translation part [L]
+    """
+
+    axis: np.ndarray
+    point: np.ndarray
+    roll: float
+    advance: float
+    rotates: bool
+    R: Rotation
+    x: np.ndarray
+
+    @classmethod
+    def from_motion(cls, motion: Motion, n_samples: int = 4096) -> "Screw":
+        """Decompose ``G = motion(2*pi)``; the roll is followed through the beat."""
+        xg, Rg = motion(TWO_PI)
+        xg, Rg = xg[0], Rg[0]
+        rotvec = Rg.as_rotvec()
+        theta = float(np.linalg.norm(rotvec))
+        if theta > 1e-7:
+            axis = rotvec / theta
+        else:  # G's angle is ~0 (mod 2*pi): the axis is the mean angular velocity direction
+            axis = _mean_rotation_axis(motion, xg)
+        roll = float(continuous_roll(motion, axis, n_samples)[-1])
+        rotates = abs(roll) > NO_ROTATION_RAD
+        if not rotates:
+            norm = np.linalg.norm(xg)
+            axis = xg / norm if norm > 0 else np.array([0.0, 0.0, 1.0])
+            return cls(axis, np.zeros(3), 0.0, float(norm), False, Rg, xg)
+        advance = float(xg @ axis)
+        perp = xg - advance * axis
+        half = 0.5 * roll
+        # point on the axis: solves (I - R_G) p = perp with p . axis = 0
+        s = np.sin(half)
+        if abs(s) < 1e-14:  # roll a multiple of 2*pi: G is a translation, the axis is undetermined
+            point = np.zeros(3)
+        else:
+            point = 0.5 * (perp + np.cos(half) / s * np.cross(axis, perp))
+        return cls(axis, point, roll, advance, True, Rg, xg)
+
+    def oriented(self, sign: float) -> "Screw":
+        """The same screw with the axis direction multiplied by ``sign`` (+1 or -1)."""
+        if sign > 0:
+            return self
+        return Screw(-self.axis, self.point, -self.roll, -self.advance, self.rotates, self.R, self.x)
+
+    def power(self, n) -> tuple[np.ndarray, Rotation]:
+        """``G**n`` for integer array ``n`` (negative allowed): translations (m,3), Rotation (m)."""
+        n = np.atleast_1d(np.asarray(n))
+        if not self.rotates:
+            return np.outer(n, self.x), Rotation.from_rotvec(np.outer(n, self.R.as_rotvec()))
+        Rn = Rotation.from_rotvec(np.outer(n * self.roll, self.axis))
+        xn = self.point - Rn.apply(self.point) + np.outer(n * self.advance, self.axis)
+        return xn, Rn
+
+
+def _mean_rotation_axis(motion: Motion, fallback: np.ndarray) -> np.ndarray:
+    """Axis of the beat-averaged rotation vector increments (used when G's angle is ~0)."""
+    t = np.linspace(0.0, TWO_PI, 1025)
+    R = motion(t)[1]
+    incr = (R[:-1].inv() * R[1:]).as_rotvec()  # body-frame increments
+    lab = R[:-1].apply(incr).sum(axis=0)
+    norm = np.linalg.norm(lab)
+    if norm > 1e-12:
+        return lab / norm
+    f = np.linalg.norm(fallback)
+    return fallback / f if f > 0 else np.array([0.0, 0.0, 1.0])
+
+
+# ---------------------------------------------------------------------------------------------
+# trajectories of any length
+# ---------------------------------------------------------------------------------------------
+def lift(motion: Motion, screw: Screw, t) -> tuple[np.ndarray, Rotation]:
+    """``g(t)`` at any phases ``t`` [rad] from one beat and powers of ``G``.
+
+    ``g(t + 2*pi*n) = G**n g(t)``: positions (n, 3) [L] and orientations (body -> lab).
+    """
+    t = np.atleast_1d(np.asarray(t, float))
+    n = np.floor(t / TWO_PI).astype(int)
+    tau = t - n * TWO_PI
+    # tau == 2*pi from rounding: keep it inside the beat
+    tau = np.clip(tau, 0.0, TWO_PI)
+    x1, R1 = motion(tau)
+    xn, Rn = screw.power(n)
+    return xn + Rn.apply(x1), Rn * R1

@@ -1,0 +1,345 @@
+"""One swimmer: waveform -> body-frame velocities -> one beat -> screw -> exact observables.
+
+``simulate(waveform)`` returns a :class:`Simulation` holding one densely integrated beat and the
+screw decomposition of its rigid motion; trajectories of any length, the lab-frame flagellum,
+canonical track tables and the exact observables of SPEC s4 all follow from it without further
+hydrodynamic cost (SPEC s3.4).
+
+Definitions of the exact observables (dimensionless: lengths in flagellum lengths L, periods in
+beats; ``g(t)`` starts from the identity, so lab = initial body frame):
+
+* precession axis n = screw axis direction of G, oriented so that psi3 < 90 deg (if psi3 = 90,
+  as for planar beats, so that psi2 < 90, then psi1 < 90); when the cell
+  does not rotate (``rotates`` False) n is the direction of travel;
+* psi_i = (1/2pi) int_0^2pi angle(xi_i(t), n) dt -- exact, since the angle is 2pi-periodic;
+* roll_per_beat_deg = rotation about n per beat, followed continuously through the beat
+  (right-handed about n; may exceed 180 deg);
+* dT_rot_beats = 360 / |roll_per_beat_deg|: one orbit of the head axes about n, following the
+  continuous roll;
+* dT_tra_beats = 360 / |wrap(roll_per_beat_deg)| with wrap into (-180, 180]: the beat-averaged
+  path (the wiggle removed) advances its azimuth about the axis by the smallest angle equivalent
+  to the roll, so near a full counter-rotation per beat (alpha -> 1) the head axes orbit about
+  once per beat while the head centre revolves slowly;
+* gamma_deg = angle between the central axis and the precession axis as lines: both are the
+  screw axis of G, so 0 exactly;
+* progressive_speed = |advance along the axis per beat| [L/beat];
+* helix_radius = max over the beat of the distance of the head centre from the axis (the
+  transverse envelope; the distance is beat-periodic under the screw, so one beat is exact);
+* average path = one-beat moving average x_bar(t) = (1/2pi) int_{t-pi}^{t+pi} x(s) ds;
+  average_path_radius = beat-mean of its distance from the axis; wiggle_amplitude = max over the
+  beat of |x(t) - x_bar(t)|;
+* pitch = progressive_speed * dT_tra_beats [L per revolution of the head centre];
+* kappa_swim = 1 / average_path_radius for planar circular swimming (rotation with zero advance),
+  0 for straight swimming (no rotation), NaN for 3D helical paths.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Callable
+
+import numpy as np
+import pandas as pd
+from scipy.spatial.transform import Rotation
+
+from .kinematics import (ATOL, RTOL, TWO_PI, Motion, PeriodicVelocities, Screw, integrate_motion,
+                         lift)
+
+#: Default number of phase samples per beat, from the M-doubling convergence test (README).
+DEFAULT_N_PHASES = 32
+
+#: Tolerances of the ``direct`` reference mode (a mobility solve in every integrator step).
+DIRECT_RTOL, DIRECT_ATOL = 1e-11, 1e-13
+
+_GL_NODES, _GL_WEIGHTS = np.polynomial.legendre.leggauss(8)
+
+
+def _panel_nodes(a: float, b: float, n_panels: int) -> tuple[np.ndarray, np.ndarray]:
+    """Composite Gauss-Legendre nodes/weights on [a, b] (8 nodes per panel)."""
+    edges = np.linspace(a, b, n_panels + 1)
+    h = np.diff(edges)[:, None] / 2
+    mid = (edges[:-1] + edges[1:])[:, None] / 2
+    return (mid + h * _GL_NODES).ravel(), (h * _GL_WEIGHTS).ravel()
+
+
+def _axis_distance(x: np.ndarray, point: np.ndarray, axis: np.ndarray) -> np.ndarray:
+    d = x - point
+    return np.linalg.norm(d - np.outer(d @ axis, axis), axis=1)
+
+
+def exact_observables(motion: Motion, screw: Screw, mean_velocities: tuple[np.ndarray, np.ndarray],
+                      n_panels: int = 256) -> tuple[dict, Screw]:
+    """Exact SPEC s4 observables of the screw motion (see the module docstring).
+
+    Returns the observables dict (keys of docs/CONTRACTS.md) and the screw with its axis
+    oriented so that psi3 < 90 deg.
+    """
+    t, w = _panel_nodes(0.0, TWO_PI, n_panels // 4)
+    _, R = motion(t)
+    directors = R.as_matrix()  # (n, 3, 3): columns xi_i
+    xi = np.swapaxes(directors, 1, 2)  # (n, i, 3): xi_i as rows
+    # angle by atan2(|xi x n|, xi . n): accurate near 0 and 180 deg, unlike arccos
+    angles = np.arctan2(np.linalg.norm(np.cross(xi, screw.axis), axis=-1), xi @ screw.axis)
+    psi = np.degrees(w @ angles) / TWO_PI
+    # orient n so that psi3 < 90; if psi3 = 90 (planar beats) break the tie with psi2, then psi1
+    flip = next((p > 90.0 for p in psi[::-1] if abs(p - 90.0) > 1e-9), False)
+    if flip:
+        screw = screw.oriented(-1.0)
+        psi = 180.0 - psi
+
+    # head path over one beat, and its one-beat moving average, on a uniform grid
+    n_grid = n_panels * 2
+    h = TWO_PI / n_grid
+    # cumulative integral of x over [-pi, 3pi] panel by panel (Gauss-Legendre, ~1e-15)
+    edges = -np.pi + h * np.arange(2 * n_grid + 1)
+    tq, wq = _panel_nodes(edges[0], edges[-1], 2 * n_grid)
+    xq, _ = lift(motion, screw, tq)
+    panel = (wq[:, None] * xq).reshape(2 * n_grid, -1, 3).sum(axis=1)
+    cum = np.vstack([np.zeros(3), np.cumsum(panel, axis=0)])
+    half = n_grid // 2  # pi in grid steps
+    j = np.arange(half, half + n_grid)  # grid indices of t in [0, 2pi)
+    x_bar = (cum[j + half] - cum[j - half]) / TWO_PI
+    x_grid, _ = lift(motion, screw, edges[j])
+
+    roll = screw.roll
+    rotates = screw.rotates
+    speed = abs(screw.advance)
+    if rotates:
+        r_head = _axis_distance(x_grid, screw.point, screw.axis)
+        r_avg = _axis_distance(x_bar, screw.point, screw.axis)
+        helix_radius = _refine_max(motion, screw, edges[j], r_head)
+        average_path_radius = float(r_avg.mean())
+        wrapped = math.remainder(roll, TWO_PI)
+        dT_rot = TWO_PI / abs(roll)
+        dT_tra = TWO_PI / abs(wrapped) if abs(wrapped) > 0 else math.inf
+        pitch = speed * dT_tra
+        planar = speed <= 1e-9 * max(average_path_radius * abs(wrapped), 1e-300)
+        kappa = 1.0 / average_path_radius if planar and average_path_radius > 0 else math.nan
+        gamma = 0.0
+    else:
+        # straight swimming: distances from the line of travel through the start
+        r_head = _axis_distance(x_grid, np.zeros(3), screw.axis)
+        helix_radius = float(r_head.max())
+        average_path_radius = float(_axis_distance(x_bar, np.zeros(3), screw.axis).mean())
+        dT_rot = dT_tra = pitch = math.inf
+        kappa = 0.0
+        gamma = 0.0
+    wiggle = float(np.linalg.norm(x_grid - x_bar, axis=1).max())
+    U_mean, Om_mean = mean_velocities
+    exact = {
+        "psi1_deg": float(psi[0]), "psi2_deg": float(psi[1]), "psi3_deg": float(psi[2]),
+        "dT_rot_beats": float(dT_rot), "dT_tra_beats": float(dT_tra),
+        "gamma_deg": gamma,
+        "progressive_speed": float(speed),
+        "helix_radius": float(helix_radius),
+        "average_path_radius": average_path_radius,
+        "wiggle_amplitude": wiggle,
+        "pitch": float(pitch),
+        "kappa_swim": float(kappa),
+        "roll_per_beat_deg": float(np.degrees(roll)),
+        "rotates": bool(rotates),
+        "U_b_mean": [float(v) for v in U_mean],
+        "Omega_b_mean": [float(v) for v in Om_mean],
+        # where the axis is, for R0 = identity and x0 = 0 (the track table rotates these)
+        "precession_axis": [float(v) for v in screw.axis],
+        "axis_point": [float(v) for v in screw.point],
+    }
+    return exact, screw
+
+
+def _refine_max(motion: Motion, screw: Screw, t_grid: np.ndarray, values: np.ndarray) -> float:
+    """Refine the grid maximum of the distance from the axis by a bounded 1D search."""
+    from scipy.optimize import minimize_scalar
+
+    i = int(np.argmax(values))
+    h = t_grid[1] - t_grid[0]
+
+    def neg(tt):
+        return -_axis_distance(lift(motion, screw, [tt])[0], screw.point, screw.axis)[0]
+
+    res = minimize_scalar(neg, bounds=(t_grid[i] - h, t_grid[i] + h), method="bounded",
+                          options={"xatol": 1e-10})
+    return float(max(values[i], -res.fun))
+
+
+def _jsonable(obj) -> dict:
+    if obj is None:
+        return {}
+    if dataclasses.is_dataclass(obj):
+        d = dataclasses.asdict(obj)
+    elif hasattr(obj, "params"):
+        d = obj.params()
+    else:
+        d = {k: v for k, v in vars(obj).items() if not k.startswith("_")}
+    out = {}
+    for k, v in d.items():
+        if isinstance(v, (np.floating, np.integer)):
+            v = v.item()
+        elif isinstance(v, np.ndarray):
+            v = v.tolist()
+        if isinstance(v, (int, float, str, bool, list, dict, type(None))):
+            out[k] = v
+    return out
+
+
+class Simulation:
+    """One simulated swimmer: one beat of rigid motion and its screw decomposition.
+
+    Build it with :func:`simulate` (regularized-Stokeslet solve) or
+    :meth:`Simulation.from_velocities` (any body-frame velocity function).
+
+    Attributes
+    ----------
+    exact : dict
+        Exact observables (module docstring; keys and units as docs/CONTRACTS.md).
+    screw : Screw
+        Screw decomposition of the one-beat motion, axis oriented so that psi3 < 90 deg.
+    motion : Motion
+        Dense one-beat (``method="direct"``: several beats) integration from the identity.
+    velocities : PeriodicVelocities or None
+        The spectral interpolant of the M phase samples (None for ``method="direct"``).
+    """
+
+    def __init__(self, motion: Motion, velocities: PeriodicVelocities | None,
+                 mean_velocities: tuple[np.ndarray, np.ndarray], waveform=None, head=None, disc=None,
+                 n_phases: int | None = None, method: str = "one-beat") -> None:
+        self.motion = motion
+        self.velocities = velocities
+        self.waveform, self.head, self.disc = waveform, head, disc
+        self.n_phases = n_phases
+        self.method = method
+        self.exact, self.screw = exact_observables(motion, Screw.from_motion(motion), mean_velocities)
+
+    # ---- construction ---------------------------------------------------------------------
+    @classmethod
+    def from_velocities(cls, velocity: Callable, n_phases: int | None = DEFAULT_N_PHASES,
+                        method: str = "one-beat", direct_beats: int = 3, waveform=None, head=None,
+                        disc=None) -> "Simulation":
+        """Simulation from a body-frame velocity function.
+
+        Parameters
+        ----------
+        velocity : callable
+            ``velocity(phases (M,)) -> (U (M,3), Omega (M,3))``, body frame, per radian of phase
+            (the signature of ``MobilitySolver.velocities``); 2*pi-periodic.
+        n_phases : int
+            ``M`` phase samples per beat for the spectral interpolant (one-beat method).
+        method : {"one-beat", "direct"}
+            ``"direct"`` calls ``velocity`` at every integrator step over ``direct_beats`` beats
+            (tolerances ``DIRECT_RTOL``/``DIRECT_ATOL``) -- the reference the one-beat method is
+            tested against.
+        """
+        if method == "one-beat":
+            M = int(n_phases or DEFAULT_N_PHASES)
+            phases = TWO_PI * np.arange(M) / M
+            U, Om = velocity(phases)
+            interp = PeriodicVelocities(U, Om)
+            motion = integrate_motion(interp, TWO_PI, RTOL, ATOL)
+            return cls(motion, interp, interp.mean, waveform, head, disc, M, method)
+        if method == "direct":
+            def one(t):
+                U, Om = velocity(np.array([t]))
+                return np.asarray(U, float).reshape(3), np.asarray(Om, float).reshape(3)
+
+            motion = integrate_motion(one, TWO_PI * int(direct_beats), DIRECT_RTOL, DIRECT_ATOL)
+            # beat-mean velocities by the trapezoid rule on 64 phases (spectrally accurate)
+            U, Om = velocity(TWO_PI * np.arange(64) / 64)
+            mean = (np.asarray(U).mean(axis=0), np.asarray(Om).mean(axis=0))
+            return cls(motion, None, mean, waveform, head, disc, None, method)
+        raise ValueError(f"method must be 'one-beat' or 'direct', got {method!r}")
+
+    # ---- trajectories -----------------------------------------------------------------------
+    def trajectory(self, t) -> tuple[np.ndarray, Rotation]:
+        """Head centre positions (n, 3) [L] and orientations (body -> lab) at phases ``t`` [rad].
+
+        Starts from the identity at t = 0; any t (negative too) via ``g(t + 2 pi n) = G^n g(t)``.
+        In ``direct`` mode the directly integrated solution is used where it exists.
+        """
+        t = np.atleast_1d(np.asarray(t, float))
+        x, R = lift(self.motion, self.screw, t)
+        if self.method == "direct":
+            inside = (t >= 0) & (t <= self.motion.t_end)
+            if inside.any():
+                xd, Rd = self.motion(t[inside])
+                x[inside] = xd
+                q = R.as_quat()
+                q[inside] = Rd.as_quat()
+                R = Rotation.from_quat(q)
+        return x, R
+
+    def centreline(self, t, n_points: int = 50) -> np.ndarray:
+        """Lab-frame flagellum centreline (n, n_points, 3) [L] at phases ``t`` [rad]."""
+        if self.waveform is None:
+            raise ValueError("this simulation has no waveform (built from a velocity function)")
+        t = np.atleast_1d(np.asarray(t, float))
+        s = np.linspace(0.0, 1.0, n_points)
+        a3 = float(getattr(self.head, "a3", 2.0 / 45)) if self.head is not None else 2.0 / 45
+        x, R = self.trajectory(t)
+        out = np.empty((len(t), n_points, 3))
+        for i, ti in enumerate(t):
+            body = np.asarray(self.waveform.centreline(s, ti % TWO_PI), float)
+            body = body + np.array([0.0, 0.0, a3])
+            out[i] = x[i] + R[i].apply(body)
+        return out
+
+    # ---- metadata and tables --------------------------------------------------------------
+    def metadata(self) -> dict:
+        """JSON-able description: model, waveform parameters, head, discretisation, exact values."""
+        params = _jsonable(self.waveform)
+        return {
+            "model": getattr(self.waveform, "name", None) if self.waveform is not None else "velocity-function",
+            "params": params,
+            "head": _jsonable(self.head),
+            "discretisation": _jsonable(self.disc),
+            "length_convention": params.get("length_convention"),
+            "n_phases": self.n_phases,
+            "method": self.method,
+            "exact": dict(self.exact),
+        }
+
+    def track_table(self, beats: float | None = None, samples_per_beat: int | None = None, *,
+                    fps: float | None = None, duration_s: float | None = None,
+                    length_um: float | None = None, beat_hz: float | None = None,
+                    track_id: str = "sim", R0: Rotation | None = None, x0=None,
+                    noise_pos: float = 0.0, noise_orient_deg: float = 0.0,
+                    seed: int | None = None) -> tuple[pd.DataFrame, dict]:
+        """Canonical track table of this swimmer (see :func:`sim.tracks.track_table`)."""
+        from .tracks import track_table
+
+        return track_table(self, beats=beats, samples_per_beat=samples_per_beat, fps=fps,
+                           duration_s=duration_s, length_um=length_um, beat_hz=beat_hz,
+                           track_id=track_id, R0=R0, x0=x0, noise_pos=noise_pos,
+                           noise_orient_deg=noise_orient_deg, seed=seed)
+
+
+def simulate(waveform, head=None, disc=None, n_phases: int | None = None, method: str = "one-beat",
+             direct_beats: int = 3, solver=None) -> Simulation:
+    """Simulate one free swimmer with the regularized-Stokeslet mobility solver (SPEC s3).
+
+    Parameters
+    ----------
+    waveform : waveform protocol object (e.g. ``sim.XYZWaveform``, ``sim.KappaWaveform``)
+    head, disc : ``sim.Head``, ``sim.Discretisation`` or None (defaults of SPEC s3.2)
+    n_phases : int, optional
+        Phase samples per beat ``M`` (default :data:`DEFAULT_N_PHASES`, set by the M-doubling
+        convergence test).
+    method : {"one-beat", "direct"}
+        ``"one-beat"``: M mobility solves, spectral interpolation, one beat + powers of G.
+        ``"direct"``: a mobility solve at every integrator step over ``direct_beats`` beats
+        (reference; ~100x slower).
+    solver : MobilitySolver, optional
+        A prebuilt solver for this waveform (its head-head block is reused).
+
+    Returns
+    -------
+    Simulation
+    """
+    if solver is None:
+        from . import MobilitySolver
+
+        solver = MobilitySolver(waveform, head=head, disc=disc)
+    head = head if head is not None else getattr(solver, "head", None)
+    disc = disc if disc is not None else getattr(solver, "disc", None)
+    return Simulation.from_velocities(solver.velocities, n_phases=n_phases, method=method,
+                                      direct_beats=direct_beats, waveform=waveform, head=head,
+                                      disc=disc)
