@@ -12,3 +12,11 @@ from .exact import ellipsoid_resistance
 __all__ = ["Waveform", "XYZWaveform", "KappaWaveform", "Head", "Discretisation",
            "MobilitySolver", "BodyVelocity", "resistance_matrix", "rigid_resistance",
            "ellipsoid_resistance"]
+
+# long-time kinematics, simulate() and track tables (branch kin)
+from .kinematics import Motion, PeriodicVelocities, Screw, integrate_motion
+from .simulate import DEFAULT_N_PHASES, Simulation, exact_observables, simulate
+from .tracks import track_table
+
+__all__ += ["PeriodicVelocities", "Motion", "Screw", "integrate_motion", "Simulation", "simulate",
+            "exact_observables", "track_table", "DEFAULT_N_PHASES"]

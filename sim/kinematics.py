@@ -233,6 +233,20 @@ class Screw:
             return self
         return Screw(-self.axis, self.point, -self.roll, -self.advance, self.rotates, self.R, self.x)
 
+    def flow(self, s, x: np.ndarray, roll: float | None = None) -> np.ndarray:
+        """Apply the one-parameter screw ``S_s`` (``S_1`` = G) to points ``x`` (n, 3).
+
+        ``S_s(x) = p + Rot(axis, s roll)(x - p) + s advance axis`` with ``s`` (n,) real.
+        ``roll`` picks the branch (any value congruent to the roll mod 2 pi; default the
+        continuous roll). For a non-rotating swimmer ``S_s(x) = x + s x_G``.
+        """
+        s = np.broadcast_to(np.asarray(s, float), (len(x),))
+        if not self.rotates:
+            return x + np.outer(s, self.x)
+        roll = self.roll if roll is None else roll
+        Rs = Rotation.from_rotvec(np.outer(s * roll, self.axis))
+        return self.point + Rs.apply(x - self.point) + np.outer(s * self.advance, self.axis)
+
     def power(self, n) -> tuple[np.ndarray, Rotation]:
         """``G**n`` for integer array ``n`` (negative allowed): translations (m,3), Rotation (m)."""
         n = np.atleast_1d(np.asarray(n))

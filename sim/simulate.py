@@ -25,9 +25,15 @@ beats; ``g(t)`` starts from the identity, so lab = initial body frame):
 * progressive_speed = |advance along the axis per beat| [L/beat];
 * helix_radius = max over the beat of the distance of the head centre from the axis (the
   transverse envelope; the distance is beat-periodic under the screw, so one beat is exact);
-* average path = one-beat moving average x_bar(t) = (1/2pi) int_{t-pi}^{t+pi} x(s) ds;
-  average_path_radius = beat-mean of its distance from the axis; wiggle_amplitude = max over the
-  beat of |x(t) - x_bar(t)|;
+* average path: let S_s be the continuous screw flow about the axis with S_1 = G that turns by
+  the wrapped roll per beat (the slow branch, which the head centre's revolution follows). Then
+  h(t) = S_{-t/2pi} x(t) is 2pi-periodic (the head path in the frame that follows the average
+  path); its beat mean h_bar traces the average path S_{t/2pi} h_bar, an exact helix.
+  average_path_radius = distance of h_bar from the axis (the wiggle centre; 0 when the average
+  path runs along the axis), wiggle_amplitude = max over the beat of |h(t) - h_bar| (largest
+  distance of the head from the average path). A uniform helix (no beat-scale motion) has
+  average_path_radius = helix_radius and no wiggle. For straight swimming (no rotation) the
+  central axis is the line of travel through h_bar, and average_path_radius = 0;
 * pitch = progressive_speed * dT_tra_beats [L per revolution of the head centre];
 * kappa_swim = 1 / average_path_radius for planar circular swimming (rotation with zero advance),
   0 for straight swimming (no rotation), NaN for 3D helical paths.
@@ -46,7 +52,7 @@ from .kinematics import (ATOL, RTOL, TWO_PI, Motion, PeriodicVelocities, Screw, 
                          lift)
 
 #: Default number of phase samples per beat, from the M-doubling convergence test (README).
-DEFAULT_N_PHASES = 32
+DEFAULT_N_PHASES = 24
 
 #: Tolerances of the ``direct`` reference mode (a mobility solve in every integrator step).
 DIRECT_RTOL, DIRECT_ATOL = 1e-11, 1e-13
@@ -87,44 +93,36 @@ def exact_observables(motion: Motion, screw: Screw, mean_velocities: tuple[np.nd
         screw = screw.oriented(-1.0)
         psi = 180.0 - psi
 
-    # head path over one beat, and its one-beat moving average, on a uniform grid
-    n_grid = n_panels * 2
-    h = TWO_PI / n_grid
-    # cumulative integral of x over [-pi, 3pi] panel by panel (Gauss-Legendre, ~1e-15)
-    edges = -np.pi + h * np.arange(2 * n_grid + 1)
-    tq, wq = _panel_nodes(edges[0], edges[-1], 2 * n_grid)
-    xq, _ = lift(motion, screw, tq)
-    panel = (wq[:, None] * xq).reshape(2 * n_grid, -1, 3).sum(axis=1)
-    cum = np.vstack([np.zeros(3), np.cumsum(panel, axis=0)])
-    half = n_grid // 2  # pi in grid steps
-    j = np.arange(half, half + n_grid)  # grid indices of t in [0, 2pi)
-    x_bar = (cum[j + half] - cum[j - half]) / TWO_PI
-    x_grid, _ = lift(motion, screw, edges[j])
-
+    # Head path over one beat, seen from the frame that follows the average path: the screw flow
+    # S_s with S_1 = G but turning by the *wrapped* roll (the slow branch, the head centre's
+    # revolution). h(t) = S_{-t/2pi} x(t) is 2pi-periodic; its beat mean h_bar traces the
+    # average path S_{t/2pi} h_bar, a perfect helix, and |h - h_bar| is the wiggle.
+    n_grid = 2 * n_panels
+    tg = TWO_PI * np.arange(n_grid) / n_grid
+    x_grid, _ = motion(tg)
     roll = screw.roll
     rotates = screw.rotates
     speed = abs(screw.advance)
+    wrapped = math.remainder(roll, TWO_PI) if rotates else 0.0
+    h = screw.flow(-tg / TWO_PI, x_grid, wrapped)
+    h_bar = h.mean(axis=0)  # trapezoid rule on a periodic function: spectrally accurate
+    wiggle = float(np.linalg.norm(h - h_bar, axis=1).max())
     if rotates:
-        r_head = _axis_distance(x_grid, screw.point, screw.axis)
-        r_avg = _axis_distance(x_bar, screw.point, screw.axis)
-        helix_radius = _refine_max(motion, screw, edges[j], r_head)
-        average_path_radius = float(r_avg.mean())
-        wrapped = math.remainder(roll, TWO_PI)
+        point = screw.point
         dT_rot = TWO_PI / abs(roll)
         dT_tra = TWO_PI / abs(wrapped) if abs(wrapped) > 0 else math.inf
         pitch = speed * dT_tra
+    else:  # straight swimming: the central axis is the line of travel through the average path
+        point = h_bar - (h_bar @ screw.axis) * screw.axis
+        dT_rot = dT_tra = pitch = math.inf
+    helix_radius = _refine_max(motion, point, screw.axis, tg, _axis_distance(x_grid, point, screw.axis))
+    average_path_radius = float(_axis_distance(h_bar[None], point, screw.axis)[0])
+    if rotates:
         planar = speed <= 1e-9 * max(average_path_radius * abs(wrapped), 1e-300)
         kappa = 1.0 / average_path_radius if planar and average_path_radius > 0 else math.nan
-        gamma = 0.0
     else:
-        # straight swimming: distances from the line of travel through the start
-        r_head = _axis_distance(x_grid, np.zeros(3), screw.axis)
-        helix_radius = float(r_head.max())
-        average_path_radius = float(_axis_distance(x_bar, np.zeros(3), screw.axis).mean())
-        dT_rot = dT_tra = pitch = math.inf
         kappa = 0.0
-        gamma = 0.0
-    wiggle = float(np.linalg.norm(x_grid - x_bar, axis=1).max())
+    gamma = 0.0
     U_mean, Om_mean = mean_velocities
     exact = {
         "psi1_deg": float(psi[0]), "psi2_deg": float(psi[1]), "psi3_deg": float(psi[2]),
@@ -147,7 +145,8 @@ def exact_observables(motion: Motion, screw: Screw, mean_velocities: tuple[np.nd
     return exact, screw
 
 
-def _refine_max(motion: Motion, screw: Screw, t_grid: np.ndarray, values: np.ndarray) -> float:
+def _refine_max(motion: Motion, point: np.ndarray, axis: np.ndarray, t_grid: np.ndarray,
+                values: np.ndarray) -> float:
     """Refine the grid maximum of the distance from the axis by a bounded 1D search."""
     from scipy.optimize import minimize_scalar
 
@@ -155,10 +154,14 @@ def _refine_max(motion: Motion, screw: Screw, t_grid: np.ndarray, values: np.nda
     h = t_grid[1] - t_grid[0]
 
     def neg(tt):
-        return -_axis_distance(lift(motion, screw, [tt])[0], screw.point, screw.axis)[0]
+        x = motion([min(max(tt, 0.0), TWO_PI)])[0]
+        return -_axis_distance(x, point, axis)[0]
 
-    res = minimize_scalar(neg, bounds=(t_grid[i] - h, t_grid[i] + h), method="bounded",
-                          options={"xatol": 1e-10})
+    # the distance is 2pi-periodic; search within one grid step either side, inside the beat
+    lo, hi = t_grid[i] - h, t_grid[i] + h
+    if lo < 0:
+        lo, hi = 0.0, h
+    res = minimize_scalar(neg, bounds=(lo, min(hi, TWO_PI)), method="bounded", options={"xatol": 1e-10})
     return float(max(values[i], -res.fun))
 
 
@@ -273,12 +276,12 @@ class Simulation:
             raise ValueError("this simulation has no waveform (built from a velocity function)")
         t = np.atleast_1d(np.asarray(t, float))
         s = np.linspace(0.0, 1.0, n_points)
-        a3 = float(getattr(self.head, "a3", 2.0 / 45)) if self.head is not None else 2.0 / 45
+        junction = np.asarray(getattr(self.head, "junction", (0.0, 0.0, 2.0 / 45)), float)
         x, R = self.trajectory(t)
         out = np.empty((len(t), n_points, 3))
         for i, ti in enumerate(t):
             body = np.asarray(self.waveform.centreline(s, ti % TWO_PI), float)
-            body = body + np.array([0.0, 0.0, a3])
+            body = body + junction
             out[i] = x[i] + R[i].apply(body)
         return out
 

@@ -91,10 +91,12 @@ def test_constant_velocity_helix_exact(omega):
     assert ex["dT_rot_beats"] == pytest.approx(1 / abs(omega), rel=1e-11)
     assert ex["dT_tra_beats"] == pytest.approx(1 / abs(wrapped), rel=1e-10)
     assert ex["helix_radius"] == pytest.approx(rho, rel=1e-10)
-    # moving average of a circle over an arc of 2 pi omega shrinks it by sinc
-    sinc = math.sin(math.pi * omega) / (math.pi * omega)
-    assert ex["average_path_radius"] == pytest.approx(rho * abs(sinc), rel=1e-9)
-    assert ex["wiggle_amplitude"] == pytest.approx(rho * (1 - sinc), rel=1e-8)
+    if abs(omega) < 0.5:  # a uniform helix is its own average path: no wiggle
+        assert ex["average_path_radius"] == pytest.approx(rho, rel=1e-10)
+        assert ex["wiggle_amplitude"] == pytest.approx(0, abs=1e-12)
+    else:  # the head circles faster than the slow revolution: a once-per-beat loop about the axis
+        assert ex["average_path_radius"] == pytest.approx(0, abs=1e-12)
+        assert ex["wiggle_amplitude"] == pytest.approx(rho, rel=1e-10)
     assert ex["progressive_speed"] == pytest.approx(TWO_PI * u, rel=1e-12)
     assert ex["pitch"] == pytest.approx(TWO_PI * u / abs(wrapped), rel=1e-10)
     assert ex["psi1_deg"] == pytest.approx(90, abs=1e-9)
@@ -203,11 +205,10 @@ def test_planar_circle_gives_kappa_swim():
     v, u, w = 0.03, 0.04, 0.2  # in the xi1-xi3 plane, turning about xi2
     ex = Simulation.from_velocities(constant([v, 0, -u], [0, w, 0]), n_phases=8).exact
     rho = math.hypot(v, u) / w
-    sinc = math.sin(math.pi * w) / (math.pi * w)
     assert ex["rotates"] and ex["progressive_speed"] < 1e-12
     assert ex["pitch"] < 1e-10
-    assert ex["average_path_radius"] == pytest.approx(rho * sinc, rel=1e-9)
-    assert ex["kappa_swim"] == pytest.approx(1 / (rho * sinc), rel=1e-9)
+    assert ex["average_path_radius"] == pytest.approx(rho, rel=1e-10)
+    assert ex["kappa_swim"] == pytest.approx(1 / rho, rel=1e-10)
     assert ex["psi2_deg"] == pytest.approx(0, abs=1e-6)
     assert ex["psi1_deg"] == pytest.approx(90, abs=1e-9) and ex["psi3_deg"] == pytest.approx(90, abs=1e-9)
 
