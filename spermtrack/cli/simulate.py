@@ -1,0 +1,162 @@
+"""``spermtrack simulate``: one swimmer -> track table + summary of its exact observables.
+
+A thin layer over :func:`sim.simulate` and :meth:`sim.Simulation.track_table`.
+"""
+from __future__ import annotations
+
+import math
+import re
+from enum import Enum
+from pathlib import Path
+
+import pandas as pd
+import typer
+
+from ._app import EXIT_USAGE, OutputFormat, app, emit, err_console, fail
+
+
+class Model(str, Enum):
+    xyz = "xyz"
+    kappa = "kappa"
+
+
+class LengthConvention(str, Enum):
+    arclength = "arclength"
+    zeta = "zeta"
+
+
+_PI = re.compile(r"^\s*([0-9]*\.?[0-9]*)\s*\*?\s*pi\s*$", re.IGNORECASE)
+
+
+def parse_wavenumber(text: str) -> float:
+    """``"pi"``, ``"2pi"``, ``"3*pi"``, ``"1.5pi"`` or a plain number -> k [1/L]."""
+    m = _PI.match(text)
+    if m:
+        factor = m.group(1)
+        return (float(factor) if factor else 1.0) * math.pi
+    try:
+        value = float(text)
+    except ValueError:
+        raise ValueError(f"--k {text!r}: expected pi, 2pi, 3pi or a number") from None
+    if not math.isfinite(value) or value <= 0:
+        raise ValueError(f"--k {text!r}: must be a positive finite wavenumber")
+    return value
+
+
+def summary_frame(simulation, meta: dict, track_id: str) -> pd.DataFrame:
+    """One-row table of the exact observables in the track's units (JSON-friendly scalars)."""
+    ex = meta["simulation"]["exact_track_units"]
+    row = {"track_id": track_id, "status": "ok", "model": meta["simulation"]["model"]}
+    row.update({f"param_{k}": v for k, v in meta["simulation"]["params"].items()
+                if isinstance(v, (int, float, str, bool)) and k not in ("name", "model")})
+    row["rotates"] = ex["rotates"]
+    for key in ("psi1_deg", "psi2_deg", "psi3_deg", "roll_per_beat_deg", "dT_rot_beats", "dT_rot_s",
+                "dT_tra_beats", "dT_tra_s", "gamma_deg", "progressive_speed", "helix_radius",
+                "average_path_radius", "wiggle_amplitude", "pitch", "kappa_swim"):
+        row[key] = ex[key]
+    for i, c in enumerate("xyz"):
+        row[f"n{c}"] = ex["precession_axis"][i]
+    exact = simulation.exact
+    for i, c in enumerate("123"):
+        row[f"U_b{c}"] = exact["U_b_mean"][i]
+    for i, c in enumerate("123"):
+        row[f"Omega_b{c}"] = exact["Omega_b_mean"][i]
+    df = pd.DataFrame([row])
+    L, T = meta["units"]["length"], meta["units"]["time"]
+    units = {"helix_radius": L, "average_path_radius": L, "wiggle_amplitude": L, "pitch": L,
+             "kappa_swim": f"1/{L}", "progressive_speed": f"{L}/{T}", "dT_rot_beats": "beat",
+             "dT_tra_beats": "beat", "dT_rot_s": "s", "dT_tra_s": "s"}
+    units.update({c: "deg" for c in df.columns if c.endswith("_deg")})
+    units.update({f"U_b{c}": "L/rad" for c in "123"})
+    units.update({f"Omega_b{c}": "1/rad" for c in "123"})
+    df.attrs["units"] = units
+    return df
+
+
+def vertical(df: pd.DataFrame) -> pd.DataFrame:
+    """The one-row summary as a (quantity, value, unit) table, for reading on a terminal."""
+    units = df.attrs.get("units", {})
+    return pd.DataFrame({"quantity": list(df.columns), "value": list(df.iloc[0]),
+                         "unit": [units.get(c, "") for c in df.columns]})
+
+
+@app.command()
+def simulate(
+    model: Model = typer.Option(Model.xyz, "--model", help="Waveform model: xyz or kappa (SPEC s3.1)."),
+    k: str = typer.Option("2pi", "--k", help="xyz wavenumber: pi, 2pi, 3pi or a number [1/L]."),
+    B: float = typer.Option(0.0, "--B", help="xyz one-sided shift asymmetry B (0 = symmetric)."),
+    alpha: float = typer.Option(0.5, "--alpha", help="xyz out-of-plane amplitude (0 planar, 1 circular)."),
+    length_convention: LengthConvention = typer.Option(
+        LengthConvention.arclength, "--length-convention",
+        help="xyz: cut at unit arclength (default) or zeta in [0, 1]."),
+    kappa0: float = typer.Option(0.3, "--kappa0", help="kappa-model static curvature bias [1/L]."),
+    tau: float = typer.Option(2.0, "--tau", help="kappa-model torsion [1/L] (0 planar)."),
+    beats: float = typer.Option(None, "--beats", help="Duration in beats (default 10)."),
+    samples_per_beat: float = typer.Option(None, "--samples-per-beat", help="Samples per beat (default 50)."),
+    length_um: float = typer.Option(None, "--length-um", help="Flagellum length [um]: positions in um."),
+    beat_hz: float = typer.Option(None, "--beat-hz", help="Beat frequency [Hz]: times in s."),
+    fps: float = typer.Option(None, "--fps", help="Frame rate [1/s] (with --duration-s and --beat-hz)."),
+    duration_s: float = typer.Option(None, "--duration-s", help="Duration [s] (with --fps)."),
+    noise_orient_deg: float = typer.Option(0.0, "--noise-orient-deg",
+                                           help="Orientation noise sigma [deg] per rotation-vector "
+                                                "component (RMS angle sqrt(3) sigma)."),
+    noise_pos_um: float = typer.Option(0.0, "--noise-pos-um",
+                                       help="Position noise sigma per coordinate [um] (needs --length-um)."),
+    seed: int = typer.Option(None, "--seed", help="Seed of the noise generator."),
+    n_phases: int = typer.Option(None, "--n-phases", help="Phase samples per beat (default: converged M)."),
+    track_id: str = typer.Option("sim", "--track-id", help="track_id of the simulated track."),
+    output: Path = typer.Option(None, "-o", "--output", help="Write the track table (.csv or .parquet + .meta.json)."),
+    out_format: OutputFormat = typer.Option(OutputFormat.table, "--format",
+                                            help="Summary on stdout: table, csv or json."),
+) -> None:
+    """Simulate one swimmer: write its track table (-o) and print its exact observables.
+
+    Lengths are in flagellum lengths and times in beats unless --length-um / --beat-hz are given.
+    """
+    import sim
+    from sim.tracks import sample_times
+
+    from ..io import write_tracks
+    from ..tracks import Tracks
+
+    if noise_pos_um and length_um is None:
+        raise fail("--noise-pos-um is in um: give --length-um too")
+    if output is not None and output.suffix.lower() not in (".csv", ".parquet", ".pq"):
+        raise fail(f"{output}: the track table is written as .csv or .parquet")
+    try:
+        if model is Model.xyz:
+            waveform = sim.XYZWaveform(k=parse_wavenumber(k), B=B, alpha=alpha,
+                                       length_convention=length_convention.value)
+        else:
+            waveform = sim.KappaWaveform(kappa0=kappa0, tau=tau)
+    except (TypeError, ValueError) as exc:
+        raise fail(str(exc))
+
+    try:  # check the sampling arguments before the (slower) simulation
+        sample_times(beats, samples_per_beat, fps, duration_s, beat_hz)
+    except ValueError as exc:
+        raise fail(str(exc))
+    err_console.print(f"simulating {waveform!r} ...")
+    try:
+        simulation = sim.simulate(waveform, n_phases=n_phases)
+    except (ValueError, FloatingPointError, RuntimeError) as exc:
+        raise fail(f"simulation failed: {exc}", code=EXIT_USAGE)
+    try:
+        df, meta = simulation.track_table(beats=beats, samples_per_beat=samples_per_beat, fps=fps,
+                                          duration_s=duration_s, length_um=length_um,
+                                          beat_hz=beat_hz, track_id=track_id,
+                                          noise_pos=noise_pos_um, noise_orient_deg=noise_orient_deg,
+                                          seed=seed)
+    except ValueError as exc:
+        raise fail(str(exc))
+    meta["provenance"] = {"command": "spermtrack simulate"}
+    tracks = Tracks(df, meta)
+    if output is not None:
+        write_tracks(tracks, output)
+        err_console.print(f"wrote {len(df)} samples to {output} (+ sidecar)")
+    # Hook: further outputs of the same simulation (--rrd, --movie) are added here by the
+    # visualisation CLI; they receive `simulation` (centreline) and `tracks`.
+    summary = summary_frame(simulation, meta, track_id)
+    if out_format is OutputFormat.table:
+        summary = vertical(summary)
+    emit(summary, out_format, None, title=f"{track_id}: exact observables")
