@@ -1,0 +1,133 @@
+"""Simulator benchmark: ``python -m sim.bench [--json] [--repeats N] [--direct-beats B]``.
+
+At the default resolution (SPEC s3.2: 136 force / 700 quadrature points, M = DEFAULT_N_PHASES)
+for the xyz-model (k = 2 pi, B = 0.2, alpha = 0.5) it reports
+
+* ``solve_ms``: one mobility solve (assembly + dense LU solve), median;
+* ``beat_s``: the M solves of one beat;
+* ``point_s``: one full parameter point -- solver set-up, M solves, one-beat integration, screw
+  decomposition and exact observables (what a lookup-table point costs), median;
+* ``one_beat_1000_beats_s``: a full point plus a 1000-beat trajectory at 50 samples per beat;
+  ``direct_1000_beats_s``: the ``direct`` method (a solve in every integrator step) run for a few
+  beats and extrapolated to 1000;
+* ``lu_gflops``: achieved rate of the dense factorisation of the mobility system (one BLAS
+  thread, as the solver runs), against ``peak_gflops_1thread`` / ``peak_gflops_all``: numpy's own
+  rate on a large matrix product (2 n^3 flops) with one thread and with all threads.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import sys
+import time
+
+import numpy as np
+import scipy.linalg as la
+from threadpoolctl import threadpool_info, threadpool_limits
+
+from . import MobilitySolver, XYZWaveform
+from .simulate import DEFAULT_N_PHASES, simulate
+
+TWO_PI = 2 * np.pi
+
+
+def _median_time(fn, repeats: int) -> float:
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
+def _matmul_gflops(n: int = 2000, threads: int | None = None) -> float:
+    a = np.random.default_rng(0).standard_normal((n, n))
+    b = np.random.default_rng(1).standard_normal((n, n))
+    with threadpool_limits(threads):
+        a @ b  # warm up
+        dt = _median_time(lambda: a @ b, 3)
+    return 2 * n ** 3 / dt / 1e9
+
+
+def run(repeats: int = 5, direct_beats: int = 2) -> dict:
+    """Run the benchmark; returns a JSON-able dict (times in s unless named _ms)."""
+    wf = XYZWaveform(k=TWO_PI, B=0.2, alpha=0.5)
+    solver = MobilitySolver(wf)
+    M = DEFAULT_N_PHASES
+    phases = TWO_PI * np.arange(M) / M
+    solver.solve(0.1)  # warm up
+    solve_s = _median_time(lambda: solver.solve(0.37), max(20, 4 * repeats))
+    beat_s = _median_time(lambda: solver.velocities(phases), max(1, repeats // 2))
+    setup_s = _median_time(lambda: MobilitySolver(wf), repeats)
+    point_s = _median_time(lambda: simulate(XYZWaveform(k=TWO_PI, B=0.2, alpha=0.5)), repeats)
+
+    def thousand():
+        s = simulate(XYZWaveform(k=TWO_PI, B=0.2, alpha=0.5), solver=solver)
+        s.trajectory(TWO_PI * np.arange(1000 * 50 + 1) / 50)
+
+    one_1000 = _median_time(thousand, max(1, repeats // 2))
+    t0 = time.perf_counter()
+    direct = simulate(wf, solver=solver, method="direct", direct_beats=direct_beats)
+    direct_s = time.perf_counter() - t0
+
+    A, b, _, _ = solver._assemble(0.37)  # the dense system of one solve
+    n = A.shape[0]
+    with threadpool_limits(1):
+        lu_s = _median_time(lambda: la.lu_factor(A, check_finite=False), max(50, 10 * repeats))
+    return {
+        "waveform": repr(wf),
+        "n_unknowns": int(n),
+        "n_phases": M,
+        "solve_ms": 1e3 * solve_s,
+        "beat_s": beat_s,
+        "solver_setup_s": setup_s,
+        "point_s": point_s,
+        "one_beat_1000_beats_s": one_1000,
+        "direct_beats_run": direct_beats,
+        "direct_solves": int(direct.motion.n_fun_evals),
+        "direct_run_s": direct_s,
+        "direct_1000_beats_s": direct_s * 1000 / direct_beats,
+        "lu_ms": 1e3 * lu_s,
+        "lu_gflops": (2 / 3) * n ** 3 / lu_s / 1e9,
+        "lu_fraction_of_solve": lu_s / solve_s,
+        "peak_gflops_1thread": _matmul_gflops(threads=1),
+        "peak_gflops_all": _matmul_gflops(threads=None),
+        "cpu_count": os.cpu_count(),
+        "blas": [{k: d.get(k) for k in ("internal_api", "version", "num_threads")} for d in threadpool_info()],
+        "note": "wall-clock on this machine; on a shared machine figures are inflated by contention",
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m sim.bench", description=__doc__.split("\n")[0])
+    p.add_argument("--json", action="store_true", help="print the figures as JSON")
+    p.add_argument("--repeats", type=int, default=5, help="repetitions per timing (median)")
+    p.add_argument("--direct-beats", type=int, default=2, help="beats of the direct reference run")
+    args = p.parse_args(argv)
+    res = run(args.repeats, args.direct_beats)
+    if args.json:
+        print(json.dumps(res, indent=1))
+        return 0
+    rows = [
+        ("mobility solve", f"{res['solve_ms']:.2f} ms ({res['n_unknowns']} unknowns; LU {res['lu_ms']:.2f} ms)"),
+        ("one beat (M solves)", f"{res['beat_s']:.3f} s (M = {res['n_phases']})"),
+        ("solver set-up", f"{res['solver_setup_s']:.3f} s"),
+        ("full parameter point", f"{res['point_s']:.3f} s (target <= 0.25 s on 2 cores)"),
+        ("1000 beats, one-beat", f"{res['one_beat_1000_beats_s']:.3f} s (incl. 50k-sample trajectory)"),
+        ("1000 beats, direct", f"{res['direct_1000_beats_s']:.1f} s (extrapolated from "
+                               f"{res['direct_beats_run']} beats, {res['direct_solves']} solves)"),
+        ("dense LU rate", f"{res['lu_gflops']:.2f} GFLOP/s (1 thread)"),
+        ("numpy matmul peak", f"{res['peak_gflops_1thread']:.2f} GFLOP/s 1 thread, "
+                              f"{res['peak_gflops_all']:.2f} all threads ({res['cpu_count']} CPUs)"),
+    ]
+    w = max(len(r[0]) for r in rows)
+    for name, value in rows:
+        print(f"{name:<{w}}  {value}")
+    print(res["note"])
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
