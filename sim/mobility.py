@@ -12,7 +12,6 @@ only the blocks involving the flagellum are rebuilt at each phase.
 """
 from __future__ import annotations
 
-import contextlib
 from dataclasses import dataclass
 
 import numpy as np
@@ -25,7 +24,8 @@ from .geometry import (Discretisation, Head, check_ownership, flagellum_paramete
 from .stokeslet import nn_block
 from .waveforms import Waveform
 
-__all__ = ["BodyVelocity", "MobilitySolver", "rigid_resistance", "resistance_matrix"]
+__all__ = ["BodyVelocity", "MobilitySolver", "rigid_resistance", "resistance_matrix",
+           "refinement_study"]
 
 
 @dataclass(frozen=True)
@@ -40,12 +40,14 @@ class BodyVelocity:
         Velocity of the head centre [L per rad of beat phase].
     Omega : (3,) array
         Angular velocity [rad per rad of beat phase].
-    forces : (N,) × 3 array
+    forces : (N, 3) array
         Force exerted on the fluid by the patch (head area or flagellum length) owned by each force
         point, W_j f_j [viscosity·L²/rad]; head points first, then flagellum from the junction.
         Sums to zero (force-free swimmer).
     points : (N, 3) array
         The force points [L].
+    force_density : (N, 3) array
+        The unknowns f_j: force per unit area (head) or length (flagellum) on the fluid.
     """
 
     t: float
@@ -53,6 +55,7 @@ class BodyVelocity:
     Omega: np.ndarray
     forces: np.ndarray
     points: np.ndarray
+    force_density: np.ndarray
 
 
 def _skew(v: np.ndarray) -> np.ndarray:
@@ -145,9 +148,7 @@ class MobilitySolver:
         self._fp = _Part(self.s_force, s_quad, "flagellum")
         self.s_quad = s_quad[self._fp.order]
         # quadrature-cell boundaries (for the chord-length weights), in owner order
-        edges = np.linspace(0.0, 1.0, d.flag_quad + 1)
-        self._s_lo, self._s_hi = edges[:-1][self._fp.order], edges[1:][self._fp.order]
-        self._s_all = np.concatenate([self.s_force, self.s_quad, self._s_lo, self._s_hi])
+        self._s_all = np.concatenate([self.s_force, self.s_quad, np.linspace(0, 1, d.flag_quad + 1)])
         self.junction = h.junction
 
         self.n_head = len(self.head_points)
@@ -202,9 +203,9 @@ class MobilitySolver:
         pos = self.waveform.centreline(self._s_all, t) + self.junction
         vel = self.waveform.velocity(self.s_force, t)
         xf, Xq = pos[:Nf], pos[Nf:Nf + Qf]
-        lo, hi = pos[Nf + Qf:Nf + 2 * Qf], pos[Nf + 2 * Qf:]
+        chords = np.linalg.norm(np.diff(pos[Nf + Qf:], axis=0), axis=1)[self._fp.order]
         return {"force_points": xf, "force_velocity": vel, "quad_points": Xq,
-                "quad_weights": np.linalg.norm(hi - lo, axis=1)}
+                "quad_weights": chords}
 
     def system(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """The dense linear system (A, b) at phase ``t``; unknowns [f (point-major), U, Ω]."""
@@ -238,14 +239,15 @@ class MobilitySolver:
         """
         with self._blas:
             A, b, points, W = self._assemble(float(t))
-            sol = la.solve(A, b, overwrite_a=True, overwrite_b=True, check_finite=False)
+            sol = np.linalg.solve(A, b)
         if not np.all(np.isfinite(sol)):
             raise FloatingPointError(f"mobility solve at t={t} gave non-finite values "
                                      f"({self.waveform!r}, {self.disc!r})")
         N = self.n_force
         f = sol[:3 * N].reshape(N, 3)
         return BodyVelocity(t=float(t), U=sol[3 * N:3 * N + 3].copy(),
-                            Omega=sol[3 * N + 3:].copy(), forces=f * W[:, None], points=points)
+                            Omega=sol[3 * N + 3:].copy(), forces=f * W[:, None], points=points,
+                            force_density=f)
 
     def velocities(self, phases) -> tuple[np.ndarray, np.ndarray]:
         """Body-frame U and Ω at each phase.
@@ -317,3 +319,50 @@ def rigid_resistance(U, Omega, head: Head | None = None,
     R = resistance_matrix(head, disc)
     FT = R @ np.concatenate([np.asarray(U, float), np.asarray(Omega, float)])
     return FT[:3], FT[3:]
+
+
+def refinement_study(waveform: Waveform, phases, head: Head | None = None,
+                     disc: Discretisation | None = None,
+                     factors=(1.0, 1.5, 2.0)) -> dict:
+    """How much the body-frame velocities change when the discretisation is refined.
+
+    Parameters
+    ----------
+    waveform : Waveform
+    phases : (M,) array
+        Beat phases [rad] at which to solve.
+    head, disc : optional
+        Head and base discretisation (defaults as in :class:`MobilitySolver`).
+    factors : sequence of float
+        Refinement factors passed to :meth:`Discretisation.refined` (ε fixed); the last is the
+        reference.
+
+    Returns
+    -------
+    dict
+        ``factors``, ``n_force`` (per factor), ``U_mean`` and ``Omega_mean`` ((F, 3), per
+        radian), and ``dU_mean``, ``dOmega_mean``, ``dU_max``, ``dOmega_max`` (F,): relative
+        change from the finest of the beat-mean velocities and the worst phase-wise change
+        (relative to the largest value over the phases).
+    """
+    disc = Discretisation() if disc is None else disc
+    phases = np.atleast_1d(np.asarray(phases, dtype=float))
+    runs = []
+    for f in factors:
+        d = disc.refined(f)
+        runs.append((d, *MobilitySolver(waveform, head, d).velocities(phases)))
+    U_ref, O_ref = runs[-1][1], runs[-1][2]
+
+    def rel_mean(X, ref):
+        return np.linalg.norm(X.mean(0) - ref.mean(0)) / max(np.linalg.norm(ref.mean(0)), 1e-300)
+
+    def rel_max(X, ref):
+        return np.abs(X - ref).max() / max(np.abs(ref).max(), 1e-300)
+
+    return {"factors": list(factors), "n_force": [d.n_force for d, _, _ in runs],
+            "U_mean": np.array([U.mean(0) for _, U, _ in runs]),
+            "Omega_mean": np.array([O.mean(0) for _, _, O in runs]),
+            "dU_mean": np.array([rel_mean(U, U_ref) for _, U, _ in runs]),
+            "dOmega_mean": np.array([rel_mean(O, O_ref) for _, _, O in runs]),
+            "dU_max": np.array([rel_max(U, U_ref) for _, U, _ in runs]),
+            "dOmega_max": np.array([rel_max(O, O_ref) for _, _, O in runs])}
