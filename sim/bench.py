@@ -3,10 +3,10 @@
 At the default resolution (SPEC s3.2: 136 force / 700 quadrature points, M = DEFAULT_N_PHASES)
 for the xyz-model (k = 2 pi, B = 0.2, alpha = 0.5) it reports
 
-* ``solve_ms``: one mobility solve (assembly + dense LU solve), median;
+* ``solve_ms``: one mobility solve (assembly + dense LU solve), median (``_best``: fastest);
 * ``beat_s``: the M solves of one beat;
 * ``point_s``: one full parameter point -- solver set-up, M solves, one-beat integration, screw
-  decomposition and exact observables (what a lookup-table point costs), median;
+  decomposition and exact observables (what a lookup-table point costs), median and best;
 * ``one_beat_1000_beats_s``: a full point plus a 1000-beat trajectory at 50 samples per beat;
   ``direct_1000_beats_s``: the ``direct`` method (a solve in every integrator step) run for a few
   beats and extrapolated to 1000;
@@ -33,12 +33,18 @@ from .simulate import DEFAULT_N_PHASES, simulate
 TWO_PI = 2 * np.pi
 
 
-def _median_time(fn, repeats: int) -> float:
+_BEST: dict = {}
+
+
+def _median_time(fn, repeats: int, name: str | None = None) -> float:
+    """Median wall time of ``repeats`` calls; the best is kept in ``_BEST[name]``."""
     times = []
     for _ in range(repeats):
         t0 = time.perf_counter()
         fn()
         times.append(time.perf_counter() - t0)
+    if name:
+        _BEST[name] = min(times)
     return statistics.median(times)
 
 
@@ -58,10 +64,10 @@ def run(repeats: int = 5, direct_beats: int = 2) -> dict:
     M = DEFAULT_N_PHASES
     phases = TWO_PI * np.arange(M) / M
     solver.solve(0.1)  # warm up
-    solve_s = _median_time(lambda: solver.solve(0.37), max(20, 4 * repeats))
+    solve_s = _median_time(lambda: solver.solve(0.37), max(20, 4 * repeats), "solve")
     beat_s = _median_time(lambda: solver.velocities(phases), max(1, repeats // 2))
     setup_s = _median_time(lambda: MobilitySolver(wf), repeats)
-    point_s = _median_time(lambda: simulate(XYZWaveform(k=TWO_PI, B=0.2, alpha=0.5)), repeats)
+    point_s = _median_time(lambda: simulate(XYZWaveform(k=TWO_PI, B=0.2, alpha=0.5)), repeats, "point")
 
     def thousand():
         s = simulate(XYZWaveform(k=TWO_PI, B=0.2, alpha=0.5), solver=solver)
@@ -81,9 +87,11 @@ def run(repeats: int = 5, direct_beats: int = 2) -> dict:
         "n_unknowns": int(n),
         "n_phases": M,
         "solve_ms": 1e3 * solve_s,
+        "solve_ms_best": 1e3 * _BEST["solve"],
         "beat_s": beat_s,
         "solver_setup_s": setup_s,
         "point_s": point_s,
+        "point_s_best": _BEST["point"],
         "one_beat_1000_beats_s": one_1000,
         "direct_beats_run": direct_beats,
         "direct_solves": int(direct.motion.n_fun_evals),
@@ -111,10 +119,12 @@ def main(argv: list[str] | None = None) -> int:
         print(json.dumps(res, indent=1))
         return 0
     rows = [
-        ("mobility solve", f"{res['solve_ms']:.2f} ms ({res['n_unknowns']} unknowns; LU {res['lu_ms']:.2f} ms)"),
+        ("mobility solve", f"{res['solve_ms']:.2f} ms median, {res['solve_ms_best']:.2f} ms best "
+                           f"({res['n_unknowns']} unknowns; LU {res['lu_ms']:.2f} ms)"),
         ("one beat (M solves)", f"{res['beat_s']:.3f} s (M = {res['n_phases']})"),
         ("solver set-up", f"{res['solver_setup_s']:.3f} s"),
-        ("full parameter point", f"{res['point_s']:.3f} s (target <= 0.25 s on 2 cores)"),
+        ("full parameter point", f"{res['point_s']:.3f} s median, {res['point_s_best']:.3f} s best "
+                                 "(target <= 0.25 s on 2 cores)"),
         ("1000 beats, one-beat", f"{res['one_beat_1000_beats_s']:.3f} s (incl. 50k-sample trajectory)"),
         ("1000 beats, direct", f"{res['direct_1000_beats_s']:.1f} s (extrapolated from "
                                f"{res['direct_beats_run']} beats, {res['direct_solves']} solves)"),
