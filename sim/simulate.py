@@ -294,7 +294,9 @@ class Simulation:
             "params": params,
             "head": _jsonable(self.head),
             "discretisation": _jsonable(self.disc),
-            "length_convention": params.get("length_convention"),
+            # the kappa-model is parametrised by arclength by construction
+            "length_convention": params.get("length_convention",
+                                            "arclength" if params.get("model") == "kappa" else None),
             "n_phases": self.n_phases,
             "method": self.method,
             "exact": dict(self.exact),

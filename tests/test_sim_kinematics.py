@@ -222,3 +222,35 @@ def test_lift_is_periodic_composition():
     G3x, G3R = s.screw.power([3])
     np.testing.assert_allclose(x3, G3x + G3R[0].apply(x0), atol=1e-12)
     assert (R3 * (G3R[0] * R0).inv()).magnitude().max() < 1e-12
+
+
+from hypothesis import given, settings, strategies as st  # noqa: E402
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.lists(st.floats(-3.0, 3.0), min_size=3, max_size=3),
+       st.lists(st.floats(-2.0, 2.0), min_size=3, max_size=3))
+def test_rigid_rotation_of_start_rotates_track_and_keeps_screw(rotvec, x0):
+    """Any initial orientation R0 and position x0: the table is the rotated table, and the screw
+    read off the rotated samples (one beat apart) has the same roll, advance and radius."""
+    s = _WOBBLE_SIM
+    R0 = Rotation.from_rotvec(rotvec)
+    df, meta = s.track_table(beats=3, samples_per_beat=8)
+    dfr, metar = s.track_table(beats=3, samples_per_beat=8, R0=R0, x0=x0)
+    p = df[["x", "y", "z"]].to_numpy(copy=True)
+    np.testing.assert_allclose(dfr[["x", "y", "z"]].to_numpy(), np.asarray(x0) + R0.apply(p), atol=1e-12)
+    # one-beat map of the rotated track: G' = g'(2 pi) g'(0)^-1 must be a screw about R0 n
+    q = dfr[["qx", "qy", "qz", "qw"]].to_numpy()
+    Ra, Rb = Rotation.from_quat(q[0]), Rotation.from_quat(q[8])
+    Gr = Rb * Ra.inv()
+    n = np.asarray(metar["simulation"]["exact_track_units"]["precession_axis"])
+    np.testing.assert_allclose(n, R0.apply(s.exact["precession_axis"]), atol=1e-12)
+    assert abs(abs(Gr.as_rotvec() @ n) - Gr.magnitude()) < 1e-9  # rotation about n
+    xa, xb = dfr[["x", "y", "z"]].to_numpy()[[0, 8]]
+    assert abs((xb - xa) @ n) == pytest.approx(s.exact["progressive_speed"], rel=1e-10)
+    for k, v in meta["simulation"]["exact_track_units"].items():
+        if k not in ("precession_axis", "axis_point"):
+            assert metar["simulation"]["exact_track_units"][k] == pytest.approx(v, nan_ok=True), k
+
+
+_WOBBLE_SIM = Simulation.from_velocities(wobble(c=0.37)[0], n_phases=32)
