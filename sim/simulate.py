@@ -51,8 +51,9 @@ from scipy.spatial.transform import Rotation
 from .kinematics import (ATOL, RTOL, TWO_PI, Motion, PeriodicVelocities, Screw, integrate_motion,
                          lift)
 
-#: Default number of phase samples per beat, from the M-doubling convergence test (README).
-DEFAULT_N_PHASES = 24
+#: Default number of phase samples per beat (README): observables change < 1e-6 relative when M
+#: doubles, and trajectories agree with the direct method to <= 1e-6 (24 suffices for 1e-5).
+DEFAULT_N_PHASES = 32
 
 #: Tolerances of the ``direct`` reference mode (a mobility solve in every integrator step).
 DIRECT_RTOL, DIRECT_ATOL = 1e-11, 1e-13

@@ -72,7 +72,7 @@ def test_one_beat_agrees_with_direct_over_two_beats():
     solver = sim.MobilitySolver(wf, disc=sim.Discretisation(head_force_n=2, head_quad_n=4,
                                                             flag_force=10, flag_quad=25))
     direct = sim.simulate(wf, solver=solver, method="direct", direct_beats=2)
-    one = sim.simulate(wf, solver=solver, n_phases=32)
+    one = sim.simulate(wf, solver=solver)  # default M
     t = np.linspace(0, 2 * TWO_PI, 41)
     xd, Rd = direct.trajectory(t)
     x1, R1 = one.trajectory(t)
@@ -225,7 +225,7 @@ def test_default_resolution_convergence_and_direct():
     wf = cases[0]
     solver = sim.MobilitySolver(wf)
     direct = sim.simulate(wf, solver=solver, method="direct", direct_beats=3)
-    one = sim.simulate(wf, solver=solver, n_phases=32)
+    one = sim.simulate(wf, solver=solver)  # default M
     t = np.linspace(0, 3 * TWO_PI, 61)
     (xd, Rd), (x1, R1) = direct.trajectory(t), one.trajectory(t)
     assert np.abs(x1 - xd).max() <= 1e-6
