@@ -141,7 +141,7 @@ def exact_observables(motion: Motion, screw: Screw, mean_velocities: tuple[np.nd
         "Omega_b_mean": [float(v) for v in Om_mean],
         # where the axis is, for R0 = identity and x0 = 0 (the track table rotates these)
         "precession_axis": [float(v) for v in screw.axis],
-        "axis_point": [float(v) for v in screw.point],
+        "axis_point": [float(v) for v in point],
     }
     return exact, screw
 

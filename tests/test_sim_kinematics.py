@@ -254,3 +254,27 @@ def test_rigid_rotation_of_start_rotates_track_and_keeps_screw(rotvec, x0):
 
 
 _WOBBLE_SIM = Simulation.from_velocities(wobble(c=0.37)[0], n_phases=32)
+
+
+def test_straight_swimming_axis_through_average_path():
+    # no net rotation, but a beat-scale oscillation sideways: the central axis is the line of
+    # travel through the average path, not through the start
+    def vel(ph):
+        ph = np.atleast_1d(ph)
+        U = np.column_stack([0.05 * np.cos(ph), 0 * ph, -0.02 + 0 * ph])
+        return U, np.zeros((len(ph), 3))
+    ex = Simulation.from_velocities(vel, n_phases=8).exact
+    assert ex["rotates"] is False
+    # x1(t) = 0.05 sin t: average path at x1 = 0, the head swings 0.05 either side
+    np.testing.assert_allclose(ex["axis_point"], [0, 0, 0], atol=1e-12)
+    assert ex["helix_radius"] == pytest.approx(0.05, rel=1e-9)
+    assert ex["wiggle_amplitude"] == pytest.approx(0.05, rel=1e-9)
+    assert ex["average_path_radius"] == pytest.approx(0, abs=1e-12)
+
+    def vel_shift(ph):  # cos -> sin: x1(t) = 0.05 (1 - cos t), average path at x1 = 0.05
+        U, Om = vel(ph)
+        U[:, 0] = 0.05 * np.sin(np.atleast_1d(ph))
+        return U, Om
+    ex = Simulation.from_velocities(vel_shift, n_phases=8).exact
+    np.testing.assert_allclose(ex["axis_point"], [0.05, 0, 0], atol=1e-12)
+    assert ex["helix_radius"] == pytest.approx(0.05, rel=1e-9)
