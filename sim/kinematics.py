@@ -70,7 +70,10 @@ class PeriodicVelocities:
         if M % 2 == 0:  # Nyquist term: cos(M/2 t) with its real coefficient once
             c[-1] = c[-1].real / 2.0
         self._coef = c
-        self._k = np.arange(c.shape[0])
+        self._k = np.arange(c.shape[0], dtype=float)
+        # real form for the scalar hot path: v(t) = A cos(k t) + B sin(k t), shapes (6, K)
+        self._A = np.ascontiguousarray(c.real.T)
+        self._B = np.ascontiguousarray(-c.imag.T)
         self.samples = samples
 
     @property
@@ -78,6 +81,11 @@ class PeriodicVelocities:
         """Beat-averaged ``(U_b, Omega_b)`` (the zeroth Fourier mode, exact)."""
         m = self._coef[0].real
         return m[:3].copy(), m[3:].copy()
+
+    def at(self, t: float) -> np.ndarray:
+        """All six components ``(U, Omega)`` at one phase ``t`` [rad], as a (6,) array (fast path)."""
+        kt = self._k * t
+        return self._A @ np.cos(kt) + self._B @ np.sin(kt)
 
     def __call__(self, t) -> tuple[np.ndarray, np.ndarray]:
         """Velocities at phase(s) ``t`` [rad]: ``(U, Omega)``, each (3,) or (n, 3)."""
@@ -93,12 +101,23 @@ class PeriodicVelocities:
 # integration
 # ---------------------------------------------------------------------------------------------
 def _rhs(velocity: VelocityFunction):
+    fast = getattr(velocity, "at", None)
+    out = np.empty(12)
+
     def f(t, y):
-        U, Om = velocity(t)
+        if fast is not None:
+            v = fast(t)
+        else:
+            U, Om = velocity(t)
+            v = np.concatenate([np.ravel(U), np.ravel(Om)])
         R = y[3:].reshape(3, 3)
-        # dR/dt = R [Omega]x : columns of R are the directors xi_i in lab coordinates
-        wx = np.array([[0.0, -Om[2], Om[1]], [Om[2], 0.0, -Om[0]], [-Om[1], Om[0], 0.0]])
-        return np.concatenate([R @ U, (R @ wx).ravel()])
+        _, _, _, w0, w1, w2 = v.tolist()
+        # dR/dt = R [Omega_b]x : columns of R are the directors xi_i in lab coordinates
+        # (np.cross is ~10x slower than this product for one 3-vector)
+        wx = np.array(((0.0, -w2, w1), (w2, 0.0, -w0), (-w1, w0, 0.0)))
+        out[:3] = R @ v[:3]
+        out[3:] = (R @ wx).ravel()
+        return out.copy()
 
     return f
 
