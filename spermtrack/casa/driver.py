@@ -12,7 +12,7 @@ from ..problems import format_rows
 from ..tracks import Tracks
 from .classes import CasaThresholds, is_hyperactivated, motility_grade
 from .geometry import project
-from .parameters import DEFAULT_WINDOW_S, OPENCASA_WINDOW_FRAMES, PARAMETERS, Mode, casa_parameters
+from .parameters import DEFAULT_WINDOW_S, OPENCASA_WINDOW_FRAMES, PARAMETERS, Mode, casa_parameters, window_frames
 
 #: Relative tolerance on time steps against 1/fps (gaps and jitter beyond it are reported).
 SAMPLING_TOLERANCE = 0.01
@@ -191,6 +191,7 @@ def casa(tracks: Tracks | pd.DataFrame, fps: float | None = None, window_s: floa
     fps, fps_source = resolve_fps(tracks, fps)
     if window_s is None:
         window_s = default_window_s(tracks, fps, mode)
+    window_frames(window_s, fps, mode)  # a bad window fails once, before any track
     scales = _class_scales(tracks)
     if not isinstance(view_axis, str):
         view_axis = tuple(float(v) for v in np.asarray(view_axis, float).reshape(-1))

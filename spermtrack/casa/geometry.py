@@ -177,7 +177,7 @@ def segments_intersect(a0, a1, b0, b1) -> np.ndarray:
     o3 = _cross2(b1 - b0, a0 - b0)
     o4 = _cross2(b1 - b0, a1 - b0)
     proper = (o1 * o2 <= 0) & (o3 * o4 <= 0)
-    collinear = (o1 == 0) & (o2 == 0)
+    collinear = (o1 == 0) & (o2 == 0) & (o3 == 0) & (o4 == 0)
     overlap = np.all((np.maximum(a0, a1) >= np.minimum(b0, b1)) & (np.maximum(b0, b1) >= np.minimum(a0, a1)), axis=-1)
     return np.where(collinear, overlap, proper)
 
