@@ -30,7 +30,10 @@ Definitions (N samples, T = (N - 1) / fps):
   Differences from openCASA, on purpose: positions are averaged in floating point (openCASA
   casts positions and their mean to ``int``, a defect that shifts the average path by up to a
   pixel); the riser distance is computed with vectors, so the axis-parallel cases that
-  openCASA's slope form returns as 0 are measured. As in openCASA, a noise-free straight path
+  openCASA's slope form returns as 0 are measured (a horizontal raw segment over a horizontal
+  average segment, or vertical over vertical); two zero-length segments (a still frame against
+  a repeated average point, frequent after openCASA's truncation) do not count as meeting,
+  whereas ``java.awt.geom.Line2D`` says they always do. As in openCASA, a noise-free straight path
   lies *on* its average path, so collinear segments count as intersections and BCF is then
   large: that is openCASA's result, reproduced. For 3D positions (not an openCASA case) the
   riser uses the normal *plane* at the midpoint and BCF the 3D sign-change rule above,
