@@ -7,10 +7,12 @@ length the simulator's head is scaled to) and a beat frequency (``--beat-hz``, d
 computes CASA in 3D and on 2D projections (``spermtrack.casa.casa``, window one beat period).
 
 Viewing geometry. A microscope sees a cell swimming in its focal plane, in any roll about its
-swimming direction. The track is turned so that its principal axes (of the head positions) are
-lab x (longest: the swimming direction), y, z; the 2D views look along directions perpendicular to
-x at roll angles 0, 180/n, ... degrees (roll 0 looks along z: the plane of largest spread -- the
-wiggle plane of a planar beat, the circle of a circling cell -- is in focus). The maps show the
+swimming direction. The track is turned (:func:`viewing_frame`) so that the swimming direction
+is lab x -- the central (screw) axis of a rotating swimmer that advances along it, the longest
+principal axis of a non-rotating one -- and the main direction of the beat-scale wiggle is y (a
+swimmer that mostly circles over the track gets its circle in xy instead). The 2D views look
+along directions perpendicular to x at roll angles 0, 180/n, ... degrees (roll 0 looks along z:
+the wiggle plane -- the beat plane of a planar beat -- in focus). The maps show the
 relative deviation (2D - 3D)/3D averaged over the rolls and its worst case over the rolls.
 
 Outputs (``--out PREFIX``, default ``casa_deviation``): ``PREFIX_mean.png`` and
@@ -38,15 +40,41 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from a check
 import sim  # noqa: E402
 from spermtrack import Tracks  # noqa: E402
 from spermtrack.casa import PARAMETERS, casa  # noqa: E402
+from spermtrack.casa.geometry import centred_average  # noqa: E402
 
 
-def principal_frame(positions: np.ndarray) -> Rotation:
-    """Rotation taking the principal axes of ``positions`` (longest first) to lab x, y, z."""
-    centred = positions - positions.mean(axis=0)
-    axes = np.linalg.svd(centred, full_matrices=False)[2]
-    if np.linalg.det(axes) < 0:
-        axes[2] *= -1
-    return Rotation.from_matrix(axes)
+def _transverse(vectors: np.ndarray, a: np.ndarray) -> np.ndarray:
+    """Unit principal direction of ``vectors`` perpendicular to the unit vector ``a``."""
+    across = vectors - np.outer(vectors @ a, a)
+    u = np.linalg.svd(across, full_matrices=False)[2][0]
+    u = u - (u @ a) * a
+    return u / np.linalg.norm(u)
+
+
+def viewing_frame(positions: np.ndarray, axis: np.ndarray | None, frames_per_beat: int) -> Rotation:
+    """Rotation that puts the swimming direction along lab x and the wiggle plane in xy.
+
+    The swimming direction is the central (screw) ``axis`` of a rotating swimmer, or the longest
+    principal axis of the positions of a non-rotating one (``axis`` None); y is the main direction
+    of the beat-scale wiggle (offset from the one-beat moving average) across it. A rotating
+    swimmer that spreads across its axis more than it advances along it over the track (it mostly
+    circles) goes axis -> z instead: its circle in focus, as for a cell circling in the focal plane.
+    """
+    c = positions - positions.mean(axis=0)
+    avg, offset = centred_average(positions, frames_per_beat)
+    wiggle = positions[offset:offset + len(avg)] - avg
+    if axis is None:
+        a = np.linalg.svd(c, full_matrices=False)[2][0]
+    else:
+        a = np.asarray(axis, float) / np.linalg.norm(axis)
+    u = _transverse(wiggle, a)
+    rows = np.vstack([a, u, np.cross(a, u)])  # x: swimming direction, y: wiggle
+    if axis is not None:
+        along, across = np.ptp(c @ a), np.ptp(c @ _transverse(c, a))
+        if along < across:  # circles about its axis
+            v = _transverse(c, a)
+            rows = np.vstack([v, np.cross(a, v), a])
+    return Rotation.from_matrix(rows)
 
 
 def view_axes(n_rolls: int) -> list[tuple[float, np.ndarray]]:
@@ -63,7 +91,8 @@ def one_point(args) -> list[dict]:
     table = dict(fps=opts["fps"], duration_s=opts["duration_s"], length_um=opts["flagellum_um"],
                  beat_hz=opts["beat_hz"])
     df, meta = res.track_table(**table)
-    R0 = principal_frame(df[["x", "y", "z"]].to_numpy())
+    axis = res.exact.get("precession_axis") if res.exact.get("rotates") else None
+    R0 = viewing_frame(df[["x", "y", "z"]].to_numpy(), axis, int(round(opts["fps"] / opts["beat_hz"])))
     df, meta = res.track_table(**table, R0=R0)
     tracks = Tracks(df, meta)
     rows = []
