@@ -132,6 +132,16 @@ def test_vectorised_opencasa_matches_loop_reference(seed, w):
     assert out["VAP"] == pytest.approx(np.linalg.norm(np.diff(trailing_average(p, w), axis=0), axis=1).sum() * 30.0 / (len(p) - w), rel=1e-12)
 
 
+def test_bcf_counts_crossings_far_along_the_track():
+    """A looping path (prolate cycloid, curvature of one sign: no local crossings) crosses the
+    average path only where a loop closes, on segments far apart in time: 4 raw segments."""
+    s = np.linspace(0, 6 * np.pi, 120)
+    p = np.column_stack([s - 3 * np.sin(s), -3 * np.cos(s)])
+    out = casa_parameters(p, 30.0, 4 / 30.0, mode="opencasa")
+    assert out["BCF"] == pytest.approx(_java_reference(p, 4, 30.0)[1], rel=1e-12)
+    assert out["BCF"] == pytest.approx(4 * 30.0 / (len(p) - 4), rel=1e-12)
+
+
 def test_no_integer_truncation_scale_covariance():
     """openCASA truncates positions to int before averaging; here scaling the track scales every
     length-based parameter exactly and leaves ratios and BCF alone (truncation would not)."""

@@ -45,6 +45,7 @@ import math
 from typing import Literal
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from .geometry import (
     STILL_TOLERANCE,
@@ -69,10 +70,6 @@ OPENCASA_WINDOW_FRAMES = 4
 
 #: Default window when the beat frequency is unknown, seconds (SPEC s7).
 DEFAULT_WINDOW_S = 1.0 / 6.0
-
-# raw segments per chunk in the openCASA BCF pair test (bounds memory at ~chunk x M pairs)
-_BCF_CHUNK = 512
-
 
 def window_frames(window_s: float | None, fps: float, mode: Mode = "default") -> int:
     """Averaging window in frames: ``round(window_s * fps)``.
@@ -159,12 +156,25 @@ def opencasa_risers(p: np.ndarray, average: np.ndarray, w: int) -> np.ndarray:
 
 
 def _opencasa_bcf_2d(p: np.ndarray, average: np.ndarray, fps: float) -> float:
-    a0, a1 = average[:-1][None], average[1:][None]
-    hits = 0
-    for start in range(0, len(p) - 1, _BCF_CHUNK):
-        stop = min(start + _BCF_CHUNK, len(p) - 1)
-        r0, r1 = p[start:stop][:, None], p[start + 1:stop + 1][:, None]
-        hits += int(segments_intersect(r0, r1, a0, a1).any(axis=1).sum())
+    """Raw segments that meet any average-path segment, x fps / (average points - 1).
+
+    Only pairs whose midpoints are closer than the sum of their half-lengths can meet, so a k-d
+    tree of average-segment midpoints gives the candidates (O(N log N) instead of N x M tests).
+    """
+    a0, a1 = average[:-1], average[1:]
+    r0, r1 = p[:-1], p[1:]
+    half_a = 0.5 * np.linalg.norm(a1 - a0, axis=1)
+    half_r = 0.5 * np.linalg.norm(r1 - r0, axis=1)
+    tree = cKDTree(0.5 * (a0 + a1))
+    reach = half_r + half_a.max() + 1e-12 * (1.0 + np.abs(p).max())  # touching pairs included
+    candidates = tree.query_ball_point(0.5 * (r0 + r1), reach)
+    counts = np.fromiter((len(c) for c in candidates), dtype=int, count=len(candidates))
+    if counts.sum() == 0:
+        return 0.0
+    i = np.repeat(np.arange(len(r0)), counts)
+    j = np.concatenate([np.asarray(c, dtype=int) for c in candidates if len(c)])
+    meets = segments_intersect(r0[i], r1[i], a0[j], a1[j])
+    hits = np.unique(i[meets]).size
     return hits * fps / (len(average) - 1)
 
 
