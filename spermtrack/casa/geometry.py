@@ -169,8 +169,9 @@ def _cross2(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 def segments_intersect(a0, a1, b0, b1) -> np.ndarray:
     """Whether 2D segments ``a0-a1`` and ``b0-b1`` meet (touching and collinear overlap count).
 
-    Broadcasts over leading dimensions (the test of ``java.awt.geom.Line2D.linesIntersect``,
-    which openCASA's BCF uses, in double precision).
+    Broadcasts over leading dimensions. This is the test of ``java.awt.geom.Line2D.linesIntersect``
+    (which openCASA's BCF uses) in double precision, except that two zero-length segments meet
+    only if they coincide (Line2D says they always do).
     """
     o1 = _cross2(a1 - a0, b0 - a0)
     o2 = _cross2(a1 - a0, b1 - a0)
