@@ -144,3 +144,20 @@ def test_rigid_motion_commutes_with_import_export(tmp_path, rotvec, shift, suffi
     # sign continuity survives the move (no spurious flips)
     q = a.data[QUAT_COLUMNS].to_numpy()
     assert (np.einsum("ij,ij->i", q[1:], q[:-1]) > 0).all()
+
+
+def test_sidecar_is_strict_json_with_infinite_values(tmp_path):
+    import json
+
+    import numpy as np
+    import pandas as pd
+
+    from spermtrack import Tracks
+    from spermtrack.io import write_tracks
+
+    df = pd.DataFrame({"track_id": "a", "t": [0.0, 1.0], "x": [0.0, 1.0], "y": [0.0, 0.0]})
+    meta = {"simulation": {"exact": {"dT_rot_beats": np.inf, "pitch": float("nan"), "rotates": False}}}
+    path = write_tracks(Tracks(df, meta), tmp_path / "a.csv")
+    text = (tmp_path / "a.csv.meta.json").read_text()
+    assert "Infinity" not in text and "NaN" not in text
+    assert json.loads(text)["simulation"]["exact"] == {"dT_rot_beats": None, "pitch": None, "rotates": False}

@@ -122,13 +122,31 @@ def _json_default(o):
     raise TypeError(f"not JSON serialisable: {type(o)}")
 
 
+def strict_json(obj):
+    """Copy of ``obj`` that strict JSON readers accept: non-finite floats become ``None``.
+
+    Infinite periods and pitches (a swimmer that does not rotate, ``rotates: false``) and
+    NaN would otherwise be written as the non-standard tokens ``Infinity``/``NaN``.
+    """
+    if isinstance(obj, dict):
+        return {k: strict_json(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [strict_json(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return strict_json(obj.tolist())
+    if isinstance(obj, (float, np.floating)) and not np.isfinite(obj):
+        return None
+    return obj
+
+
 def write_tracks(tracks: Tracks, path: str | Path) -> Path:
     """Write the canonical table (``.csv`` or ``.parquet`` by suffix) and ``<path>.meta.json``.
 
     Columns are written in schema order; non-canonical columns are kept after them.
     Floats are written with full precision (CSV round trip without loss). When the tracks
     carry a centreline (``tracks.centreline``), it goes to ``<path>.centreline.parquet`` and
-    the sidecar's ``centreline_file`` names it.
+    the sidecar's ``centreline_file`` names it. Non-finite numbers in the metadata are
+    written as ``null`` (strict JSON).
     """
     path = Path(path)
     canon = [c for c in track_columns() if c in tracks.data.columns]
@@ -147,5 +165,5 @@ def write_tracks(tracks: Tracks, path: str | Path) -> Path:
     else:
         meta.pop("centreline_file", None)
     with open(sidecar_path(path), "w", encoding="utf-8") as fh:
-        json.dump(meta, fh, indent=2, default=_json_default)
+        json.dump(strict_json(meta), fh, indent=2, default=_json_default, allow_nan=False)
     return path
