@@ -1,0 +1,63 @@
+"""``spermtrack infer-asymmetry FILE``: per track, psi and the flagellar-asymmetry verdict."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from ._app import EXIT_OK, EXIT_PROBLEMS, OutputFormat, app, emit, err_console, fail, load_tracks
+
+#: columns of the default terminal table (csv/json/-o get every column)
+TABLE_COLUMNS = ["track_id", "model", "verdict", "asymmetry_param", "asymmetry", "asymmetry_lo", "asymmetry_hi",
+                 "out_of_plane_param", "out_of_plane", "out_of_plane_lo", "out_of_plane_hi", "p_symmetric",
+                 "psi1_deg", "psi2_deg", "psi3_deg", "observables_used", "lut_status"]
+
+
+@app.command("infer-asymmetry")
+def infer_asymmetry(
+    file: Path = typer.Argument(..., help="Track file (canonical CSV/Parquet or any importer's format)."),
+    lut_path: Path = typer.Option(None, "--lut", help="Lookup table (default: the bundled LUT)."),
+    model: str = typer.Option(None, "--model", help="Families to use: xyz, kappa, xyz-kpi, xyz-k2pi, xyz-k3pi "
+                              "(comma-separated; default all)."),
+    best_only: bool = typer.Option(False, "--best", help="Only the best-fitting family per track."),
+    beat_hz: float = typer.Option(None, "--beat-hz", help="Beat frequency, Hz (default: from the sidecar, else estimated)."),
+    xi1_known: bool = typer.Option(False, "--xi1-known", help="The sign of the beat-plane axis e1 matches the model's "
+                                   "(default: unknown; psi1 enters as |psi1-90|)."),
+    ci: float = typer.Option(0.9, "--ci", help="Interval coverage."),
+    n_boot: int = typer.Option(200, "--n-boot", help="Bootstrap resamples for the psi uncertainties."),
+    format: str = typer.Option("auto", "--input-format", help="Importer (auto by suffix/content)."),
+    out_format: OutputFormat = typer.Option(OutputFormat.table, "--format", help="Output: table, csv or json."),
+    output: Path = typer.Option(None, "-o", "--output", help="Write results to .csv/.parquet/.json."),
+) -> None:
+    """Per track and model family: asymmetry (B or kappa0) and out-of-plane amplitude (alpha or tau) with
+    intervals, a symmetric/asymmetric verdict with its evidence, and the psi used.
+
+    Exit 0 when every track was analysed, 1 when some tracks (or the input) had problems, 2 on bad arguments.
+    """
+    from ..lut import infer, load
+    from ..lut.store import LUTError
+
+    try:
+        from ..observables import estimate
+    except ImportError:
+        raise fail("spermtrack.observables is not available in this installation")
+    try:
+        table = load(lut_path)
+    except (LUTError, FileNotFoundError) as exc:
+        raise fail(str(exc))
+    tracks = load_tracks(file, format=format)
+    for p in tracks.problems:
+        err_console.print(str(p), highlight=False)
+    err_console.print(f"{file}: {len(tracks)} tracks; LUT {table.path.name} ({', '.join(table.families)})")
+    obs = estimate(tracks, beat_frequency=beat_hz, n_boot=n_boot, ci=ci)
+    try:
+        res = infer(obs, table, models=model, ci=ci, xi1_sign="known" if xi1_known else "unknown")
+    except ValueError as exc:
+        raise fail(str(exc))
+    if best_only:
+        res = res[res["best_model"]].reset_index(drop=True)
+    shown = res[TABLE_COLUMNS] if (output is None and out_format == OutputFormat.table) else res
+    emit(shown, out_format, output, title=f"asymmetry inference: {file}")
+    bad_obs = (obs["status"] != "ok").any() if "status" in obs else False
+    bad_input = any(p.severity == "error" for p in tracks.problems)
+    raise typer.Exit(EXIT_PROBLEMS if (bad_obs or bad_input) else EXIT_OK)
