@@ -307,7 +307,7 @@ def _infer_one(row, fm: FamilyModel, xi1_sign, use_dT_rot, psi_floor, rate_floor
         keep = [i for i, n in enumerate(names) if n in fm.pred]
         y, C, names = y[keep], C[np.ix_(keep, keep)], names_ok
     has_psi12 = any(n in names for n in ("psi1_deg", "psi2_deg"))
-    if not names:
+    if not any(n in PSI for n in names):  # dT_rot alone cannot place a point on the 2-d table
         reason = obs_status if obs_status != "ok" else "no psi could be estimated"
         out["lut_status"] = f"cannot decide: {reason}"
         return out

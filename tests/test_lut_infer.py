@@ -1,0 +1,120 @@
+"""Inference mathematics, on a stand-in table (analytic observables of (asymmetry, out-of-plane))."""
+import numpy as np
+import pandas as pd
+import pytest
+
+from spermtrack import lut
+from tests._lut_helpers import synthetic_observables
+
+STANDIN = "tests._lut_helpers:standin_point"
+
+
+@pytest.fixture(scope="module")
+def table():
+    grids = [lut.Grid("xyz", k=k, B=np.linspace(0, .5, 11), alpha=np.geomspace(1e-3, 1, 25)) for k in (np.pi, 2 * np.pi)]
+    grids.append(lut.Grid("kappa", kappa0=np.linspace(0, .6, 11), tau=np.geomspace(1e-3, 20, 25)))
+    return lut.build(grids, output=None, workers=1, point_function=STANDIN, progress=False)
+
+
+OFF_GRID = [(0.0, 0.37), (0.07, 0.013), (0.13, 0.21), (0.27, 0.0042), (0.38, 0.66), (0.46, 0.088)]
+
+
+@pytest.mark.parametrize("use_rot", [True, False])
+def test_noise_free_off_grid_recovery(table, use_rot):
+    obs = synthetic_observables(OFF_GRID, se=(0, 0, 0), dT_rot=use_rot)
+    res = lut.infer(obs, table, models="xyz-k2pi")
+    B, alpha = np.array(OFF_GRID).T
+    assert np.all(np.abs(res.asymmetry - B) < 0.02)
+    assert np.all(np.abs(res.out_of_plane / alpha - 1) < 0.10)
+    assert (res.lut_status.str.startswith("ok")).all()
+    assert res.observables_used.iloc[0] == ("|psi1-90|,psi2,psi3,dT_rot" if use_rot else "|psi1-90|,psi2,psi3")
+    # intervals contain the truth and the estimate
+    assert np.all((res.asymmetry_lo <= B + 1e-9) & (B <= res.asymmetry_hi + 1e-9))
+    assert np.all((res.out_of_plane_lo <= res.out_of_plane) & (res.out_of_plane <= res.out_of_plane_hi))
+
+
+def test_kappa_family_recovery(table):
+    truth = [(0.1, 0.05), (0.45, 3.3)]
+    obs = synthetic_observables([(a * 0.5 / 0.6 * 0 + a, t) for a, t in truth], model="kappa", se=(0, 0, 0))
+    res = lut.infer(obs, table, models="kappa")
+    assert np.allclose(res.asymmetry, [0.1, 0.45], atol=0.02)
+    assert np.allclose(res.out_of_plane / np.array([0.05, 3.3]), 1, atol=0.1)
+    assert (res.asymmetry_param == "kappa0").all() and (res.out_of_plane_param == "tau").all()
+
+
+def test_unknown_xi1_sign_gives_the_same_answer_for_flipped_data(table):
+    obs = synthetic_observables(OFF_GRID, se=(0.5, 0.5, 0.5))
+    flipped = synthetic_observables(OFF_GRID, se=(0.5, 0.5, 0.5), flip=True)
+    a = lut.infer(obs, table, models="xyz-k2pi")
+    b = lut.infer(flipped, table, models="xyz-k2pi")
+    for c in ("asymmetry", "asymmetry_lo", "asymmetry_hi", "out_of_plane", "lr_symmetric"):
+        assert np.allclose(a[c], b[c], rtol=1e-6, atol=1e-9), c
+    # with the sign declared known, flipped data do not fit the table (psi1 > 90 is not in it)
+    known = lut.infer(flipped, table, models="xyz-k2pi", xi1_sign="known")
+    assert (known.chi2_min.iloc[1:] > 10).all()
+
+
+def test_interval_coverage_on_noisy_data(table, rng):
+    truth = (0.2, 0.15)
+    se = (1.0, 1.0, 1.0)
+    obs = synthetic_observables([truth] * 200, se=se, rng=rng, dT_rot=False)
+    res = lut.infer(obs, table, models="xyz-k2pi", model_sigma_deg=0.0)
+    cover = ((res.asymmetry_lo <= truth[0]) & (truth[0] <= res.asymmetry_hi)).mean()
+    assert 0.82 <= cover <= 0.97, cover
+    assert abs(res.asymmetry.mean() - truth[0]) < 0.01  # nearly unbiased away from the boundary
+    width = (res.asymmetry_hi - res.asymmetry_lo).mean()
+    wide = lut.infer(synthetic_observables([truth] * 50, se=(3, 3, 3), rng=rng, dT_rot=False), table,
+                     models="xyz-k2pi", model_sigma_deg=0.0)
+    assert (wide.asymmetry_hi - wide.asymmetry_lo).mean() > 2 * width  # intervals grow with the psi error
+
+
+def test_verdicts_and_false_alarm_rate(table, rng):
+    sym = lut.infer(synthetic_observables([(0.0, 0.2)] * 300, se=(0.5, 0.5, 0.5), rng=rng), table, models="xyz-k2pi")
+    # a symmetric beat is called asymmetric at about the test level (1 %), never often
+    assert (sym.verdict == "asymmetric").mean() < 0.04
+    assert (sym.verdict == "symmetric").mean() > 0.8
+    asym = lut.infer(synthetic_observables([(0.3, 0.2)] * 20, se=(0.5, 0.5, 0.5), rng=rng), table, models="xyz-k2pi")
+    assert (asym.verdict == "asymmetric").all()
+    assert asym.evidence.str.contains("B = 0 rejected").all()
+    assert (asym.p_symmetric < 0.01).all()
+    vague = lut.infer(synthetic_observables([(0.1, 0.2)] * 5, se=(20, 20, 20), rng=rng), table, models="xyz-k2pi")
+    assert (vague.verdict == "undecided").all()
+    assert vague.lut_status.str.contains("cannot decide").all()
+
+
+def test_e3_only_short_tracks_and_off_table_are_reported_not_dropped(table):
+    obs = synthetic_observables([(0.2, 0.2), (0.2, 0.2), (0.2, 0.2), (0.2, 0.2)], se=(0.5, 0.5, 0.5))
+    obs.loc[0, ["psi1_deg", "psi2_deg", "psi1_se", "psi2_se"]] = np.nan
+    obs.loc[0, "orientation"] = "e3"
+    obs.loc[1, ["psi1_deg", "psi2_deg", "psi3_deg"]] = np.nan
+    obs.loc[1, "status"] = "too short: fewer than one rotation period"
+    obs.loc[2, "psi3_deg"] = 89.0  # no xyz waveform has psi3 near 90
+    obs.loc[3, ["psi1_se", "psi2_se", "psi3_se"]] = np.nan
+    res = lut.infer(obs, table, models="xyz-k2pi")
+    assert list(res.track_id) == ["t0", "t1", "t2", "t3"]
+    assert "only psi3 is known" in res.lut_status[0] and res.verdict[0] == "undecided"
+    assert res.observables_used[0] == "psi3,dT_rot"
+    assert res.lut_status[1] == "cannot decide: too short: fewer than one rotation period"
+    assert np.isnan(res.asymmetry[1])
+    assert res.lut_status[2].startswith("off the table") and res.verdict[2] == "undecided"
+    assert "uncertainty unknown, assumed 3 deg" in res.lut_status[3]
+
+
+def test_model_selection_and_best_family(table):
+    obs = synthetic_observables([(0.2, 0.3)], se=(0.3, 0.3, 0.3))
+    res = lut.infer(obs, table)
+    assert list(res.model) == ["xyz-kpi", "xyz-k2pi", "kappa"]
+    assert res.best_model.sum() == 1 and res.loc[res.best_model, "model"].item() == "xyz-k2pi"
+    assert list(lut.infer(obs, table, models="xyz").model) == ["xyz-kpi", "xyz-k2pi"]
+    with pytest.raises(ValueError, match="not in the LUT"):
+        lut.infer(obs, table, models="xyz-k5pi")
+
+
+def test_psi_correlations_change_the_likelihood(table):
+    obs = synthetic_observables([(0.2, 0.3)], se=(1.0, 1.0, 1.0))
+    obs.loc[0, "psi1_deg"] += 1.0
+    obs.loc[0, "psi3_deg"] += 1.0
+    a = lut.infer(obs, table, models="xyz-k2pi")
+    obs.loc[0, "cov_psi1_psi3"] = 0.9
+    b = lut.infer(obs, table, models="xyz-k2pi")
+    assert not np.isclose(a.chi2_min[0], b.chi2_min[0])
