@@ -33,8 +33,8 @@ DEFAULT_POINT_FUNCTION = "spermtrack.lut.point:simulate_point"
 DEFAULT_TRACK = {
     "flagellum_length_um": 45.0,   # human sperm (SPEC s3.2 head for a 45 um flagellum)
     "beat_frequency_hz": 20.0,
-    "fps": 100.0,
-    "duration_s": 5.0,
+    "fps": 200.0,
+    "duration_s": 4.0,
     "view_axis": "z",              # 2D CASA on the lab xy plane (a microscope's view)
     "window_s": None,              # None: one beat period (SPEC s7 default)
     "central_axis": [1.0, 0.0, 0.0],  # precession axis laid along lab x, in the focal plane
