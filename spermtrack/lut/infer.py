@@ -40,7 +40,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
-from scipy import stats
+from scipy import special, stats
 from scipy.interpolate import NearestNDInterpolator, RectBivariateSpline
 
 from .store import LUT, load
@@ -75,6 +75,13 @@ class FamilyModel:
     pred: dict
     n_failed: int
     a_range: tuple
+
+    def stacked(self, names: tuple) -> np.ndarray:
+        """Predictions of ``names`` as one (G, m) array (cached: tracks share observable sets)."""
+        cache = self.__dict__.setdefault("_stacked", {})
+        if names not in cache:
+            cache[names] = np.stack([self.pred[n].ravel() for n in names], axis=-1)
+        return cache[names]
 
     @classmethod
     def from_lut(cls, lut: LUT, family: str, n_fine: tuple[int, int] = (81, 97)) -> "FamilyModel":
@@ -164,22 +171,22 @@ def _measurement(row, use_rate: bool, psi_floor: float, rate_rel_floor: float, d
 
 
 def _chi2_surface(fm: FamilyModel, names, y, C, xi1_sign: str) -> np.ndarray:
-    P = np.stack([fm.pred[n] for n in names], axis=-1)       # (na, no, m)
-    L = np.linalg.cholesky(C)
+    P = fm.stacked(tuple(names))                               # (G, m) predictions on the fine grid
+    shape = (fm.a.size, fm.log_o.size)
+    Winv = np.linalg.inv(np.linalg.cholesky(C)).T              # whitening: z = (y - m) @ Winv
 
-    def chi2(yv, Lm):
-        r = (yv - P).reshape(-1, len(names)).T                # (m, G)
-        z = np.linalg.solve(Lm, r)
-        return (z * z).sum(axis=0).reshape(P.shape[:2])
+    def chi2(yv, W):
+        z = (yv - P) @ W
+        return np.einsum("gi,gi->g", z, z).reshape(shape)
 
-    c = chi2(y, L)
+    c = chi2(y, Winv)
     if xi1_sign == "unknown" and "psi1_deg" in names:
         J = np.array([-1.0 if n in ("psi1_deg", "psi2_deg") else 1.0 for n in names])
         yf = np.where(J < 0, 180.0 - y, y)
-        cf = chi2(yf, np.linalg.cholesky(C * np.outer(J, J)))
+        cf = chi2(yf, np.linalg.inv(np.linalg.cholesky(C * np.outer(J, J))).T)
         m = np.minimum(c, cf)
-        c = m - 2.0 * np.log(0.5 * (np.exp(-(c - m) / 2) + np.exp(-(cf - m) / 2)))  # equal-weight mixture
-        c -= 2.0 * np.log(2.0)  # normalise so a perfect fit of one reading gives chi2 ~ 0
+        # equal-weight mixture of the two readings, normalised so a perfect fit of one gives ~0
+        c = m - 2.0 * np.log(0.5 * (np.exp(-(c - m) / 2) + np.exp(-(cf - m) / 2))) - 2.0 * np.log(2.0)
         c = np.maximum(c, 0.0)
     return c
 
@@ -256,8 +263,7 @@ def infer(observables: pd.DataFrame, lut: LUT | str | None = None, models=None, 
     level = float(stats.chi2.ppf(ci, 1))
     lr_crit = float(stats.chi2.isf(2 * alpha_test, 1))
     rows = []
-    for _, row in observables.iterrows():
-        row = row.to_dict()
+    for row in observables.to_dict(orient="records"):
         track_rows = []
         for fam, fm in fms.items():
             track_rows.append(_infer_one(row, fm, xi1_sign, use_dT_rot, model_sigma_deg, dT_rot_rel_sigma,
@@ -322,9 +328,9 @@ def _infer_one(row, fm: FamilyModel, xi1_sign, use_dT_rot, psi_floor, rate_floor
     out.update(asymmetry=a_hat, asymmetry_lo=a_lo, asymmetry_hi=a_hi,
                out_of_plane=10**lo_hat, out_of_plane_lo=10**lo_lo, out_of_plane_hi=10**lo_hi, chi2_min=cmin)
     dof = len(names) - 2
-    out["gof_p"] = float(stats.chi2.sf(cmin, dof)) if dof > 0 else np.nan
+    out["gof_p"] = float(special.chdtrc(dof, cmin)) if dof > 0 else np.nan
     lr = float(prof_a[0] - cmin) if fm.a[0] == 0 else np.nan
-    p = float(0.5 * stats.chi2.sf(lr, 1)) if lr > 0 else 1.0 if np.isfinite(lr) else np.nan
+    p = float(0.5 * special.chdtrc(1, lr)) if lr > 0 else 1.0 if np.isfinite(lr) else np.nan
     out["lr_symmetric"], out["p_symmetric"] = lr, p
     margin = symmetric_margin if symmetric_margin is not None else 0.2 * (fm.a_range[1] - fm.a_range[0])
     status = []
@@ -338,7 +344,7 @@ def _infer_one(row, fm: FamilyModel, xi1_sign, use_dT_rot, psi_floor, rate_floor
                       f"{out['observables_used']} (chi2 = {cmin:.3g}, p = {out['gof_p']:.2g})")
     if fm.n_failed:
         notes.append(f"{fm.n_failed} failed LUT points filled from neighbours")
-    if np.isclose(a_hi, fm.a[-1]) or np.isclose(a_hat, fm.a[-1]):
+    if a_hi >= fm.a[-1] - 1e-9:
         notes.append(f"{fm.a_name} interval reaches the table edge {fm.a[-1]:g}")
     decided = has_psi12 and not any(s.startswith("off the table") for s in status)
     if decided and np.isfinite(lr):
