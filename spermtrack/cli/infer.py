@@ -38,13 +38,13 @@ def infer_asymmetry(
     from ..lut.store import LUTError
 
     try:
-        from ..observables import estimate
-    except ImportError:
-        raise fail("spermtrack.observables is not available in this installation")
-    try:
         table = load(lut_path)
     except (LUTError, FileNotFoundError) as exc:
         raise fail(str(exc))
+    try:
+        from ..observables import estimate
+    except ImportError:
+        raise fail("spermtrack.observables is not available in this installation")
     tracks = load_tracks(file, format=format)
     for p in tracks.problems:
         err_console.print(str(p), highlight=False)

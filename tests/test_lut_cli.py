@@ -1,0 +1,63 @@
+"""`spermtrack build-lut` and `spermtrack infer-asymmetry` (thin CLI over spermtrack.lut)."""
+import json
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from spermtrack import lut
+from spermtrack.cli import app
+
+STANDIN = "tests._lut_helpers:standin_point"
+runner = CliRunner()
+
+
+def _build_args(out, extra=()):
+    return ["build-lut", "--model", "xyz,kappa", "--k", "pi,2pi", "--B", "0:0.5:3", "--alpha", "1e-3:1:4:log",
+            "--kappa0", "0:0.6:3", "--tau", "1e-2:20:4:log", "-o", str(out), "--workers", "1",
+            "--point-function", STANDIN, "--no-progress", "--format", "json", *extra]
+
+
+def test_build_lut_command_writes_a_verified_table(tmp_path):
+    out = tmp_path / "cli.parquet"
+    r = runner.invoke(app, _build_args(out))
+    assert r.exit_code == 0, r.output
+    summary = json.loads(r.stdout)
+    assert [s["family"] for s in summary] == ["xyz-kpi", "xyz-k2pi", "kappa"]
+    assert all(s["points"] == 12 and s["failed"] == 0 for s in summary)
+    t = lut.load(out)
+    assert t.families == ["xyz-kpi", "xyz-k2pi", "kappa"]
+    assert np.allclose(t.grid("xyz-kpi").alpha, [1e-3, 1e-2, 1e-1, 1])
+    assert t.meta["command"].startswith("spermtrack ")
+
+
+def test_build_lut_bad_axis_exits_2(tmp_path):
+    r = runner.invoke(app, ["build-lut", "--B", "0:0.5", "-o", str(tmp_path / "x.parquet")])
+    assert r.exit_code == 2
+    assert "cannot parse axis" in r.output
+
+
+def test_build_lut_honours_dask_scheduler_address(tmp_path, monkeypatch):
+    seen = {}
+
+    def fake_build(grids, **kw):
+        seen.update(kw)
+        raise OSError("stop here")
+
+    monkeypatch.setattr(lut, "build", fake_build)
+    monkeypatch.setenv("DASK_SCHEDULER_ADDRESS", "tcp://127.0.0.1:1")
+    r = runner.invoke(app, _build_args(tmp_path / "y.parquet"))
+    assert r.exit_code == 2 and seen["scheduler"] == "tcp://127.0.0.1:1"
+    r = runner.invoke(app, _build_args(tmp_path / "y.parquet", ["--scheduler", "tcp://10.0.0.1:8786"]))
+    assert seen["scheduler"] == "tcp://10.0.0.1:8786"
+
+
+def test_infer_asymmetry_refuses_a_tampered_lut(tmp_path):
+    out = tmp_path / "t.parquet"
+    assert runner.invoke(app, _build_args(out)).exit_code == 0
+    raw = bytearray(out.read_bytes())
+    raw[len(raw) // 3] ^= 0xFF
+    out.write_bytes(bytes(raw))
+    r = runner.invoke(app, ["infer-asymmetry", "examples/helix_tracks.csv", "--lut", str(out)])
+    assert r.exit_code == 2
+    assert "t.parquet" in r.output
