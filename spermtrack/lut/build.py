@@ -25,7 +25,7 @@ import pandas as pd
 
 from .._version import __version__
 from .grid import Grid, as_grids
-from .store import LUT, LUTError, write_lut
+from .store import LUT, LUTError, required_columns, write_lut
 
 DEFAULT_POINT_FUNCTION = "spermtrack.lut.point:simulate_point"
 
@@ -113,7 +113,8 @@ def _read_journal(path: Path, fingerprint: dict) -> dict[tuple, dict]:
             rec = json.loads(line)
         except json.JSONDecodeError:
             continue  # a line cut short by the interruption: recompute that point
-        done[_key(rec)] = rec
+        if rec.get("status") == "ok":  # failed points are tried again on resume
+            done[_key(rec)] = rec
     return done
 
 
@@ -143,6 +144,7 @@ def _iter_local(todo: list[dict], settings: dict, fname: str, workers: int):
         return
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor, as_completed
+    from concurrent.futures.process import BrokenProcessPool
 
     # spawn: no fork of a parent that may hold BLAS/rich threads
     with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as ex:
@@ -150,10 +152,15 @@ def _iter_local(todo: list[dict], settings: dict, fname: str, workers: int):
         try:
             for fut in as_completed(futures):
                 try:
-                    yield fut.result()
-                except Exception as exc:  # worker process died
-                    yield {**futures[fut], "status": "failed", "error": f"{type(exc).__name__}: {exc}",
+                    rec = fut.result()
+                except BrokenProcessPool as exc:  # infrastructure, not the point: stop (resume later)
+                    raise RuntimeError(f"the local worker pool broke ({exc}); the points finished so far are in "
+                                       "the journal: run the build again to resume. (Running from stdin? Worker "
+                                       "processes re-import the main script: use a file or workers=1.)") from exc
+                except Exception as exc:  # the point could not be sent or returned
+                    rec = {**futures[fut], "status": "failed", "error": f"{type(exc).__name__}: {exc}",
                            "elapsed_s": math.nan}
+                yield rec
         finally:
             for fut in futures:
                 fut.cancel()
@@ -193,6 +200,9 @@ def _assemble(grids: list[Grid], records: dict[tuple, dict]) -> pd.DataFrame:
             rows.append(rec)
     df = pd.DataFrame(rows)
     df = df.drop(columns=["length_convention"], errors="ignore")
+    for c in required_columns():  # every point failed: the observable columns still exist (NaN)
+        if c not in df.columns:
+            df[c] = math.nan
     front = ["family", "model", "k", "i_asym", "i_oop", "asymmetry", "out_of_plane", "B", "alpha", "kappa0", "tau",
              "status", "error", "elapsed_s"]
     obs = [c for c in df.columns if c not in front]
@@ -233,7 +243,8 @@ def build(grid: Grid | Sequence[Grid], output: str | Path | None = None, workers
     point_function : callable or "module:function"
         ``f(point: dict, settings: dict) -> dict`` of observables; default the simulator.
     resume : bool
-        Continue an interrupted build of the same grid/settings from its journal (default).
+        Continue an interrupted build of the same grid/settings from its journal (default); points
+        recorded as failed there are computed again.
     progress : bool
         Show a progress bar with ETA on stderr.
     max_new_points : int, optional
