@@ -1,0 +1,67 @@
+"""Block bootstrap over whole beats, computed from per-block statistics.
+
+Every estimator in :mod:`spermtrack.observables` is a smooth function of sums over
+samples (bin sums of the head axes, scatter matrices of lagged differences, cross
+covariances of the path with itself one screw step later). Those sums are taken once
+per *block* of whole beats; a bootstrap replicate is then a weighted sum of block
+statistics (weights = how often each block was drawn), so replicates cost nothing
+per sample.
+
+Why blocks of whole beats rather than whole rotations: the signal the estimators use
+is exactly periodic in the beat (every block of whole beats contains every beat phase),
+measurement noise is independent between frames, and a track of five rotations has
+only five rotation blocks, too few for a stable 90 % interval; a block of whole beats
+keeps the structure and gives tens of blocks.
+"""
+from __future__ import annotations
+
+import warnings
+import zlib
+
+import numpy as np
+
+
+def track_rng(seed: int, track_id: str) -> np.random.Generator:
+    """A generator that depends only on ``seed`` and the track id (not on batching)."""
+    return np.random.default_rng([int(seed), zlib.crc32(str(track_id).encode())])
+
+
+def block_weights(n_blocks: np.ndarray, n_boot: int, k_max: int, track_ids, seed: int) -> np.ndarray:
+    """Bootstrap draw counts ``(B, n_boot, k_max)``: block ``k`` of track ``b`` drawn ``w`` times.
+
+    Each replicate draws ``n_blocks[b]`` blocks with replacement from the track's own
+    blocks; unused slots (``k >= n_blocks[b]``) get weight 0.
+    """
+    B = len(n_blocks)
+    w = np.zeros((B, n_boot, k_max))
+    for b in range(B):
+        nb = int(n_blocks[b])
+        if nb <= 0:
+            continue
+        idx = track_rng(seed, track_ids[b]).integers(0, nb, size=(n_boot, nb))
+        rows = np.repeat(np.arange(n_boot), nb)
+        np.add.at(w[b], (rows, idx.ravel()), 1.0)
+    return w
+
+
+def summarize(point: np.ndarray, reps: np.ndarray, ci: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Standard error and percentile interval from replicates ``(B, n_boot)``.
+
+    Returns ``(se, lo, hi)``; NaN where fewer than 10 replicates are finite or the
+    point estimate is not finite. Infinite replicates (e.g. a period with no rotation)
+    count in the percentiles but not in the standard error.
+    """
+    reps = np.asarray(reps, float)
+    finite = np.isfinite(reps)
+    n_ok = finite.sum(axis=1)
+    q = (1 - ci) / 2
+    with np.errstate(invalid="ignore", divide="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        se = np.nanstd(np.where(finite, reps, np.nan), axis=1, ddof=1)
+        lo = np.nanquantile(reps, q, axis=1)
+        hi = np.nanquantile(reps, 1 - q, axis=1)
+    bad = (n_ok < 10) | ~np.isfinite(point)
+    se[bad] = np.nan
+    lo[bad] = np.nan
+    hi[bad] = np.nan
+    return se, lo, hi

@@ -1,0 +1,119 @@
+"""Central axis, progressive speed, helix radius, pitch and wiggle of the head path.
+
+Method (SPEC s4). A steady swimmer's head path repeats itself one beat later moved by a
+fixed rigid motion G (a screw: rotation about the central axis plus advance along it;
+cf. Crenshaw's helical-swimming theorem): ``x(t + m T) = G^m x(t)``. G is fitted to the
+path by matching every sample with the sample ``m`` whole beats later (Kabsch least
+squares), which is exact for a steady swimmer and uses every sample; the screw axis of
+G is the central axis, its advance per beat the progressive speed. When G does not
+rotate (straight ribbon) the central axis is the line through the centroid along the
+advance.
+
+Distances from the central axis and from the average path (moving average over one
+beat) are exactly beat-periodic for a screw motion; they are averaged per beat-phase
+bin before taking maxima, so position noise is averaged away before the envelope is
+read off:
+
+* ``helix_radius``: the transverse envelope r, largest (bin-mean) distance of the head
+  from the central axis;
+* ``average_path_radius``: mean distance of the average path from the central axis;
+* ``wiggle_amplitude``: largest (bin-mean) distance of the head from the average path;
+* ``pitch``: advance along the axis per revolution (inf without revolution);
+* ``kappa_swim``: curvature ``R / (R^2 + (P / 2 pi)^2)`` of the average-path helix
+  (R its radius, P the pitch): ``1/R`` for planar circular swimming, 0 for a straight path.
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+
+def lagged_pair_sums(x: np.ndarray, lag: np.ndarray, groups: np.ndarray, n_groups: int):
+    """Per-group sums for the Kabsch fit of ``x(j) -> x(j + lag)``.
+
+    Parameters
+    ----------
+    x : (B, N, 3) positions (centred per track for numerical stability).
+    lag : (B,) lag in samples.
+    groups : (B, N) block of sample j (-1: not used).
+
+    Returns
+    -------
+    count (B, G), sx (B, G, 3), sy (B, G, 3), sxy (B, G, 3, 3) with ``sxy = sum x y^T``.
+    """
+    from .sampling import grouped_sum
+
+    B, N, _ = x.shape
+    j = np.arange(N)[None, :]
+    jj = j + lag[:, None]
+    ok = (jj < N) & (groups >= 0)
+    y = np.take_along_axis(x, np.minimum(jj, N - 1)[:, :, None], axis=1)
+    g = np.where(ok, groups, -1)
+    xy = np.einsum("bni,bnj->bnij", x, y)
+    stacked = np.concatenate([np.ones((B, N, 1)), x, y, xy.reshape(B, N, 9)], axis=2)
+    s = grouped_sum(stacked, g, n_groups)
+    return s[..., 0], s[..., 1:4], s[..., 4:7], s[..., 7:16].reshape(s.shape[:-1] + (3, 3))
+
+
+def kabsch(count, sx, sy, sxy) -> tuple[np.ndarray, np.ndarray]:
+    """Least-squares rigid motion ``y ~ R x + t`` from sums (any leading shape).
+
+    Returns ``R`` (..., 3, 3) and ``t`` (..., 3).
+    """
+    n = np.maximum(count, 1)[..., None]
+    mx, my = sx / n, sy / n
+    H = sxy / n[..., None] - mx[..., :, None] * my[..., None, :]
+    U, _, Vt = np.linalg.svd(H)
+    d = np.sign(np.linalg.det(np.einsum("...ji,...kj->...ik", Vt, U)))
+    D = np.ones(U.shape[:-1])
+    D[..., -1] = np.where(d == 0, 1, d)
+    R = np.einsum("...ji,...j,...kj->...ik", Vt, D, U)
+    t = my - np.einsum("...ij,...j->...i", R, mx)
+    return R, t
+
+
+def screw(R: np.ndarray, t: np.ndarray, straight_deg: float = 0.05):
+    """Screw decomposition of rigid motions ``x -> R x + t`` (leading shape S).
+
+    Returns
+    -------
+    axis : (S, 3) unit axis, oriented along the advance (``axis . t >= 0``).
+    angle : (S,) signed rotation about ``axis`` [rad], in [-pi, pi].
+    advance : (S,) translation along the axis.
+    point : (S, 3) point of the axis closest to the origin (NaN when straight).
+    straight : (S,) bool, rotation below ``straight_deg``: axis = direction of t.
+    """
+    shape = R.shape[:-2]
+    rv = Rotation.from_matrix(R.reshape(-1, 3, 3)).as_rotvec().reshape(shape + (3,))
+    ang = np.linalg.norm(rv, axis=-1)
+    straight = ang < np.radians(straight_deg)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ax_rot = rv / ang[..., None]
+        ax_t = t / np.linalg.norm(t, axis=-1, keepdims=True)
+    axis = np.where(straight[..., None], ax_t, ax_rot)
+    s = np.sign(np.einsum("...i,...i->...", axis, t))
+    s = np.where(s == 0, 1, s)
+    axis = axis * s[..., None]
+    angle = np.einsum("...i,...i->...", rv, axis)
+    advance = np.einsum("...i,...i->...", t, axis)
+    t_perp = t - advance[..., None] * axis
+    M = np.eye(3) - R + axis[..., :, None] * axis[..., None, :]
+    with np.errstate(invalid="ignore"):
+        point = np.linalg.solve(np.where(straight[..., None, None], np.eye(3), M), t_perp[..., None])[..., 0]
+    point = np.where(straight[..., None], np.nan, point)
+    return axis, angle, advance, point, straight
+
+
+def distance_from_axis(x: np.ndarray, point: np.ndarray, axis: np.ndarray) -> np.ndarray:
+    """Distance of points (B, N, 3) from lines (point (B, 3), unit axis (B, 3)) -> (B, N)."""
+    r = x - point[:, None, :]
+    return np.linalg.norm(r - np.einsum("bni,bi->bn", r, axis)[..., None] * axis[:, None, :], axis=-1)
+
+
+def helix_curvature(radius, pitch):
+    """Curvature of a circular helix of ``radius`` and ``pitch`` (1/length; 1/radius when pitch = 0)."""
+    radius = np.asarray(radius, float)
+    p = np.where(np.isfinite(pitch), np.asarray(pitch, float) / (2 * np.pi), np.inf)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        k = radius / (radius**2 + p**2)
+    return np.where(np.isinf(p), 0.0, k)

@@ -1,0 +1,126 @@
+"""Precession axis n, roll per beat and tilt angles psi from the head axes.
+
+Method (SPEC s4). For a swimmer whose beat-averaged motion is a screw (every steady
+beat), the head frame obeys ``R(t + m T) = Rot(n, m theta) R(t)`` for whole beats ``m``:
+one beat later every head axis has turned by the same rotation about the precession
+axis. So every lagged difference ``d_i(t) = xi_i(t + m T) - xi_i(t)`` is perpendicular
+to n, exactly, whatever the beat wobble: n is the eigenvector of the smallest eigenvalue
+of the scatter matrix ``sum_t sum_i d_i d_i^T``. It needs only the axes that are known
+(all three, or xi3 alone), and isotropic measurement noise adds a multiple of the
+identity to the scatter matrix, which leaves the eigenvector unbiased. (The
+alternatives -- the axis that makes ``xi_i . n`` most nearly constant, or the mean
+rotation vector -- are biased by the beat wobble on finite tracks: ``xi_i . n`` is only
+beat-periodic, not constant.) The lag ``m`` is chosen so that ``m theta`` is near 180
+degrees, where the differences are largest.
+
+psi_i is the time average over whole beats of ``angle(xi_i, n)`` (``xi_i . n`` is
+exactly beat-periodic): samples are averaged per beat-phase bin first (so noise is
+averaged before the non-linear arccos), the bin means of ``xi_i . n`` are divided by the
+mean shrinkage ``c_i = E[cos(noise angle)]`` of a noisy unit vector (measured from the
+spread of the axes in the frame co-rotating with the precession), and psi_i is the mean
+over bins of their arccos.
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+
+def lagged_outer(axes: np.ndarray, lag: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per-sample scatter contributions ``sum_i d_i d_i^T`` of lagged axis differences.
+
+    Parameters
+    ----------
+    axes : (B, N, A, 3) unit head axes (A = 3 full orientation, 1 for xi3 only).
+    lag : (B,) lag in samples.
+
+    Returns
+    -------
+    outer : (B, N, 3, 3) contribution of the pair (j, j + lag), zero where j + lag >= N.
+    valid : (B, N) bool, pairs that exist.
+    """
+    B, N = axes.shape[:2]
+    j = np.arange(N)[None, :]
+    jj = j + lag[:, None]
+    valid = jj < N
+    later = np.take_along_axis(axes, np.minimum(jj, N - 1)[:, :, None, None], axis=1)
+    d = np.where(valid[:, :, None, None], later - axes, 0.0)
+    return np.einsum("bnai,bnaj->bnij", d, d), valid
+
+
+def axis_from_scatter(S: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Unit eigenvector of the smallest eigenvalue of ``S`` (..., 3, 3), and the eigenvalues (ascending)."""
+    w, v = np.linalg.eigh(S)
+    return v[..., :, 0], w
+
+
+def fold_angle(trace_per_pair: np.ndarray, sin2_psi_sum: np.ndarray) -> np.ndarray:
+    """Rotation angle in [0, pi] of the lagged rotation from ``E sum_i |d_i|^2 = 4 sin^2(phi/2) sum_i sin^2 psi_i``."""
+    s2 = np.clip(trace_per_pair / np.maximum(4 * sin2_psi_sum, 1e-12), 0, 1)
+    return 2 * np.arcsin(np.sqrt(s2))
+
+
+def best_lag_beats(phi1: np.ndarray, m_max: np.ndarray, cap: int = 200) -> np.ndarray:
+    """Smallest number of whole beats ``m <= m_max`` whose rotation ``m phi1`` is within 90 % of the best |sin(m phi1 / 2)|^2."""
+    m = np.arange(1, cap + 1)[None, :]
+    score = np.sin(0.5 * m * phi1[:, None]) ** 2
+    score = np.where(m <= np.maximum(m_max, 1)[:, None], score, -1)
+    best = score.max(axis=1, keepdims=True)
+    return 1 + np.argmax(score >= 0.9 * best, axis=1)
+
+
+def perpendicular_basis(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two unit vectors ``u, w`` with ``(u, w, n)`` right-handed, for (B, 3) unit ``n``."""
+    helper = np.where(np.abs(n[:, [0]]) < 0.9, np.array([[1.0, 0, 0]]), np.array([[0, 1.0, 0]]))
+    u = np.cross(helper, n)
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    return u, np.cross(n, u)
+
+
+def unwrapped_azimuth(v: np.ndarray, center_axis: np.ndarray) -> np.ndarray:
+    """Continuous azimuth [rad] of vectors ``v`` (B, N, 3) about unit axes (B, 3), right-handed."""
+    u, w = perpendicular_basis(center_axis)
+    az = np.arctan2(np.einsum("bni,bi->bn", v, w), np.einsum("bni,bi->bn", v, u))
+    return np.unwrap(az, axis=1)
+
+
+def corotating(axes: np.ndarray, n: np.ndarray, roll_per_sample: np.ndarray) -> np.ndarray:
+    """Axes seen from the frame turning about n at the roll rate: ``Rot(n, -roll j) xi_i(j)``."""
+    B, N, A, _ = axes.shape
+    angle = -roll_per_sample[:, None] * np.arange(N)[None, :]
+    rot = Rotation.from_rotvec((angle[:, :, None] * n[:, None, :]).reshape(-1, 3))
+    out = np.empty_like(axes)
+    for a in range(A):
+        out[:, :, a] = rot.apply(axes[:, :, a].reshape(-1, 3)).reshape(B, N, 3)
+    return out
+
+
+def shrinkage(bin_sum: np.ndarray, bin_count: np.ndarray) -> np.ndarray:
+    """Mean length ``c = E[cos(noise angle)]`` of noisy unit vectors from co-rotating bin sums.
+
+    ``bin_sum`` (B, nb, A, 3), ``bin_count`` (B, nb). Uses ``E|mean|^2 = c^2 + (1 - c^2)/n``
+    per bin (unbiased for the finite bin counts). Returns (B, A), clipped to [0.5, 1].
+    """
+    n = bin_count[:, :, None]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        m2 = (bin_sum**2).sum(axis=-1) / n**2
+        c2 = (m2 - 1 / n) / (1 - 1 / n)
+    use = n >= 2
+    c2 = np.where(use, c2, 0.0)
+    wsum = np.where(use, n, 0.0).sum(axis=1)
+    c2m = (c2 * np.where(use, n, 0.0)).sum(axis=1) / np.maximum(wsum, 1)
+    c = np.sqrt(np.clip(c2m, 0.25, 1.0))
+    return np.where(wsum > 0, c, 1.0)
+
+
+def tilt_angles(bin_sum: np.ndarray, bin_count: np.ndarray, n: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """psi_i [deg]: mean over beat-phase bins of ``arccos(mean(xi_i . n) / c_i)``.
+
+    ``bin_sum`` (..., nb, A, 3) lab-frame bin sums of the axes, ``bin_count`` (..., nb),
+    ``n`` (..., 3), ``c`` (..., A). Empty bins are skipped. Returns (..., A).
+    """
+    with np.errstate(invalid="ignore", divide="ignore"):
+        cosv = np.einsum("...kai,...i->...ka", bin_sum, n) / bin_count[..., None] / c[..., None, :]
+        ang = np.degrees(np.arccos(np.clip(cosv, -1, 1)))
+    ok = bin_count[..., None] > 0
+    return np.where(ok, ang, 0).sum(axis=-2) / np.maximum(ok.sum(axis=-2), 1)
