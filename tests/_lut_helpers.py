@@ -56,7 +56,7 @@ def synthetic_observables(params, model="xyz", k=2 * math.pi, se=(1.0, 1.0, 1.0)
                if dT_rot else "none", "n_rotations": 5.0}
         for j in range(3):
             row[f"psi{j + 1}_deg"] = psi[j]
-            row[f"psi{j + 1}_se"] = se[j]
+            row[f"psi{j + 1}_deg_se"] = se[j]
         row.update(cov_psi1_psi2=0.0, cov_psi1_psi3=0.0, cov_psi2_psi3=0.0,
                    dT_rot_beats=ex["dT_rot_beats"] if dT_rot else np.nan,
                    dT_rot_beats_se=0.02 * ex["dT_rot_beats"] if dT_rot else np.nan)

@@ -84,12 +84,12 @@ def test_verdicts_and_false_alarm_rate(table, rng):
 
 def test_e3_only_short_tracks_and_off_table_are_reported_not_dropped(table):
     obs = synthetic_observables([(0.2, 0.2), (0.2, 0.2), (0.2, 0.2), (0.2, 0.2)], se=(0.5, 0.5, 0.5))
-    obs.loc[0, ["psi1_deg", "psi2_deg", "psi1_se", "psi2_se"]] = np.nan
+    obs.loc[0, ["psi1_deg", "psi2_deg", "psi1_deg_se", "psi2_deg_se"]] = np.nan
     obs.loc[0, "orientation"] = "e3"
     obs.loc[1, ["psi1_deg", "psi2_deg", "psi3_deg"]] = np.nan
     obs.loc[1, "status"] = "too short: fewer than one rotation period"
     obs.loc[2, "psi3_deg"] = 89.0  # no xyz waveform has psi3 near 90
-    obs.loc[3, ["psi1_se", "psi2_se", "psi3_se"]] = np.nan
+    obs.loc[3, ["psi1_deg_se", "psi2_deg_se", "psi3_deg_se"]] = np.nan
     res = lut.infer(obs, table, models="xyz-k2pi")
     assert list(res.track_id) == ["t0", "t1", "t2", "t3"]
     assert "only psi3 is known" in res.lut_status[0] and res.verdict[0] == "undecided"

@@ -50,7 +50,8 @@ RESULT_COLUMNS = [
     "track_id", "model", "lut_status", "asymmetry_param", "asymmetry", "asymmetry_lo", "asymmetry_hi",
     "out_of_plane_param", "out_of_plane", "out_of_plane_lo", "out_of_plane_hi", "verdict", "evidence",
     "lr_symmetric", "p_symmetric", "chi2_min", "n_observables", "gof_p", "best_model",
-    "psi1_deg", "psi1_se", "psi2_deg", "psi2_se", "psi3_deg", "psi3_se", "dT_rot_beats", "observables_used",
+    "psi1_deg", "psi1_deg_se", "psi2_deg", "psi2_deg_se", "psi3_deg", "psi3_deg_se", "dT_rot_beats",
+    "observables_used",
 ]
 
 
@@ -142,7 +143,7 @@ def _measurement(row, use_rate: bool, psi_floor: float, rate_rel_floor: float, d
     for c in PSI:
         v = float(row.get(c, np.nan))
         if np.isfinite(v):
-            se = float(row.get(c.replace("_deg", "_se"), row.get(c + "_se", np.nan)))
+            se = float(row.get(c + "_se", np.nan))
             if not np.isfinite(se):
                 se = default_psi_se
                 notes.append(f"{c[:4]} uncertainty unknown, assumed {default_psi_se:g} deg")
@@ -303,7 +304,7 @@ def _infer_one(row, fm: FamilyModel, xi1_sign, use_dT_rot, psi_floor, rate_floor
                 "out_of_plane_param": fm.o_name, "verdict": "undecided", "evidence": "", "observables_used": ""})
     for c in PSI:
         out[c] = row.get(c, np.nan)
-        out[c.replace("_deg", "_se")] = row.get(c.replace("_deg", "_se"), np.nan)
+        out[c + "_se"] = row.get(c + "_se", np.nan)
     out["dT_rot_beats"] = row.get("dT_rot_beats", np.nan)
     obs_status = str(row.get("status", "ok"))
     use_rate = (use_dT_rot is True) or (use_dT_rot == "auto" and row.get("beat_frequency_source") == "meta")

@@ -15,9 +15,23 @@ from ..tracks import Tracks
 from .point import flatten_exact, waveform
 
 
+def _point(cell: dict) -> dict:
+    return {"model": cell["model"], "k": float(cell.get("k", 2 * np.pi)), "asymmetry": float(cell["asymmetry"]),
+            "out_of_plane": float(cell["out_of_plane"]), "length_convention": cell.get("length_convention", "arclength")}
+
+
+def simulate(cells: list[dict], n_phases: int | None = None, disc: dict | None = None) -> list:
+    """One ``sim.Simulation`` per cell (the expensive step; reuse it for many noisy tracks)."""
+    import sim
+
+    d = sim.Discretisation(**disc) if disc else sim.Discretisation()
+    return [sim.simulate(waveform(_point(c)), disc=d, n_phases=n_phases) for c in cells]
+
+
 def simulate_cells(cells: list[dict], *, fps: float = 50.0, duration_s: float = 10.0, length_um: float = 45.0,
-                   beat_hz: float = 20.0, noise_pos_um: float = 0.3, noise_orient_deg: float = 3.0,
-                   seed: int = 0, n_phases: int | None = None, disc: dict | None = None) -> Tracks:
+                   beat_hz: float = 10.0, noise_pos_um: float = 0.3, noise_orient_deg: float = 3.0,
+                   seed: int = 0, n_phases: int | None = None, disc: dict | None = None,
+                   simulations: list | None = None) -> Tracks:
     """Noisy dimensional tracks of simulated cells.
 
     Parameters
@@ -26,7 +40,7 @@ def simulate_cells(cells: list[dict], *, fps: float = 50.0, duration_s: float = 
         Each with ``model`` ("xyz"|"kappa"), ``asymmetry`` (B or kappa0), ``out_of_plane``
         (alpha or tau), optional ``k`` (default 2 pi), ``track_id``, ``length_convention``.
     fps : float
-        Frames per second.
+        Frames per second (the observables need at least 3 frames per beat).
     duration_s : float
         Track duration, s.
     length_um, beat_hz : float
@@ -41,6 +55,9 @@ def simulate_cells(cells: list[dict], *, fps: float = 50.0, duration_s: float = 
         Phases per beat of the mobility solve (simulator default when None).
     disc : dict, optional
         ``sim.Discretisation`` keyword arguments.
+    simulations : list of sim.Simulation, optional
+        Precomputed :func:`simulate` results for ``cells`` (same order): only the sampling and
+        noise are then redone.
 
     Returns
     -------
@@ -48,26 +65,23 @@ def simulate_cells(cells: list[dict], *, fps: float = 50.0, duration_s: float = 
         Canonical table (um, s, quaternions) with ``meta["simulation"]["cells"]``: per track the
         parameters and exact observables (L, beats, deg).
     """
-    import sim
-
     rng = np.random.default_rng(seed)
-    frames, truth = [], {}
-    d = sim.Discretisation(**disc) if disc else sim.Discretisation()
-    for i, cell in enumerate(cells):
-        point = {"model": cell["model"], "k": float(cell.get("k", 2 * np.pi)), "asymmetry": float(cell["asymmetry"]),
-                 "out_of_plane": float(cell["out_of_plane"]),
-                 "length_convention": cell.get("length_convention", "arclength")}
+    sims = simulations if simulations is not None else simulate(cells, n_phases=n_phases, disc=disc)
+    if len(sims) != len(cells):
+        raise ValueError(f"{len(sims)} simulations for {len(cells)} cells")
+    frames, truth, meta = [], {}, {}
+    for i, (cell, res) in enumerate(zip(cells, sims)):
+        point = _point(cell)
         tid = str(cell.get("track_id", f"cell{i + 1:02d}"))
-        res = sim.simulate(waveform(point), disc=d, n_phases=n_phases)
-        r0 = Rotation.random(random_state=rng.integers(2**31))
+        r0 = Rotation.random(random_state=int(rng.integers(2**31)))
         x0 = rng.uniform(-100, 100, 3)
         df, meta = res.track_table(fps=fps, duration_s=duration_s, length_um=length_um, beat_hz=beat_hz,
                                    track_id=tid, R0=r0, x0=x0, noise_pos=noise_pos_um,
                                    noise_orient_deg=noise_orient_deg, seed=int(rng.integers(2**31)))
         frames.append(df)
-        exact = {k: v for k, v in flatten_exact(res.exact).items()}
         truth[tid] = {**point, "asymmetry_name": "B" if point["model"] == "xyz" else "kappa0",
-                      "out_of_plane_name": "alpha" if point["model"] == "xyz" else "tau", "exact": exact}
+                      "out_of_plane_name": "alpha" if point["model"] == "xyz" else "tau",
+                      "exact": flatten_exact(res.exact)}
     sim_meta = {k: v for k, v in meta.get("simulation", {}).items() if k in ("head", "discretisation", "n_phases")}
     sim_meta["cells"] = truth
     meta_out = {"fps": fps, "beat_frequency_hz": beat_hz, "flagellum_length_um": length_um,
