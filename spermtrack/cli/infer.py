@@ -7,12 +7,6 @@ import typer
 
 from ._app import EXIT_OK, EXIT_PROBLEMS, OutputFormat, app, emit, err_console, fail, load_tracks
 
-#: columns of the default terminal table (csv/json/-o get every column)
-TABLE_COLUMNS = ["track_id", "model", "verdict", "asymmetry_param", "asymmetry", "asymmetry_lo", "asymmetry_hi",
-                 "out_of_plane_param", "out_of_plane", "out_of_plane_lo", "out_of_plane_hi", "p_symmetric",
-                 "psi1_deg", "psi2_deg", "psi3_deg", "observables_used", "lut_status"]
-
-
 @app.command("infer-asymmetry")
 def infer_asymmetry(
     file: Path = typer.Argument(..., help="Track file (canonical CSV/Parquet or any importer's format)."),
@@ -56,8 +50,13 @@ def infer_asymmetry(
         raise fail(str(exc))
     if best_only:
         res = res[res["best_model"]].reset_index(drop=True)
-    shown = res[TABLE_COLUMNS] if (output is None and out_format == OutputFormat.table) else res
-    emit(shown, out_format, output, title=f"asymmetry inference: {file}")
+    if output is None and out_format == OutputFormat.table:
+        from ..lut.infer import summary_table
+
+        emit(summary_table(res), out_format, None, title=f"asymmetry inference: {file} (90 % intervals; * best-fitting "
+             "model; csv/json give every column)")
+    else:
+        emit(res, out_format, output, title=f"asymmetry inference: {file}")
     bad_obs = (obs["status"] != "ok").any() if "status" in obs else False
     bad_input = any(p.severity == "error" for p in tracks.problems)
     raise typer.Exit(EXIT_PROBLEMS if (bad_obs or bad_input) else EXIT_OK)

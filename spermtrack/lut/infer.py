@@ -341,12 +341,12 @@ def _infer_one(row, fm: FamilyModel, xi1_sign, use_dT_rot, psi_floor, rate_floor
         status.append("cannot decide: only psi3 is known (head axis e3 only, or psi1/psi2 not estimable); "
                       "the asymmetry needs psi1/psi2, i.e. the full head orientation (e1 or quaternions)")
     if np.isfinite(out["gof_p"]) and out["gof_p"] < gof_threshold:
-        status.append(f"off the table: no {fm.family} waveform reproduces the measured "
-                      f"{out['observables_used']} (chi2 = {cmin:.3g}, p = {out['gof_p']:.2g})")
+        status.append(f"off the table: no {fm.family} beat fits these observables "
+                      f"(chi2 = {cmin:.3g}, p = {out['gof_p']:.1g})")
     if fm.n_failed:
         notes.append(f"{fm.n_failed} failed LUT points filled from neighbours")
     if a_hi >= fm.a[-1] - 1e-9:
-        notes.append(f"{fm.a_name} interval reaches the table edge {fm.a[-1]:g}")
+        notes.append(f"{fm.a_name} at the table edge {fm.a[-1]:g}")
     decided = has_psi12 and not any(s.startswith("off the table") for s in status)
     if decided and np.isfinite(lr):
         if lr > lr_crit:
@@ -359,7 +359,27 @@ def _infer_one(row, fm: FamilyModel, xi1_sign, use_dT_rot, psi_floor, rate_floor
                        "undecided": f"undecided: data allow {fm.a_name} = 0 and {fm.a_name} up to {a_hi:.3g}"}
         out["evidence"] = f"{verdict_txt[out['verdict']]} (2 dlnL = {lr:.3g}, p = {p:.2g})"
     if not status and out["verdict"] == "undecided" and decided:
-        status.append("cannot decide: the psi uncertainties are too large to tell a symmetric beat from "
-                      f"{fm.a_name} = {a_hi:.2g}")
+        status.append(f"cannot decide: psi too uncertain to tell {fm.a_name} = 0 from {fm.a_name} = {a_hi:.2g}")
     out["lut_status"] = "; ".join(status + notes) if status else ("ok" if not notes else "ok; " + "; ".join(notes))
     return out
+
+
+def summary_table(res: pd.DataFrame) -> pd.DataFrame:
+    """Compact, human-readable view of :func:`infer` results (for the terminal).
+
+    Columns: track, model (``*`` marks the best-fitting family), verdict, asymmetry and
+    out-of-plane as "name=value [lo, hi]", p(sym), psi1/psi2/psi3 (deg), status.
+    """
+    def iv(name, v, lo, hi):
+        return "" if not np.isfinite(v) else f"{name}={v:.2g} [{lo:.2g},{hi:.2g}]"
+
+    rows = []
+    for r in res.itertuples(index=False):
+        psi = [r.psi1_deg, r.psi2_deg, r.psi3_deg]
+        rows.append({"track": r.track_id, "model": r.model + ("*" if r.best_model else ""), "verdict": r.verdict,
+                     "asymmetry": iv(r.asymmetry_param, r.asymmetry, r.asymmetry_lo, r.asymmetry_hi),
+                     "out of plane": iv(r.out_of_plane_param, r.out_of_plane, r.out_of_plane_lo, r.out_of_plane_hi),
+                     "p(sym)": r.p_symmetric,
+                     "psi1/2/3 deg": "/".join("-" if not np.isfinite(v) else f"{v:.1f}" for v in psi),
+                     "status": r.lut_status})
+    return pd.DataFrame(rows)
