@@ -74,6 +74,7 @@ def main(argv=None) -> pd.DataFrame:
     ap.add_argument("--quick", action="store_true", help="fewer cells and conditions (a minute)")
     ap.add_argument("--csv", help="write the per-condition table here")
     ap.add_argument("--seed", type=int, default=7)
+    ap.add_argument("--model-sigma", type=float, default=None, help="model-error floor on psi, deg (infer's default)")
     args = ap.parse_args(argv)
     rng = np.random.default_rng(args.seed)
     table = lut.load()
@@ -104,7 +105,8 @@ def main(argv=None) -> pd.DataFrame:
                                     simulations=sims)
                 obs = estimate(tr)
                 t1 = time.perf_counter()
-                res = lut.infer(obs, table, models="xyz-k2pi")
+                kw = {} if args.model_sigma is None else {"model_sigma_deg": args.model_sigma}
+                res = lut.infer(obs, table, models="xyz-k2pi", **kw)
                 t_inf += time.perf_counter() - t1
                 n_inf += len(obs)
                 parts.append(res.assign(rep=rep))

@@ -205,7 +205,7 @@ def _used(names, xi1_sign) -> str:
 
 
 def infer(observables: pd.DataFrame, lut: LUT | str | None = None, models=None, *, ci: float = 0.9,
-          xi1_sign: str = "unknown", use_dT_rot: str | bool = "auto", model_sigma_deg: float = 0.5,
+          xi1_sign: str = "unknown", use_dT_rot: str | bool = "auto", model_sigma_deg: float = 0.25,
           dT_rot_rel_sigma: float = 0.1, default_psi_se_deg: float = 3.0, alpha_test: float = 0.01,
           symmetric_margin: float | None = None, gof_threshold: float = 1e-3,
           n_fine: tuple[int, int] = (81, 97)) -> pd.DataFrame:
@@ -231,7 +231,8 @@ def infer(observables: pd.DataFrame, lut: LUT | str | None = None, models=None, 
         from the file's metadata (``beat_frequency_source == "meta"``), so ``dT_rot_beats`` is not
         an estimate built on an estimate.
     model_sigma_deg : float
-        Model-error floor added (in quadrature) to each psi uncertainty, deg.
+        Model-error floor added (in quadrature) to each psi uncertainty, deg (0.25: the size of
+        the biases of the psi estimators on simulated tracks, so intervals are not over-confident).
     dT_rot_rel_sigma : float
         Relative model-error floor on the rotation rate.
     default_psi_se_deg : float
