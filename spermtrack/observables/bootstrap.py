@@ -58,10 +58,30 @@ def summarize(point: np.ndarray, reps: np.ndarray, ci: float) -> tuple[np.ndarra
     with np.errstate(invalid="ignore", divide="ignore"), warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         se = np.nanstd(np.where(finite, reps, np.nan), axis=1, ddof=1)
-        lo = np.nanquantile(reps, q, axis=1)
-        hi = np.nanquantile(reps, 1 - q, axis=1)
+    lo, hi = _percentiles(reps, q), _percentiles(reps, 1 - q)
     bad = (n_ok < 10) | ~np.isfinite(point)
     se[bad] = np.nan
     lo[bad] = np.nan
     hi[bad] = np.nan
     return se, lo, hi
+
+
+def _percentiles(reps: np.ndarray, q: float) -> np.ndarray:
+    """Row-wise linear-interpolation quantile ignoring NaN (vectorised ``np.nanquantile``)."""
+    srt = np.sort(reps, axis=1)  # NaN last
+    n = (~np.isnan(reps)).sum(axis=1)
+    pos = q * np.maximum(n - 1, 0)
+    lo = np.floor(pos).astype(int)
+    hi = np.minimum(lo + 1, np.maximum(n - 1, 0))
+    rows = np.arange(len(reps))
+    a, b = srt[rows, lo], srt[rows, hi]
+    with np.errstate(invalid="ignore"):
+        out = np.where(b == a, a, a + (pos - lo) * (b - a))
+    return np.where(n > 0, out, np.nan)
+
+
+def contract(weights: np.ndarray, block_stats: np.ndarray) -> np.ndarray:
+    """Replicate sums: ``weights`` (B, R, K) times ``block_stats`` (B, K, ...) -> (B, R, ...) (BLAS)."""
+    B, K = block_stats.shape[:2]
+    tail = block_stats.shape[2:]
+    return np.matmul(weights, block_stats.reshape(B, K, -1)).reshape((B, weights.shape[1]) + tail)

@@ -18,8 +18,9 @@ from ..tracks import Tracks
 from . import beat as _beat
 from . import path as _path
 from . import precession as _prec
-from .bootstrap import block_weights, summarize
-from .sampling import beat_blocks, grouped_sum, moving_average_one_beat, phase_bins, whole_beat_window
+from .bootstrap import block_weights, contract, summarize
+from .sampling import (beat_blocks, block_sums, grouped_sum, moving_average_one_beat, phase_bins, shifted,
+                       whole_beat_window)
 
 PSI = ["psi1_deg", "psi2_deg", "psi3_deg"]
 PATH = ["dT_rot_beats", "dT_rot_s", "dT_tra_beats", "dT_tra_s", "gamma_deg", "helix_radius",
@@ -45,6 +46,7 @@ class Options:
     max_blocks: int = 40
     gap_factor: float = 1.5
     batch_size: int = 64
+    n_jobs: int = 1
 
 
 def column_units(length: str = "um", time: str = "s") -> dict[str, str]:
@@ -92,7 +94,8 @@ def estimate(tracks: Tracks, beat_frequency: float | dict | pd.Series | None = N
     **options
         ``min_samples_per_beat`` (3), ``max_bins`` (48 beat-phase bins), ``max_blocks``
         (40 bootstrap blocks), ``gap_factor`` (1.5: a time step longer than this times
-        the median is a gap), ``batch_size`` (64 tracks per array batch).
+        the median is a gap), ``batch_size`` (64 tracks per array batch), ``n_jobs``
+        (1; worker processes over batches, 0 or None = all available cores).
 
     Returns
     -------
@@ -140,19 +143,30 @@ def estimate(tracks: Tracks, beat_frequency: float | dict | pd.Series | None = N
 
     f_track = _beat_per_track(ids, beat_frequency, tracks)
 
+    work = []
+    for N in np.unique(counts):
+        members = np.flatnonzero(counts == N)
+        work += [members[c0:c0 + opts.batch_size] for c0 in range(0, len(members), opts.batch_size)]
+    global _SHARED
+    _SHARED = dict(ids=ids, starts=starts, t=t_all, pos=pos_all, orient=orient_all, f=f_track, tu=tu, opts=opts)
     results: list[dict | None] = [None] * len(ids)
-    with threadpool_limits(1), warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)
-        for N in np.unique(counts):
-            members = np.flatnonzero(counts == N)
-            for c0 in range(0, len(members), opts.batch_size):
-                chunk = members[c0:c0 + opts.batch_size]
-                rows = starts[chunk][:, None] + np.arange(N)[None, :]
-                axes = _axes(orient_all, rows)
-                res = _batch([ids[i] for i in chunk], t_all[rows], pos_all[rows], axes, f_track[chunk],
-                             tu, opts)
-                for i, r in zip(chunk, res):
+    try:
+        n_jobs = _n_jobs(opts.n_jobs, len(work))
+        if n_jobs > 1:
+            import multiprocessing as mp
+
+            # fork: the workers share the input arrays copy-on-write; only results travel back
+            with mp.get_context("fork").Pool(n_jobs) as pool:
+                done = pool.imap(_run_chunk, work, chunksize=1)
+                for chunk, res in zip(work, done):
+                    for i, r in zip(chunk, res):
+                        results[i] = r
+        else:
+            for chunk in work:
+                for i, r in zip(chunk, _run_chunk(chunk)):
                     results[i] = r
+    finally:
+        _SHARED = None
     out = pd.DataFrame(results, columns=COLUMNS)
     out["n_samples"] = out["n_samples"].astype(int)
     out.attrs["units"] = column_units(lu, tu)
@@ -182,6 +196,29 @@ def estimate_track(rows: pd.DataFrame, fps: float | None = None, beat_frequency:
 # --------------------------------------------------------------------------------------
 # helpers
 # --------------------------------------------------------------------------------------
+_SHARED: dict | None = None
+
+
+def _n_jobs(n_jobs: int | None, n_work: int) -> int:
+    import os
+
+    if n_jobs is None or n_jobs <= 0:
+        n_jobs = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    return max(1, min(int(n_jobs), n_work))
+
+
+def _run_chunk(chunk: np.ndarray) -> list[dict]:
+    """Analyse one batch of equal-length tracks (indices into the shared input arrays)."""
+    sh = _SHARED
+    N = int(np.diff(np.r_[sh["starts"], len(sh["t"])])[chunk[0]])
+    rows = sh["starts"][chunk][:, None] + np.arange(N)[None, :]
+    with threadpool_limits(1), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        axes = _axes(sh["orient"], rows)
+        return _batch([sh["ids"][i] for i in chunk], sh["t"][rows], sh["pos"][rows], axes, sh["f"][chunk],
+                      sh["tu"], sh["opts"])
+
+
 def _beat_per_track(ids, beat_frequency, tracks: Tracks) -> np.ndarray:
     f = np.full(len(ids), np.nan)
     if beat_frequency is None:
@@ -325,7 +362,7 @@ def _analyse(ids, t, P, axes, f, fps, spb, time_unit, opts: Options) -> dict:
     K, J = whole_beat_window(N, spb)
     bins, nb = phase_bins(N, spb, opts.max_bins)
     NB = int(nb.max())
-    blk, n_blocks = beat_blocks(N, spb, K, opts.max_blocks)
+    blk, n_blocks, edges = beat_blocks(N, spb, K, opts.max_blocks)
     KB = int(n_blocks.max())
     Wb = block_weights(n_blocks, R, KB, ids, opts.seed) if R > 0 else np.zeros((B, 0, KB))
     bi = np.arange(B)
@@ -333,187 +370,185 @@ def _analyse(ids, t, P, axes, f, fps, spb, time_unit, opts: Options) -> dict:
     vals: list[dict] = [dict() for _ in range(B)]
     beats_total = (t[:, -1] - t[:, 0]) * f  # track duration in beats
     to_s = (1.0 / f) if time_unit == "s" else np.full(B, np.nan)  # seconds per beat
+    nan = np.full(B, np.nan)
 
     win = blk >= 0
-    Pc = P - (P * win[..., None]).sum(1, keepdims=True) / win.sum(1)[:, None, None]
+    nwin = win.sum(1)
+    Pc = P - P[:, :1]  # translation invariance and numerical conditioning
+    Pc = Pc - (Pc * win[..., None]).sum(1, keepdims=True) / nwin[:, None, None]
     prog = Pc[bi, J] - Pc[:, 0]  # advance over the whole beats: the mean progressive direction
     cell = np.where(win, blk * NB + bins, -1)  # (block, bin) of every sample
+    ones = np.ones((B, N, 1))
+    bc_blk = grouped_sum(ones, cell, KB * NB).reshape(B, KB, NB)  # samples per (block, bin)
 
     # ---------------- orientation: precession axis, roll, psi ----------------------
     rotates = np.zeros(B, bool)
     m = np.ones(B, int)
     n_prog = np.full((B, 3), np.nan)
-    theta = np.full(B, np.nan)  # roll per beat [rad], signed about n_prog
+    theta = np.zeros(B)  # roll per beat [rad], signed about n_prog
     theta_r = np.full((B, R), np.nan)
     n_r_prog = np.full((B, R, 3), np.nan)
     if axes is not None:
         A = axes.shape[2]
         # stage 1: one-beat lag -> folded roll angle -> the best number of whole beats m
         L1 = np.maximum(np.rint(spb).astype(int), 1)
-        outer, valid = _prec.lagged_outer(axes, L1)
+        later, valid = shifted(axes, L1)
         use = valid & win
-        S1 = (outer * use[..., None, None]).sum(1)
-        n1, _ = _prec.axis_from_scatter(S1)
         npair = np.maximum(use.sum(1), 1)
         if A == 3:
+            tr1 = (((later - axes) ** 2).sum((2, 3)) * use).sum(1)
             sin2 = np.full(B, 2.0)
         else:
-            c3 = (np.einsum("bni,bi->bn", axes[:, :, 0], n1) * win).sum(1) / win.sum(1)
+            S1 = _prec.lagged_scatter(axes, L1, win).sum(1)
+            n1, _ = _prec.axis_from_scatter(S1)
+            tr1 = np.trace(S1, axis1=1, axis2=2)
+            c3 = (np.matmul(axes[:, :, 0], n1[:, :, None])[..., 0] * win).sum(1) / nwin
             sin2 = 1 - c3**2
-        phi1 = _prec.fold_angle(np.trace(S1, axis1=1, axis2=2) / npair, sin2)
+        del later
+        phi1 = _prec.fold_angle(tr1 / npair, sin2)
         m = _prec.best_lag_beats(phi1, K // 2)
         # stage 2: scatter at lag m beats, per bootstrap block
         L = np.rint(m * spb).astype(int)
-        outer, valid = _prec.lagged_outer(axes, L)
-        S_blk = grouped_sum(outer, np.where(valid, blk, -1), KB)
+        S_blk = block_sums(_prec.lagged_scatter(axes, L, win), edges)
         S = S_blk.sum(1)
         n, eig = _prec.axis_from_scatter(S)
-        npair = np.maximum((valid & win).sum(1), 1)
+        npair = np.maximum(np.minimum(N - L, J), 1)
         rotates = (eig[:, 1] > 3 * eig[:, 0]) & (eig[:, 1] / npair > 1e-10)
         sgn = np.sign(np.einsum("bi,bi->b", n, prog))
         n_prog = n * np.where(sgn == 0, 1, sgn)[:, None]
-        # roll per beat from the unwrapped azimuth of the axis farthest from n
-        sinpsi = np.linalg.norm(np.cross(axes, n_prog[:, None, None, :]), axis=-1).mean(1)  # (B, A)
+        # components of every axis on (u, w, n_prog): tilt and azimuth about n
+        comp = _prec.components(axes, n_prog)  # (B, N, A, 3)
+        sinpsi = np.sqrt(np.clip(1 - comp[..., 2] ** 2, 0, 1)).mean(1)  # (B, A)
         a_star = np.argmax(sinpsi, axis=1)
-        az = _prec.unwrapped_azimuth(axes[bi, :, a_star], n_prog)
-        theta = (az[bi, J] - az[:, 0]) / K
-        daz = np.concatenate([np.diff(az, axis=1), np.zeros((B, 1))], axis=1)
-        roll_blk = grouped_sum(daz[..., None], blk, KB)[..., 0]
-        beats_blk = grouped_sum(np.ones((B, N, 1)), blk, KB)[..., 0] / spb[:, None]
+        ca = comp[bi, :, a_star]  # (B, N, 3)
+        az = np.unwrap(np.arctan2(ca[..., 1], ca[..., 0]), axis=1)
+        # roll per beat: azimuth change over lagged pairs of many whole beats (exact for a
+        # steady swimmer), averaged over pair starts, per bootstrap block
+        m2 = np.maximum(K // 2, 1)
+        L2 = np.rint(m2 * spb).astype(int)
+        az_l, ok2 = shifted(az[..., None], L2)
+        droll = np.where(ok2 & win, az_l[..., 0] - az, 0.0)
+        roll_blk = block_sums(np.stack([droll, (ok2 & win).astype(float)], -1), edges)
+        theta = roll_blk[..., 0].sum(1) / np.maximum(roll_blk[..., 1].sum(1), 1) / m2
         if R:
-            theta_r = np.einsum("brk,bk->br", Wb, roll_blk) / np.einsum("brk,bk->br", Wb, beats_blk)
+            theta_r = contract(Wb, roll_blk[..., 0]) / contract(Wb, roll_blk[..., 1]) / m2[:, None]
         # psi: beat-phase bins; noise shrinkage measured in the co-rotating frame
-        flip = np.sign((np.einsum("bni,bi->bn", axes[:, :, -1], n_prog) * win).sum(1))
-        n_psi = n_prog * np.where(flip == 0, 1, flip)[:, None]
-        corot = _prec.corotating(axes, n_prog, theta / spb)
-        cs = grouped_sum(corot.reshape(B, N, A * 3), np.where(win, bins, -1), NB).reshape(B, NB, A, 3)
-        cc = grouped_sum(np.ones((B, N, 1)), np.where(win, bins, -1), NB)[..., 0]
-        shrink = _prec.shrinkage(cs, cc)
+        flip = np.sign((comp[:, :, -1, 2] * win).sum(1))
+        flip = np.where(flip == 0, 1, flip)
+        n_psi = n_prog * flip[:, None]
+        cs = _prec.corotating_bin_sums(comp, theta / spb, np.where(win, bins, -1), NB)
+        shrink = _prec.shrinkage(cs, bc_blk.sum(1))
         bs_blk = grouped_sum(axes.reshape(B, N, A * 3), cell, KB * NB).reshape(B, KB, NB, A, 3)
-        bc_blk = grouped_sum(np.ones((B, N, 1)), cell, KB * NB).reshape(B, KB, NB)
         psi = _prec.tilt_angles(bs_blk.sum(1), bc_blk.sum(1), n_psi, shrink)
         if R:
-            S_r = np.einsum("brk,bkij->brij", Wb, S_blk)
-            n_r, _ = _prec.axis_from_scatter(S_r)
+            n_r, _ = _prec.axis_from_scatter(contract(Wb, S_blk))
             n_r = n_r * np.sign(np.einsum("bri,bi->br", n_r, n_psi))[..., None]
-            bs_r = np.einsum("brk,bknai->brnai", Wb, bs_blk)
-            bc_r = np.einsum("brk,bkn->brn", Wb, bc_blk)
-            psi_r = _prec.tilt_angles(bs_r, bc_r, n_r, shrink[:, None, :])
-            n_r_prog = n_r * (np.where(flip == 0, 1, flip))[:, None, None]
+            psi_r = _prec.tilt_angles(contract(Wb, bs_blk), contract(Wb, bc_blk), n_r, shrink[:, None, :])
+            n_r_prog = n_r * flip[:, None, None]
         else:
             psi_r = np.full((B, 0, A), np.nan)
         n_rot = np.abs(theta) * beats_total / (2 * np.pi)
         names = PSI if A == 3 else ["psi3_deg"]
+        stats = {name: summarize(psi[:, a], psi_r[:, :, a], opts.ci) if R else (nan,) * 3
+                 for a, name in enumerate(names)}
+        dT = 360.0 / np.degrees(np.abs(theta))
+        dT_se = summarize(dT, 360.0 / np.degrees(np.abs(theta_r)), opts.ci)[0] if R else nan
+        if A == 3 and R:
+            cv = np.full((B, 3), np.nan)
+            for q, (i, k) in enumerate([(0, 1), (0, 2), (1, 2)]):
+                xi = psi_r[:, :, i] - np.nanmean(psi_r[:, :, i], axis=1, keepdims=True)
+                xk = psi_r[:, :, k] - np.nanmean(psi_r[:, :, k], axis=1, keepdims=True)
+                cv[:, q] = np.nanmean(xi * xk, axis=1) * R / max(R - 1, 1)
         for b in range(B):
             v = vals[b]
             if not rotates[b]:
                 reasons[b].append("no rotation detected (planar beat?): precession axis and psi undefined")
-                v.update(n_rotations=0.0, dT_rot_beats=np.inf, dT_rot_s=np.inf)
+                v.update(n_rotations=0.0, dT_rot_beats=np.inf, dT_rot_s=np.inf if time_unit == "s" else np.nan)
                 theta[b] = 0.0
                 continue
-            v.update(nx=n_prog[b, 0], ny=n_prog[b, 1], nz=n_prog[b, 2], n_rotations=n_rot[b])
+            v.update(nx=n_prog[b, 0], ny=n_prog[b, 1], nz=n_prog[b, 2], n_rotations=n_rot[b],
+                     dT_rot_beats=dT[b], dT_rot_beats_se=dT_se[b], dT_rot_s=dT[b] * to_s[b],
+                     dT_rot_s_se=dT_se[b] * to_s[b])
             if A == 1:
                 reasons[b].append("only e3 known: psi3 only (psi1, psi2 need the full orientation)")
             if n_rot[b] < 1:
                 reasons[b].append(f"fewer than one rotation ({n_rot[b]:.2f}): psi not estimated")
                 continue
-            for a, name in enumerate(names):
-                v[name] = psi[b, a]
-        if R:
-            for a, name in enumerate(names):
-                se, lo, hi = summarize(psi[:, a], psi_r[:, :, a], opts.ci)
-                for b in range(B):
-                    if name in vals[b]:
-                        vals[b].update({name + "_se": se[b], name + "_lo": lo[b], name + "_hi": hi[b]})
-            if A == 3:
-                pairs = [("cov_psi1_psi2", 0, 1), ("cov_psi1_psi3", 0, 2), ("cov_psi2_psi3", 1, 2)]
-                for name, i, k in pairs:
-                    xi = psi_r[:, :, i] - np.nanmean(psi_r[:, :, i], axis=1, keepdims=True)
-                    xk = psi_r[:, :, k] - np.nanmean(psi_r[:, :, k], axis=1, keepdims=True)
-                    cov = np.nanmean(xi * xk, axis=1) * R / max(R - 1, 1)
-                    for b in range(B):
-                        if "psi1_deg" in vals[b]:
-                            vals[b][name] = cov[b]
-        dT = 360.0 / np.degrees(np.abs(theta))
-        dT_r = 360.0 / np.degrees(np.abs(theta_r))
-        se, _, _ = summarize(dT, dT_r, opts.ci) if R else (np.full(B, np.nan),) * 3
-        for b in range(B):
-            if rotates[b]:
-                vals[b].update(dT_rot_beats=dT[b], dT_rot_beats_se=se[b], dT_rot_s=dT[b] * to_s[b],
-                               dT_rot_s_se=se[b] * to_s[b])
+            for name in names:
+                se, lo, hi = stats[name]
+                a = names.index(name)
+                v.update({name: psi[b, a], name + "_se": se[b], name + "_lo": lo[b], name + "_hi": hi[b]})
+            if A == 3 and R:
+                v.update(cov_psi1_psi2=cv[b, 0], cov_psi1_psi3=cv[b, 1], cov_psi2_psi3=cv[b, 2])
     else:
         for b in range(B):
             reasons[b].append("no orientation columns: precession axis, psi and dT_rot not estimated")
 
     # ---------------- path: screw fit, central axis, helix ------------------------
     Lp = np.rint(m * spb).astype(int)
-    if axes is None or not rotates.all():
-        # position-only lag choice: fold angle of the one-beat screw, then the best m
+    own = ~rotates  # tracks whose screw lag comes from the path itself
+    if own.any():
         L1 = np.maximum(np.rint(spb).astype(int), 1)
-        c1 = lagged_pair_sums_total(Pc, L1, blk)
-        R1, t1 = _path.kabsch(*c1)
+        c1 = _path.lagged_pair_sums(Pc, L1, win, edges[:, [0, -1]])
+        R1, t1 = _path.kabsch(*(c[:, 0] for c in c1))
         _, ang1, _, _, _ = _path.screw(R1, t1)
         m_pos = _prec.best_lag_beats(np.abs(ang1), K // 2)
-        own = ~rotates if axes is not None else np.ones(B, bool)
         m = np.where(own, m_pos, m)
         Lp = np.where(own, np.rint(m_pos * spb).astype(int), Lp)
-    cnt, sx, sy, sxy = _path.lagged_pair_sums(Pc, Lp, blk, KB)
+    cnt, sx, sy, sxy = _path.lagged_pair_sums(Pc, Lp, win, edges)
     Rg, tg = _path.kabsch(cnt.sum(1), sx.sum(1), sy.sum(1), sxy.sum(1))
     a, phi, adv, point, straight = _path.screw(Rg, tg)
-    centroid = (Pc * win[..., None]).sum(1) / win.sum(1)[:, None]
+    centroid = (Pc * win[..., None]).sum(1) / nwin[:, None]
     point = np.where(straight[:, None], centroid, point)
     # continuous revolution per beat: the Kabsch angle fixes it modulo 2 pi / m; the branch
     # comes from the head roll (same screw) or from the unwrapped azimuth of the path
-    az_path = _prec.unwrapped_azimuth(Pc - point[:, None, :], a)
-    rho_ref = np.where(rotates, theta * np.sign(np.einsum("bi,bi->b", n_prog if axes is not None else a, a)),
-                       (az_path[bi, J] - az_path[:, 0]) / K)
+    rho_ref = theta * np.sign(np.einsum("bi,bi->b", np.where(rotates[:, None], n_prog, a), a))
+    if own.any():
+        cp = _prec.components(Pc - point[:, None, :], a)
+        az_path = np.unwrap(np.arctan2(cp[..., 1], cp[..., 0]), axis=1)
+        rho_ref = np.where(own, (az_path[bi, J] - az_path[:, 0]) / K, rho_ref)
     kbr = np.rint((rho_ref * m - phi) / (2 * np.pi))
     rho = np.where(straight, 0.0, (phi + 2 * np.pi * kbr) / m)
-    dt_time = 1.0 / fps
-    speed = adv / (Lp * dt_time)
-    adv_beat = adv / m
+    speed = adv / (Lp / fps)
     with np.errstate(divide="ignore", invalid="ignore"):
         dT_tra = np.where(rho == 0, np.inf, 2 * np.pi / np.abs(rho))
-        pitch = np.where(rho == 0, np.inf, adv_beat * 2 * np.pi / np.abs(rho))
+        pitch = np.where(rho == 0, np.inf, adv / m * 2 * np.pi / np.abs(rho))
     gamma = np.degrees(np.arccos(np.clip(np.einsum("bi,bi->b", a, n_prog), -1, 1)))
 
     xbar, ok_bar = moving_average_one_beat(Pc, spb)
+    xbar0 = np.where(ok_bar[..., None], xbar, 0.0)
     d_axis = _path.distance_from_axis(Pc, point, a)
-    d_avg = _path.distance_from_axis(np.where(ok_bar[..., None], xbar, 0.0), point, a)
-    d_wig = np.linalg.norm(Pc - np.where(ok_bar[..., None], xbar, 0.0), axis=-1)
-    cell_bar = np.where(ok_bar, cell, -1)
-    stack = np.stack([d_axis, np.ones_like(d_axis)], axis=-1)
-    hx = grouped_sum(stack, cell, KB * NB).reshape(B, KB, NB, 2)
-    wg = grouped_sum(np.stack([d_wig, np.ones_like(d_wig)], -1), cell_bar, KB * NB).reshape(B, KB, NB, 2)
-    av = grouped_sum(np.stack([d_avg, np.ones_like(d_avg)], -1), np.where(ok_bar & win, blk, -1), KB)
+    d_avg = _path.distance_from_axis(xbar0, point, a)
+    d_wig = np.linalg.norm(Pc - xbar0, axis=-1)
+    hx = grouped_sum(np.stack([d_axis, ok_bar * d_wig, ok_bar.astype(float)], -1), cell, KB * NB)
+    hx = hx.reshape(B, KB, NB, 3)
+    av = block_sums(np.stack([d_avg * (ok_bar & win), (ok_bar & win).astype(float)], -1), edges)
 
-    def radii(hx_s, wg_s, av_s):
+    def radii(hx_s, bc_s, av_s):
         with np.errstate(invalid="ignore", divide="ignore"):
-            h = np.nanmax(np.where(hx_s[..., 1] > 0, hx_s[..., 0] / hx_s[..., 1], np.nan), axis=-1)
-            w = np.nanmax(np.where(wg_s[..., 1] > 0, wg_s[..., 0] / wg_s[..., 1], np.nan), axis=-1)
+            h = np.nanmax(np.where(bc_s > 0, hx_s[..., 0] / bc_s, np.nan), axis=-1)
+            w = np.nanmax(np.where(hx_s[..., 2] > 0, hx_s[..., 1] / hx_s[..., 2], np.nan), axis=-1)
             r = av_s[..., 0] / av_s[..., 1]
         return h, w, r
 
-    helix_r, wiggle, avg_r = radii(hx.sum(1), wg.sum(1), av.sum(1))
+    helix_r, wiggle, avg_r = radii(hx.sum(1), bc_blk.sum(1), av.sum(1))
     kappa = _path.helix_curvature(avg_r, pitch)
     path_pts = dict(dT_tra_beats=dT_tra, dT_tra_s=dT_tra * to_s, gamma_deg=gamma, helix_radius=helix_r,
                     average_path_radius=avg_r, wiggle_amplitude=wiggle, pitch=pitch, progressive_speed=speed,
                     kappa_swim=kappa)
-    path_se = {k: np.full(B, np.nan) for k in path_pts}
+    path_se = {k: nan for k in path_pts}
     if R:
-        Rg_r, tg_r = _path.kabsch(np.einsum("brk,bk->br", Wb, cnt), np.einsum("brk,bki->bri", Wb, sx),
-                                  np.einsum("brk,bki->bri", Wb, sy), np.einsum("brk,bkij->brij", Wb, sxy))
-        a_r, phi_r, adv_r, _, straight_r = _path.screw(Rg_r, tg_r)
+        Rg_r, tg_r = _path.kabsch(contract(Wb, cnt), contract(Wb, sx), contract(Wb, sy), contract(Wb, sxy))
+        a_r, phi_r, adv_r, _, _ = _path.screw(Rg_r, tg_r)
         s_al = np.sign(np.einsum("bri,bi->br", a_r, a))
         phi_r = phi_r * s_al
         rho_r = np.where(straight[:, None], 0.0, (phi_r + 2 * np.pi * kbr[:, None]) / m[:, None])
         with np.errstate(divide="ignore", invalid="ignore"):
             dT_tra_r = np.where(rho_r == 0, np.inf, 2 * np.pi / np.abs(rho_r))
             pitch_r = np.where(rho_r == 0, np.inf, adv_r / m[:, None] * 2 * np.pi / np.abs(rho_r))
-        speed_r = adv_r / (Lp * dt_time)[:, None]
+        speed_r = adv_r / (Lp / fps)[:, None]
         gamma_r = np.degrees(np.arccos(np.clip(np.einsum("bri,bri->br", a_r * s_al[..., None], n_r_prog), -1, 1)))
-        h_r, w_r, r_r = radii(np.einsum("brk,bkns->brns", Wb, hx), np.einsum("brk,bkns->brns", Wb, wg),
-                              np.einsum("brk,bks->brs", Wb, av))
+        h_r, w_r, r_r = radii(contract(Wb, hx), contract(Wb, bc_blk), contract(Wb, av))
         reps = dict(dT_tra_beats=dT_tra_r, dT_tra_s=dT_tra_r * to_s[:, None], gamma_deg=gamma_r, helix_radius=h_r,
                     average_path_radius=r_r, wiggle_amplitude=w_r, pitch=pitch_r, progressive_speed=speed_r,
                     kappa_swim=_path.helix_curvature(r_r, pitch_r))
@@ -523,12 +558,6 @@ def _analyse(ids, t, P, axes, f, fps, spb, time_unit, opts: Options) -> dict:
         for k in path_pts:
             vals[b][k] = path_pts[k][b]
             vals[b][k + "_se"] = path_se[k][b]
-        if axes is None or not rotates[b]:
+        if not rotates[b]:
             vals[b]["gamma_deg"] = vals[b]["gamma_deg_se"] = np.nan
     return {"values": vals, "reasons": reasons}
-
-
-def lagged_pair_sums_total(x, lag, blk):
-    """Kabsch sums over all blocks (one group)."""
-    cnt, sx, sy, sxy = _path.lagged_pair_sums(x, lag, np.where(blk >= 0, 0, -1), 1)
-    return cnt[:, 0], sx[:, 0], sy[:, 0], sxy[:, 0]

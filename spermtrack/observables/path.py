@@ -28,30 +28,28 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 
-def lagged_pair_sums(x: np.ndarray, lag: np.ndarray, groups: np.ndarray, n_groups: int):
-    """Per-group sums for the Kabsch fit of ``x(j) -> x(j + lag)``.
+def lagged_pair_sums(x: np.ndarray, lag: np.ndarray, use: np.ndarray, edges: np.ndarray):
+    """Per-block sums for the Kabsch fit of ``x(j) -> x(j + lag)``.
 
     Parameters
     ----------
     x : (B, N, 3) positions (centred per track for numerical stability).
     lag : (B,) lag in samples.
-    groups : (B, N) block of sample j (-1: not used).
+    use : (B, N) bool, pair starts to use.
+    edges : (B, G + 1) contiguous sample ranges of the G blocks (pairs grouped by start).
 
     Returns
     -------
     count (B, G), sx (B, G, 3), sy (B, G, 3), sxy (B, G, 3, 3) with ``sxy = sum x y^T``.
     """
-    from .sampling import grouped_sum
+    from .sampling import block_sums, shifted
 
     B, N, _ = x.shape
-    j = np.arange(N)[None, :]
-    jj = j + lag[:, None]
-    ok = (jj < N) & (groups >= 0)
-    y = np.take_along_axis(x, np.minimum(jj, N - 1)[:, :, None], axis=1)
-    g = np.where(ok, groups, -1)
-    xy = np.einsum("bni,bnj->bnij", x, y)
-    stacked = np.concatenate([np.ones((B, N, 1)), x, y, xy.reshape(B, N, 9)], axis=2)
-    s = grouped_sum(stacked, g, n_groups)
+    y, valid = shifted(x, lag)
+    ok = (valid & use)[..., None]
+    xm = x * ok
+    xy = np.matmul(xm[..., :, None], y[..., None, :]).reshape(B, N, 9)
+    s = block_sums(np.concatenate([ok.astype(float), xm, y * ok, xy], axis=2), edges)
     return s[..., 0], s[..., 1:4], s[..., 4:7], s[..., 7:16].reshape(s.shape[:-1] + (3, 3))
 
 
@@ -107,7 +105,8 @@ def screw(R: np.ndarray, t: np.ndarray, straight_deg: float = 0.05):
 def distance_from_axis(x: np.ndarray, point: np.ndarray, axis: np.ndarray) -> np.ndarray:
     """Distance of points (B, N, 3) from lines (point (B, 3), unit axis (B, 3)) -> (B, N)."""
     r = x - point[:, None, :]
-    return np.linalg.norm(r - np.einsum("bni,bi->bn", r, axis)[..., None] * axis[:, None, :], axis=-1)
+    along = np.matmul(r, axis[:, :, None])
+    return np.sqrt(np.maximum((r * r).sum(-1) - along[..., 0] ** 2, 0.0))
 
 
 def helix_curvature(radius, pitch):

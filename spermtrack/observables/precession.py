@@ -23,29 +23,27 @@ over bins of their arccos.
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 
-def lagged_outer(axes: np.ndarray, lag: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Per-sample scatter contributions ``sum_i d_i d_i^T`` of lagged axis differences.
+def lagged_scatter(axes: np.ndarray, lag: np.ndarray, use: np.ndarray) -> np.ndarray:
+    """Per-sample scatter contributions ``sum_i d_i d_i^T`` of the lagged axis differences.
 
     Parameters
     ----------
     axes : (B, N, A, 3) unit head axes (A = 3 full orientation, 1 for xi3 only).
     lag : (B,) lag in samples.
+    use : (B, N) bool, pair starts to keep (also dropped: pairs running past the end).
 
     Returns
     -------
-    outer : (B, N, 3, 3) contribution of the pair (j, j + lag), zero where j + lag >= N.
-    valid : (B, N) bool, pairs that exist.
+    (B, N, 3, 3), zero for unused pairs.
     """
-    B, N = axes.shape[:2]
-    j = np.arange(N)[None, :]
-    jj = j + lag[:, None]
-    valid = jj < N
-    later = np.take_along_axis(axes, np.minimum(jj, N - 1)[:, :, None, None], axis=1)
-    d = np.where(valid[:, :, None, None], later - axes, 0.0)
-    return np.einsum("bnai,bnaj->bnij", d, d), valid
+    from .sampling import shifted
+
+    later, valid = shifted(axes, lag)
+    d = later - axes
+    d[~(valid & use)] = 0.0
+    return np.matmul(np.swapaxes(d, 2, 3), d)
 
 
 def axis_from_scatter(S: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -77,22 +75,29 @@ def perpendicular_basis(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return u, np.cross(n, u)
 
 
-def unwrapped_azimuth(v: np.ndarray, center_axis: np.ndarray) -> np.ndarray:
-    """Continuous azimuth [rad] of vectors ``v`` (B, N, 3) about unit axes (B, 3), right-handed."""
-    u, w = perpendicular_basis(center_axis)
-    az = np.arctan2(np.einsum("bni,bi->bn", v, w), np.einsum("bni,bi->bn", v, u))
-    return np.unwrap(az, axis=1)
+def components(v: np.ndarray, n: np.ndarray) -> np.ndarray:
+    """Components of vectors ``v`` (B, N, ..., 3) on the right-handed basis ``(u, w, n)`` of each track."""
+    u, w = perpendicular_basis(n)
+    basis = np.stack([u, w, n], axis=-1)  # (B, 3, 3), columns u w n
+    B = v.shape[0]
+    return np.matmul(v.reshape(B, -1, 3), basis).reshape(v.shape)
 
 
-def corotating(axes: np.ndarray, n: np.ndarray, roll_per_sample: np.ndarray) -> np.ndarray:
-    """Axes seen from the frame turning about n at the roll rate: ``Rot(n, -roll j) xi_i(j)``."""
-    B, N, A, _ = axes.shape
-    angle = -roll_per_sample[:, None] * np.arange(N)[None, :]
-    rot = Rotation.from_rotvec((angle[:, :, None] * n[:, None, :]).reshape(-1, 3))
-    out = np.empty_like(axes)
-    for a in range(A):
-        out[:, :, a] = rot.apply(axes[:, :, a].reshape(-1, 3)).reshape(B, N, 3)
-    return out
+def corotating_bin_sums(comp: np.ndarray, roll_per_sample: np.ndarray, bins: np.ndarray, n_bins: int) -> np.ndarray:
+    """Beat-phase bin sums of the axes seen from the frame turning about n at the roll rate.
+
+    ``comp`` (B, N, A, 3): components on ``(u, w, n)``; turning the frame about n by
+    ``-roll j`` multiplies ``u + i w`` by ``exp(-i roll j)`` and leaves the n component.
+    Returns (B, n_bins, A, 3) with components (u, w, n).
+    """
+    from .sampling import grouped_sum
+
+    B, N, A, _ = comp.shape
+    ph = np.exp(-1j * roll_per_sample[:, None] * np.arange(N)[None, :])[:, :, None]
+    z = (comp[..., 0] + 1j * comp[..., 1]) * ph
+    stacked = np.concatenate([z.real, z.imag, comp[..., 2]], axis=2)  # (B, N, 3A)
+    s = grouped_sum(stacked, bins, n_bins)
+    return np.stack([s[..., :A], s[..., A:2 * A], s[..., 2 * A:]], axis=-1)
 
 
 def shrinkage(bin_sum: np.ndarray, bin_count: np.ndarray) -> np.ndarray:

@@ -33,30 +33,61 @@ def phase_bins(n_samples: int, spb: np.ndarray, max_bins: int) -> tuple[np.ndarr
     return np.minimum((phase * n_bins[:, None]).astype(int), n_bins[:, None] - 1), n_bins
 
 
-def beat_blocks(n_samples: int, spb: np.ndarray, K: np.ndarray, max_blocks: int) -> tuple[np.ndarray, np.ndarray]:
-    """Bootstrap block of every sample ``(B, N)`` (-1 outside the whole-beat window) and block counts.
+def beat_blocks(n_samples: int, spb: np.ndarray, K: np.ndarray, max_blocks: int):
+    """Bootstrap blocks: runs of ``ceil(K / max_blocks)`` whole beats covering the whole-beat window.
 
-    Blocks are runs of ``ceil(K / max_blocks)`` whole beats.
+    Returns
+    -------
+    blk : (B, N) block of every sample (-1 outside the whole-beat window).
+    n_blocks : (B,) number of blocks.
+    edges : (B, max(n_blocks) + 1) first sample of every block (and the end of the last);
+        blocks beyond ``n_blocks`` are empty.
     """
     beats_per_block = np.maximum(1, np.ceil(K / max_blocks)).astype(int)
     n_blocks = np.ceil(K / beats_per_block).astype(int)
+    _, J = whole_beat_window(n_samples, spb)
     j = np.arange(n_samples)[None, :]
     blk = np.floor(j / (spb[:, None] * beats_per_block[:, None]) + 1e-9).astype(int)
-    blk = np.where(blk < n_blocks[:, None], blk, -1)
-    return blk, n_blocks
+    blk = np.where((blk < n_blocks[:, None]) & (j < J[:, None]), blk, -1)
+    k = np.arange(int(n_blocks.max()) + 1)[None, :]
+    edges = np.ceil(k * spb[:, None] * beats_per_block[:, None] - 1e-9).astype(int)
+    edges = np.minimum(edges, J[:, None])
+    return blk, n_blocks, edges
+
+
+def block_sums(values: np.ndarray, edges: np.ndarray) -> np.ndarray:
+    """Sums of ``values`` (B, N, ...) over contiguous sample ranges ``[edges[k], edges[k+1])`` -> (B, K, ...)."""
+    B, N = values.shape[:2]
+    c = np.zeros((B, N + 1) + values.shape[2:])
+    np.cumsum(values, axis=1, out=c[:, 1:])
+    bi = np.arange(B)[:, None]
+    return c[bi, edges[:, 1:]] - c[bi, edges[:, :-1]]
+
+
+def shifted(x: np.ndarray, lag: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``x[b, j + lag[b]]`` for every track (B, N, ...), zero past the end, and the validity mask (B, N)."""
+    B, N = x.shape[:2]
+    out = np.zeros_like(x)
+    valid = np.zeros((B, N), bool)
+    for b in range(B):
+        L = int(lag[b])
+        if 0 <= L < N:
+            out[b, : N - L] = x[b, L:]
+            valid[b, : N - L] = True
+    return out, valid
 
 
 def grouped_sum(values: np.ndarray, groups: np.ndarray, n_groups: int) -> np.ndarray:
     """Sum ``values`` ``(B, N, *shape)`` into groups ``(B, N)`` (ints, -1 = skip) -> ``(B, n_groups, *shape)``."""
     B, N = groups.shape
     shape = values.shape[2:]
-    flat = values.reshape(B * N, -1)
+    cols = np.ascontiguousarray(values.reshape(B * N, -1).T)  # (C, B*N): contiguous rows for bincount
     g = groups.reshape(-1)
-    keep = g >= 0
-    idx = (np.repeat(np.arange(B), N) * n_groups + g)[keep]
-    out = np.empty((B * n_groups, flat.shape[1]))
-    for c in range(flat.shape[1]):
-        out[:, c] = np.bincount(idx, weights=flat[keep, c], minlength=B * n_groups)
+    dump = B * n_groups  # samples with group -1 land in one extra slot, dropped below
+    idx = np.where(g >= 0, np.repeat(np.arange(B) * n_groups, N) + g, dump)
+    out = np.empty((B * n_groups, cols.shape[0]))
+    for c in range(cols.shape[0]):
+        out[:, c] = np.bincount(idx, weights=cols[c], minlength=dump + 1)[:dump]
     return out.reshape((B, n_groups) + shape)
 
 
@@ -76,20 +107,24 @@ def moving_average_one_beat(x: np.ndarray, spb: np.ndarray) -> tuple[np.ndarray,
     """
     B, N, _ = x.shape
     # cumulative integral of the piecewise-linear interpolant, in sample units
-    seg = 0.5 * (x[:, 1:] + x[:, :-1])
-    I = np.concatenate([np.zeros((B, 1, 3)), np.cumsum(seg, axis=1)], axis=1)
-    h = 0.5 * spb[:, None]
-    j = np.arange(N)[None, :].astype(float)
+    I = np.zeros((B, N, 3))
+    np.cumsum(0.5 * (x[:, 1:] + x[:, :-1]), axis=1, out=I[:, 1:])
+    xbar = np.full((B, N, 3), np.nan)
+    valid = np.zeros((B, N), bool)
+    for b in range(B):
+        h = 0.5 * spb[b]
+        j0, j1 = int(np.ceil(h - 1e-9)), int(np.floor(N - 1 - h + 1e-9))  # valid samples j0..j1
+        if j1 < j0:
+            continue
+        j = np.arange(j0, j1 + 1)
 
-    def integral_at(s):
-        s = np.clip(s, 0, N - 1)
-        k = np.minimum(np.floor(s).astype(int), N - 2)
-        f = (s - k)[..., None]
-        bi = np.arange(B)[:, None]
-        xk, xk1 = x[bi, k], x[bi, k + 1]
-        return I[bi, k] + f * xk + 0.5 * f**2 * (xk1 - xk)
+        def integral_at(shift):  # I at j + shift, shift constant: k = j + floor(shift), same fraction
+            fk = np.floor(shift)
+            f = shift - fk
+            k = np.minimum(j + int(fk), N - 2)
+            f = np.where(j + int(fk) > N - 2, f + (j + int(fk) - (N - 2)), f)[:, None]
+            return I[b, k] + f * x[b, k] + 0.5 * f**2 * (x[b, k + 1] - x[b, k])
 
-    xbar = (integral_at(j + h) - integral_at(j - h)) / (2 * h[..., None])
-    valid = (j - h >= -1e-9) & (j + h <= N - 1 + 1e-9)
-    xbar[~valid] = np.nan
+        xbar[b, j] = (integral_at(h) - integral_at(-h)) / (2 * h)
+        valid[b, j] = True
     return xbar, valid
