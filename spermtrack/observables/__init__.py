@@ -5,8 +5,8 @@
 
 Modules: :mod:`.precession` (precession axis, roll, psi), :mod:`.path` (central axis,
 helix, speed), :mod:`.beat` (beat frequency), :mod:`.sampling` (beat-phase bins, average
-path), :mod:`.bootstrap` (block bootstrap), :mod:`.estimate` (the per-track driver).
+path), :mod:`.bootstrap` (block bootstrap), :mod:`.driver` (the per-track driver).
 """
-from .estimate import COLUMNS, Options, column_units, estimate, estimate_track
+from .driver import COLUMNS, Options, column_units, estimate, estimate_track
 
 __all__ = ["COLUMNS", "Options", "column_units", "estimate", "estimate_track"]

@@ -44,21 +44,36 @@ def block_weights(n_blocks: np.ndarray, n_boot: int, k_max: int, track_ids, seed
     return w
 
 
-def summarize(point: np.ndarray, reps: np.ndarray, ci: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Standard error and percentile interval from replicates ``(B, n_boot)``.
+def summarize(point: np.ndarray, reps: np.ndarray, ci: float, n_blocks: np.ndarray | None = None):
+    """Standard error and interval from bootstrap replicates ``(B, n_boot)``.
 
-    Returns ``(se, lo, hi)``; NaN where fewer than 10 replicates are finite or the
-    point estimate is not finite. Infinite replicates (e.g. a period with no rotation)
-    count in the percentiles but not in the standard error.
+    Returns ``(se, lo, hi)``. Small-sample corrections for ``n_blocks`` resampled blocks
+    (the bootstrap variance of a mean of K blocks is low by (K-1)/K, and a K-block
+    estimate of the spread calls for Student's t with K-1 degrees of freedom):
+    ``se = sqrt(K/(K-1)) * sd(replicates)`` and the interval is the percentile interval
+    of the replicates, re-centred on the point estimate (offsets from the replicate
+    median) and widened by ``sqrt(K/(K-1)) * t_{K-1} / z``. NaN where fewer than 10
+    replicates are finite or the point estimate is not finite; infinite replicates (a
+    period with no rotation) count in the percentiles but not in the standard error.
     """
+    from scipy import stats
+
     reps = np.asarray(reps, float)
+    B = len(reps)
     finite = np.isfinite(reps)
     n_ok = finite.sum(axis=1)
     q = (1 - ci) / 2
+    K = np.full(B, np.inf) if n_blocks is None else np.maximum(np.asarray(n_blocks, float), 2)
+    var_f = np.where(np.isfinite(K), K / (K - 1), 1.0)
+    t_f = np.where(np.isfinite(K), stats.t.ppf(1 - q, np.where(np.isfinite(K), K - 1, 1)), stats.norm.ppf(1 - q))
+    widen = np.sqrt(var_f) * t_f / stats.norm.ppf(1 - q)
     with np.errstate(invalid="ignore", divide="ignore"), warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
-        se = np.nanstd(np.where(finite, reps, np.nan), axis=1, ddof=1)
-    lo, hi = _percentiles(reps, q), _percentiles(reps, 1 - q)
+        se = np.sqrt(var_f) * np.nanstd(np.where(finite, reps, np.nan), axis=1, ddof=1)
+    med = _percentiles(reps, 0.5)
+    with np.errstate(invalid="ignore"):
+        lo = point + widen * (_percentiles(reps, q) - med)
+        hi = point + widen * (_percentiles(reps, 1 - q) - med)
     bad = (n_ok < 10) | ~np.isfinite(point)
     se[bad] = np.nan
     lo[bad] = np.nan

@@ -25,25 +25,48 @@ from __future__ import annotations
 import numpy as np
 
 
-def lagged_scatter(axes: np.ndarray, lag: np.ndarray, use: np.ndarray) -> np.ndarray:
-    """Per-sample scatter contributions ``sum_i d_i d_i^T`` of the lagged axis differences.
+def lagged_differences(axes: np.ndarray, lag: np.ndarray, use: np.ndarray) -> np.ndarray:
+    """Lagged axis differences ``d_i(j) = xi_i(j + lag) - xi_i(j)`` (B, N, A, 3).
 
-    Parameters
-    ----------
-    axes : (B, N, A, 3) unit head axes (A = 3 full orientation, 1 for xi3 only).
-    lag : (B,) lag in samples.
-    use : (B, N) bool, pair starts to keep (also dropped: pairs running past the end).
-
-    Returns
-    -------
-    (B, N, 3, 3), zero for unused pairs.
+    ``axes`` (B, N, A, 3) unit head axes (A = 3 full orientation, 1 for xi3 only), ``lag``
+    (B,) in samples, ``use`` (B, N) pair starts to keep; pairs not kept or running past
+    the end are zero.
     """
     from .sampling import shifted
 
     later, valid = shifted(axes, lag)
     d = later - axes
     d[~(valid & use)] = 0.0
+    return d
+
+
+def scatter(d: np.ndarray) -> np.ndarray:
+    """Per-sample scatter ``sum_i d_i d_i^T`` (B, N, 3, 3) of differences (B, N, A, 3)."""
     return np.matmul(np.swapaxes(d, 2, 3), d)
+
+
+def axis_influence(d: np.ndarray, lag: np.ndarray, eigvec: np.ndarray, eigval: np.ndarray,
+                   resid: np.ndarray) -> np.ndarray:
+    """First-order change of the precession axis caused by each sample's noise (B, N, 3).
+
+    A sample enters two lagged pairs (as the start of one and the end of another), so
+    pairs are not independent; the influence of sample j combines both,
+    ``e_i(j) = d_i(j - lag) - d_i(j)``, and perturbation theory of the smallest
+    eigenvector gives ``delta n = sum_k v_k (v_k . e_i) r_i / (lambda_0 - lambda_k)``
+    with ``r_i(j)`` the noise of ``xi_i . n`` (residual from its beat-phase mean).
+    Summed over blocks and resampled, these give the bootstrap spread of n.
+    """
+    B, N = d.shape[:2]
+    back = np.zeros_like(d)
+    for b in range(B):
+        L = int(lag[b])
+        if 0 < L < N:
+            back[b, L:] = d[b, : N - L]
+    e = back - d  # (B, N, A, 3)
+    V = eigvec[:, :, 1:]  # (B, 3, 2)
+    proj = np.matmul(e.reshape(B, -1, 3), V).reshape(B, N, -1, 2)  # (B, N, A, 2)
+    coef = (proj * resid[..., None]).sum(2) / (eigval[:, None, :1] - eigval[:, None, 1:])  # (B, N, 2)
+    return np.matmul(coef, np.swapaxes(V, 1, 2))
 
 
 def axis_from_scatter(S: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

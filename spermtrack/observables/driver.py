@@ -399,7 +399,7 @@ def _analyse(ids, t, P, axes, f, fps, spb, time_unit, opts: Options) -> dict:
             tr1 = (((later - axes) ** 2).sum((2, 3)) * use).sum(1)
             sin2 = np.full(B, 2.0)
         else:
-            S1 = _prec.lagged_scatter(axes, L1, win).sum(1)
+            S1 = _prec.scatter(_prec.lagged_differences(axes, L1, win)).sum(1)
             n1, _ = _prec.axis_from_scatter(S1)
             tr1 = np.trace(S1, axis1=1, axis2=2)
             c3 = (np.matmul(axes[:, :, 0], n1[:, :, None])[..., 0] * win).sum(1) / nwin
@@ -409,13 +409,15 @@ def _analyse(ids, t, P, axes, f, fps, spb, time_unit, opts: Options) -> dict:
         m = _prec.best_lag_beats(phi1, K // 2)
         # stage 2: scatter at lag m beats, per bootstrap block
         L = np.rint(m * spb).astype(int)
-        S_blk = block_sums(_prec.lagged_scatter(axes, L, win), edges)
-        S = S_blk.sum(1)
-        n, eig = _prec.axis_from_scatter(S)
+        dlag = _prec.lagged_differences(axes, L, win)
+        S = _prec.scatter(dlag).sum(1)
+        evals, evecs = np.linalg.eigh(S)
+        n, eig = evecs[:, :, 0], evals
         npair = np.maximum(np.minimum(N - L, J), 1)
         rotates = (eig[:, 1] > 3 * eig[:, 0]) & (eig[:, 1] / npair > 1e-10)
         sgn = np.sign(np.einsum("bi,bi->b", n, prog))
-        n_prog = n * np.where(sgn == 0, 1, sgn)[:, None]
+        sgn = np.where(sgn == 0, 1, sgn)
+        n_prog = n * sgn[:, None]
         # components of every axis on (u, w, n_prog): tilt and azimuth about n
         comp = _prec.components(axes, n_prog)  # (B, N, A, 3)
         sinpsi = np.sqrt(np.clip(1 - comp[..., 2] ** 2, 0, 1)).mean(1)  # (B, A)
@@ -441,7 +443,14 @@ def _analyse(ids, t, P, axes, f, fps, spb, time_unit, opts: Options) -> dict:
         bs_blk = grouped_sum(axes.reshape(B, N, A * 3), cell, KB * NB).reshape(B, KB, NB, A, 3)
         psi = _prec.tilt_angles(bs_blk.sum(1), bc_blk.sum(1), n_psi, shrink)
         if R:
-            n_r, _ = _prec.axis_from_scatter(contract(Wb, S_blk))
+            # spread of n: per-sample influences (noise of xi.n = residual from its bin mean)
+            mu = np.einsum("bkai,bi->bka", bs_blk.sum(1), n_prog) / np.maximum(bc_blk.sum(1), 1)[..., None]
+            resid = comp[..., 2] - mu[bi[:, None], np.where(win, bins, 0)]
+            resid[~win] = 0.0
+            g = _prec.axis_influence(dlag, L, evecs, evals, resid * sgn[:, None, None])  # noise along n itself
+            G_blk = block_sums(g, edges)
+            n_r = n[:, None, :] + contract(Wb - 1.0, G_blk)
+            n_r /= np.linalg.norm(n_r, axis=-1, keepdims=True)
             n_r = n_r * np.sign(np.einsum("bri,bi->br", n_r, n_psi))[..., None]
             psi_r = _prec.tilt_angles(contract(Wb, bs_blk), contract(Wb, bc_blk), n_r, shrink[:, None, :])
             n_r_prog = n_r * flip[:, None, None]
@@ -449,16 +458,16 @@ def _analyse(ids, t, P, axes, f, fps, spb, time_unit, opts: Options) -> dict:
             psi_r = np.full((B, 0, A), np.nan)
         n_rot = np.abs(theta) * beats_total / (2 * np.pi)
         names = PSI if A == 3 else ["psi3_deg"]
-        stats = {name: summarize(psi[:, a], psi_r[:, :, a], opts.ci) if R else (nan,) * 3
+        stats = {name: summarize(psi[:, a], psi_r[:, :, a], opts.ci, n_blocks) if R else (nan,) * 3
                  for a, name in enumerate(names)}
         dT = 360.0 / np.degrees(np.abs(theta))
-        dT_se = summarize(dT, 360.0 / np.degrees(np.abs(theta_r)), opts.ci)[0] if R else nan
+        dT_se = summarize(dT, 360.0 / np.degrees(np.abs(theta_r)), opts.ci, n_blocks)[0] if R else nan
         if A == 3 and R:
             cv = np.full((B, 3), np.nan)
             for q, (i, k) in enumerate([(0, 1), (0, 2), (1, 2)]):
                 xi = psi_r[:, :, i] - np.nanmean(psi_r[:, :, i], axis=1, keepdims=True)
                 xk = psi_r[:, :, k] - np.nanmean(psi_r[:, :, k], axis=1, keepdims=True)
-                cv[:, q] = np.nanmean(xi * xk, axis=1) * R / max(R - 1, 1)
+                cv[:, q] = np.nanmean(xi * xk, axis=1) * R / max(R - 1, 1) * n_blocks / np.maximum(n_blocks - 1, 1)
         for b in range(B):
             v = vals[b]
             if not rotates[b]:
@@ -553,7 +562,7 @@ def _analyse(ids, t, P, axes, f, fps, spb, time_unit, opts: Options) -> dict:
                     average_path_radius=r_r, wiggle_amplitude=w_r, pitch=pitch_r, progressive_speed=speed_r,
                     kappa_swim=_path.helix_curvature(r_r, pitch_r))
         for k in path_pts:
-            path_se[k] = summarize(path_pts[k], reps[k], opts.ci)[0]
+            path_se[k] = summarize(path_pts[k], reps[k], opts.ci, n_blocks)[0]
     for b in range(B):
         for k in path_pts:
             vals[b][k] = path_pts[k][b]
