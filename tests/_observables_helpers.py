@@ -55,15 +55,23 @@ class Screw:
     def spin(self, phi):
         return Rotation.from_rotvec(np.outer(np.radians(self.theta_deg) * np.asarray(phi, float), self.nvec))
 
+    def position(self, phi):
+        """Head positions (n, 3) [um] at beat phase ``phi`` [beats] (Rodrigues rotation about n)."""
+        phi = np.asarray(phi, float)
+        r = self.wig(phi)
+        a = np.radians(self.theta_deg) * phi
+        n = self.nvec
+        c, s = np.cos(a)[:, None], np.sin(a)[:, None]
+        rot = r * c + np.cross(n, r) * s + np.outer(r @ n, n) * (1 - c)
+        return rot + np.outer(self.v * phi, n) + np.asarray(self.origin)
+
     def motion(self, phi):
         """Positions (n, 3) [um] and orientations at beat phase ``phi`` [beats]."""
         phi = np.asarray(phi, float)
-        s = self.spin(phi)
-        x = s.apply(self.wig(phi)) + np.outer(self.v * phi, self.nvec) + np.asarray(self.origin)
-        return x, s * self.body(phi)
+        return self.position(phi), self.spin(phi) * self.body(phi)
 
     # exact observables ----------------------------------------------------------------
-    def exact(self, n_quad: int = 4000) -> dict:
+    def exact(self, n_quad: int = 2000) -> dict:
         phi = (np.arange(n_quad) + 0.5) / n_quad
         ax = self.body(phi).as_matrix()  # rotation about n does not change angles with n
         cosv = np.einsum("nij,i->nj", ax, self.nvec)
@@ -75,14 +83,10 @@ class Screw:
         r = self.wig(phi)
         rperp = r - np.outer(r @ self.nvec, self.nvec)
         # average path: mean over one beat of the lab path, expressed back at phi
-        fine = 400
-        acc = np.zeros_like(r)
-        for k in range(fine):
-            s = phi + (k + 0.5) / fine - 0.5
-            x, _ = self.motion(s)
-            acc += x
-        xbar = acc / fine - np.asarray(self.origin)
-        xlab, _ = self.motion(phi)
+        fine = 200
+        xbar = self.position((phi[:, None] + (np.arange(fine)[None, :] + 0.5) / fine - 0.5).ravel())
+        xbar = xbar.reshape(n_quad, fine, 3).mean(axis=1) - np.asarray(self.origin)
+        xlab = self.position(phi)
         xlab = xlab - np.asarray(self.origin)
         bperp = xbar - np.outer(xbar @ self.nvec, self.nvec)
         return {

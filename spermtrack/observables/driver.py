@@ -281,7 +281,7 @@ def _batch(ids, t, P, axes, f_known, time_unit, opts: Options) -> list[dict]:
 
     dt = np.diff(t, axis=1)
     med = np.median(dt, axis=1)
-    fps = 1.0 / med
+    fps = (N - 1) / (t[:, -1] - t[:, 0])  # uniform sampling (checked below): the mean rate is the most precise
     for b in range(B):
         rows[b]["duration"] = t[b, -1] - t[b, 0]
         rows[b]["fps"] = fps[b] if np.isfinite(fps[b]) and med[b] > 0 else np.nan

@@ -15,7 +15,7 @@ def whole_beat_window(n_samples: int, spb: np.ndarray) -> tuple[np.ndarray, np.n
     The window is samples ``0 .. J-1`` with ``J = round(K * spb)``: for an integer number
     of samples per beat it holds every beat phase exactly ``K`` times.
     """
-    K = np.floor((n_samples - 1) / spb + 1e-9).astype(int)
+    K = np.floor((n_samples - 1) / spb + 1e-6).astype(int)
     J = np.minimum(np.rint(K * spb).astype(int), n_samples)
     return K, J
 
@@ -29,7 +29,7 @@ def phase_bins(n_samples: int, spb: np.ndarray, max_bins: int) -> tuple[np.ndarr
     """
     n_bins = np.clip(np.rint(spb), 1, max_bins).astype(int)
     j = np.arange(n_samples)[None, :]
-    phase = np.mod(j / spb[:, None] + 1e-9, 1.0)
+    phase = np.mod(j / spb[:, None] + 1e-6, 1.0)
     return np.minimum((phase * n_bins[:, None]).astype(int), n_bins[:, None] - 1), n_bins
 
 
@@ -47,10 +47,10 @@ def beat_blocks(n_samples: int, spb: np.ndarray, K: np.ndarray, max_blocks: int)
     n_blocks = np.ceil(K / beats_per_block).astype(int)
     _, J = whole_beat_window(n_samples, spb)
     j = np.arange(n_samples)[None, :]
-    blk = np.floor(j / (spb[:, None] * beats_per_block[:, None]) + 1e-9).astype(int)
+    blk = np.floor(j / (spb[:, None] * beats_per_block[:, None]) + 1e-6).astype(int)
     blk = np.where((blk < n_blocks[:, None]) & (j < J[:, None]), blk, -1)
     k = np.arange(int(n_blocks.max()) + 1)[None, :]
-    edges = np.ceil(k * spb[:, None] * beats_per_block[:, None] - 1e-9).astype(int)
+    edges = np.ceil(k * spb[:, None] * beats_per_block[:, None] - 1e-6).astype(int)
     edges = np.minimum(edges, J[:, None])
     return blk, n_blocks, edges
 
@@ -113,7 +113,7 @@ def moving_average_one_beat(x: np.ndarray, spb: np.ndarray) -> tuple[np.ndarray,
     valid = np.zeros((B, N), bool)
     for b in range(B):
         h = 0.5 * spb[b]
-        j0, j1 = int(np.ceil(h - 1e-9)), int(np.floor(N - 1 - h + 1e-9))  # valid samples j0..j1
+        j0, j1 = int(np.ceil(h - 1e-6)), int(np.floor(N - 1 - h + 1e-6))  # valid samples j0..j1
         if j1 < j0:
             continue
         j = np.arange(j0, j1 + 1)
