@@ -79,23 +79,22 @@ class Screw:
         if psi[2] > 90:
             psi = 180 - psi
         th = np.radians(self.theta_deg)
-        # distances from the axis through the origin along n, in the co-moving frame
+        wrapped = np.remainder(th + np.pi, 2 * np.pi) - np.pi  # the head centre's (slow) revolution
+        # distances from the axis through the origin along n
         r = self.wig(phi)
         rperp = r - np.outer(r @ self.nvec, self.nvec)
-        # average path: mean over one beat of the lab path, expressed back at phi
-        fine = 200
-        xbar = self.position((phi[:, None] + (np.arange(fine)[None, :] + 0.5) / fine - 0.5).ravel())
-        xbar = xbar.reshape(n_quad, fine, 3).mean(axis=1) - np.asarray(self.origin)
-        xlab = self.position(phi)
-        xlab = xlab - np.asarray(self.origin)
-        bperp = xbar - np.outer(xbar @ self.nvec, self.nvec)
+        # head path in the frame following the average path: turn back by the wrapped roll
+        x = self.position(phi) - np.asarray(self.origin) - np.outer(self.v * phi, self.nvec)
+        back = Rotation.from_rotvec(np.outer(-wrapped * phi, self.nvec)).apply(x)
+        hbar = back.mean(axis=0)
+        bperp = hbar - (hbar @ self.nvec) * self.nvec
         return {
             "psi1_deg": psi[0], "psi2_deg": psi[1], "psi3_deg": psi[2],
-            "dT_rot_beats": 2 * np.pi / abs(th), "dT_tra_beats": 2 * np.pi / abs(th),
+            "dT_rot_beats": 2 * np.pi / abs(th), "dT_tra_beats": 2 * np.pi / abs(wrapped),
             "helix_radius": np.linalg.norm(rperp, axis=1).max(),
-            "average_path_radius": np.linalg.norm(bperp, axis=1).mean(),
-            "wiggle_amplitude": np.linalg.norm(xlab - xbar, axis=1).max(),
-            "pitch": self.v * 2 * np.pi / abs(th),
+            "average_path_radius": np.linalg.norm(bperp),
+            "wiggle_amplitude": np.linalg.norm(back - hbar, axis=1).max(),
+            "pitch": self.v * 2 * np.pi / abs(wrapped),
             "progressive_speed": self.v * self.beat_hz,
             "n": self.nvec,
         }

@@ -100,7 +100,7 @@ def test_rigid_motion_and_time_shift_invariance():
     a = estimate(tracks_of([base]), n_boot=50).iloc[0]
     b = estimate(tracks_of([moved]), n_boot=50).iloc[0]
     for k in INVARIANT:
-        assert b[k] == pytest.approx(a[k], rel=1e-6, abs=1e-6), k
+        assert b[k] == pytest.approx(a[k], rel=1e-6, abs=1e-6, nan_ok=True), k
     for k in ("psi1_deg_se", "helix_radius_se"):
         assert b[k] == pytest.approx(a[k], rel=1e-6), k
     na, nb = a[["nx", "ny", "nz"]].to_numpy(float), b[["nx", "ny", "nz"]].to_numpy(float)

@@ -19,7 +19,7 @@ from . import beat as _beat
 from . import path as _path
 from . import precession as _prec
 from .bootstrap import block_weights, contract, summarize
-from .sampling import (beat_blocks, block_sums, grouped_sum, moving_average_one_beat, phase_bins, shifted,
+from .sampling import (beat_blocks, block_sums, grouped_sum, phase_bins, shifted,
                        whole_beat_window)
 
 PSI = ["psi1_deg", "psi2_deg", "psi3_deg"]
@@ -44,6 +44,7 @@ class Options:
     min_samples_per_beat: float = 3.0
     max_bins: int = 48
     max_blocks: int = 40
+    max_fine_bins: int = 1024
     gap_factor: float = 1.5
     batch_size: int = 64
     n_jobs: int = 1
@@ -92,7 +93,8 @@ def estimate(tracks: Tracks, beat_frequency: float | dict | pd.Series | None = N
     seed : int
         Bootstrap seed; each track's draws depend only on ``seed`` and its id.
     **options
-        ``min_samples_per_beat`` (3), ``max_bins`` (48 beat-phase bins), ``max_blocks``
+        ``min_samples_per_beat`` (3), ``max_fine_bins`` (1024 beat-phase bins for the point
+        estimates: one per sample phase), ``max_bins`` (48 bins inside bootstrap blocks), ``max_blocks``
         (40 bootstrap blocks), ``gap_factor`` (1.5: a time step longer than this times
         the median is a gap), ``batch_size`` (64 tracks per array batch), ``n_jobs``
         (1; worker processes over batches, 0 or None = all available cores).
@@ -360,8 +362,13 @@ def _analyse(ids, t, P, axes, f, fps, spb, time_unit, opts: Options) -> dict:
     B, N, _ = P.shape
     R = opts.n_boot
     K, J = whole_beat_window(N, spb)
-    bins, nb = phase_bins(N, spb, opts.max_bins)
-    NB = int(nb.max())
+    # beat-phase bins: fine (one per sample phase, up to max_fine_bins) for the point estimates,
+    # coarse (<= max_bins) inside the bootstrap blocks, for the spread only
+    fbins, nbf = phase_bins(N, spb, opts.max_fine_bins)
+    NBF = int(nbf.max())
+    nbc = np.minimum(nbf, opts.max_bins)
+    NB = int(nbc.max())
+    bins = fbins * nbc[:, None] // nbf[:, None]
     blk, n_blocks, edges = beat_blocks(N, spb, K, opts.max_blocks)
     KB = int(n_blocks.max())
     Wb = block_weights(n_blocks, R, KB, ids, opts.seed) if R > 0 else np.zeros((B, 0, KB))
@@ -379,7 +386,9 @@ def _analyse(ids, t, P, axes, f, fps, spb, time_unit, opts: Options) -> dict:
     prog = Pc[bi, J] - Pc[:, 0]  # advance over the whole beats: the mean progressive direction
     cell = np.where(win, blk * NB + bins, -1)  # (block, bin) of every sample
     ones = np.ones((B, N, 1))
-    bc_blk = grouped_sum(ones, cell, KB * NB).reshape(B, KB, NB)  # samples per (block, bin)
+    bc_blk = grouped_sum(ones, cell, KB * NB).reshape(B, KB, NB)  # samples per (block, coarse bin)
+    fcell = np.where(win, fbins, -1)
+    fcount = grouped_sum(ones, fcell, NBF)[..., 0]  # samples per fine bin
 
     # ---------------- orientation: precession axis, roll, psi ----------------------
     rotates = np.zeros(B, bool)
@@ -438,20 +447,21 @@ def _analyse(ids, t, P, axes, f, fps, spb, time_unit, opts: Options) -> dict:
         flip = np.sign((comp[:, :, -1, 2] * win).sum(1))
         flip = np.where(flip == 0, 1, flip)
         n_psi = n_prog * flip[:, None]
-        cs = _prec.corotating_bin_sums(comp, theta / spb, np.where(win, bins, -1), NB)
-        shrink = _prec.shrinkage(cs, bc_blk.sum(1))
-        bs_blk = grouped_sum(axes.reshape(B, N, A * 3), cell, KB * NB).reshape(B, KB, NB, A, 3)
-        psi = _prec.tilt_angles(bs_blk.sum(1), bc_blk.sum(1), n_psi, shrink)
+        cs = _prec.corotating_bin_sums(comp, theta / spb, fcell, NBF)
+        shrink = _prec.shrinkage(cs, fcount)
+        fs = grouped_sum(axes.reshape(B, N, A * 3), fcell, NBF).reshape(B, NBF, A, 3)
+        psi = _prec.tilt_angles(fs, fcount, n_psi, shrink)
         if R:
             # spread of n: per-sample influences (noise of xi.n = residual from its bin mean)
-            mu = np.einsum("bkai,bi->bka", bs_blk.sum(1), n_prog) / np.maximum(bc_blk.sum(1), 1)[..., None]
-            resid = comp[..., 2] - mu[bi[:, None], np.where(win, bins, 0)]
+            mu = np.einsum("bkai,bi->bka", fs, n_prog) / np.maximum(fcount, 1)[..., None]
+            resid = comp[..., 2] - mu[bi[:, None], np.where(win, fbins, 0)]
             resid[~win] = 0.0
             g = _prec.axis_influence(dlag, L, evecs, evals, resid * sgn[:, None, None])  # noise along n itself
             G_blk = block_sums(g, edges)
             n_r = n[:, None, :] + contract(Wb - 1.0, G_blk)
             n_r /= np.linalg.norm(n_r, axis=-1, keepdims=True)
             n_r = n_r * np.sign(np.einsum("bri,bi->br", n_r, n_psi))[..., None]
+            bs_blk = grouped_sum(axes.reshape(B, N, A * 3), cell, KB * NB).reshape(B, KB, NB, A, 3)
             psi_r = _prec.tilt_angles(contract(Wb, bs_blk), contract(Wb, bc_blk), n_r, shrink[:, None, :])
             n_r_prog = n_r * flip[:, None, None]
         else:
@@ -512,10 +522,12 @@ def _analyse(ids, t, P, axes, f, fps, spb, time_unit, opts: Options) -> dict:
     # continuous revolution per beat: the Kabsch angle fixes it modulo 2 pi / m; the branch
     # comes from the head roll (same screw) or from the unwrapped azimuth of the path
     rho_ref = theta * np.sign(np.einsum("bi,bi->b", np.where(rotates[:, None], n_prog, a), a))
+    # the head centre follows the slow branch: the roll wrapped into (-180, 180] deg per beat
     if own.any():
         cp = _prec.components(Pc - point[:, None, :], a)
         az_path = np.unwrap(np.arctan2(cp[..., 1], cp[..., 0]), axis=1)
         rho_ref = np.where(own, (az_path[bi, J] - az_path[:, 0]) / K, rho_ref)
+    rho_ref = np.remainder(rho_ref + np.pi, 2 * np.pi) - np.pi
     kbr = np.rint((rho_ref * m - phi) / (2 * np.pi))
     rho = np.where(straight, 0.0, (phi + 2 * np.pi * kbr) / m)
     speed = adv / (Lp / fps)
@@ -524,24 +536,30 @@ def _analyse(ids, t, P, axes, f, fps, spb, time_unit, opts: Options) -> dict:
         pitch = np.where(rho == 0, np.inf, adv / m * 2 * np.pi / np.abs(rho))
     gamma = np.degrees(np.arccos(np.clip(np.einsum("bi,bi->b", a, n_prog), -1, 1)))
 
-    xbar, ok_bar = moving_average_one_beat(Pc, spb)
-    xbar0 = np.where(ok_bar[..., None], xbar, 0.0)
-    d_axis = _path.distance_from_axis(Pc, point, a)
-    d_avg = _path.distance_from_axis(xbar0, point, a)
-    d_wig = np.linalg.norm(Pc - xbar0, axis=-1)
-    hx = grouped_sum(np.stack([d_axis, ok_bar * d_wig, ok_bar.astype(float)], -1), cell, KB * NB)
-    hx = hx.reshape(B, KB, NB, 3)
-    av = block_sums(np.stack([d_avg * (ok_bar & win), (ok_bar & win).astype(float)], -1), edges)
+    # the head path seen from the frame that follows the average path (the screw flow turning
+    # by the wrapped roll rho and advancing adv/m per beat) is beat-periodic: its mean is the
+    # wiggle centre (average path), its phase-bin means minus that mean the wiggle
+    phase = np.arange(N)[None, :] / spb[:, None]  # beats since the first sample
+    cp = _prec.components(Pc - point[:, None, :], a)
+    z = (cp[..., 0] + 1j * cp[..., 1]) * np.exp(-1j * rho[:, None] * phase)
+    h = np.stack([z.real, z.imag, cp[..., 2] - (adv / m)[:, None] * phase], -1)  # (B, N, 3)
+    d_axis = np.hypot(cp[..., 0], cp[..., 1])
+    stats = np.concatenate([d_axis[..., None], h], -1)  # (B, N, 4)
+    fst = grouped_sum(stats, fcell, NBF)
+    cst = grouped_sum(stats, cell, KB * NB).reshape(B, KB, NB, 4)
 
-    def radii(hx_s, bc_s, av_s):
+    def radii(st, count):
+        """Helix radius (max of bin-mean axis distance), wiggle amplitude and average-path radius."""
         with np.errstate(invalid="ignore", divide="ignore"):
-            h = np.nanmax(np.where(bc_s > 0, hx_s[..., 0] / bc_s, np.nan), axis=-1)
-            w = np.nanmax(np.where(hx_s[..., 2] > 0, hx_s[..., 1] / hx_s[..., 2], np.nan), axis=-1)
-            r = av_s[..., 0] / av_s[..., 1]
-        return h, w, r
+            mean = st / count[..., None]
+            hbar = st[..., 1:].sum(-2) / count.sum(-1)[..., None]
+            env = np.nanmax(np.where(count > 0, mean[..., 0], np.nan), axis=-1)
+            wig = np.linalg.norm(mean[..., 1:] - hbar[..., None, :], axis=-1)
+            wig = np.nanmax(np.where(count > 0, wig, np.nan), axis=-1)
+        return env, wig, np.hypot(hbar[..., 0], hbar[..., 1])
 
-    helix_r, wiggle, avg_r = radii(hx.sum(1), bc_blk.sum(1), av.sum(1))
-    kappa = _path.helix_curvature(avg_r, pitch)
+    helix_r, wiggle, avg_r = radii(fst, fcount)
+    kappa = _path.swim_curvature(avg_r, pitch, straight)
     path_pts = dict(dT_tra_beats=dT_tra, dT_tra_s=dT_tra * to_s, gamma_deg=gamma, helix_radius=helix_r,
                     average_path_radius=avg_r, wiggle_amplitude=wiggle, pitch=pitch, progressive_speed=speed,
                     kappa_swim=kappa)
@@ -557,10 +575,10 @@ def _analyse(ids, t, P, axes, f, fps, spb, time_unit, opts: Options) -> dict:
             pitch_r = np.where(rho_r == 0, np.inf, adv_r / m[:, None] * 2 * np.pi / np.abs(rho_r))
         speed_r = adv_r / (Lp / fps)[:, None]
         gamma_r = np.degrees(np.arccos(np.clip(np.einsum("bri,bri->br", a_r * s_al[..., None], n_r_prog), -1, 1)))
-        h_r, w_r, r_r = radii(contract(Wb, hx), contract(Wb, bc_blk), contract(Wb, av))
+        h_r, w_r, r_r = radii(contract(Wb, cst), contract(Wb, bc_blk))
         reps = dict(dT_tra_beats=dT_tra_r, dT_tra_s=dT_tra_r * to_s[:, None], gamma_deg=gamma_r, helix_radius=h_r,
                     average_path_radius=r_r, wiggle_amplitude=w_r, pitch=pitch_r, progressive_speed=speed_r,
-                    kappa_swim=_path.helix_curvature(r_r, pitch_r))
+                    kappa_swim=_path.swim_curvature(r_r, pitch_r, straight[:, None]))
         for k in path_pts:
             path_se[k] = summarize(path_pts[k], reps[k], opts.ci, n_blocks)[0]
     for b in range(B):

@@ -9,18 +9,24 @@ G is the central axis, its advance per beat the progressive speed. When G does n
 rotate (straight ribbon) the central axis is the line through the centroid along the
 advance.
 
-Distances from the central axis and from the average path (moving average over one
-beat) are exactly beat-periodic for a screw motion; they are averaged per beat-phase
+Distances from the central axis and the head path seen from the average path's frame
+are exactly beat-periodic for a screw motion; they are averaged per beat-phase
 bin before taking maxima, so position noise is averaged away before the envelope is
 read off:
 
 * ``helix_radius``: the transverse envelope r, largest (bin-mean) distance of the head
   from the central axis;
-* ``average_path_radius``: mean distance of the average path from the central axis;
-* ``wiggle_amplitude``: largest (bin-mean) distance of the head from the average path;
-* ``pitch``: advance along the axis per revolution (inf without revolution);
-* ``kappa_swim``: curvature ``R / (R^2 + (P / 2 pi)^2)`` of the average-path helix
-  (R its radius, P the pitch): ``1/R`` for planar circular swimming, 0 for a straight path.
+* average path: seen from the frame that follows it (the screw flow that turns by the roll
+  wrapped into (-180, 180] deg per beat and advances with the cell) the head path is
+  beat-periodic; its mean is the wiggle centre. ``average_path_radius`` is the distance of
+  that centre from the axis, ``wiggle_amplitude`` the largest (bin-mean) distance of the head
+  from it (the simulator's definitions, so estimates and exact values compare directly);
+* ``dT_tra``: 360 deg / |wrapped roll| beats, the head centre's revolution (the slow branch:
+  near a full counter-rotation per beat the head axes orbit about once per beat while the
+  head centre revolves slowly);
+* ``pitch``: advance along the axis per revolution of the head centre (inf without rotation);
+* ``kappa_swim``: ``1 / average_path_radius`` for planar circular swimming, 0 for straight
+  swimming, NaN for helical paths.
 """
 from __future__ import annotations
 
@@ -109,10 +115,15 @@ def distance_from_axis(x: np.ndarray, point: np.ndarray, axis: np.ndarray) -> np
     return np.sqrt(np.maximum((r * r).sum(-1) - along[..., 0] ** 2, 0.0))
 
 
-def helix_curvature(radius, pitch):
-    """Curvature of a circular helix of ``radius`` and ``pitch`` (1/length; 1/radius when pitch = 0)."""
-    radius = np.asarray(radius, float)
-    p = np.where(np.isfinite(pitch), np.asarray(pitch, float) / (2 * np.pi), np.inf)
+def swim_curvature(average_path_radius, pitch, straight, planar_tol: float = 0.05):
+    """kappa_swim [1/length]: ``1 / average_path_radius`` for planar circular swimming, 0 for straight.
+
+    Planar circular swimming: the advance per revolution is below ``planar_tol`` times the
+    circumference of the average path. NaN for 3D helical paths (as the simulator's exact value).
+    """
+    r = np.asarray(average_path_radius, float)
+    p = np.abs(np.asarray(pitch, float))
     with np.errstate(invalid="ignore", divide="ignore"):
-        k = radius / (radius**2 + p**2)
-    return np.where(np.isinf(p), 0.0, k)
+        planar = p <= planar_tol * 2 * np.pi * r
+        k = np.where(planar & (r > 0), 1.0 / r, np.nan)
+    return np.where(straight, 0.0, k)

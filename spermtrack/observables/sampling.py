@@ -1,5 +1,5 @@
-"""Sampling helpers shared by the estimators: beat phase bins, whole-beat windows, blocks,
-and the moving average over one beat (the "average path").
+"""Sampling helpers shared by the estimators: beat-phase bins, whole-beat windows, bootstrap
+blocks, grouped and block sums, lagged copies.
 
 All functions work on batches of equal-length tracks: arrays ``(B, N, ...)`` with a
 per-track number of samples per beat ``spb`` (``(B,)``, float).
@@ -89,42 +89,3 @@ def grouped_sum(values: np.ndarray, groups: np.ndarray, n_groups: int) -> np.nda
     for c in range(cols.shape[0]):
         out[:, c] = np.bincount(idx, weights=cols[c], minlength=dump + 1)[:dump]
     return out.reshape((B, n_groups) + shape)
-
-
-def moving_average_one_beat(x: np.ndarray, spb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Average path: mean of the linearly interpolated path over one beat centred on each sample.
-
-    Parameters
-    ----------
-    x : (B, N, 3) positions.
-    spb : (B,) samples per beat (any positive real; the window ends fall between samples
-        and are handled exactly for the piecewise-linear interpolant).
-
-    Returns
-    -------
-    xbar : (B, N, 3) averaged path (NaN within half a beat of either end).
-    valid : (B, N) bool.
-    """
-    B, N, _ = x.shape
-    # cumulative integral of the piecewise-linear interpolant, in sample units
-    I = np.zeros((B, N, 3))
-    np.cumsum(0.5 * (x[:, 1:] + x[:, :-1]), axis=1, out=I[:, 1:])
-    xbar = np.full((B, N, 3), np.nan)
-    valid = np.zeros((B, N), bool)
-    for b in range(B):
-        h = 0.5 * spb[b]
-        j0, j1 = int(np.ceil(h - 1e-6)), int(np.floor(N - 1 - h + 1e-6))  # valid samples j0..j1
-        if j1 < j0:
-            continue
-        j = np.arange(j0, j1 + 1)
-
-        def integral_at(shift):  # I at j + shift, shift constant: k = j + floor(shift), same fraction
-            fk = np.floor(shift)
-            f = shift - fk
-            k = np.minimum(j + int(fk), N - 2)
-            f = np.where(j + int(fk) > N - 2, f + (j + int(fk) - (N - 2)), f)[:, None]
-            return I[b, k] + f * x[b, k] + 0.5 * f**2 * (x[b, k + 1] - x[b, k])
-
-        xbar[b, j] = (integral_at(h) - integral_at(-h)) / (2 * h)
-        valid[b, j] = True
-    return xbar, valid
