@@ -72,7 +72,7 @@ def column_units(length: str = "um", time: str = "s") -> dict[str, str]:
 # public API
 # --------------------------------------------------------------------------------------
 def estimate(tracks: Tracks, beat_frequency: float | dict | pd.Series | None = None, n_boot: int = 200,
-             ci: float = 0.9, seed: int = 0, **options) -> pd.DataFrame:
+             ci: float = 0.9, seed: int = 0, progress=None, **options) -> pd.DataFrame:
     """Estimate the SPEC s4 observables of every track, with bootstrap uncertainties.
 
     Parameters
@@ -92,6 +92,8 @@ def estimate(tracks: Tracks, beat_frequency: float | dict | pd.Series | None = N
         Coverage of the ``_lo``/``_hi`` percentile intervals (default 90 %).
     seed : int
         Bootstrap seed; each track's draws depend only on ``seed`` and its id.
+    progress : callable, optional
+        Called as ``progress(n_tracks_done, n_tracks)`` after every batch.
     **options
         ``min_samples_per_beat`` (3), ``max_fine_bins`` (1024 beat-phase bins for the point
         estimates: one per sample phase), ``max_bins`` (48 bins inside bootstrap blocks), ``max_blocks``
@@ -152,6 +154,7 @@ def estimate(tracks: Tracks, beat_frequency: float | dict | pd.Series | None = N
     global _SHARED
     _SHARED = dict(ids=ids, starts=starts, t=t_all, pos=pos_all, orient=orient_all, f=f_track, tu=tu, opts=opts)
     results: list[dict | None] = [None] * len(ids)
+    n_done = 0
     try:
         n_jobs = _n_jobs(opts.n_jobs, len(work))
         if n_jobs > 1:
@@ -163,10 +166,16 @@ def estimate(tracks: Tracks, beat_frequency: float | dict | pd.Series | None = N
                 for chunk, res in zip(work, done):
                     for i, r in zip(chunk, res):
                         results[i] = r
+                    n_done += len(chunk)
+                    if progress is not None:
+                        progress(n_done, len(ids))
         else:
             for chunk in work:
                 for i, r in zip(chunk, _run_chunk(chunk)):
                     results[i] = r
+                n_done += len(chunk)
+                if progress is not None:
+                    progress(n_done, len(ids))
     finally:
         _SHARED = None
     out = pd.DataFrame(results, columns=COLUMNS)
@@ -324,8 +333,10 @@ def _batch(ids, t, P, axes, f_known, time_unit, opts: Options) -> list[dict]:
         if axes is not None and axes.shape[2] == 3:
             v = np.einsum("bnai,bni->bna", axes[sub, :-1], v)  # body-frame velocity: exactly beat-periodic
         f_est, prom = _beat.spectral_peak_frequency(v, fps[sub])
+        # relative size of the oscillation: a uniform helix has none (round-off only)
+        osc = v.std(axis=1).sum(-1) / (np.linalg.norm(v.mean(axis=1), axis=-1) + v.std(axis=1).sum(-1) + 1e-300)
         for k, b in enumerate(sub):
-            if np.isfinite(f_est[k]) and prom[k] > 5:
+            if np.isfinite(f_est[k]) and prom[k] > 5 and osc[k] > 1e-6:
                 f[b], source[b] = f_est[k], "estimated"
             else:
                 fatal[b] = True

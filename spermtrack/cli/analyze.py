@@ -1,0 +1,47 @@
+"""``spermtrack analyze FILE``: every per-track observable, one row per track."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from ._app import EXIT_OK, EXIT_PROBLEMS, OutputFormat, app, emit, err_console, fail, load_tracks
+
+
+@app.command()
+def analyze(
+    file: Path = typer.Argument(..., help="Track file (canonical CSV/Parquet + sidecar, or any importer)."),
+    format: str = typer.Option("auto", "--input-format", help="Importer (auto by suffix/content)."),
+    beat_frequency: float = typer.Option(None, "--beat-frequency", min=0.0,
+                                         help="Beat frequency [Hz] for all tracks (default: sidecar, else "
+                                              "estimated per track)."),
+    n_boot: int = typer.Option(200, "--n-boot", min=0, help="Bootstrap replicates (0: no uncertainties)."),
+    ci: float = typer.Option(0.9, "--ci", min=0.5, max=0.999, help="Coverage of the _lo/_hi intervals."),
+    seed: int = typer.Option(0, "--seed", help="Bootstrap seed."),
+    jobs: int = typer.Option(0, "--jobs", "-j", min=0, help="Worker processes (0: all available cores)."),
+    out_format: OutputFormat = typer.Option(OutputFormat.table, "--format", help="Output: table, csv or json."),
+    output: Path = typer.Option(None, "-o", "--output", help="Write results to .csv/.parquet/.json."),
+) -> None:
+    """Precession axis, tilt angles psi, periods, central axis and helix of every track, with
+    bootstrap uncertainties and a status per track. Exit 0 all ok, 1 some tracks (or rows) had
+    problems (every track is still reported), 2 unreadable input."""
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
+
+    from ..analysis import analyze as run_analyze
+
+    if output is not None and output.suffix.lower() not in (".csv", ".parquet", ".pq", ".json"):
+        raise fail(f"{output}: output suffix must be .csv, .parquet or .json")
+    tracks = load_tracks(file, format=format)
+    import_errors = [p for p in tracks.problems if p.severity == "error"]
+    for p in import_errors[:20]:
+        err_console.print(str(p), highlight=False)
+    with Progress("[progress.description]{task.description}", BarColumn(), MofNCompleteColumn(),
+                  TimeElapsedColumn(), console=err_console, transient=True) as bar:
+        task = bar.add_task("analyze", total=len(tracks))
+        table = run_analyze(tracks, beat_frequency=beat_frequency, n_boot=n_boot, ci=ci, seed=seed, n_jobs=jobs,
+                            progress=lambda done, total: bar.update(task, completed=done))
+    n_bad = int((table["status"] != "ok").sum())
+    err_console.print(f"{file}: {len(table)} tracks, {len(table) - n_bad} ok, {n_bad} with a status "
+                      f"(see the status column), {len(import_errors)} import errors")
+    emit(table, out_format, output, title=f"observables of {file}")
+    raise typer.Exit(EXIT_PROBLEMS if (n_bad or import_errors) else EXIT_OK)
