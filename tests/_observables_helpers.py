@@ -55,15 +55,23 @@ class Screw:
     def spin(self, phi):
         return Rotation.from_rotvec(np.outer(np.radians(self.theta_deg) * np.asarray(phi, float), self.nvec))
 
+    def position(self, phi):
+        """Head positions (n, 3) [um] at beat phase ``phi`` [beats] (Rodrigues rotation about n)."""
+        phi = np.asarray(phi, float)
+        r = self.wig(phi)
+        a = np.radians(self.theta_deg) * phi
+        n = self.nvec
+        c, s = np.cos(a)[:, None], np.sin(a)[:, None]
+        rot = r * c + np.cross(n, r) * s + np.outer(r @ n, n) * (1 - c)
+        return rot + np.outer(self.v * phi, n) + np.asarray(self.origin)
+
     def motion(self, phi):
         """Positions (n, 3) [um] and orientations at beat phase ``phi`` [beats]."""
         phi = np.asarray(phi, float)
-        s = self.spin(phi)
-        x = s.apply(self.wig(phi)) + np.outer(self.v * phi, self.nvec) + np.asarray(self.origin)
-        return x, s * self.body(phi)
+        return self.position(phi), self.spin(phi) * self.body(phi)
 
     # exact observables ----------------------------------------------------------------
-    def exact(self, n_quad: int = 4000) -> dict:
+    def exact(self, n_quad: int = 2000) -> dict:
         phi = (np.arange(n_quad) + 0.5) / n_quad
         ax = self.body(phi).as_matrix()  # rotation about n does not change angles with n
         cosv = np.einsum("nij,i->nj", ax, self.nvec)
@@ -71,27 +79,22 @@ class Screw:
         if psi[2] > 90:
             psi = 180 - psi
         th = np.radians(self.theta_deg)
-        # distances from the axis through the origin along n, in the co-moving frame
+        wrapped = np.remainder(th + np.pi, 2 * np.pi) - np.pi  # the head centre's (slow) revolution
+        # distances from the axis through the origin along n
         r = self.wig(phi)
         rperp = r - np.outer(r @ self.nvec, self.nvec)
-        # average path: mean over one beat of the lab path, expressed back at phi
-        fine = 400
-        acc = np.zeros_like(r)
-        for k in range(fine):
-            s = phi + (k + 0.5) / fine - 0.5
-            x, _ = self.motion(s)
-            acc += x
-        xbar = acc / fine - np.asarray(self.origin)
-        xlab, _ = self.motion(phi)
-        xlab = xlab - np.asarray(self.origin)
-        bperp = xbar - np.outer(xbar @ self.nvec, self.nvec)
+        # head path in the frame following the average path: turn back by the wrapped roll
+        x = self.position(phi) - np.asarray(self.origin) - np.outer(self.v * phi, self.nvec)
+        back = Rotation.from_rotvec(np.outer(-wrapped * phi, self.nvec)).apply(x)
+        hbar = back.mean(axis=0)
+        bperp = hbar - (hbar @ self.nvec) * self.nvec
         return {
             "psi1_deg": psi[0], "psi2_deg": psi[1], "psi3_deg": psi[2],
-            "dT_rot_beats": 2 * np.pi / abs(th), "dT_tra_beats": 2 * np.pi / abs(th),
+            "dT_rot_beats": 2 * np.pi / abs(th), "dT_tra_beats": 2 * np.pi / abs(wrapped),
             "helix_radius": np.linalg.norm(rperp, axis=1).max(),
-            "average_path_radius": np.linalg.norm(bperp, axis=1).mean(),
-            "wiggle_amplitude": np.linalg.norm(xlab - xbar, axis=1).max(),
-            "pitch": self.v * 2 * np.pi / abs(th),
+            "average_path_radius": np.linalg.norm(bperp),
+            "wiggle_amplitude": np.linalg.norm(back - hbar, axis=1).max(),
+            "pitch": self.v * 2 * np.pi / abs(wrapped),
             "progressive_speed": self.v * self.beat_hz,
             "n": self.nvec,
         }

@@ -9,18 +9,24 @@ G is the central axis, its advance per beat the progressive speed. When G does n
 rotate (straight ribbon) the central axis is the line through the centroid along the
 advance.
 
-Distances from the central axis and from the average path (moving average over one
-beat) are exactly beat-periodic for a screw motion; they are averaged per beat-phase
+Distances from the central axis and the head path seen from the average path's frame
+are exactly beat-periodic for a screw motion; they are averaged per beat-phase
 bin before taking maxima, so position noise is averaged away before the envelope is
 read off:
 
 * ``helix_radius``: the transverse envelope r, largest (bin-mean) distance of the head
   from the central axis;
-* ``average_path_radius``: mean distance of the average path from the central axis;
-* ``wiggle_amplitude``: largest (bin-mean) distance of the head from the average path;
-* ``pitch``: advance along the axis per revolution (inf without revolution);
-* ``kappa_swim``: curvature ``R / (R^2 + (P / 2 pi)^2)`` of the average-path helix
-  (R its radius, P the pitch): ``1/R`` for planar circular swimming, 0 for a straight path.
+* average path: seen from the frame that follows it (the screw flow that turns by the roll
+  wrapped into (-180, 180] deg per beat and advances with the cell) the head path is
+  beat-periodic; its mean is the wiggle centre. ``average_path_radius`` is the distance of
+  that centre from the axis, ``wiggle_amplitude`` the largest (bin-mean) distance of the head
+  from it (the simulator's definitions, so estimates and exact values compare directly);
+* ``dT_tra``: 360 deg / |wrapped roll| beats, the head centre's revolution (the slow branch:
+  near a full counter-rotation per beat the head axes orbit about once per beat while the
+  head centre revolves slowly);
+* ``pitch``: advance along the axis per revolution of the head centre (inf without rotation);
+* ``kappa_swim``: ``1 / average_path_radius`` for planar circular swimming, 0 for straight
+  swimming, NaN for helical paths.
 """
 from __future__ import annotations
 
@@ -28,30 +34,28 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 
-def lagged_pair_sums(x: np.ndarray, lag: np.ndarray, groups: np.ndarray, n_groups: int):
-    """Per-group sums for the Kabsch fit of ``x(j) -> x(j + lag)``.
+def lagged_pair_sums(x: np.ndarray, lag: np.ndarray, use: np.ndarray, edges: np.ndarray):
+    """Per-block sums for the Kabsch fit of ``x(j) -> x(j + lag)``.
 
     Parameters
     ----------
     x : (B, N, 3) positions (centred per track for numerical stability).
     lag : (B,) lag in samples.
-    groups : (B, N) block of sample j (-1: not used).
+    use : (B, N) bool, pair starts to use.
+    edges : (B, G + 1) contiguous sample ranges of the G blocks (pairs grouped by start).
 
     Returns
     -------
     count (B, G), sx (B, G, 3), sy (B, G, 3), sxy (B, G, 3, 3) with ``sxy = sum x y^T``.
     """
-    from .sampling import grouped_sum
+    from .sampling import block_sums, shifted
 
     B, N, _ = x.shape
-    j = np.arange(N)[None, :]
-    jj = j + lag[:, None]
-    ok = (jj < N) & (groups >= 0)
-    y = np.take_along_axis(x, np.minimum(jj, N - 1)[:, :, None], axis=1)
-    g = np.where(ok, groups, -1)
-    xy = np.einsum("bni,bnj->bnij", x, y)
-    stacked = np.concatenate([np.ones((B, N, 1)), x, y, xy.reshape(B, N, 9)], axis=2)
-    s = grouped_sum(stacked, g, n_groups)
+    y, valid = shifted(x, lag)
+    ok = (valid & use)[..., None]
+    xm = x * ok
+    xy = np.matmul(xm[..., :, None], y[..., None, :]).reshape(B, N, 9)
+    s = block_sums(np.concatenate([ok.astype(float), xm, y * ok, xy], axis=2), edges)
     return s[..., 0], s[..., 1:4], s[..., 4:7], s[..., 7:16].reshape(s.shape[:-1] + (3, 3))
 
 
@@ -107,13 +111,19 @@ def screw(R: np.ndarray, t: np.ndarray, straight_deg: float = 0.05):
 def distance_from_axis(x: np.ndarray, point: np.ndarray, axis: np.ndarray) -> np.ndarray:
     """Distance of points (B, N, 3) from lines (point (B, 3), unit axis (B, 3)) -> (B, N)."""
     r = x - point[:, None, :]
-    return np.linalg.norm(r - np.einsum("bni,bi->bn", r, axis)[..., None] * axis[:, None, :], axis=-1)
+    along = np.matmul(r, axis[:, :, None])
+    return np.sqrt(np.maximum((r * r).sum(-1) - along[..., 0] ** 2, 0.0))
 
 
-def helix_curvature(radius, pitch):
-    """Curvature of a circular helix of ``radius`` and ``pitch`` (1/length; 1/radius when pitch = 0)."""
-    radius = np.asarray(radius, float)
-    p = np.where(np.isfinite(pitch), np.asarray(pitch, float) / (2 * np.pi), np.inf)
+def swim_curvature(average_path_radius, pitch, straight, planar_tol: float = 0.05):
+    """kappa_swim [1/length]: ``1 / average_path_radius`` for planar circular swimming, 0 for straight.
+
+    Planar circular swimming: the advance per revolution is below ``planar_tol`` times the
+    circumference of the average path. NaN for 3D helical paths (as the simulator's exact value).
+    """
+    r = np.asarray(average_path_radius, float)
+    p = np.abs(np.asarray(pitch, float))
     with np.errstate(invalid="ignore", divide="ignore"):
-        k = radius / (radius**2 + p**2)
-    return np.where(np.isinf(p), 0.0, k)
+        planar = p <= planar_tol * 2 * np.pi * r
+        k = np.where(planar & (r > 0), 1.0 / r, np.nan)
+    return np.where(straight, 0.0, k)
