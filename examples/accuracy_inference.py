@@ -1,7 +1,7 @@
 """Accuracy of asymmetry inference on held-out noisy synthetic tracks (parameters off the LUT grid).
 
 For xyz-model cells (k = 2 pi) with random off-grid parameters -- symmetric (B = 0) and
-asymmetric (B in (0.03, 0.5)), alpha log-uniform in [0.03, 1] -- the script simulates each cell
+asymmetric (B in (0.03, 0.5)), alpha log-uniform in [0.03, 1] (``--alpha-range``) -- the script simulates each cell
 once, then makes noisy dimensional tracks (45 um, 10 Hz beat, 50 fps, 0.3 um position noise,
 random orientation) at several orientation-noise levels and durations, runs the same pipeline as
 `spermtrack infer-asymmetry` (spermtrack.observables.estimate, then spermtrack.lut.infer with the
@@ -32,12 +32,12 @@ from spermtrack.observables import estimate
 B_BINS = [(0.03, 0.1), (0.1, 0.2), (0.2, 0.5)]
 
 
-def held_out_cells(n_sym: int, n_asym: int, table: lut.LUT, rng) -> list[dict]:
+def held_out_cells(n_sym: int, n_asym: int, table: lut.LUT, rng, alpha_range=(0.03, 1.0)) -> list[dict]:
     """Random cells whose parameters are not LUT grid nodes (nudged off when within 3 % / 0.004)."""
     g = table.grid("xyz-k2pi")
     cells = []
     for i in range(n_sym + n_asym):
-        alpha = 10 ** rng.uniform(np.log10(0.03), 0)
+        alpha = 10 ** rng.uniform(*np.log10(alpha_range))
         if np.min(np.abs(np.log(g.alpha / alpha))) < 0.03:
             alpha *= 0.93
         B = 0.0 if i < n_sym else rng.uniform(0.03, 0.5)
@@ -74,6 +74,8 @@ def main(argv=None) -> pd.DataFrame:
     ap.add_argument("--quick", action="store_true", help="fewer cells and conditions (a minute)")
     ap.add_argument("--csv", help="write the per-condition table here")
     ap.add_argument("--seed", type=int, default=7)
+    ap.add_argument("--alpha-range", type=float, nargs=2, default=(0.03, 1.0), metavar=("MIN", "MAX"),
+                    help="range of the held-out alpha (log-uniform; default 0.03 1)")
     ap.add_argument("--model-sigma", type=float, default=None, help="model-error floor on psi, deg (infer's default)")
     args = ap.parse_args(argv)
     rng = np.random.default_rng(args.seed)
@@ -82,7 +84,7 @@ def main(argv=None) -> pd.DataFrame:
     sigmas = [3.0] if args.quick else [1.0, 3.0, 5.0]
     durations = [10.0] if args.quick else [5.0, 10.0, 20.0]
     reps = 2
-    cells = held_out_cells(n_sym, n_asym, table, rng)
+    cells = held_out_cells(n_sym, n_asym, table, rng, tuple(args.alpha_range))
     t0 = time.perf_counter()
     sims = simulate(cells)
     print(f"simulated {len(cells)} held-out cells in {time.perf_counter() - t0:.1f} s")
