@@ -80,3 +80,28 @@ def test_infer_asymmetry_on_the_bundled_examples():
         assert abs(row.asymmetry - c["asymmetry"]) < 0.06, (tid, row.asymmetry, c["asymmetry"])
         expected = "symmetric" if c["asymmetry"] == 0 else "asymmetric"
         assert row.verdict == expected, (tid, row.verdict, row.evidence)
+
+
+def test_rigid_rotation_of_the_tracks_leaves_the_inference_unchanged(table):
+    """Rotating and translating every track as a whole changes no psi, estimate or verdict."""
+    pytest.importorskip("spermtrack.observables")
+    from scipy.spatial.transform import Rotation
+
+    from spermtrack import Tracks
+    from spermtrack.io import read_tracks
+    from spermtrack.observables import estimate
+    from spermtrack.orientation import QUAT_COLUMNS, rotation_columns
+
+    tracks = read_tracks(ROOT / "examples/example_tracks.csv")
+    tracks = tracks.subset(["cell02", "cell03", "cell05"])
+    g = Rotation.from_euler("zyx", [40, -25, 110], degrees=True)
+    d = tracks.data.copy()
+    d[["x", "y", "z"]] = g.apply(d[["x", "y", "z"]].to_numpy(copy=True)) + [12.0, -7.0, 30.0]
+    q = rotation_columns(g * Rotation.from_quat(d[QUAT_COLUMNS].to_numpy(copy=True), scalar_first=True))
+    d[QUAT_COLUMNS] = q.to_numpy()
+    moved = Tracks(d, tracks.meta)
+    a = lut.infer(estimate(tracks), table, models="xyz-k2pi")
+    b = lut.infer(estimate(moved), table, models="xyz-k2pi")
+    for c in ("psi1_deg", "psi2_deg", "psi3_deg", "asymmetry", "asymmetry_hi", "out_of_plane"):
+        assert np.allclose(a[c], b[c], atol=1e-3), c
+    assert list(a.verdict) == list(b.verdict)

@@ -118,3 +118,15 @@ def test_psi_correlations_change_the_likelihood(table):
     obs.loc[0, "cov_psi1_psi3"] = 0.9
     b = lut.infer(obs, table, models="xyz-k2pi")
     assert not np.isclose(a.chi2_min[0], b.chi2_min[0])
+
+
+def test_dT_rot_is_used_only_when_the_beat_frequency_is_known(table):
+    obs = synthetic_observables([(0.2, 0.3)], se=(0.5, 0.5, 0.5))
+    assert lut.infer(obs, table, models="xyz-k2pi").observables_used[0].endswith("dT_rot")
+    obs["beat_frequency_source"] = "estimated"
+    assert "dT_rot" not in lut.infer(obs, table, models="xyz-k2pi").observables_used[0]
+    assert lut.infer(obs, table, models="xyz-k2pi", use_dT_rot=True).observables_used[0].endswith("dT_rot")
+    # the period narrows the out-of-plane interval
+    a = lut.infer(obs, table, models="xyz-k2pi", use_dT_rot=False)
+    b = lut.infer(obs, table, models="xyz-k2pi", use_dT_rot=True)
+    assert (b.out_of_plane_hi / b.out_of_plane_lo)[0] < (a.out_of_plane_hi / a.out_of_plane_lo)[0]
