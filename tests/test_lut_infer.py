@@ -92,7 +92,8 @@ def test_e3_only_short_tracks_and_off_table_are_reported_not_dropped(table):
     obs.loc[3, ["psi1_deg_se", "psi2_deg_se", "psi3_deg_se"]] = np.nan
     res = lut.infer(obs, table, models="xyz-k2pi")
     assert list(res.track_id) == ["t0", "t1", "t2", "t3"]
-    assert "only psi3 is known" in res.lut_status[0] and res.verdict[0] == "undecided"
+    assert "only the head axis (e3) is tracked" in res.lut_status[0] and res.verdict[0] == "undecided"
+    assert np.isnan(res.asymmetry[0]) and np.isfinite(res.out_of_plane[0])
     assert res.observables_used[0] == "psi3,dT_rot"
     assert res.lut_status[1] == "cannot decide: too short: fewer than one rotation period"
     assert np.isnan(res.asymmetry[1])

@@ -336,11 +336,17 @@ def _infer_one(row, fm: FamilyModel, xi1_sign, use_dT_rot, psi_floor, rate_floor
     out["lr_symmetric"], out["p_symmetric"] = lr, p
     margin = symmetric_margin if symmetric_margin is not None else 0.2 * (fm.a_range[1] - fm.a_range[0])
     status = []
-    if obs_status != "ok":
-        status.append(f"observables: {obs_status}")
     if not has_psi12:
-        status.append("cannot decide: only psi3 is known (head axis e3 only, or psi1/psi2 not estimable); "
-                      "the asymmetry needs psi1/psi2, i.e. the full head orientation (e1 or quaternions)")
+        # psi3 (and dT_rot) bound the out-of-plane amplitude given any asymmetry; the asymmetry itself
+        # would only be read off the prior, so it is not reported
+        out.update(asymmetry=np.nan, asymmetry_lo=np.nan, asymmetry_hi=np.nan, lr_symmetric=np.nan,
+                   p_symmetric=np.nan)
+        lr = np.nan
+        what = "only the head axis (e3) is tracked" if row.get("orientation") == "e3" else "psi1/psi2 not estimable"
+        status.append(f"cannot decide: {what}, so only psi3 is known; the asymmetry needs psi1/psi2, i.e. the "
+                      "full head orientation (e1 or quaternions)")
+    elif obs_status != "ok":
+        status.append(f"observables: {obs_status}")
     if np.isfinite(out["gof_p"]) and out["gof_p"] < gof_threshold:
         status.append(f"off the table: no {fm.family} beat fits these observables "
                       f"(chi2 = {cmin:.3g}, p = {out['gof_p']:.1g})")
