@@ -364,7 +364,8 @@ def _infer_one(row, fm: FamilyModel, xi1_sign, use_dT_rot, psi_floor, rate_floor
         verdict_txt = {"asymmetric": f"asymmetric: {fm.a_name} = 0 rejected",
                        "symmetric": f"symmetric: {fm.a_name} = 0 not rejected and {fm.a_name} < {margin:.3g}",
                        "undecided": f"undecided: data allow {fm.a_name} = 0 and {fm.a_name} up to {a_hi:.3g}"}
-        out["evidence"] = f"{verdict_txt[out['verdict']]} (2 dlnL = {lr:.3g}, p = {p:.2g})"
+        txt = verdict_txt[out["verdict"]] if decided else "no verdict: this family does not fit the data"
+        out["evidence"] = f"{txt} (2 dlnL = {lr:.3g}, p = {p:.2g})"
     if not status and out["verdict"] == "undecided" and decided:
         status.append(f"cannot decide: psi too uncertain to tell {fm.a_name} = 0 from {fm.a_name} = {a_hi:.2g}")
     out["lut_status"] = "; ".join(status + notes) if status else ("ok" if not notes else "ok; " + "; ".join(notes))

@@ -54,7 +54,7 @@ def casa_columns(positions_um: np.ndarray, fps: float, window_s: float, view_axi
         v3, v2 = float(p3.get(name, math.nan)), float(p2.get(name, math.nan))
         out[f"casa_{name}_3d"] = v3
         out[f"casa_{name}_2d"] = v2
-        out[f"casa_{name}_dev"] = (v2 - v3) / v3 if v3 not in (0.0,) and math.isfinite(v3) else math.nan
+        out[f"casa_{name}_dev"] = (v2 - v3) / v3 if v3 != 0 and math.isfinite(v3) else math.nan
     return out
 
 
