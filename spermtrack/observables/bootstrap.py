@@ -19,6 +19,7 @@ import warnings
 import zlib
 
 import numpy as np
+from scipy import stats
 
 
 def track_rng(seed: int, track_id: str) -> np.random.Generator:
@@ -56,8 +57,6 @@ def summarize(point: np.ndarray, reps: np.ndarray, ci: float, n_blocks: np.ndarr
     replicates are finite or the point estimate is not finite; infinite replicates (a
     period with no rotation) count in the percentiles but not in the standard error.
     """
-    from scipy import stats
-
     reps = np.asarray(reps, float)
     B = len(reps)
     finite = np.isfinite(reps)
