@@ -461,7 +461,13 @@ def _analyse(ids, t, P, axes, f, fps, spb, time_unit, opts: Options) -> dict:
         cs = _prec.corotating_bin_sums(comp, theta / spb, fcell, NBF)
         shrink = _prec.shrinkage(cs, fcount)
         fs = grouped_sum(axes.reshape(B, N, A * 3), fcell, NBF).reshape(B, NBF, A, 3)
-        psi = _prec.tilt_angles(fs, fcount, n_psi, shrink)
+        # variance of every bin mean of xi.n (for the arccos bias): within-bin scatter / count
+        fsq = grouped_sum(comp[..., 2] ** 2, fcell, NBF)  # (B, NBF, A)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            fm = np.einsum("bkai,bi->bka", fs, n_prog) / fcount[..., None]
+            fvar = np.where(fcount[..., None] > 1, (fsq / fcount[..., None] - fm**2) / (fcount[..., None] - 1), 0.0)
+        fvar = np.maximum(fvar, 0.0) / shrink[:, None, :] ** 2
+        psi = _prec.tilt_angles(fs, fcount, n_psi, shrink, fvar)
         if R:
             # spread of n: per-sample influences (noise of xi.n = residual from its bin mean)
             mu = np.einsum("bkai,bi->bka", fs, n_prog) / np.maximum(fcount, 1)[..., None]

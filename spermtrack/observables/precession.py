@@ -141,14 +141,25 @@ def shrinkage(bin_sum: np.ndarray, bin_count: np.ndarray) -> np.ndarray:
     return np.where(wsum > 0, c, 1.0)
 
 
-def tilt_angles(bin_sum: np.ndarray, bin_count: np.ndarray, n: np.ndarray, c: np.ndarray) -> np.ndarray:
+def tilt_angles(bin_sum: np.ndarray, bin_count: np.ndarray, n: np.ndarray, c: np.ndarray,
+                var: np.ndarray | None = None) -> np.ndarray:
     """psi_i [deg]: mean over beat-phase bins of ``arccos(mean(xi_i . n) / c_i)``.
 
     ``bin_sum`` (..., nb, A, 3) lab-frame bin sums of the axes, ``bin_count`` (..., nb),
-    ``n`` (..., 3), ``c`` (..., A). Empty bins are skipped. Returns (..., A).
+    ``n`` (..., 3), ``c`` (..., A). Empty bins are skipped. ``var`` (..., nb, A), optional:
+    variance of each bin's ``mean(xi_i . n) / c_i``; then the second-order bias of the
+    arccos, ``-x v / (2 (1 - x^2)^{3/2})``, is removed (capped at the bin's own standard
+    error, and skipped where that error exceeds half the angle: there the expansion fails).
+    Returns (..., A).
     """
     with np.errstate(invalid="ignore", divide="ignore"):
-        cosv = np.einsum("...kai,...i->...ka", bin_sum, n) / bin_count[..., None] / c[..., None, :]
-        ang = np.degrees(np.arccos(np.clip(cosv, -1, 1)))
+        cosv = np.clip(np.einsum("...kai,...i->...ka", bin_sum, n) / bin_count[..., None] / c[..., None, :], -1, 1)
+        ang = np.arccos(cosv)
+        if var is not None:
+            s2 = np.maximum(1 - cosv**2, 1e-12)
+            corr = 0.5 * cosv * var / s2**1.5
+            se = np.sqrt(var / s2)  # first-order standard error of the bin's angle
+            ang = ang + np.where(se < 0.5 * ang, np.clip(np.nan_to_num(corr), -se, se), 0.0)
+        ang = np.degrees(ang)
     ok = bin_count[..., None] > 0
     return np.where(ok, ang, 0).sum(axis=-2) / np.maximum(ok.sum(axis=-2), 1)
