@@ -62,3 +62,17 @@ def synthetic_observables(params, model="xyz", k=2 * math.pi, se=(1.0, 1.0, 1.0)
                    dT_rot_beats_se=0.02 * ex["dT_rot_beats"] if dT_rot else np.nan)
         rows.append(row)
     return pd.DataFrame(rows)
+
+
+def slow_standin_point(point: dict, settings: dict) -> dict:
+    """The stand-in, taking ``settings["sleep_s"]`` per point (to interrupt a build mid-way).
+
+    Each call appends a line to ``settings["call_log"]`` when given, so tests count evaluations.
+    """
+    import time
+
+    if settings.get("call_log"):
+        with open(settings["call_log"], "a") as fh:
+            fh.write(f"{point['family']} {point['i_asym']} {point['i_oop']}\n")
+    time.sleep(settings.get("sleep_s", 0.05))
+    return standin_point(point, settings)

@@ -146,3 +146,38 @@ def test_separate_dask_scheduler_and_worker(reference, tmp_path):
             except subprocess.TimeoutExpired:
                 p.kill()
         log.close()
+
+
+def test_killed_build_resumes_to_the_same_table(reference, tmp_path):
+    """A real interruption: the build process is killed mid-way, then the same build resumes."""
+    import signal
+
+    out = tmp_path / "killed.parquet"
+    log = tmp_path / "calls.log"
+    settings = {"sleep_s": 0.1, "call_log": str(log)}
+    code = ("import sys, numpy as np\n"
+            "from spermtrack import lut\n"
+            "from tests.test_lut_build import grids\n"
+            "if __name__ == '__main__':\n"
+            f"    lut.build(grids(), output=sys.argv[1], workers=1, progress=False, settings={settings!r},\n"
+            "              point_function='tests._lut_helpers:slow_standin_point')\n")
+    script = tmp_path / "run_build.py"
+    script.write_text(code)
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    proc = subprocess.Popen([sys.executable, str(script), str(out)], env=env, cwd=ROOT)
+    j = journal_path(out)
+    deadline = time.time() + 60
+    while time.time() < deadline and (not j.exists() or len(j.read_text().splitlines()) < 6):
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait(timeout=20)
+    assert not out.exists() and j.exists()
+    n_done = len(j.read_text().splitlines()) - 1
+    assert 5 <= n_done < 24
+    t = lut.build(grids(), output=out, workers=1, progress=False, settings=settings,
+                  point_function="tests._lut_helpers:slow_standin_point")
+    calls = log.read_text().splitlines()
+    # every point evaluated once, except at most the one in flight when the process was killed
+    assert 24 <= len(calls) <= 25 and len(set(calls)) == 24
+    pd.testing.assert_frame_equal(values(t), values(reference))
+    assert not j.exists()
