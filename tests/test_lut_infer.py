@@ -1,6 +1,5 @@
 """Inference mathematics, on a stand-in table (analytic observables of (asymmetry, out-of-plane))."""
 import numpy as np
-import pandas as pd
 import pytest
 
 from spermtrack import lut

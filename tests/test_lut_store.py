@@ -136,3 +136,23 @@ def test_grid_parsing_and_validation():
     g = lut.Grid("xyz", k=3 * np.pi, B=[0, .1], alpha=[.1, 1])
     assert g.family == "xyz-k3pi" and len(g) == 4 and lut.Grid.from_dict(g.to_dict()).to_dict() == g.to_dict()
     assert sum(len(g) for g in lut.default_grids()) == 4 * 11 * 25
+
+
+def test_flipped_bytes_anywhere_in_the_data_are_refused(small_lut, tmp_path):
+    """Every single-byte corruption of the file is either refused or leaves the content intact."""
+    raw = small_lut.path.read_bytes()
+    bad = tmp_path / "flip.parquet"
+    refused = 0
+    positions = range(4, len(raw) - 8, max(1, len(raw) // 60))
+    for pos in positions:
+        b = bytearray(raw)
+        b[pos] ^= 0x5A
+        bad.write_bytes(bytes(b))
+        try:
+            t = lut.load(bad)
+        except LUTError:
+            refused += 1
+            continue
+        # accepted only if what it holds is unchanged (bytes of unused statistics, padding, ...)
+        assert t.data.equals(small_lut.data) and t.meta == small_lut.meta
+    assert refused > 0.5 * len(positions)

@@ -14,7 +14,6 @@ import importlib
 import json
 import math
 import os
-import sys
 import time
 from datetime import datetime, timezone
 from pathlib import Path

@@ -203,7 +203,8 @@ def write_lut(data: pd.DataFrame, meta: dict, path: str | Path) -> Path:
     table = table.replace_schema_metadata({**(table.schema.metadata or {}),
                                            metadata_key(): json.dumps(meta).encode()})
     tmp = path.with_name(path.name + ".tmp")
-    pq.write_table(table, tmp, compression="zstd")
+    # page CRCs catch corrupted bytes that the content hash cannot see (e.g. in page statistics)
+    pq.write_table(table, tmp, compression="zstd", write_page_checksum=True)
     tmp.replace(path)
     return path
 
@@ -244,7 +245,7 @@ def load(path: str | Path | None = None, verify: bool = True) -> LUT:
                                     "build one with `spermtrack build-lut` and pass --lut")
         raise FileNotFoundError(f"{p}: no such LUT file")
     try:
-        table = pq.read_table(p)
+        table = pq.read_table(p, page_checksum_verification=True)
     except Exception as exc:  # pyarrow raises ArrowInvalid/OSError for truncated files
         raise LUTError(f"{p}: not a readable Parquet file (truncated or corrupted?): {exc}") from None
     raw = (table.schema.metadata or {}).get(metadata_key())
@@ -252,14 +253,17 @@ def load(path: str | Path | None = None, verify: bool = True) -> LUT:
         raise LUTError(f"{p}: not a spermtrack LUT (no '{metadata_key().decode()}' metadata in the Parquet file)")
     try:
         meta = json.loads(raw)
-    except json.JSONDecodeError as exc:
-        raise LUTError(f"{p}: LUT metadata is not valid JSON ({exc})") from None
+    except ValueError as exc:  # JSONDecodeError, UnicodeDecodeError
+        raise LUTError(f"{p}: LUT metadata is not valid JSON (corrupted?): {exc}") from None
     version = str(meta.get("schema_version"))
     if version not in KNOWN_SCHEMA_VERSIONS:
         raise LUTError(f"{p}: LUT schema version {version!r} is not supported by this spermtrack "
                        f"(it reads {', '.join(KNOWN_SCHEMA_VERSIONS)}); use a matching spermtrack version "
                        "or rebuild the table with `spermtrack build-lut`")
-    data = table.to_pandas()
+    try:
+        data = table.to_pandas()
+    except Exception as exc:  # corrupted pandas metadata
+        raise LUTError(f"{p}: cannot convert the table (corrupted?): {exc}") from None
     missing = [c for c in required_columns() if c not in data.columns]
     if missing:
         raise LUTError(f"{p}: LUT lacks required columns {missing}")
