@@ -99,15 +99,6 @@ def test_progress_goes_to_stderr_not_stdout(tmp_path, capfd):
     assert "building LUT" in err and "16/16" in err
 
 
-def test_dask_local_cluster_equals_local(reference):
-    distributed = pytest.importorskip("distributed")
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cl, \
-            distributed.Client(cl) as client:
-        t = lut.build(grids(), output=None, scheduler=client, point_function=STANDIN, progress=False)
-    pd.testing.assert_frame_equal(values(t), values(reference))
-    assert t.meta["scheduler"] == "dask"
-
-
 def _free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
@@ -181,3 +172,28 @@ def test_killed_build_resumes_to_the_same_table(reference, tmp_path):
     assert 24 <= len(calls) <= 25 and len(set(calls)) == 24
     pd.testing.assert_frame_equal(values(t), values(reference))
     assert not j.exists()
+
+
+COARSE = {"discretisation": {"head_force_n": 2, "head_quad_n": 4, "flag_force": 12, "flag_quad": 30}, "n_phases": 8}
+
+
+def coarse_grids():
+    return [lut.Grid("xyz", k=2 * np.pi, B=[0.0, 0.1, 0.2, 0.3, 0.45], alpha=[0.05, 0.6]),
+            lut.Grid("kappa", kappa0=[0.0, 0.15, 0.3, 0.45, 0.6], tau=[0.5, 5.0])]
+
+
+def test_real_simulator_local_pool_and_dask_agree(tmp_path):
+    """The real point function (sim + CASA) at a coarse discretisation: pool and LocalCluster agree."""
+    distributed = pytest.importorskip("distributed")
+    local = lut.build(coarse_grids(), output=tmp_path / "local.parquet", workers=2, progress=False, settings=COARSE)
+    assert len(local) == 20 and local.meta["n_failed"] == 0
+    assert local.meta["discretisation"]["flag_force"] == 12 and local.meta["n_phases"] == 8
+    assert local.meta["track"]["flagellum_length_um"] == 45.0
+    d = local.data
+    assert np.allclose(d.loc[d.asymmetry == 0, ["psi1_deg", "psi2_deg"]], 90.0, atol=1e-6)  # symmetric beats
+    assert (np.abs(d.loc[d.asymmetry >= 0.2, "psi1_deg"] - 90) > 0.1).all()
+    assert d["casa_VCL_3d"].gt(0).all() and d["casa_VCL_dev"].le(1e-9).all()  # a projection never lengthens a path
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cl, \
+            distributed.Client(cl) as client:
+        remote = lut.build(coarse_grids(), output=None, scheduler=client, progress=False, settings=COARSE)
+    pd.testing.assert_frame_equal(values(remote), values(local), check_exact=False, rtol=1e-9, atol=1e-12)
