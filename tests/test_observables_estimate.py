@@ -2,6 +2,8 @@
 import numpy as np
 import pandas as pd
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
 from spermtrack import Tracks
@@ -105,6 +107,22 @@ def test_rigid_motion_and_time_shift_invariance():
         assert b[k] == pytest.approx(a[k], rel=1e-6), k
     na, nb = a[["nx", "ny", "nz"]].to_numpy(float), b[["nx", "ny", "nz"]].to_numpy(float)
     np.testing.assert_allclose(nb, Q.apply(na), atol=1e-9)
+
+
+_BASE = Screw().table(fps=80, beats=24)
+_BASE_OBS = estimate(tracks_of([_BASE]), n_boot=0).iloc[0]
+
+
+@settings(max_examples=12, deadline=None)
+@given(rv=st.lists(st.floats(-3.0, 3.0), min_size=3, max_size=3),
+       shift=st.lists(st.floats(-1e3, 1e3), min_size=3, max_size=3), dt=st.floats(-1e4, 1e4))
+def test_invariance_property(rv, shift, dt):
+    """Any rigid motion and time shift of a whole track leaves every scalar observable unchanged."""
+    moved = _transform(_BASE, Rotation.from_rotvec(rv), np.asarray(shift), dt=dt)
+    b = estimate(tracks_of([moved]), n_boot=0).iloc[0]
+    assert b["status"] == "ok"
+    for k in INVARIANT:
+        assert b[k] == pytest.approx(_BASE_OBS[k], rel=1e-6, abs=1e-6, nan_ok=True), k
 
 
 @pytest.mark.parametrize("fps,start_beat", [(150.0, 0.0), (77.0, 0.37), (400.0, 0.81)])

@@ -269,6 +269,11 @@ def _axes(orient_all, rows: np.ndarray) -> np.ndarray | None:
     return np.swapaxes(m, 1, 2).reshape(B, N, 3, 3)  # [..., a, :] = xi_a
 
 
+def _angle_deg(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Angle [deg] between vectors (..., 3), accurate near 0 and 180 (atan2 of cross and dot)."""
+    return np.degrees(np.arctan2(np.linalg.norm(np.cross(u, v), axis=-1), (u * v).sum(-1)))
+
+
 def _ranges(idx: np.ndarray) -> str:
     from ..problems import format_rows
 
@@ -551,7 +556,7 @@ def _analyse(ids, t, P, axes, f, fps, spb, time_unit, opts: Options) -> dict:
     with np.errstate(divide="ignore", invalid="ignore"):
         dT_tra = np.where(rho == 0, np.inf, 2 * np.pi / np.abs(rho))
         pitch = np.where(rho == 0, np.inf, adv / m * 2 * np.pi / np.abs(rho))
-    gamma = np.degrees(np.arccos(np.clip(np.einsum("bi,bi->b", a, n_prog), -1, 1)))
+    gamma = _angle_deg(a, n_prog)
 
     # the head path seen from the frame that follows the average path (the screw flow turning
     # by the wrapped roll rho and advancing adv/m per beat) is beat-periodic: its mean is the
@@ -591,7 +596,7 @@ def _analyse(ids, t, P, axes, f, fps, spb, time_unit, opts: Options) -> dict:
             dT_tra_r = np.where(rho_r == 0, np.inf, 2 * np.pi / np.abs(rho_r))
             pitch_r = np.where(rho_r == 0, np.inf, adv_r / m[:, None] * 2 * np.pi / np.abs(rho_r))
         speed_r = adv_r / (Lp / fps)[:, None]
-        gamma_r = np.degrees(np.arccos(np.clip(np.einsum("bri,bri->br", a_r * s_al[..., None], n_r_prog), -1, 1)))
+        gamma_r = _angle_deg(a_r * s_al[..., None], n_r_prog)
         h_r, w_r, r_r = radii(contract(Wb, cst), contract(Wb, bc_blk))
         reps = dict(dT_tra_beats=dT_tra_r, dT_tra_s=dT_tra_r * to_s[:, None], gamma_deg=gamma_r, helix_radius=h_r,
                     average_path_radius=r_r, wiggle_amplitude=w_r, pitch=pitch_r, progressive_speed=speed_r,
