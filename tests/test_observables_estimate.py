@@ -233,3 +233,15 @@ def test_dimensionless_units_and_estimate_track():
     assert s["dT_rot_beats"] == pytest.approx(ex["dT_rot_beats"], rel=1e-6)
     assert s["progressive_speed"] == pytest.approx(sc.v, rel=1e-6)  # L per beat
     assert s.attrs["units"]["progressive_speed"] == "L/beat"
+
+
+def test_planar_circular_swimming_curvature():
+    """No advance along the axis (circular ribbon): pitch 0 and kappa_swim = 1 / average-path radius."""
+    sc = Screw(v=0.0, theta_deg=30.0)
+    ex = sc.exact()
+    r = estimate(tracks_of([sc.table(fps=200, beats=40)]), n_boot=20).iloc[0]
+    assert r["status"] == "ok"
+    assert r["kappa_swim"] == pytest.approx(1 / ex["average_path_radius"], rel=1e-6)
+    assert abs(r["pitch"]) < 1e-9 and abs(r["progressive_speed"]) < 1e-9
+    helical = estimate(tracks_of([Screw().table(fps=200, beats=30)]), n_boot=0).iloc[0]
+    assert np.isnan(helical["kappa_swim"])
