@@ -74,10 +74,11 @@ def test_psi_coverage_noisy():
         err = df[k] - ex[k]
         assert abs(err.mean()) < 3 * err.std() / np.sqrt(len(err)) + 0.02  # no bias beyond 0.02 deg
         assert df[k + "_se"].mean() == pytest.approx(err.std(), rel=0.2)
-    # the path estimates are unbiased within their spread
-    for k in ("pitch", "progressive_speed", "dT_rot_beats"):
+    # the path estimates are unbiased within their spread, and their standard errors match it
+    for k in ("pitch", "progressive_speed", "dT_rot_beats", "dT_tra_beats", "average_path_radius"):
         err = df[k] - ex[k]
         assert abs(err.mean()) < 4 * err.std() / np.sqrt(len(err)) + 1e-3 * ex[k], k
+        assert df[k + "_se"].mean() == pytest.approx(err.std(), rel=0.3), k
 
 
 def _transform(df, Q: Rotation, shift, dt=0.0):

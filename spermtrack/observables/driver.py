@@ -587,7 +587,20 @@ def _analyse(ids, t, P, axes, f, fps, spb, time_unit, opts: Options) -> dict:
                     kappa_swim=kappa)
     path_se = {k: nan for k in path_pts}
     if R:
-        Rg_r, tg_r = _path.kabsch(contract(Wb, cnt), contract(Wb, sx), contract(Wb, sy), contract(Wb, sxy))
+        # a sample enters two lagged pairs (as start and as end): resample each sample's noise,
+        # estimated as its residual from the beat-periodic path, as one unit (else the pairs'
+        # telescoping cancellation is lost and the spread of speed and pitch is overstated)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            hm = fst[..., 1:] / fcount[..., None]
+        dh = h - hm[bi[:, None], np.where(win, fbins, 0)]
+        zr = (dh[..., 0] + 1j * dh[..., 1]) * np.exp(1j * rho[:, None] * phase)
+        u_, w_ = _prec.perpendicular_basis(a)
+        resid = zr.real[..., None] * u_[:, None] + zr.imag[..., None] * w_[:, None] + dh[..., 2:3] * a[:, None]
+        resid[~win] = 0.0
+        G = _path.pair_sum_influence(Pc, resid, Lp, win, edges)
+        base = [cnt.sum(1), sx.sum(1), sy.sum(1), sxy.sum(1)]
+        reps_s = [b[:, None] + contract(Wb - 1.0, g) for b, g in zip(base, G)]
+        Rg_r, tg_r = _path.kabsch(*reps_s)
         a_r, phi_r, adv_r, _, _ = _path.screw(Rg_r, tg_r)
         s_al = np.sign(np.einsum("bri,bi->br", a_r, a))
         phi_r = phi_r * s_al

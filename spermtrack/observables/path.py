@@ -59,6 +59,34 @@ def lagged_pair_sums(x: np.ndarray, lag: np.ndarray, use: np.ndarray, edges: np.
     return s[..., 0], s[..., 1:4], s[..., 4:7], s[..., 7:16].reshape(s.shape[:-1] + (3, 3))
 
 
+def pair_sum_influence(x: np.ndarray, resid: np.ndarray, lag: np.ndarray, use: np.ndarray, edges: np.ndarray):
+    """Per-block first-order change of the Kabsch sums caused by each sample's noise.
+
+    Sample k is the start of pair k (``x``) and the end of pair ``k - lag`` (``y``); its
+    noise ``resid[k]`` changes ``sx`` and ``sxy = sum x y^T`` through the first and ``sy``
+    and ``sxy`` through the second. Both are credited to the block of sample k, so a
+    replicate resamples each sample's noise once. Returns ``(count, sx, sy, sxy)``
+    influences per block (count: zeros).
+    """
+    from .sampling import block_sums, shifted
+
+    B, N, _ = x.shape
+    y, valid = shifted(x, lag)
+    start = valid & use  # pair k exists
+    end = np.zeros((B, N), bool)  # pair k - lag exists
+    xprev = np.zeros_like(x)
+    for b in range(B):
+        L = int(lag[b])
+        if 0 < L < N:
+            end[b, L:] = start[b, : N - L]
+            xprev[b, L:] = x[b, : N - L]
+    r_s = resid * start[..., None]
+    r_e = resid * end[..., None]
+    dxy = np.matmul(r_s[..., :, None], y[..., None, :]) + np.matmul(xprev[..., :, None], r_e[..., None, :])
+    st = block_sums(np.concatenate([r_s, r_e, dxy.reshape(B, N, 9)], axis=2), edges)
+    return (np.zeros(st.shape[:2]), st[..., 0:3], st[..., 3:6], st[..., 6:15].reshape(st.shape[:2] + (3, 3)))
+
+
 def kabsch(count, sx, sy, sxy) -> tuple[np.ndarray, np.ndarray]:
     """Least-squares rigid motion ``y ~ R x + t`` from sums (any leading shape).
 
