@@ -1,0 +1,297 @@
+"""Batch-level estimation steps over stacked equal-length tracks (used by :mod:`.driver`).
+
+:func:`setup` lays out the sampling structure of a batch (whole-beat window, beat-phase
+bins, bootstrap blocks and weights); :func:`orientation` estimates the precession axis, the
+roll per beat and psi; :func:`path_observables` fits the screw of the head path and measures
+the central axis, helix and average path. Both fill the per-track ``vals`` dicts and
+``reasons`` lists of the batch namespace, with bootstrap standard errors and intervals.
+"""
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import numpy as np
+
+from . import path as _path
+from . import precession as _prec
+from .bootstrap import block_weights, contract, summarize
+from .sampling import beat_blocks, block_sums, grouped_sum, phase_bins, shifted, whole_beat_window
+
+PSI = ["psi1_deg", "psi2_deg", "psi3_deg"]
+
+
+def _angle_deg(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Angle [deg] between vectors (..., 3), accurate near 0 and 180 (atan2 of cross and dot)."""
+    return np.degrees(np.arctan2(np.linalg.norm(np.cross(u, v), axis=-1), (u * v).sum(-1)))
+
+
+def setup(ids, t, P, axes, f, fps, spb, time_unit, opts) -> SimpleNamespace:
+    """Sampling structure of a batch: whole-beat window, phase bins, bootstrap blocks and weights."""
+    B, N, _ = P.shape
+    R = opts.n_boot
+    K, J = whole_beat_window(N, spb)
+    # beat-phase bins: fine (one per sample phase, up to max_fine_bins) for the point estimates,
+    # coarse (<= max_bins) inside the bootstrap blocks, for the spread only
+    fbins, nbf = phase_bins(N, spb, opts.max_fine_bins)
+    NBF = int(nbf.max())
+    nbc = np.minimum(nbf, opts.max_bins)
+    NB = int(nbc.max())
+    bins = fbins * nbc[:, None] // nbf[:, None]
+    blk, n_blocks, edges = beat_blocks(N, spb, K, opts.max_blocks)
+    KB = int(n_blocks.max())
+    Wb = block_weights(n_blocks, R, KB, ids, opts.seed) if R > 0 else np.zeros((B, 0, KB))
+    bi = np.arange(B)
+    reasons: list[list[str]] = [[] for _ in range(B)]
+    vals: list[dict] = [dict() for _ in range(B)]
+    beats_total = (t[:, -1] - t[:, 0]) * f  # track duration in beats
+    to_s = (1.0 / f) if time_unit == "s" else np.full(B, np.nan)  # seconds per beat
+    nan = np.full(B, np.nan)
+
+    win = blk >= 0
+    nwin = win.sum(1)
+    Pc = P - P[:, :1]  # translation invariance and numerical conditioning
+    Pc = Pc - (Pc * win[..., None]).sum(1, keepdims=True) / nwin[:, None, None]
+    prog = Pc[bi, J] - Pc[:, 0]  # advance over the whole beats: the mean progressive direction
+    cell = np.where(win, blk * NB + bins, -1)  # (block, bin) of every sample
+    ones = np.ones((B, N, 1))
+    bc_blk = grouped_sum(ones, cell, KB * NB).reshape(B, KB, NB)  # samples per (block, coarse bin)
+    fcell = np.where(win, fbins, -1)
+    fcount = grouped_sum(ones, fcell, NBF)[..., 0]  # samples per fine bin
+
+    return SimpleNamespace(**{k: v for k, v in locals().items()})
+
+def orientation(g: SimpleNamespace):
+    """Precession axis, roll per beat, psi (with bootstrap) of a batch; fills ``g.vals``/``g.reasons``.
+
+    Returns ``(rotates, m, n_prog, theta, n_r_prog)``: rotation detected, lag in whole beats,
+    axis along the progression, roll per beat [rad] and the replicate axes.
+    """
+    (B, N, R, K, J, fbins, NBF, NB, bins, n_blocks, edges, KB, Wb, bi, reasons, vals, beats_total, to_s,
+     nan, win, nwin, prog, cell, ones, bc_blk, fcell, fcount, axes, f, spb, time_unit, opts) = (
+        g.B, g.N, g.R, g.K, g.J, g.fbins, g.NBF, g.NB, g.bins, g.n_blocks, g.edges, g.KB, g.Wb, g.bi,
+        g.reasons, g.vals, g.beats_total, g.to_s, g.nan, g.win, g.nwin, g.prog, g.cell, g.ones, g.bc_blk,
+        g.fcell, g.fcount, g.axes, g.f, g.spb, g.time_unit, g.opts)
+    # ---------------- orientation: precession axis, roll, psi ----------------------
+    rotates = np.zeros(B, bool)
+    m = np.ones(B, int)
+    n_prog = np.full((B, 3), np.nan)
+    theta = np.zeros(B)  # roll per beat [rad], signed about n_prog
+    theta_r = np.full((B, R), np.nan)
+    n_r_prog = np.full((B, R, 3), np.nan)
+    if axes is not None:
+        A = axes.shape[2]
+        # stage 1: one-beat lag -> folded roll angle -> the best number of whole beats m
+        L1 = np.maximum(np.rint(spb).astype(int), 1)
+        later, valid = shifted(axes, L1)
+        use = valid & win
+        npair = np.maximum(use.sum(1), 1)
+        if A == 3:
+            tr1 = (((later - axes) ** 2).sum((2, 3)) * use).sum(1)
+            sin2 = np.full(B, 2.0)
+        else:
+            S1 = _prec.scatter(_prec.lagged_differences(axes, L1, win)).sum(1)
+            n1, _ = _prec.axis_from_scatter(S1)
+            tr1 = np.trace(S1, axis1=1, axis2=2)
+            c3 = (np.matmul(axes[:, :, 0], n1[:, :, None])[..., 0] * win).sum(1) / nwin
+            sin2 = 1 - c3**2
+        del later
+        phi1 = _prec.fold_angle(tr1 / npair, sin2)
+        m = _prec.best_lag_beats(phi1, K // 2)
+        # stage 2: scatter at lag m beats, per bootstrap block
+        L = np.rint(m * spb).astype(int)
+        dlag = _prec.lagged_differences(axes, L, win)
+        S = _prec.scatter(dlag).sum(1)
+        evals, evecs = np.linalg.eigh(S)
+        n, eig = evecs[:, :, 0], evals
+        npair = np.maximum(np.minimum(N - L, J), 1)
+        rotates = (eig[:, 1] > 3 * eig[:, 0]) & (eig[:, 1] / npair > 1e-10)
+        sgn = np.sign(np.einsum("bi,bi->b", n, prog))
+        sgn = np.where(sgn == 0, 1, sgn)
+        n_prog = n * sgn[:, None]
+        # components of every axis on (u, w, n_prog): tilt and azimuth about n
+        comp = _prec.components(axes, n_prog)  # (B, N, A, 3)
+        sinpsi = np.sqrt(np.clip(1 - comp[..., 2] ** 2, 0, 1)).mean(1)  # (B, A)
+        a_star = np.argmax(sinpsi, axis=1)
+        ca = comp[bi, :, a_star]  # (B, N, 3)
+        az = np.unwrap(np.arctan2(ca[..., 1], ca[..., 0]), axis=1)
+        # roll per beat: azimuth change over lagged pairs of many whole beats (exact for a
+        # steady swimmer), averaged over pair starts, per bootstrap block
+        m2 = np.maximum(K // 2, 1)
+        L2 = np.rint(m2 * spb).astype(int)
+        az_l, ok2 = shifted(az[..., None], L2)
+        droll = np.where(ok2 & win, az_l[..., 0] - az, 0.0)
+        roll_blk = block_sums(np.stack([droll, (ok2 & win).astype(float)], -1), edges)
+        theta = roll_blk[..., 0].sum(1) / np.maximum(roll_blk[..., 1].sum(1), 1) / m2
+        if R:
+            theta_r = contract(Wb, roll_blk[..., 0]) / contract(Wb, roll_blk[..., 1]) / m2[:, None]
+        # psi: beat-phase bins; noise shrinkage measured in the co-rotating frame
+        flip = np.sign((comp[:, :, -1, 2] * win).sum(1))
+        flip = np.where(flip == 0, 1, flip)
+        n_psi = n_prog * flip[:, None]
+        cs = _prec.corotating_bin_sums(comp, theta / spb, fcell, NBF)
+        shrink = _prec.shrinkage(cs, fcount)
+        fs = grouped_sum(axes.reshape(B, N, A * 3), fcell, NBF).reshape(B, NBF, A, 3)
+        # variance of every bin mean of xi.n (for the arccos bias): within-bin scatter / count
+        fsq = grouped_sum(comp[..., 2] ** 2, fcell, NBF)  # (B, NBF, A)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            fm = np.einsum("bkai,bi->bka", fs, n_prog) / fcount[..., None]
+            fvar = np.where(fcount[..., None] > 1, (fsq / fcount[..., None] - fm**2) / (fcount[..., None] - 1), 0.0)
+        fvar = np.maximum(fvar, 0.0) / shrink[:, None, :] ** 2
+        psi = _prec.tilt_angles(fs, fcount, n_psi, shrink, fvar)
+        if R:
+            # spread of n: per-sample influences (noise of xi.n = residual from its bin mean)
+            mu = np.einsum("bkai,bi->bka", fs, n_prog) / np.maximum(fcount, 1)[..., None]
+            resid = comp[..., 2] - mu[bi[:, None], np.where(win, fbins, 0)]
+            resid[~win] = 0.0
+            g = _prec.axis_influence(dlag, L, evecs, evals, resid * sgn[:, None, None])  # noise along n itself
+            G_blk = block_sums(g, edges)
+            n_r = n[:, None, :] + contract(Wb - 1.0, G_blk)
+            n_r /= np.linalg.norm(n_r, axis=-1, keepdims=True)
+            n_r = n_r * np.sign(np.einsum("bri,bi->br", n_r, n_psi))[..., None]
+            bs_blk = grouped_sum(axes.reshape(B, N, A * 3), cell, KB * NB).reshape(B, KB, NB, A, 3)
+            psi_r = _prec.tilt_angles(contract(Wb, bs_blk), contract(Wb, bc_blk), n_r, shrink[:, None, :])
+            n_r_prog = n_r * flip[:, None, None]
+        else:
+            psi_r = np.full((B, 0, A), np.nan)
+        n_rot = np.abs(theta) * beats_total / (2 * np.pi)
+        names = PSI if A == 3 else ["psi3_deg"]
+        stats = {name: summarize(psi[:, a], psi_r[:, :, a], opts.ci, n_blocks) if R else (nan,) * 3
+                 for a, name in enumerate(names)}
+        dT = 360.0 / np.degrees(np.abs(theta))
+        dT_se = summarize(dT, 360.0 / np.degrees(np.abs(theta_r)), opts.ci, n_blocks)[0] if R else nan
+        if A == 3 and R:
+            cv = np.full((B, 3), np.nan)
+            for q, (i, k) in enumerate([(0, 1), (0, 2), (1, 2)]):
+                xi = psi_r[:, :, i] - np.nanmean(psi_r[:, :, i], axis=1, keepdims=True)
+                xk = psi_r[:, :, k] - np.nanmean(psi_r[:, :, k], axis=1, keepdims=True)
+                cv[:, q] = np.nanmean(xi * xk, axis=1) * R / max(R - 1, 1) * n_blocks / np.maximum(n_blocks - 1, 1)
+        for b in range(B):
+            v = vals[b]
+            if not rotates[b]:
+                reasons[b].append("no rotation detected (planar beat?): precession axis and psi undefined")
+                v.update(n_rotations=0.0, dT_rot_beats=np.inf, dT_rot_s=np.inf if time_unit == "s" else np.nan)
+                theta[b] = 0.0
+                continue
+            v.update(nx=n_prog[b, 0], ny=n_prog[b, 1], nz=n_prog[b, 2], n_rotations=n_rot[b],
+                     dT_rot_beats=dT[b], dT_rot_beats_se=dT_se[b], dT_rot_s=dT[b] * to_s[b],
+                     dT_rot_s_se=dT_se[b] * to_s[b])
+            if A == 1:
+                reasons[b].append("only e3 known: psi3 only (psi1, psi2 need the full orientation)")
+            if n_rot[b] < 1:
+                reasons[b].append(f"fewer than one rotation ({n_rot[b]:.2f}): psi not estimated")
+                continue
+            for name in names:
+                se, lo, hi = stats[name]
+                a = names.index(name)
+                v.update({name: psi[b, a], name + "_se": se[b], name + "_lo": lo[b], name + "_hi": hi[b]})
+            if A == 3 and R:
+                v.update(cov_psi1_psi2=cv[b, 0], cov_psi1_psi3=cv[b, 1], cov_psi2_psi3=cv[b, 2])
+    else:
+        for b in range(B):
+            reasons[b].append("no orientation columns: precession axis, psi and dT_rot not estimated")
+
+    return rotates, m, n_prog, theta, n_r_prog
+
+def path_observables(g: SimpleNamespace, rotates, m, n_prog, theta, n_r_prog) -> None:
+    """Screw fit of the path, central axis, helix, average path (with bootstrap); fills ``g.vals``."""
+    (B, N, R, K, J, fbins, NBF, NB, n_blocks, edges, KB, Wb, bi, vals, to_s, nan, win, nwin, Pc, cell,
+     bc_blk, fcell, fcount, fps, spb, opts) = (
+        g.B, g.N, g.R, g.K, g.J, g.fbins, g.NBF, g.NB, g.n_blocks, g.edges, g.KB, g.Wb, g.bi, g.vals,
+        g.to_s, g.nan, g.win, g.nwin, g.Pc, g.cell, g.bc_blk, g.fcell, g.fcount, g.fps, g.spb, g.opts)
+    # ---------------- path: screw fit, central axis, helix ------------------------
+    Lp = np.rint(m * spb).astype(int)
+    own = ~rotates  # tracks whose screw lag comes from the path itself
+    if own.any():
+        L1 = np.maximum(np.rint(spb).astype(int), 1)
+        c1 = _path.lagged_pair_sums(Pc, L1, win, edges[:, [0, -1]])
+        R1, t1 = _path.kabsch(*(c[:, 0] for c in c1))
+        _, ang1, _, _, _ = _path.screw(R1, t1)
+        m_pos = _prec.best_lag_beats(np.abs(ang1), K // 2)
+        m = np.where(own, m_pos, m)
+        Lp = np.where(own, np.rint(m_pos * spb).astype(int), Lp)
+    cnt, sx, sy, sxy = _path.lagged_pair_sums(Pc, Lp, win, edges)
+    Rg, tg = _path.kabsch(cnt.sum(1), sx.sum(1), sy.sum(1), sxy.sum(1))
+    a, phi, adv, point, straight = _path.screw(Rg, tg)
+    centroid = (Pc * win[..., None]).sum(1) / nwin[:, None]
+    point = np.where(straight[:, None], centroid, point)
+    # continuous revolution per beat: the Kabsch angle fixes it modulo 2 pi / m; the branch
+    # comes from the head roll (same screw) or from the unwrapped azimuth of the path
+    rho_ref = theta * np.sign(np.einsum("bi,bi->b", np.where(rotates[:, None], n_prog, a), a))
+    # the head centre follows the slow branch: the roll wrapped into (-180, 180] deg per beat
+    if own.any():
+        cp = _prec.components(Pc - point[:, None, :], a)
+        az_path = np.unwrap(np.arctan2(cp[..., 1], cp[..., 0]), axis=1)
+        rho_ref = np.where(own, (az_path[bi, J] - az_path[:, 0]) / K, rho_ref)
+    rho_ref = np.remainder(rho_ref + np.pi, 2 * np.pi) - np.pi
+    kbr = np.rint((rho_ref * m - phi) / (2 * np.pi))
+    rho = np.where(straight, 0.0, (phi + 2 * np.pi * kbr) / m)
+    speed = adv / (Lp / fps)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        dT_tra = np.where(rho == 0, np.inf, 2 * np.pi / np.abs(rho))
+        pitch = np.where(rho == 0, np.inf, adv / m * 2 * np.pi / np.abs(rho))
+    gamma = _angle_deg(a, n_prog)
+
+    # the head path seen from the frame that follows the average path (the screw flow turning
+    # by the wrapped roll rho and advancing adv/m per beat) is beat-periodic: its mean is the
+    # wiggle centre (average path), its phase-bin means minus that mean the wiggle
+    phase = np.arange(N)[None, :] / spb[:, None]  # beats since the first sample
+    cp = _prec.components(Pc - point[:, None, :], a)
+    z = (cp[..., 0] + 1j * cp[..., 1]) * np.exp(-1j * rho[:, None] * phase)
+    h = np.stack([z.real, z.imag, cp[..., 2] - (adv / m)[:, None] * phase], -1)  # (B, N, 3)
+    d_axis = np.hypot(cp[..., 0], cp[..., 1])
+    stats = np.concatenate([d_axis[..., None], h], -1)  # (B, N, 4)
+    fst = grouped_sum(stats, fcell, NBF)
+    cst = grouped_sum(stats, cell, KB * NB).reshape(B, KB, NB, 4)
+
+    def radii(st, count):
+        """Helix radius (max of bin-mean axis distance), wiggle amplitude and average-path radius."""
+        with np.errstate(invalid="ignore", divide="ignore"):
+            mean = st / count[..., None]
+            hbar = st[..., 1:].sum(-2) / count.sum(-1)[..., None]
+            env = np.nanmax(np.where(count > 0, mean[..., 0], np.nan), axis=-1)
+            wig = np.linalg.norm(mean[..., 1:] - hbar[..., None, :], axis=-1)
+            wig = np.nanmax(np.where(count > 0, wig, np.nan), axis=-1)
+        return env, wig, np.hypot(hbar[..., 0], hbar[..., 1])
+
+    helix_r, wiggle, avg_r = radii(fst, fcount)
+    kappa = _path.swim_curvature(avg_r, pitch, straight)
+    path_pts = dict(dT_tra_beats=dT_tra, dT_tra_s=dT_tra * to_s, gamma_deg=gamma, helix_radius=helix_r,
+                    average_path_radius=avg_r, wiggle_amplitude=wiggle, pitch=pitch, progressive_speed=speed,
+                    kappa_swim=kappa)
+    path_se = {k: nan for k in path_pts}
+    if R:
+        # a sample enters two lagged pairs (as start and as end): resample each sample's noise,
+        # estimated as its residual from the beat-periodic path, as one unit (else the pairs'
+        # telescoping cancellation is lost and the spread of speed and pitch is overstated)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            hm = fst[..., 1:] / fcount[..., None]
+        dh = h - hm[bi[:, None], np.where(win, fbins, 0)]
+        zr = (dh[..., 0] + 1j * dh[..., 1]) * np.exp(1j * rho[:, None] * phase)
+        u_, w_ = _prec.perpendicular_basis(a)
+        resid = zr.real[..., None] * u_[:, None] + zr.imag[..., None] * w_[:, None] + dh[..., 2:3] * a[:, None]
+        resid[~win] = 0.0
+        G = _path.pair_sum_influence(Pc, resid, Lp, win, edges)
+        base = [cnt.sum(1), sx.sum(1), sy.sum(1), sxy.sum(1)]
+        reps_s = [b[:, None] + contract(Wb - 1.0, g) for b, g in zip(base, G)]
+        Rg_r, tg_r = _path.kabsch(*reps_s)
+        a_r, phi_r, adv_r, _, _ = _path.screw(Rg_r, tg_r)
+        s_al = np.sign(np.einsum("bri,bi->br", a_r, a))
+        phi_r = phi_r * s_al
+        rho_r = np.where(straight[:, None], 0.0, (phi_r + 2 * np.pi * kbr[:, None]) / m[:, None])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            dT_tra_r = np.where(rho_r == 0, np.inf, 2 * np.pi / np.abs(rho_r))
+            pitch_r = np.where(rho_r == 0, np.inf, adv_r / m[:, None] * 2 * np.pi / np.abs(rho_r))
+        speed_r = adv_r / (Lp / fps)[:, None]
+        gamma_r = _angle_deg(a_r * s_al[..., None], n_r_prog)
+        h_r, w_r, r_r = radii(contract(Wb, cst), contract(Wb, bc_blk))
+        reps = dict(dT_tra_beats=dT_tra_r, dT_tra_s=dT_tra_r * to_s[:, None], gamma_deg=gamma_r, helix_radius=h_r,
+                    average_path_radius=r_r, wiggle_amplitude=w_r, pitch=pitch_r, progressive_speed=speed_r,
+                    kappa_swim=_path.swim_curvature(r_r, pitch_r, straight[:, None]))
+        for k in path_pts:
+            path_se[k] = summarize(path_pts[k], reps[k], opts.ci, n_blocks)[0]
+    for b in range(B):
+        for k in path_pts:
+            vals[b][k] = path_pts[k][b]
+            vals[b][k + "_se"] = path_se[k][b]
+        if not rotates[b]:
+            vals[b]["gamma_deg"] = vals[b]["gamma_deg_se"] = np.nan
