@@ -246,3 +246,21 @@ def test_planar_circular_swimming_curvature():
     assert abs(r["pitch"]) < 1e-9 and abs(r["progressive_speed"]) < 1e-9
     helical = estimate(tracks_of([Screw().table(fps=200, beats=30)]), n_boot=0).iloc[0]
     assert np.isnan(helical["kappa_swim"])
+
+
+@pytest.mark.parametrize("orientation", ["e3", "none"])
+def test_beat_frequency_from_invariants_without_full_orientation(orientation):
+    """Without body axes the beat comes from screw-invariant signals (no f +- f_rev sideband bias)."""
+    sc = Screw()
+    df = sc.table(fps=100, beats=40, noise_pos=0.2, noise_orient_deg=3, rng=np.random.default_rng(4),
+                  orientation=orientation)
+    r = estimate(Tracks(df, {"units": {"length": "um", "time": "s"}}), n_boot=0).iloc[0]
+    assert r["beat_frequency_source"] == "estimated"
+    assert r["beat_frequency_hz"] == pytest.approx(sc.beat_hz, rel=3e-3)
+    assert r["pitch"] == pytest.approx(sc.exact()["pitch"], rel=0.02)
+
+
+def test_2d_track_is_flagged():
+    df = Screw().table(fps=100, beats=30).drop(columns="z")
+    r = estimate(tracks_of([df]), n_boot=0).iloc[0]
+    assert "2D track" in r["status"]

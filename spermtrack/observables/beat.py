@@ -1,10 +1,12 @@
 """Beat frequency from the head's lateral oscillation (spectral peak).
 
-The signal is the head velocity, in the body frame when the full orientation is known
-(the body-frame velocity of a swimmer is exactly beat-periodic, so its spectrum has
-lines at the beat frequency and its harmonics only), else in the lab frame (where the
-slow revolution about the central axis splits the beat line into f ± f_rev: a bias of
-up to one revolution frequency, documented).
+The signals are exactly beat-periodic for a steady swimmer, so their spectra have lines
+at the beat frequency and its harmonics only: the head velocity in the body frame when
+the full orientation is known; otherwise quantities that do not change under the screw
+motion -- the head speed and, with the head axis e3, the axial speed and the turning rate
+of e3 -- with a check for a weaker fundamental at half the peak frequency (a symmetric
+beat modulates the speed twice per beat). Lab-frame velocity components would not do:
+the revolution about the central axis splits their beat line into f +- f_rev.
 """
 from __future__ import annotations
 
@@ -22,7 +24,7 @@ def _parabolic(pm: np.ndarray, p0: np.ndarray, pp: np.ndarray) -> np.ndarray:
 
 
 def spectral_peak_frequency(signal: np.ndarray, fps: np.ndarray, min_cycles: float = 2.0,
-                            pad: int = 4) -> tuple[np.ndarray, np.ndarray]:
+                            pad: int = 4, subharmonic: float | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Frequency of the strongest spectral line of a multi-component signal.
 
     Parameters
@@ -31,6 +33,9 @@ def spectral_peak_frequency(signal: np.ndarray, fps: np.ndarray, min_cycles: flo
     fps : (B,) sampling rate [1/time unit].
     min_cycles : lowest frequency searched, in cycles per track duration.
     pad : zero padding factor of the FFT before the local refinement.
+    subharmonic : if given, a line at half the peak frequency with at least this fraction
+        of the peak power is taken instead (signals whose fundamental may be weaker than
+        the second harmonic, e.g. the speed of a symmetric beat).
 
     Returns
     -------
@@ -54,8 +59,15 @@ def spectral_peak_frequency(signal: np.ndarray, fps: np.ndarray, min_cycles: flo
     power_s[:, : max(lo, 1)] = 0
     power_s[:, -1] = 0
     k = np.argmax(power_s, axis=1)
-    k = np.clip(k, 1, power.shape[1] - 2)
     bi = np.arange(B)
+    if subharmonic is not None:
+        half = np.rint(k / 2).astype(int)
+        offs = np.arange(-pad, pad + 1)[None, :]
+        idx = np.clip(half[:, None] + offs, 1, power.shape[1] - 1)
+        ph = power_s[bi[:, None], idx]
+        cand = idx[bi, np.argmax(ph, axis=1)]
+        k = np.where(ph.max(axis=1) >= subharmonic * power_s[bi, k], cand, k)
+    k = np.clip(k, 1, power.shape[1] - 2)
     step = k + _parabolic(power[bi, k - 1], power[bi, k], power[bi, k + 1])  # in padded bins
     # local refinement on a fine grid (1/16 of an unpadded bin) by direct DFT
     fine = step[:, None] / n_fft + (np.arange(-4, 5)[None, :] / (16 * N))  # cycles/sample

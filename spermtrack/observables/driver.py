@@ -144,13 +144,15 @@ def estimate(tracks: Tracks, beat_frequency: float | dict | pd.Series | None = N
         orient_all = ("e3", data[E3_COLUMNS].to_numpy(float))
 
     f_track = _beat_per_track(ids, beat_frequency, tracks)
+    planar_input = "z" not in data.columns
 
     work = []
     for N in np.unique(counts):
         members = np.flatnonzero(counts == N)
         work += [members[c0:c0 + opts.batch_size] for c0 in range(0, len(members), opts.batch_size)]
     global _SHARED
-    _SHARED = dict(ids=ids, starts=starts, t=t_all, pos=pos_all, orient=orient_all, f=f_track, tu=tu, opts=opts)
+    _SHARED = dict(ids=ids, starts=starts, t=t_all, pos=pos_all, orient=orient_all, f=f_track, tu=tu, opts=opts,
+                   planar_input=planar_input)
     results: list[dict | None] = [None] * len(ids)
     n_done = 0
     try:
@@ -224,8 +226,13 @@ def _run_chunk(chunk: np.ndarray) -> list[dict]:
     with threadpool_limits(1), warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         axes = _axes(sh["orient"], rows)
-        return _batch([sh["ids"][i] for i in chunk], sh["t"][rows], sh["pos"][rows], axes, sh["f"][chunk],
-                      sh["tu"], sh["opts"])
+        rows_out = _batch([sh["ids"][i] for i in chunk], sh["t"][rows], sh["pos"][rows], axes, sh["f"][chunk],
+                          sh["tu"], sh["opts"])
+    if sh["planar_input"]:
+        for r in rows_out:
+            note = "2D track (no z): path observables describe the xy projection"
+            r["status"] = note if r["status"] == "ok" else r["status"] + "; " + note
+    return rows_out
 
 
 def _beat_per_track(ids, beat_frequency, tracks: Tracks) -> np.ndarray:
@@ -328,11 +335,20 @@ def _batch(ids, t, P, axes, f_known, time_unit, opts: Options) -> list[dict]:
     if need.any():
         sub = np.flatnonzero(need)
         v = np.diff(P[sub], axis=1)
-        if axes is not None and axes.shape[2] == 3:
-            v = np.einsum("bnai,bni->bna", axes[sub, :-1], v)  # body-frame velocity: exactly beat-periodic
-        f_est, prom = _beat.spectral_peak_frequency(v, fps[sub])
+        full = axes is not None and axes.shape[2] == 3
+        if full:
+            sig = np.einsum("bnai,bni->bna", axes[sub, :-1], v)  # body-frame velocity
+        else:  # screw-invariant scalars: speed (+ axial speed and turning rate of e3)
+            sig = [np.linalg.norm(v, axis=-1)]
+            if axes is not None:
+                e3 = axes[sub, :, 0]
+                sig += [(v * e3[:, :-1]).sum(-1), np.linalg.norm(np.diff(e3, axis=1), axis=-1)]
+            sig = np.stack(sig, axis=-1)
         # relative size of the oscillation: a uniform helix has none (round-off only)
-        osc = v.std(axis=1).sum(-1) / (np.linalg.norm(v.mean(axis=1), axis=-1) + v.std(axis=1).sum(-1) + 1e-300)
+        osc = sig.std(axis=1).sum(-1) / (np.linalg.norm(sig.mean(axis=1), axis=-1) + sig.std(axis=1).sum(-1) + 1e-300)
+        if not full:
+            sig = sig / np.maximum(sig.std(axis=1, keepdims=True), 1e-300)
+        f_est, prom = _beat.spectral_peak_frequency(sig, fps[sub], subharmonic=None if full else 0.1)
         for k, b in enumerate(sub):
             if np.isfinite(f_est[k]) and prom[k] > 5 and osc[k] > 1e-6:
                 f[b], source[b] = f_est[k], "estimated"
