@@ -477,71 +477,110 @@ def log_tracks(tracks: Tracks, path: str | Path, observables: pd.DataFrame | Non
     return pd.DataFrame(report, columns=REPORT_COLUMNS)
 
 
-def simulation_track(simulation, beats: float = 3.0, samples_per_beat: int = 50, track_id: str = "sim"):
-    """One simulated swimmer as (Tracks, centreline (n, P, 3), head semi-axes), all in L and beats.
+def simulation_scale(tracks: Tracks) -> float:
+    """Track length unit per flagellum length: ``flagellum_length_um`` for um tables, else 1."""
+    if tracks.length_unit == "um":
+        length = tracks.meta.get("flagellum_length_um")
+        if not length:
+            raise ValueError("a simulated track table in um needs flagellum_length_um in its metadata")
+        return float(length)
+    return 1.0
+
+
+def simulation_phase(tracks: Tracks, rows: pd.DataFrame) -> np.ndarray:
+    """Beat phase [rad] of each row: 2 pi t (t in beats) or 2 pi f t (t in s, f the beat frequency)."""
+    t = rows["t"].to_numpy(float)
+    if tracks.time_unit == "beat":
+        return 2 * np.pi * t
+    f = tracks.meta.get("beat_frequency_hz")
+    if not f:
+        raise ValueError("a simulated track table in seconds needs beat_frequency_hz in its metadata")
+    return 2 * np.pi * float(f) * t
+
+
+def simulation_centreline(simulation, tracks: Tracks, track_id: str | None = None, n_points: int = 50) -> np.ndarray:
+    """Lab-frame flagellum centreline ``(n_rows, n_points, 3)`` matching a simulated track table.
+
+    The simulator's centreline (L, starting from the identity) is put into the table's frame
+    and units with the sidecar's ``simulation.initial_orientation_quat`` (R0),
+    ``simulation.initial_position`` (x0) and ``flagellum_length_um``: x = x0 + scale R0 x_sim.
+    Position noise added to the table is not added to the centreline.
+    """
+    from scipy.spatial.transform import Rotation
+
+    tid = tracks.track_ids[0] if track_id is None else str(track_id)
+    rows = tracks.track(tid)
+    meta = tracks.meta.get("simulation", {}) or {}
+    R0 = Rotation.from_quat(meta.get("initial_orientation_quat", [1.0, 0, 0, 0]), scalar_first=True)
+    x0 = np.asarray(meta.get("initial_position", [0.0, 0, 0]), float)
+    cl = np.asarray(simulation.centreline(simulation_phase(tracks, rows), n_points=n_points), float)
+    return x0 + simulation_scale(tracks) * R0.apply(cl.reshape(-1, 3)).reshape(cl.shape)
+
+
+def simulation_head_semi_axes(simulation, scale: float = 1.0) -> tuple[float, float, float] | None:
+    """Head semi-axes (a1, a2, a3) of a simulation times ``scale``, or None when unknown."""
+    head = getattr(simulation, "head", None)
+    if head is None or not all(hasattr(head, a) for a in ("a1", "a2", "a3")):
+        return None
+    return tuple(scale * float(getattr(head, a)) for a in ("a1", "a2", "a3"))
+
+
+def exact_observables(tracks: Tracks) -> pd.DataFrame | None:
+    """The exact observables of a simulated single-track table, shaped like the estimator's table.
+
+    Read from the sidecar (``simulation.exact_track_units``, else ``simulation.exact``): scalar
+    values and the precession axis as ``nx, ny, nz`` in the table's lab frame. None when the
+    table is not a single simulated track.
+    """
+    sim_meta = tracks.meta.get("simulation") or {}
+    exact = sim_meta.get("exact_track_units") or sim_meta.get("exact")
+    if not exact or len(tracks) != 1:
+        return None
+    row = {"track_id": tracks.track_ids[0], "status": "exact (simulation)"}
+    row.update({k: v for k, v in exact.items() if np.isscalar(v) and not isinstance(v, str)})
+    axis = exact.get("precession_axis")
+    if axis is not None and np.size(axis) == 3:
+        row.update(nx=float(axis[0]), ny=float(axis[1]), nz=float(axis[2]))
+    return pd.DataFrame([row])
+
+
+def log_simulation(simulation, path: str | Path, tracks: Tracks | None = None, *, beats: float = 3.0,
+                   samples_per_beat: int = 50, observables: pd.DataFrame | None = None,
+                   casa: pd.DataFrame | None = None, n_points: int = 50, **kwargs) -> pd.DataFrame:
+    """Rerun recording of a simulation: track, flagellum and head in the lab and body frames.
 
     Parameters
     ----------
     simulation : sim.Simulation
-        Result of :func:`sim.simulate`.
-    beats, samples_per_beat : float, int
-        Length and sampling of the trajectory.
+    path : str or Path
+        Output ``.rrd``.
+    tracks : Tracks, optional
+        Its track table (``simulation.track_table(...)``, any units, R0, x0); default: a
+        dimensionless one (L, beats) of ``beats`` beats at ``samples_per_beat``.
+    observables : DataFrame, optional
+        Default: the exact observables (precession axis, psi) from the simulation.
+    n_points : int
+        Centreline points drawn.
+    **kwargs
+        Passed to :func:`log_tracks`.
+
+    Returns
+    -------
+    DataFrame
+        The report of :func:`log_tracks`.
     """
-    df, meta = simulation.track_table(beats=beats, samples_per_beat=samples_per_beat, track_id=track_id)
-    tracks = Tracks(df, meta)
-    rows = tracks.track(track_id)
-    phase = 2 * np.pi * rows["t"].to_numpy(float) * _beats_per_time_unit(tracks)
-    cl = np.asarray(simulation.centreline(phase))
-    return tracks, cl, _head_semi_axes(simulation)
-
-
-def _beats_per_time_unit(tracks: Tracks) -> float:
-    return 1.0 if tracks.time_unit == "beat" else float(tracks.beat_frequency or 1.0)
-
-
-def _head_semi_axes(simulation) -> tuple[float, float, float] | None:
-    head = getattr(simulation, "head", None)
-    for names in (("a1", "a2", "a3"),):
-        if head is not None and all(hasattr(head, a) for a in names):
-            return tuple(float(getattr(head, a)) for a in names)
-    axes = getattr(head, "semi_axes", None)
-    return tuple(float(a) for a in axes) if axes is not None else None
-
-
-def log_simulation(simulation, path: str | Path, beats: float = 3.0, samples_per_beat: int = 50,
-                   track_id: str = "sim", observables: pd.DataFrame | None = None,
-                   casa: pd.DataFrame | None = None, **kwargs) -> pd.DataFrame:
-    """Rerun recording of a simulation: track, flagellum and head in the lab and body frames.
-
-    Positions in flagellum lengths (L), time in beat cycles (timeline ``beats``). When
-    ``observables`` is None the exact precession axis and psi from the simulation are shown.
-    Other keyword arguments go to :func:`log_tracks`. Returns its report.
-    """
-    tracks, cl, half = simulation_track(simulation, beats, samples_per_beat, track_id)
+    if tracks is None:
+        df, meta = simulation.track_table(beats=beats, samples_per_beat=samples_per_beat)
+        tracks = Tracks(df, meta)
+    if len(tracks) != 1:
+        raise ValueError(f"log_simulation draws one simulated track, the table has {len(tracks)}")
+    tid = tracks.track_ids[0]
     if observables is None:
-        observables = exact_observables_row(simulation, track_id)
-    return log_tracks(tracks, path, observables, casa, centreline={track_id: cl}, head_semi_axes=half, **kwargs)
-
-
-def exact_observables_row(simulation, track_id: str = "sim") -> pd.DataFrame | None:
-    """The simulation's exact observables as a one-row table shaped like the estimator's.
-
-    The precession axis (``nx, ny, nz``) is the screw axis of the one-beat motion, in the
-    lab frame of :meth:`sim.Simulation.trajectory`; None when the simulation does not expose it.
-    """
-    exact = dict(getattr(simulation, "exact", {}) or {})
-    axis = None
-    for key in ("precession_axis", "axis", "n"):
-        if key in exact:
-            axis = np.asarray(exact[key], float)
-            break
-    if axis is None:
-        axis = getattr(simulation, "axis", None)
-    row = {"track_id": track_id}
-    row.update({k: v for k, v in exact.items() if np.isscalar(v)})
-    if axis is not None and np.size(axis) == 3:
-        row.update(nx=float(axis[0]), ny=float(axis[1]), nz=float(axis[2]))
-    return pd.DataFrame([row])
+        observables = exact_observables(tracks)
+    cl = simulation_centreline(simulation, tracks, tid, n_points)
+    half = simulation_head_semi_axes(simulation, simulation_scale(tracks))
+    kwargs.setdefault("arrow_length", 0.1 * simulation_scale(tracks))
+    return log_tracks(tracks, path, observables, casa, centreline={tid: cl}, head_semi_axes=half, **kwargs)
 
 
 # --------------------------------------------------------------------------------------------
