@@ -26,18 +26,19 @@ TEXT_BGR = (30, 30, 30)
 
 
 def camera(azimuth_deg: float, elevation_deg: float) -> np.ndarray:
-    """Orthographic camera: 3x3 matrix whose rows are image-right, image-up and viewing direction.
+    """Orthographic camera: rotation matrix whose rows are image-right, image-up, towards the viewer.
 
     The eye sits at azimuth ``azimuth_deg`` about the vertical (z of the frame drawn) and
     ``elevation_deg`` above the horizontal plane. (0, 0) looks along +y with x to the right
-    and z up; positive elevation looks down on the x-y plane. Right-handed (no mirror image).
+    and z up; positive elevation looks down on the x-y plane. right x up points at the viewer,
+    so the image is not mirrored.
     """
     az, el = np.radians(azimuth_deg), np.radians(elevation_deg)
     forward = -np.array([np.sin(az) * np.cos(el), -np.cos(az) * np.cos(el), np.sin(el)])
     right = np.cross(forward, [0.0, 0.0, 1.0])
     right /= np.linalg.norm(right)  # elevation is kept inside (-90, 90) by the caller
     up = np.cross(right, forward)
-    return np.vstack([right, up, forward])
+    return np.vstack([right, up, -forward])
 
 
 def ellipsoid_points(semi_axes: Sequence[float], n: int = 24) -> np.ndarray:
