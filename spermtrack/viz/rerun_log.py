@@ -10,6 +10,7 @@ Entity layout (``TID`` is the escaped track id)
 ``/world/TID/path``            static LineStrips3D: head path, segments coloured by time
 ``/world/TID/head``            Points3D over time: head centre (colour = time)
 ``/world/TID/frame``           Arrows3D over time: xi1 (red), xi2 (green), xi3 (blue) at the head
+``/world/TID/average_path``    static LineStrips3D: the CASA average path (with ``casa``)
 ``/world/TID/head_surface``    Ellipsoids3D over time (simulations): the head in the lab frame
 ``/world/TID/flagellum``       LineStrips3D over time (simulations): centreline, lab frame
 ``/body/TID/head``, ``/body/TID/axes``  static (simulations): head and directors, body frame
@@ -312,6 +313,10 @@ def _log_one(lg: _Logger, tid: str, rows: pd.DataFrame, tracks: Tracks, obs_row,
     if n >= 2:
         lg.series(f"/plots/speed/{ep}/speed", idx, instantaneous_speed(t, pos), f"{tid} speed", [200, 200, 200])
     if casa_row is not None:
+        avg = _casa_average_path(pos, casa_row)
+        if avg is not None:
+            lg.static(f"/world/{ep}/average_path", rr.LineStrips3D([avg], colors=[255, 127, 0],
+                                                                   radii=rr.Radius.ui_points(2.0)))
         palette = {"VCL": [228, 26, 28], "VAP": [255, 127, 0], "VSL": [152, 78, 163],
                    "LIN": [228, 26, 28], "STR": [255, 127, 0], "WOB": [152, 78, 163]}
         for group, params in (("speed", CASA_SPEEDS), ("casa", CASA_RATIOS)):
@@ -329,6 +334,21 @@ def _log_one(lg: _Logger, tid: str, rows: pd.DataFrame, tracks: Tracks, obs_row,
     summary = _markdown(tid, {"observables": obs_row, "CASA": casa_row}, tracks.meta.get("units", {}))
     lg.static(f"/summary/{ep}", rr.TextDocument(summary, media_type=rr.MediaType.MARKDOWN))
     return {"viz_status": "ok" + ("; " + "; ".join(notes) if notes else ""), "n_drawn": n, "n_oriented": n_oriented}
+
+
+def _casa_average_path(pos: np.ndarray, casa_row: pd.Series) -> np.ndarray | None:
+    """The CASA average path (VAP path) with the table's window, by :mod:`spermtrack.casa` itself."""
+    fps, window_s = _finite(casa_row, "fps"), _finite(casa_row, "window_s")
+    if fps is None or window_s is None:
+        return None
+    try:
+        from ..casa.geometry import centred_average
+        from ..casa.parameters import window_frames
+
+        avg, _ = centred_average(pos, window_frames(window_s, fps))
+    except (ImportError, ValueError):
+        return None
+    return avg if len(avg) >= 2 else None
 
 
 def _rows_text(rows: np.ndarray) -> str:

@@ -1,0 +1,58 @@
+"""`spermtrack view`: a thin layer over log_tracks, with the output contract's exit codes."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+from typer.testing import CliRunner
+
+from spermtrack.cli import app
+from spermtrack.io import write_tracks
+from spermtrack.viz import read_rrd
+
+from _viz_helpers import two_tracks
+
+runner = CliRunner()
+
+
+def _file(tmp_path):
+    tracks, truth = two_tracks(300)
+    path = tmp_path / "cells.csv"
+    write_tracks(tracks, path)
+    return path, tracks
+
+
+def test_view_writes_a_recording_and_reports_per_track(tmp_path):
+    path, tracks = _file(tmp_path)
+    out = tmp_path / "cells.rrd"
+    res = runner.invoke(app, ["view", str(path), "-o", str(out), "--format", "json", "--no-observables"])
+    assert res.exit_code == 0, res.output
+    report = json.loads(res.stdout)
+    assert [r["track_id"] for r in report] == ["cell 2/b", "cell1"]
+    assert all(r["viz_status"] == "ok" for r in report)
+    rec = read_rrd(out)
+    assert len(rec["/world/cell1/head"]) == 300 and len(rec["/world/cell\\ 2\\/b/head"]) == 150
+    np.testing.assert_allclose(np.stack(rec["/world/cell1/head"]["Points3D:positions"])[:, 0],
+                               tracks.positions(tracks.track("cell1")), rtol=2e-6, atol=2e-5)
+    # CASA is computed by spermtrack.casa and drawn as levels
+    assert "/plots/speed/cell1/VCL_3d" in rec and "/world/cell1/average_path" in rec
+
+
+def test_view_subset_of_tracks(tmp_path):
+    path, _ = _file(tmp_path)
+    out = tmp_path / "one.rrd"
+    res = runner.invoke(app, ["view", str(path), "-o", str(out), "--tracks", "cell1", "--no-casa", "--no-observables"])
+    assert res.exit_code == 0, res.output
+    rec = read_rrd(out)
+    assert "/world/cell1/head" in rec and not any("cell\\ 2" in k for k in rec)
+    assert not any(k.startswith("/plots/speed/cell1/VCL") for k in rec)
+
+
+def test_view_bad_arguments_exit_2(tmp_path):
+    path, _ = _file(tmp_path)
+    res = runner.invoke(app, ["view", str(path), "-o", str(tmp_path / "x.mp4")])
+    assert res.exit_code == 2 and "must be a .rrd" in res.output
+    res = runner.invoke(app, ["view", str(path), "-o", str(tmp_path / "x.rrd"), "--tracks", "cell1,nope"])
+    assert res.exit_code == 2 and "no track(s) nope" in res.output
+    res = runner.invoke(app, ["view", str(tmp_path / "missing.csv"), "-o", str(tmp_path / "x.rrd")])
+    assert res.exit_code == 2
