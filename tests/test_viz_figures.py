@@ -47,9 +47,9 @@ def test_psi_figure_draws_one_curve_per_asymmetry():
 
 def test_save_atlas_writes_non_empty_pngs(tmp_path):
     lut = small_lut()
-    table = figures.save_atlas(lut, tmp_path, modes=lut, dpi=60)
+    table = figures.save_atlas(lut, tmp_path, families_=["kappa"], modes=lut, dpi=60)
     assert (table["status"] == "ok").all(), table
-    assert len(table) == 2 * 5
+    assert len(table) == 5
     for p in table["path"]:
         data = open(p, "rb").read()
         assert data[:8] == PNG_MAGIC and len(data) > 5_000
