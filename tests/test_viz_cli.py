@@ -56,3 +56,24 @@ def test_view_bad_arguments_exit_2(tmp_path):
     assert res.exit_code == 2 and "no track(s) nope" in res.output
     res = runner.invoke(app, ["view", str(tmp_path / "missing.csv"), "-o", str(tmp_path / "x.rrd")])
     assert res.exit_code == 2
+
+
+def test_simulate_writes_recording_and_movie(tmp_path):
+    import cv2
+
+    rrd, mp4 = tmp_path / "s.rrd", tmp_path / "s.mp4"
+    res = runner.invoke(app, ["simulate", "--B", "0.2", "--beats", "1", "--samples-per-beat", "20", "--length-um", "45",
+                              "--beat-hz", "20", "--rrd", str(rrd), "--movie", str(mp4), "--format", "json"])
+    assert res.exit_code == 0, res.output
+    rec = read_rrd(rrd)
+    assert len(rec["/world/sim/flagellum"]) == 21 and len(rec["/body/sim/flagellum"]) == 21
+    assert "/world/sim/head_surface" in rec and "/sphere/sim/precession_axis" in rec
+    cap = cv2.VideoCapture(str(mp4))
+    assert int(cap.get(cv2.CAP_PROP_FRAME_COUNT)) == 21
+
+
+def test_simulate_refuses_bad_output_names_before_simulating(tmp_path):
+    res = runner.invoke(app, ["simulate", "--rrd", str(tmp_path / "s.mp4")])
+    assert res.exit_code == 2 and "--rrd must name a .rrd file" in res.output
+    res = runner.invoke(app, ["simulate", "--movie", str(tmp_path / "s.avi")])
+    assert res.exit_code == 2 and "--movie must name a .mp4 file" in res.output

@@ -108,6 +108,11 @@ def simulate(
     output: Path = typer.Option(None, "-o", "--output", help="Write the track table (.csv or .parquet + .meta.json)."),
     out_format: OutputFormat = typer.Option(OutputFormat.table, "--format",
                                             help="Summary on stdout: table, csv or json."),
+    # --- visualisation outputs (spermtrack.cli.view) ---
+    rrd: Path = typer.Option(None, "--rrd", help="Also write a rerun recording (.rrd): track, flagellum, "
+                                                  "head in the lab and body frames."),
+    movie: Path = typer.Option(None, "--movie", help="Also write an MP4: lab and body frames side by side "
+                                                      "(one frame per sample)."),
 ) -> None:
     """Simulate one swimmer: write its track table (-o) and print its exact observables.
 
@@ -132,6 +137,9 @@ def simulate(
     except (TypeError, ValueError) as exc:
         raise fail(str(exc))
 
+    from .view import check_simulation_outputs, write_simulation_outputs
+
+    check_simulation_outputs(rrd, movie)
     try:  # check the sampling arguments before the (slower) simulation
         sample_times(beats, samples_per_beat, fps, duration_s, beat_hz)
     except ValueError as exc:
@@ -156,6 +164,7 @@ def simulate(
         err_console.print(f"wrote {len(df)} samples to {output} (+ sidecar)")
     # Hook: further outputs of the same simulation (--rrd, --movie) are added here by the
     # visualisation CLI; they receive `simulation` (centreline) and `tracks`.
+    write_simulation_outputs(simulation, tracks, rrd, movie)
     summary = summary_frame(simulation, meta, track_id)
     if out_format is OutputFormat.table:
         summary = vertical(summary)

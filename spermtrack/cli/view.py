@@ -76,3 +76,35 @@ def view(
     bad = ~result["viz_status"].str.startswith("ok")
     n_err = sum(p.severity == "error" for p in data.problems)
     raise typer.Exit(EXIT_PROBLEMS if bool(bad.any()) or n_err else EXIT_OK)
+
+
+# --- `spermtrack simulate --rrd OUT.rrd --movie OUT.mp4` (the options live in simulate.py) ----------
+
+def check_simulation_outputs(rrd: Path | None, movie: Path | None) -> None:
+    """Refuse bad output names before the simulation runs (exit 2)."""
+    if rrd is not None and rrd.suffix.lower() != ".rrd":
+        raise fail(f"{rrd}: --rrd must name a .rrd file")
+    if movie is not None and movie.suffix.lower() != ".mp4":
+        raise fail(f"{movie}: --movie must name a .mp4 file")
+
+
+def write_simulation_outputs(simulation, tracks, rrd: Path | None, movie: Path | None,
+                             movie_fps: float = 25.0) -> None:
+    """Rerun recording and/or MP4 of a simulated swimmer (flagellum, head, lab and body frames)."""
+    if rrd is not None:
+        from ..viz import log_simulation
+
+        try:
+            log_simulation(simulation, rrd, tracks, recording_name=f"spermtrack simulate {tracks.track_ids[0]}")
+        except OSError as exc:
+            raise fail(f"{rrd}: cannot write the recording ({exc})")
+        err_console.print(f"wrote {rrd}; open it with: rerun {rrd}")
+    if movie is not None:
+        from ..viz import movie_from_simulation
+
+        try:
+            info = movie_from_simulation(simulation, movie, tracks, fps=movie_fps)
+        except OSError as exc:
+            raise fail(f"{movie}: cannot write the movie ({exc})")
+        err_console.print(f"wrote {movie} ({info['frames']} frames, {info['width']}x{info['height']}, "
+                          f"{info['fps']:g} fps)")
