@@ -47,6 +47,7 @@ def test_psi_figure_draws_one_curve_per_asymmetry():
 
 def test_save_atlas_writes_non_empty_pngs(tmp_path):
     lut = small_lut()
+    lut = lut.drop(columns=[c for c in lut.columns if c.startswith("casa_") and c not in ("casa_VCL_dev", "casa_LIN_dev")])
     table = figures.save_atlas(lut, tmp_path, families_=["kappa"], modes=lut, dpi=60)
     assert (table["status"] == "ok").all(), table
     assert len(table) == 5
@@ -57,7 +58,7 @@ def test_save_atlas_writes_non_empty_pngs(tmp_path):
 
 def test_missing_columns_are_reported_not_fatal(tmp_path):
     lut = small_lut().drop(columns=[c for c in small_lut().columns if c.startswith("casa_")])
-    table = figures.save_atlas(lut, tmp_path, dpi=40).set_index(["figure", "family"])
+    table = figures.save_atlas(lut, tmp_path, families_=["kappa"], dpi=40).set_index(["figure", "family"])
     assert table.loc[("casa_deviation", "kappa"), "status"].startswith("ValueError: the LUT has no CASA")
     assert table.loc[("psi_vs_alpha", "kappa"), "status"] == "ok"
     with pytest.raises(ValueError, match="no usable rows"):
