@@ -153,7 +153,7 @@ def test_bad_rows_are_reported_not_dropped_silently(tmp_path):
     report = log_tracks(tracks, tmp_path / "bad.rrd", obs).set_index("track_id")
     status = report.loc["cell1", "viz_status"]
     assert "3 rows with non-finite t or position not drawn (rows 10-11,50)" in status
-    assert "1 drawn rows without orientation" in status
+    assert "1 drawn row(s) without orientation" in status
     assert report.loc["cell1", "n_drawn"] == 197 and report.loc["cell1", "n_oriented"] == 196
     rec = read_rrd(tmp_path / "bad.rrd")
     head = rec["/world/cell1/head"]

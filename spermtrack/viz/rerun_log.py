@@ -143,7 +143,7 @@ def precession_axis(obs_row: pd.Series | None) -> np.ndarray | None:
 
 
 def instantaneous_speed(t: np.ndarray, positions: np.ndarray) -> np.ndarray:
-    """``|dx/dt|`` by second-order central differences (one-sided at the ends).
+    """``|dx/dt|`` by central differences (second order inside, first-order one-sided at the ends).
 
     Units: the track's length unit per time unit. Needs at least two samples.
     """
@@ -151,8 +151,13 @@ def instantaneous_speed(t: np.ndarray, positions: np.ndarray) -> np.ndarray:
 
 
 def tilt_angles(axes: np.ndarray, n: np.ndarray) -> np.ndarray:
-    """Angle in degrees between each row of ``axes`` ``(m, 3)`` (unit vectors) and ``n``."""
-    return np.degrees(np.arccos(np.clip(axes @ n, -1.0, 1.0)))
+    """Instantaneous angle in degrees between each row of ``axes`` ``(m, 3)`` and the unit vector ``n``.
+
+    A display quantity: its time average over whole rotations is psi_i for noise-free data;
+    the estimator in :mod:`spermtrack.observables` also corrects the bias noise adds to it.
+    ``atan2(|a x n|, a . n)`` stays accurate near 0 and 180 deg, unlike ``arccos``.
+    """
+    return np.degrees(np.arctan2(np.linalg.norm(np.cross(axes, n), axis=-1), axes @ n))
 
 
 def _circle(n: np.ndarray, polar_deg: float, m: int = 121) -> np.ndarray:
@@ -245,7 +250,6 @@ def _log_one(lg: _Logger, tid: str, rows: pd.DataFrame, tracks: Tracks, obs_row,
              head_semi_axes: Sequence[float] | None) -> dict:
     rr = lg.rr
     ep = entity_part(tid)
-    n_samples = len(rows)
     t_all = rows["t"].to_numpy(float)
     pos_all = Tracks.positions(rows)
     good = np.isfinite(pos_all).all(axis=1) & np.isfinite(t_all)
@@ -276,7 +280,7 @@ def _log_one(lg: _Logger, tid: str, rows: pd.DataFrame, tracks: Tracks, obs_row,
         ok = np.isfinite(axes).all(axis=(1, 2))
         n_oriented = int(ok.sum())
         if n_oriented < n:
-            notes.append(f"{n - n_oriented} drawn rows without orientation")
+            notes.append(f"{n - n_oriented} drawn row(s) without orientation")
     if n_oriented:
         k = axes.shape[1]  # 3 (full orientation) or 1 (xi3 only)
         a, pa_, ta, sa = axes[ok], pos[ok], t[ok], sample[ok]
