@@ -45,17 +45,6 @@ def test_psi_figure_draws_one_curve_per_asymmetry():
     np.testing.assert_allclose(y, 90.0)  # B = 0 curve: psi1 = 90
 
 
-def test_save_atlas_writes_non_empty_pngs(tmp_path):
-    lut = small_lut()
-    lut = lut.drop(columns=[c for c in lut.columns if c.startswith("casa_") and c not in ("casa_VCL_dev", "casa_LIN_dev")])
-    table = figures.save_atlas(lut, tmp_path, families_=["kappa"], modes=lut, dpi=60)
-    assert (table["status"] == "ok").all(), table
-    assert len(table) == 5
-    for p in table["path"]:
-        data = open(p, "rb").read()
-        assert data[:8] == PNG_MAGIC and len(data) > 5_000
-
-
 def test_missing_columns_are_reported_not_fatal(tmp_path):
     lut = small_lut().drop(columns=[c for c in small_lut().columns if c.startswith("casa_")])
     table = figures.save_atlas(lut, tmp_path, families_=["kappa"], dpi=40).set_index(["figure", "family"])
@@ -63,3 +52,57 @@ def test_missing_columns_are_reported_not_fatal(tmp_path):
     assert table.loc[("psi_vs_alpha", "kappa"), "status"] == "ok"
     with pytest.raises(ValueError, match="no usable rows"):
         figures.family_frame(lut, "xyz-kpi")
+
+
+def _make_figures_module():
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "examples" / "make_figures.py"
+    spec = importlib.util.spec_from_file_location("make_figures", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+class _FakeLUT:
+    def __init__(self, data):
+        self.data = data
+
+
+def test_make_figures_script_writes_every_output(tmp_path, monkeypatch):
+    mod = _make_figures_module()
+    lut = small_lut()
+    lut = lut[lut.family == "kappa"].drop(columns=[c for c in lut.columns if c.startswith("casa_") and "VCL" not in c])
+    monkeypatch.setattr(mod, "get_lut", lambda args, outdir: (_FakeLUT(lut), "test table"))
+    rc = mod.main([str(tmp_path), "--no-casa-rolls", "--dpi", "40"])
+    report = pd.read_csv(tmp_path / "figures.csv")
+    assert rc == 0, report
+    assert set(report.figure) == {"psi_vs_alpha", "progressive_speed", "dT_rot", "casa_deviation", "mode_map",
+                                  "example_swimmer"}
+    for p in report.path:
+        data = open(p, "rb").read()
+        assert len(data) > 5_000
+        if p.endswith(".png"):
+            assert data[:8] == PNG_MAGIC
+    import cv2
+
+    cap = cv2.VideoCapture(str(tmp_path / "example_swimmer.mp4"))
+    assert int(cap.get(cv2.CAP_PROP_FRAME_COUNT)) == 4 * 30 + 1
+
+
+@pytest.mark.slow
+def test_make_figures_from_a_fresh_small_lut(tmp_path):
+    """The whole script as a user runs it (builds the small LUT: about 1.5 min on 2 busy cores)."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[1] / "examples" / "make_figures.py"
+    res = subprocess.run([sys.executable, str(script), str(tmp_path), "--small"], capture_output=True, text=True,
+                         timeout=600)
+    report = pd.read_csv(tmp_path / "figures.csv")
+    ok = report[report.status == "ok"]
+    assert {"psi_vs_alpha", "progressive_speed", "dT_rot", "casa_deviation"} <= set(ok.figure), res.stderr
+    for p in ok.path:
+        assert Path(p).stat().st_size > 5_000
