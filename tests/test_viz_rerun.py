@@ -210,3 +210,13 @@ def test_dimensionless_tracks_use_a_beats_timeline(tmp_path):
     log_tracks(Tracks(df, {"fps": 100.0, "units": {"length": "L", "time": "beat"}}), tmp_path / "b.rrd")
     head = read_rrd(tmp_path / "b.rrd")["/world/cell1/head"]
     assert "beats" in head.columns and "time" not in head.columns
+
+
+def test_2d_tracks_are_drawn_in_the_focal_plane(tmp_path):
+    df, _, _ = spinning_top(80)
+    flat = df[["track_id", "t", "x", "y"]].assign(z=np.nan)
+    report = log_tracks(Tracks(flat, {"fps": 100.0}), tmp_path / "2d.rrd")
+    assert report.viz_status.iloc[0] == "ok; 2D track: drawn in the z = 0 plane"
+    head = _stack(read_rrd(tmp_path / "2d.rrd")["/world/cell1/head"]["Points3D:positions"])[:, 0]
+    np.testing.assert_allclose(head[:, :2], df[["x", "y"]].to_numpy(), **F32)
+    assert (head[:, 2] == 0).all()

@@ -251,9 +251,12 @@ def _log_one(lg: _Logger, tid: str, rows: pd.DataFrame, tracks: Tracks, obs_row,
     rr = lg.rr
     ep = entity_part(tid)
     t_all = rows["t"].to_numpy(float)
-    pos_all = Tracks.positions(rows)
-    good = np.isfinite(pos_all).all(axis=1) & np.isfinite(t_all)
+    pos_all = np.array(Tracks.positions(rows), float)
     notes = []
+    if len(pos_all) and np.isnan(pos_all[:, 2]).all():
+        pos_all[:, 2] = 0.0
+        notes.append("2D track: drawn in the z = 0 plane")
+    good = np.isfinite(pos_all).all(axis=1) & np.isfinite(t_all)
     if not good.all():
         notes.append(f"{int((~good).sum())} rows with non-finite t or position not drawn "
                      f"(rows {_rows_text(np.flatnonzero(~good))})")
