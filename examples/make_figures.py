@@ -20,8 +20,9 @@ rolls, from ``examples/casa_deviation_maps.py`` when present), an example swimme
 The LUT is ``--lut PATH``, else the bundled default (``spermtrack.lut.load()``), else a small
 LUT built here with the simulator (xyz-model k = 2 pi, 5 B x 7 alpha, and the kappa-model,
 4 kappa0 x 5 tau; written to ``OUTDIR/small_lut.parquet`` and reused on the next run).
-Path modes come from a ``mode`` column of the LUT, else from the classifier run on the
-small grid's simulated tracks (``spermtrack.classify.classify``).
+Path modes come from a ``mode`` column of the LUT, else from the classifier's mode definition
+(``spermtrack.classify.rule_mode`` on ``path_features``) applied to noise-free simulated tracks of
+up to 5 x 7 points per family (cached in ``OUTDIR/mode_grid.csv``).
 """
 from __future__ import annotations
 
@@ -72,21 +73,26 @@ def get_lut(args, outdir: Path):
 
 
 def _classify_point(args) -> dict:
-    """Simulate one grid point, sample a dimensional track, classify its path mode."""
+    """Simulate one grid point, sample a noise-free dimensional track, label its path mode.
+
+    The label is the written definition of the modes (``spermtrack.classify.rule_mode`` on
+    ``path_features``): on noise-free simulated tracks that is the reference the trained
+    classifier learns from, and it needs no training table.
+    """
     family, model, k, asym, oop = args
     from threadpoolctl import threadpool_limits
 
     import sim
     from spermtrack import Tracks
-    from spermtrack.classify import classify
+    from spermtrack.classify import path_features, rule_mode
 
     wf = sim.XYZWaveform(k=k, B=asym, alpha=oop) if model == "xyz" else sim.KappaWaveform(kappa0=asym, tau=oop)
     with threadpool_limits(1):
         res = sim.simulate(wf)
     df, meta = res.track_table(beats=30, samples_per_beat=25, length_um=45.0, beat_hz=20.0)
-    row = classify(Tracks(df, meta)).iloc[0]
-    return {"family": family, "model": model, "asymmetry": asym, "out_of_plane": oop, "mode": row.get("mode"),
-            "mode_confidence": row.get("mode_confidence", np.nan)}
+    feats = path_features(Tracks(df, meta))
+    return {"family": family, "model": model, "asymmetry": asym, "out_of_plane": oop,
+            "mode": str(rule_mode(feats).iloc[0]), "mode_status": feats["feature_status"].iloc[0]}
 
 
 def mode_table(table, outdir: Path, workers: int) -> tuple[pd.DataFrame | None, str]:
@@ -111,7 +117,7 @@ def mode_table(table, outdir: Path, workers: int) -> tuple[pd.DataFrame | None, 
         rows = list(pool.map(_classify_point, jobs))
     modes = pd.DataFrame(rows)
     modes.to_csv(cache, index=False)
-    return modes, f"spermtrack.classify on {len(jobs)} simulated tracks (30 beats, 500 fps)"
+    return modes, f"spermtrack.classify rules on {len(jobs)} simulated tracks (30 beats, 500 fps)"
 
 
 def casa_rolls(outdir: Path, workers: int) -> list[dict]:
