@@ -1,0 +1,102 @@
+"""Block bootstrap over whole beats, computed from per-block statistics.
+
+Every estimator in :mod:`spermtrack.observables` is a smooth function of sums over
+samples (bin sums of the head axes, scatter matrices of lagged differences, cross
+covariances of the path with itself one screw step later). Those sums are taken once
+per *block* of whole beats; a bootstrap replicate is then a weighted sum of block
+statistics (weights = how often each block was drawn), so replicates cost nothing
+per sample.
+
+Why blocks of whole beats rather than whole rotations: the signal the estimators use
+is exactly periodic in the beat (every block of whole beats contains every beat phase),
+measurement noise is independent between frames, and a track of five rotations has
+only five rotation blocks, too few for a stable 90 % interval; a block of whole beats
+keeps the structure and gives tens of blocks.
+"""
+from __future__ import annotations
+
+import warnings
+import zlib
+
+import numpy as np
+
+
+def track_rng(seed: int, track_id: str) -> np.random.Generator:
+    """A generator that depends only on ``seed`` and the track id (not on batching)."""
+    return np.random.default_rng([int(seed), zlib.crc32(str(track_id).encode())])
+
+
+def block_weights(n_blocks: np.ndarray, n_boot: int, k_max: int, track_ids, seed: int) -> np.ndarray:
+    """Bootstrap draw counts ``(B, n_boot, k_max)``: block ``k`` of track ``b`` drawn ``w`` times.
+
+    Each replicate draws ``n_blocks[b]`` blocks with replacement from the track's own
+    blocks; unused slots (``k >= n_blocks[b]``) get weight 0.
+    """
+    B = len(n_blocks)
+    w = np.zeros((B, n_boot, k_max))
+    for b in range(B):
+        nb = int(n_blocks[b])
+        if nb <= 0:
+            continue
+        idx = track_rng(seed, track_ids[b]).integers(0, nb, size=(n_boot, nb))
+        rows = np.repeat(np.arange(n_boot), nb)
+        np.add.at(w[b], (rows, idx.ravel()), 1.0)
+    return w
+
+
+def summarize(point: np.ndarray, reps: np.ndarray, ci: float, n_blocks: np.ndarray | None = None):
+    """Standard error and interval from bootstrap replicates ``(B, n_boot)``.
+
+    Returns ``(se, lo, hi)``. Small-sample corrections for ``n_blocks`` resampled blocks
+    (the bootstrap variance of a mean of K blocks is low by (K-1)/K, and a K-block
+    estimate of the spread calls for Student's t with K-1 degrees of freedom):
+    ``se = sqrt(K/(K-1)) * sd(replicates)`` and the interval is the percentile interval
+    of the replicates, re-centred on the point estimate (offsets from the replicate
+    median) and widened by ``sqrt(K/(K-1)) * t_{K-1} / z``. NaN where fewer than 10
+    replicates are finite or the point estimate is not finite; infinite replicates (a
+    period with no rotation) count in the percentiles but not in the standard error.
+    """
+    from scipy import stats
+
+    reps = np.asarray(reps, float)
+    B = len(reps)
+    finite = np.isfinite(reps)
+    n_ok = finite.sum(axis=1)
+    q = (1 - ci) / 2
+    K = np.full(B, np.inf) if n_blocks is None else np.maximum(np.asarray(n_blocks, float), 2)
+    var_f = np.where(np.isfinite(K), K / (K - 1), 1.0)
+    t_f = np.where(np.isfinite(K), stats.t.ppf(1 - q, np.where(np.isfinite(K), K - 1, 1)), stats.norm.ppf(1 - q))
+    widen = np.sqrt(var_f) * t_f / stats.norm.ppf(1 - q)
+    with np.errstate(invalid="ignore", divide="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        se = np.sqrt(var_f) * np.nanstd(np.where(finite, reps, np.nan), axis=1, ddof=1)
+    med = _percentiles(reps, 0.5)
+    with np.errstate(invalid="ignore"):
+        lo = point + widen * (_percentiles(reps, q) - med)
+        hi = point + widen * (_percentiles(reps, 1 - q) - med)
+    bad = (n_ok < 10) | ~np.isfinite(point)
+    se[bad] = np.nan
+    lo[bad] = np.nan
+    hi[bad] = np.nan
+    return se, lo, hi
+
+
+def _percentiles(reps: np.ndarray, q: float) -> np.ndarray:
+    """Row-wise linear-interpolation quantile ignoring NaN (vectorised ``np.nanquantile``)."""
+    srt = np.sort(reps, axis=1)  # NaN last
+    n = (~np.isnan(reps)).sum(axis=1)
+    pos = q * np.maximum(n - 1, 0)
+    lo = np.floor(pos).astype(int)
+    hi = np.minimum(lo + 1, np.maximum(n - 1, 0))
+    rows = np.arange(len(reps))
+    a, b = srt[rows, lo], srt[rows, hi]
+    with np.errstate(invalid="ignore"):
+        out = np.where(b == a, a, a + (pos - lo) * (b - a))
+    return np.where(n > 0, out, np.nan)
+
+
+def contract(weights: np.ndarray, block_stats: np.ndarray) -> np.ndarray:
+    """Replicate sums: ``weights`` (B, R, K) times ``block_stats`` (B, K, ...) -> (B, R, ...) (BLAS)."""
+    B, K = block_stats.shape[:2]
+    tail = block_stats.shape[2:]
+    return np.matmul(weights, block_stats.reshape(B, K, -1)).reshape((B, weights.shape[1]) + tail)
