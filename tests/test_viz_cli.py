@@ -4,6 +4,7 @@ from __future__ import annotations
 import json
 
 import numpy as np
+import pytest
 from typer.testing import CliRunner
 
 from spermtrack.cli import app
@@ -77,3 +78,24 @@ def test_simulate_refuses_bad_output_names_before_simulating(tmp_path):
     assert res.exit_code == 2 and "--rrd must name a .rrd file" in res.output
     res = runner.invoke(app, ["simulate", "--movie", str(tmp_path / "s.avi")])
     assert res.exit_code == 2 and "--movie must name a .mp4 file" in res.output
+
+
+def test_view_draws_the_estimated_precession_axis_of_a_simulated_cell(tmp_path):
+    import sim
+
+    from spermtrack import Tracks
+
+    res = sim.simulate(sim.XYZWaveform(k=2 * np.pi, B=0.2, alpha=0.5))
+    df, meta = res.track_table(beats=12, samples_per_beat=25, length_um=45.0, beat_hz=20.0)
+    path = tmp_path / "simcell.csv"
+    write_tracks(Tracks(df, meta), path)
+    out = tmp_path / "simcell.rrd"
+    result = runner.invoke(app, ["view", str(path), "-o", str(out), "--no-casa"])
+    assert result.exit_code == 0, result.output
+    rec = read_rrd(out)
+    v = rec["/sphere/sim/precession_axis"].attrs["static"]["Arrows3D:vectors"][0]
+    exact = np.asarray(meta["simulation"]["exact_track_units"]["precession_axis"])
+    angle = np.degrees(np.arccos(abs(v @ exact) / np.linalg.norm(v)))
+    assert angle < 0.5  # the estimator's axis, drawn, agrees with the screw axis
+    psi3 = rec["/plots/psi/sim/psi3_mean"]["Scalars:scalars"].iloc[0][0]
+    assert psi3 == pytest.approx(meta["simulation"]["exact_track_units"]["psi3_deg"], abs=0.1)
