@@ -220,3 +220,12 @@ def test_2d_tracks_are_drawn_in_the_focal_plane(tmp_path):
     head = _stack(read_rrd(tmp_path / "2d.rrd")["/world/cell1/head"]["Points3D:positions"])[:, 0]
     np.testing.assert_allclose(head[:, :2], df[["x", "y"]].to_numpy(), **F32)
     assert (head[:, 2] == 0).all()
+
+
+def test_missing_precession_axis_is_explained(tmp_path):
+    df, _, _ = spinning_top(80)
+    obs = pd.DataFrame([{"track_id": "cell1", "status": "too short: fewer than one rotation", "nx": np.nan,
+                         "ny": np.nan, "nz": np.nan}])
+    report = log_tracks(Tracks(df, {"fps": 100.0}), tmp_path / "n.rrd", obs)
+    assert report.viz_status.iloc[0] == "ok; no precession axis to draw (too short: fewer than one rotation)"
+    assert "/sphere/cell1/precession_axis" not in read_rrd(tmp_path / "n.rrd")

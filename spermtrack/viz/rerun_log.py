@@ -298,6 +298,9 @@ def _log_one(lg: _Logger, tid: str, rows: pd.DataFrame, tracks: Tracks, obs_row,
         lg.columns(f"/sphere/{ep}/tips", idx_o, rr.Points3D.columns(
             positions=a.reshape(-1, 3), colors=np.tile(cols, (len(a), 1))).partition(np.full(len(a), k)))
         nvec = precession_axis(obs_row)
+        if nvec is None and obs_row is not None:
+            reason = obs_row.get("status", "") if hasattr(obs_row, "get") else ""
+            notes.append(f"no precession axis to draw ({reason or 'nx, ny, nz not finite'})")
         if nvec is not None:
             # SPEC s4: n oriented so that psi3 < 90 deg (only for display; the table is not changed)
             if np.nanmean(a[:, -1] @ nvec) < 0:
