@@ -126,11 +126,15 @@ def casa_rolls(outdir: Path, workers: int) -> list[dict]:
     if not script.exists():
         return [{"figure": "casa_deviation_rolls", "family": "xyz-k2pi", "path": "",
                  "status": "examples/casa_deviation_maps.py not present"}]
-    spec = importlib.util.spec_from_file_location("casa_deviation_maps", script)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
+    import subprocess
+
     prefix = outdir / "casa_deviation_rolls"
-    mod.main(["--out", str(prefix), "--workers", str(workers)])
+    # its own process: the script's worker pool imports its functions by module name
+    res = subprocess.run([sys.executable, str(script), "--out", str(prefix), "--workers", str(workers)],
+                         capture_output=True, text=True)
+    if res.returncode != 0:
+        tail = (res.stderr or res.stdout).strip().splitlines()[-1:] or ["no output"]
+        raise RuntimeError(f"examples/casa_deviation_maps.py exited {res.returncode}: {tail[0]}")
     return [{"figure": f"casa_deviation_rolls_{w}", "family": "xyz-k2pi", "path": str(prefix) + f"_{w}.png",
              "status": "ok"} for w in ("mean", "worst")]
 
