@@ -8,7 +8,7 @@ import pytest
 import sim
 from spermtrack import Tracks
 from spermtrack.viz import log_simulation, movie_from_simulation, read_rrd
-from spermtrack.viz.rerun_log import simulation_centreline
+from spermtrack.viz.simulation import simulation_centreline
 
 SAMPLES_PER_BEAT = 40
 

@@ -17,6 +17,8 @@ read_rrd(path) / rrd_summary(path)
     Read a recording back into numpy arrays / a table of entities (tests, checks).
 write_swimmer_movie(path, ...) / movie_from_simulation(simulation, path, ...)
     MP4 with the swimmer in the lab frame and in the body frame side by side.
+simulation_centreline(simulation, tracks) / exact_observables(tracks)
+    A simulation's centreline and exact observables in its track table's frame and units.
 figures.*
     Matplotlib figures for the atlas (psi against alpha, speed, dT_rot, CASA and mode maps).
 """
@@ -27,11 +29,11 @@ import importlib
 _LAZY = {
     "log_tracks": "rerun_log",
     "log_simulation": "rerun_log",
-    "read_rrd": "rerun_log",
-    "rrd_summary": "rerun_log",
+    "read_rrd": "rrd",
+    "rrd_summary": "rrd",
     "default_blueprint": "rerun_log",
-    "simulation_centreline": "rerun_log",
-    "exact_observables": "rerun_log",
+    "simulation_centreline": "simulation",
+    "exact_observables": "simulation",
     "write_swimmer_movie": "movie",
     "movie_from_simulation": "movie",
     "render_frame": "movie",

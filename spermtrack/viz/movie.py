@@ -264,7 +264,7 @@ def movie_from_simulation(simulation, path: str | Path, tracks=None, *, beats: f
     """
     from ..orientation import track_rotations
     from ..tracks import Tracks
-    from .rerun_log import simulation_centreline, simulation_head_semi_axes, simulation_scale
+    from .simulation import simulation_centreline, simulation_head_semi_axes, simulation_scale
 
     if tracks is None:
         df, meta = simulation.track_table(beats=beats, samples_per_beat=frames_per_beat)

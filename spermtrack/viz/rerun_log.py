@@ -41,6 +41,7 @@ import pandas as pd
 
 from ..orientation import E3_COLUMNS, track_rotations
 from ..tracks import Tracks
+from .simulation import exact_observables, simulation_centreline, simulation_head_semi_axes, simulation_scale
 
 #: xi1, xi2, xi3 drawn red, green, blue (the usual x y z convention).
 AXIS_COLOURS = np.array([[228, 26, 28], [77, 175, 74], [55, 126, 184]], dtype=np.uint8)
@@ -507,73 +508,6 @@ def log_tracks(tracks: Tracks, path: str | Path, observables: pd.DataFrame | Non
     return pd.DataFrame(report, columns=REPORT_COLUMNS)
 
 
-def simulation_scale(tracks: Tracks) -> float:
-    """Track length unit per flagellum length: ``flagellum_length_um`` for um tables, else 1."""
-    if tracks.length_unit == "um":
-        length = tracks.meta.get("flagellum_length_um")
-        if not length:
-            raise ValueError("a simulated track table in um needs flagellum_length_um in its metadata")
-        return float(length)
-    return 1.0
-
-
-def simulation_phase(tracks: Tracks, rows: pd.DataFrame) -> np.ndarray:
-    """Beat phase [rad] of each row: 2 pi t (t in beats) or 2 pi f t (t in s, f the beat frequency)."""
-    t = rows["t"].to_numpy(float)
-    if tracks.time_unit == "beat":
-        return 2 * np.pi * t
-    f = tracks.meta.get("beat_frequency_hz")
-    if not f:
-        raise ValueError("a simulated track table in seconds needs beat_frequency_hz in its metadata")
-    return 2 * np.pi * float(f) * t
-
-
-def simulation_centreline(simulation, tracks: Tracks, track_id: str | None = None, n_points: int = 50) -> np.ndarray:
-    """Lab-frame flagellum centreline ``(n_rows, n_points, 3)`` matching a simulated track table.
-
-    The simulator's centreline (L, starting from the identity) is put into the table's frame
-    and units with the sidecar's ``simulation.initial_orientation_quat`` (R0),
-    ``simulation.initial_position`` (x0) and ``flagellum_length_um``: x = x0 + scale R0 x_sim.
-    Position noise added to the table is not added to the centreline.
-    """
-    from scipy.spatial.transform import Rotation
-
-    tid = tracks.track_ids[0] if track_id is None else str(track_id)
-    rows = tracks.track(tid)
-    meta = tracks.meta.get("simulation", {}) or {}
-    R0 = Rotation.from_quat(meta.get("initial_orientation_quat", [1.0, 0, 0, 0]), scalar_first=True)
-    x0 = np.asarray(meta.get("initial_position", [0.0, 0, 0]), float)
-    cl = np.asarray(simulation.centreline(simulation_phase(tracks, rows), n_points=n_points), float)
-    return x0 + simulation_scale(tracks) * R0.apply(cl.reshape(-1, 3)).reshape(cl.shape)
-
-
-def simulation_head_semi_axes(simulation, scale: float = 1.0) -> tuple[float, float, float] | None:
-    """Head semi-axes (a1, a2, a3) of a simulation times ``scale``, or None when unknown."""
-    head = getattr(simulation, "head", None)
-    if head is None or not all(hasattr(head, a) for a in ("a1", "a2", "a3")):
-        return None
-    return tuple(scale * float(getattr(head, a)) for a in ("a1", "a2", "a3"))
-
-
-def exact_observables(tracks: Tracks) -> pd.DataFrame | None:
-    """The exact observables of a simulated single-track table, shaped like the estimator's table.
-
-    Read from the sidecar (``simulation.exact_track_units``, else ``simulation.exact``): scalar
-    values and the precession axis as ``nx, ny, nz`` in the table's lab frame. None when the
-    table is not a single simulated track.
-    """
-    sim_meta = tracks.meta.get("simulation") or {}
-    exact = sim_meta.get("exact_track_units") or sim_meta.get("exact")
-    if not exact or len(tracks) != 1:
-        return None
-    row = {"track_id": tracks.track_ids[0], "status": "exact (simulation)"}
-    row.update({k: v for k, v in exact.items() if np.isscalar(v) and not isinstance(v, str)})
-    axis = exact.get("precession_axis")
-    if axis is not None and np.size(axis) == 3:
-        row.update(nx=float(axis[0]), ny=float(axis[1]), nz=float(axis[2]))
-    return pd.DataFrame([row])
-
-
 def log_simulation(simulation, path: str | Path, tracks: Tracks | None = None, *, beats: float = 3.0,
                    samples_per_beat: int = 50, observables: pd.DataFrame | None = None,
                    casa: pd.DataFrame | None = None, n_points: int = 50, **kwargs) -> pd.DataFrame:
@@ -611,93 +545,3 @@ def log_simulation(simulation, path: str | Path, tracks: Tracks | None = None, *
     half = simulation_head_semi_axes(simulation, simulation_scale(tracks))
     kwargs.setdefault("arrow_length", 0.1 * simulation_scale(tracks))
     return log_tracks(tracks, path, observables, casa, centreline={tid: cl}, head_semi_axes=half, **kwargs)
-
-
-# --------------------------------------------------------------------------------------------
-# reading recordings back (tests, quick checks)
-# --------------------------------------------------------------------------------------------
-
-def _flat_values(arr) -> np.ndarray | None:
-    """Arrow values (primitive or fixed-size lists of them) -> numpy ``(m,)`` or ``(m, k)``."""
-    import pyarrow as pa
-
-    if pa.types.is_fixed_size_list(arr.type):
-        inner = _flat_values(arr.flatten())
-        return None if inner is None else inner.reshape(-1, arr.type.list_size)
-    if pa.types.is_integer(arr.type) or pa.types.is_floating(arr.type) or pa.types.is_boolean(arr.type):
-        return arr.to_numpy(zero_copy_only=False)
-    return None
-
-
-def _column_rows(col) -> list:
-    """One Arrow column of a chunk -> one entry per row: numpy array, list of arrays, or Python value."""
-    import pyarrow as pa
-
-    if pa.types.is_list(col.type) or pa.types.is_large_list(col.type):
-        offs = np.asarray(col.offsets)
-        inner = col.flatten()
-        if pa.types.is_list(inner.type) or pa.types.is_large_list(inner.type):
-            inner_rows = _column_rows(inner)
-        else:
-            inner_rows = _flat_values(inner)
-        if inner_rows is not None:
-            offs = offs - offs[0]
-            return [inner_rows[a:b] for a, b in zip(offs[:-1], offs[1:])]
-    return col.to_pylist()
-
-
-def read_rrd(path: str | Path, entity: str | None = None) -> dict[str, pd.DataFrame]:
-    """Read a recording back: entity path -> DataFrame of its time-indexed rows.
-
-    Each DataFrame has one row per logged row, sorted by time: timeline columns (``time`` or
-    ``beats`` in seconds/beats, ``sample`` as integers) and component columns (e.g.
-    ``"Points3D:positions"``) holding one numpy array per row (float32, as rerun stores them).
-    Static data of the entity is in ``df.attrs["static"]`` (component -> value); purely static
-    entities have an empty frame. ``entity`` restricts the read to one path.
-    """
-    import pyarrow as pa
-    import rerun.chunk as rrc
-
-    temporal: dict[str, list[pd.DataFrame]] = {}
-    static: dict[str, dict] = {}
-    for ch in rrc.RrdReader(str(path)).stream():
-        ep = ch.entity_path
-        if entity is not None and ep != entity:
-            continue
-        rb = ch.to_record_batch()
-        data = {}
-        for name, col in zip(rb.schema.names, rb.columns):
-            if name.startswith("rerun.controls"):
-                continue
-            if pa.types.is_duration(col.type):
-                data[name] = col.cast(pa.int64()).to_numpy(zero_copy_only=False) / 1e9
-            elif ":" not in name:
-                data[name] = col.to_numpy(zero_copy_only=False)
-            else:
-                data[name] = _column_rows(col)
-        if ch.is_static:
-            static.setdefault(ep, {}).update({k: v[-1] for k, v in data.items()})
-        else:
-            temporal.setdefault(ep, []).append(pd.DataFrame(data))
-    out = {}
-    for ep in list(temporal) + [e for e in static if e not in temporal]:
-        parts = temporal.get(ep)
-        df = pd.concat(parts, ignore_index=True) if parts else pd.DataFrame()
-        key = "sample" if "sample" in df.columns else next((c for c in df.columns if ":" not in c), None)
-        if key is not None:
-            df = df.sort_values(key, kind="stable").reset_index(drop=True)
-        df.attrs["static"] = static.get(ep, {})
-        out[ep] = df
-    return out
-
-
-def rrd_summary(path: str | Path) -> pd.DataFrame:
-    """Entities in a recording: ``entity, static, rows, timelines, components`` (one row per chunk)."""
-    import rerun.chunk as rrc
-
-    rows = []
-    for ch in rrc.RrdReader(str(path)).stream():
-        names = [n for n in ch.to_record_batch().schema.names if ":" in n]
-        rows.append({"entity": ch.entity_path, "static": ch.is_static, "rows": ch.num_rows,
-                     "timelines": ",".join(ch.timeline_names), "components": ",".join(names)})
-    return pd.DataFrame(rows, columns=["entity", "static", "rows", "timelines", "components"])
