@@ -56,7 +56,7 @@ def view(
 
         obs_table = _optional_table("observables", lambda: import_module("spermtrack.observables").estimate(data))
     if obs_table is None and data.meta.get("simulation"):
-        from ..viz.rerun_log import exact_observables
+        from ..viz.simulation import exact_observables
 
         obs_table = exact_observables(data)
     if casa:
