@@ -229,3 +229,19 @@ def test_missing_precession_axis_is_explained(tmp_path):
     report = log_tracks(Tracks(df, {"fps": 100.0}), tmp_path / "n.rrd", obs)
     assert report.viz_status.iloc[0] == "ok; no precession axis to draw (too short: fewer than one rotation)"
     assert "/sphere/cell1/precession_axis" not in read_rrd(tmp_path / "n.rrd")
+
+
+def test_rerun_itself_verifies_the_recording(recording):
+    """`rerun rrd verify`: the viewer's own loader reads every archetype of the file."""
+    import shutil
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    exe = shutil.which("rerun", path=str(Path(sys.executable).parent)) or shutil.which("rerun")
+    if exe is None:
+        pytest.skip("the rerun command-line tool is not installed")
+    _, _, path, _, _ = recording
+    res = subprocess.run([exe, "rrd", "verify", str(path)], capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0, res.stderr[-2000:]
+    assert "verified without error" in res.stdout + res.stderr
