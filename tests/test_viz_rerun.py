@@ -245,3 +245,17 @@ def test_rerun_itself_verifies_the_recording(recording):
     res = subprocess.run([exe, "rrd", "verify", str(path)], capture_output=True, text=True, timeout=120)
     assert res.returncode == 0, res.stderr[-2000:]
     assert "verified without error" in res.stdout + res.stderr
+
+
+def test_path_modes_label_the_paths(tmp_path):
+    tracks, _ = two_tracks(60)
+    modes = pd.DataFrame([{"track_id": "cell1", "mode": "HR", "mode_confidence": 0.87, "mode_status": "ok",
+                           "path_roll_deg_per_beat": 12.0}])
+    log_tracks(tracks, tmp_path / "m.rrd", modes=modes)
+    rec = read_rrd(tmp_path / "m.rrd")
+    label = rec["/world/cell1/label"].attrs["static"]
+    assert label["Points3D:labels"] == ["cell1: HR (87%)"]
+    np.testing.assert_allclose(label["Points3D:positions"][0], Tracks.positions(tracks.track("cell1"))[0], **F32)
+    text = rec["/summary/cell1"].attrs["static"]["TextDocument:text"][0]
+    assert "## path mode" in text and "| mode | HR |" in text and "path_roll" not in text
+    assert "/world/cell\\ 2\\/b/label" not in rec  # no mode row: no label

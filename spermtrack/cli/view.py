@@ -28,13 +28,14 @@ def view(
     observables: bool = typer.Option(True, "--observables/--no-observables",
                                      help="Estimate the precession axis and psi and draw them."),
     casa: bool = typer.Option(True, "--casa/--no-casa", help="Compute 3D/2D CASA and draw the values."),
+    modes: bool = typer.Option(True, "--modes/--no-modes", help="Classify the path mode and label each path."),
     arrow_length: float = typer.Option(None, "--arrow-length",
                                        help="Body-frame arrow length in the track's length unit (default 5 um / 0.1 L)."),
     out_format: OutputFormat = typer.Option(OutputFormat.table, "--format", help="Report: table, csv or json."),
     report: Path = typer.Option(None, "--report", help="Write the per-track report to .csv/.parquet/.json."),
 ) -> None:
-    """Rerun recording: head paths (colour = time), body-frame arrows, orientation orbits on a
-    sphere with the precession axis, psi / speed / CASA time series, default layout.
+    """Rerun recording: head paths (colour = time, labelled with the path mode), body-frame arrows,
+    orientation orbits on a sphere with the precession axis, psi / speed / CASA time series, default layout.
 
     Prints one row per track (viz_status). Exit 0 all drawn, 1 some tracks had problems, 2 bad
     arguments or unreadable file.
@@ -64,10 +65,16 @@ def view(
 
         casa_table = _optional_table("CASA", lambda: import_module("spermtrack.casa").casa(data))
 
+    mode_table = None
+    if modes:
+        from importlib import import_module
+
+        mode_table = _optional_table("path modes", lambda: import_module("spermtrack.classify").classify(data))
+
     from ..viz import log_tracks
 
     try:
-        result = log_tracks(data, output, obs_table, casa_table, arrow_length=arrow_length,
+        result = log_tracks(data, output, obs_table, casa_table, modes=mode_table, arrow_length=arrow_length,
                             recording_name=file.name)
     except OSError as exc:
         raise fail(f"{output}: cannot write the recording ({exc})")

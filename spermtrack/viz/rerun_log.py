@@ -25,7 +25,8 @@ Entity layout (``TID`` is the escaped track id)
 ``/plots/speed/TID/speed``     Scalars over time: instantaneous speed [length unit / time unit];
                                ``VCL_3d, VAP_3d, VSL_3d, VCL_2d, ...`` CASA values as levels
 ``/plots/casa/TID/LIN_3d ..``  CASA ratios LIN, STR, WOB (3D and 2D) as levels
-``/summary/TID``               TextDocument: the observables and CASA rows of the track
+``/world/TID/label``           static Points3D at the path start labelled with the path mode (``modes``)
+``/summary/TID``               TextDocument: the mode, observables and CASA rows of the track
 
 Timelines: ``time`` (seconds; for dimensionless tracks ``beats``, the time in beat cycles,
 shown by the viewer as a duration) and ``sample`` (row number within the track).
@@ -246,7 +247,7 @@ class _Logger:
         self.columns(entity, index, rr.Scalars.columns(scalars=np.asarray(values, float)))
 
 
-def _log_one(lg: _Logger, tid: str, rows: pd.DataFrame, tracks: Tracks, obs_row, casa_row,
+def _log_one(lg: _Logger, tid: str, rows: pd.DataFrame, tracks: Tracks, obs_row, casa_row, mode_row,
              arrow_length: float, max_path_segments: int, centreline: np.ndarray | None,
              head_semi_axes: Sequence[float] | None) -> dict:
     rr = lg.rr
@@ -342,7 +343,14 @@ def _log_one(lg: _Logger, tid: str, rows: pd.DataFrame, tracks: Tracks, obs_row,
     if centreline is not None:
         notes += _log_simulation_parts(lg, ep, rows, good, t, sample, pos, centreline, head_semi_axes, arrow_length)
 
-    summary = _markdown(tid, {"observables": obs_row, "CASA": casa_row}, tracks.meta.get("units", {}))
+    if mode_row is not None and isinstance(mode_row.get("mode"), str):
+        conf = _finite(mode_row, "mode_confidence")
+        text = f"{tid}: {mode_row['mode']}" + (f" ({conf:.0%})" if conf is not None else "")
+        lg.static(f"/world/{ep}/label", rr.Points3D([pos[0]], labels=text, colors=[255, 255, 255],
+                                                   radii=rr.Radius.ui_points(3.0), show_labels=True))
+    mode_cols = None if mode_row is None else mode_row[[c for c in mode_row.index if not str(c).startswith("path_")]]
+    summary = _markdown(tid, {"path mode": mode_cols, "observables": obs_row, "CASA": casa_row},
+                        tracks.meta.get("units", {}))
     lg.static(f"/summary/{ep}", rr.TextDocument(summary, media_type=rr.MediaType.MARKDOWN))
     return {"viz_status": "ok" + ("; " + "; ".join(notes) if notes else ""), "n_drawn": n, "n_oriented": n_oriented}
 
@@ -426,7 +434,8 @@ def _log_simulation_parts(lg: _Logger, ep: str, rows: pd.DataFrame, good: np.nda
 
 
 def log_tracks(tracks: Tracks, path: str | Path, observables: pd.DataFrame | None = None,
-               casa: pd.DataFrame | None = None, *, track_ids: Sequence[str] | None = None,
+               casa: pd.DataFrame | None = None, *, modes: pd.DataFrame | None = None,
+               track_ids: Sequence[str] | None = None,
                centreline: Mapping[str, np.ndarray] | None = None,
                head_semi_axes: Sequence[float] | None = None, arrow_length: float | None = None,
                max_path_segments: int = 512, blueprint: bool = True,
@@ -447,6 +456,9 @@ def log_tracks(tracks: Tracks, path: str | Path, observables: pd.DataFrame | Non
     casa : DataFrame, optional
         :func:`spermtrack.casa.casa` output: ``VCL/VAP/VSL_3d|2d`` go into the speed plot,
         ``LIN/STR/WOB_3d|2d`` into the CASA plot, as constant levels over the track.
+    modes : DataFrame, optional
+        :func:`spermtrack.classify.classify` output: ``mode`` (and ``mode_confidence``) label
+        the start of each path; the mode columns go into the summary.
     track_ids : sequence of str, optional
         Only these tracks (default all). Unknown ids raise ``ValueError``.
     centreline : mapping track_id -> array (n_rows, P, 3), optional
@@ -497,7 +509,8 @@ def log_tracks(tracks: Tracks, path: str | Path, observables: pd.DataFrame | Non
             rows = by_id[tid]
             before = len(lg.entities)
             try:
-                res = _log_one(lg, tid, rows, tracks, _row(observables, tid), _row(casa, tid), arrow_length,
+                res = _log_one(lg, tid, rows, tracks, _row(observables, tid), _row(casa, tid), _row(modes, tid),
+                               arrow_length,
                                max_path_segments, centreline.get(tid), head_semi_axes)
             except Exception as exc:  # a failing track never stops the others; the reason is reported
                 res = {"viz_status": f"failed: {type(exc).__name__}: {exc}", "n_drawn": 0, "n_oriented": 0}
