@@ -203,6 +203,11 @@ def test_flagellum_and_head_in_lab_and_body_frames(tmp_path):
     q = _stack(surf["Ellipsoids3D:quaternions"])[:, 0]  # xyzw
     assert np.allclose(np.abs(np.einsum("ij,ij->i", q, rot.as_quat())), 1.0, atol=1e-6)
     np.testing.assert_allclose(rec["/body/cell1/head"].attrs["static"]["Ellipsoids3D:half_sizes"][0], HEAD)
+    # comoving frame: lab axes, origin at the head
+    np.testing.assert_allclose(rec["/comoving/cell1/flagellum"]["LineStrips3D:strips"].iloc[7][0], lab[7] - pos[7],
+                               atol=1e-4)
+    np.testing.assert_allclose(_stack(rec["/comoving/cell1/frame"]["Arrows3D:vectors"])[7, 2], rot[7].as_matrix()[:, 2]
+                               * 5.0, atol=1e-5)  # default arrow: 5 um
 
 
 def test_dimensionless_tracks_use_a_beats_timeline(tmp_path):

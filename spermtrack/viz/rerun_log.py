@@ -15,6 +15,8 @@ Entity layout (``TID`` is the escaped track id)
 ``/world/TID/flagellum``       LineStrips3D over time (simulations): centreline, lab frame
 ``/body/TID/head``, ``/body/TID/axes``  static (simulations): head and directors, body frame
 ``/body/TID/flagellum``        LineStrips3D over time (simulations): centreline, body frame
+``/comoving/TID/flagellum, head_surface, frame``  over time (simulations): the same seen from a
+                               frame that moves with the head but keeps the lab axes
 ``/sphere/grid``               static wire unit sphere
 ``/sphere/TID/orbit_xi1..3``   static LineStrips3D: the orbits of xi1..xi3 on the unit sphere
 ``/sphere/TID/tips``           Points3D over time: current tips of xi1..xi3
@@ -95,7 +97,7 @@ def default_blueprint(timeline: str = "time", body_frame: bool = False, summary:
     timeline : str
         Timeline the plots and views follow.
     body_frame : bool
-        Add the body-frame view (simulations).
+        Add the comoving- and body-frame views (simulations).
     summary : bool
         Add a tab with the per-track text summaries.
     """
@@ -103,7 +105,9 @@ def default_blueprint(timeline: str = "time", body_frame: bool = False, summary:
 
     spatial = [rrb.Spatial3DView(origin="/world", name="lab frame")]
     if body_frame:
-        spatial.append(rrb.Spatial3DView(origin="/body", name="body frame"))
+        spatial.append(rrb.Horizontal(
+            rrb.Spatial3DView(origin="/comoving", name="comoving frame (moves with the head, lab axes)"),
+            rrb.Spatial3DView(origin="/body", name="body frame (xi1, xi2, xi3)")))
     right = [
         rrb.Spatial3DView(origin="/sphere", name="orientation sphere (xi1 red, xi2 green, xi3 blue, n yellow)"),
         rrb.TimeSeriesView(origin="/plots/psi", name="tilt angle to the precession axis psi (deg)"),
@@ -415,8 +419,16 @@ def _log_simulation_parts(lg: _Logger, ep: str, rows: pd.DataFrame, good: np.nda
     rot = track_rotations(rows[good]) if rows.index.size else None
     if rot is None:
         return ["no orientation: body-frame view and head surface not drawn"]
+    # comoving frame: translates with the head, keeps the lab axes (the paper's Figs. 1 and 6)
+    rel = cl - pos[:, None, :]
+    lg.columns(f"/comoving/{ep}/flagellum", idx, rr.LineStrips3D.columns(
+        strips=list(rel), colors=np.tile(FLAGELLUM_COLOUR, (n, 1))).partition(np.ones(n, int)))
+    m = rot.as_matrix()
+    lg.columns(f"/comoving/{ep}/frame", idx, rr.Arrows3D.columns(
+        origins=np.zeros((3 * n, 3)), vectors=(np.swapaxes(m, 1, 2) * arrow_length).reshape(-1, 3),
+        colors=np.tile(AXIS_COLOURS, (n, 1))).partition(np.full(n, 3)))
     # body frame: xi = R^T (x - x0)
-    body = np.einsum("nji,npj->npi", rot.as_matrix(), cl - pos[:, None, :])
+    body = np.einsum("nji,npj->npi", m, rel)
     lg.columns(f"/body/{ep}/flagellum", idx, rr.LineStrips3D.columns(
         strips=list(body), colors=np.tile(FLAGELLUM_COLOUR, (n, 1))).partition(np.ones(n, int)))
     lg.static(f"/body/{ep}/axes", rr.Arrows3D(origins=np.zeros((3, 3)), vectors=np.eye(3) * arrow_length,
@@ -425,9 +437,10 @@ def _log_simulation_parts(lg: _Logger, ep: str, rows: pd.DataFrame, good: np.nda
         half = np.asarray(head_semi_axes, float)
         lg.static(f"/body/{ep}/head", rr.Ellipsoids3D(half_sizes=[half], colors=HEAD_COLOUR,
                                                       fill_mode=rr.components.FillMode.Solid))
-        lg.columns(f"/world/{ep}/head_surface", idx, rr.Ellipsoids3D.columns(
-            centers=pos, half_sizes=np.tile(half, (n, 1)), quaternions=rot.as_quat(),  # xyzw, as rerun wants
-            colors=np.tile(HEAD_COLOUR, (n, 1))))
+        for frame, centres in (("world", pos), ("comoving", np.zeros_like(pos))):
+            lg.columns(f"/{frame}/{ep}/head_surface", idx, rr.Ellipsoids3D.columns(
+                centers=centres, half_sizes=np.tile(half, (n, 1)), quaternions=rot.as_quat(),  # xyzw for rerun
+                colors=np.tile(HEAD_COLOUR, (n, 1))))
     else:
         notes.append("head semi-axes unknown: head surface not drawn")
     return notes
