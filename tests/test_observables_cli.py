@@ -29,7 +29,8 @@ def test_analyze_json_one_row_per_track(tmp_path):
     assert res.exit_code == 0, res.output
     rows = json.loads(res.stdout)
     assert [r["track_id"] for r in rows] == ["c0", "c1", "c2"]
-    assert list(rows[0]) == COLUMNS
+    assert list(rows[0])[:len(COLUMNS)] == COLUMNS  # observables first, then the CASA/mode columns
+    assert "casa_status" in rows[0]
     ex = sc.exact()
     assert all(abs(r["psi1_deg"] - ex["psi1_deg"]) < 0.5 for r in rows)
 
