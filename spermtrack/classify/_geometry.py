@@ -1,0 +1,161 @@
+"""Beat-scale geometry of one track: beat time, screw fit, co-rotating frame, running mean.
+
+Local helpers of the path-mode features. The central axis here is the axis of the best
+rigid motion that maps the path onto itself shifted by one beat (the screw of SPEC s3.4:
+``x(t + 1 beat) = G x(t)`` holds exactly for simulated tracks and approximately for lab
+tracks). Unlike a straight line fitted to the average path, it also exists for circular
+(CR) and tightly wound helical (HR) paths.
+
+Units: positions in the track's length unit, time in beats (``tau``), angles in radians
+unless a name ends in ``_deg``.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.interpolate import CubicSpline
+from scipy.ndimage import gaussian_filter1d
+from scipy.spatial.transform import Rotation
+
+#: Highest harmonic of the beat kept by the anti-noise low-pass (lab frequency, in beats^-1).
+LOWPASS_HARMONIC = 6.0
+#: Rotations slower than this (rad per beat) are treated as pure translation when choosing
+#: the axis direction (the axis of a nearly-identity rotation is noise).
+MIN_AXIS_ROTATION = np.deg2rad(0.5)
+
+
+@dataclass(frozen=True)
+class Screw:
+    """Rigid motion per beat as a screw: rotation ``angle`` about ``axis`` through ``point``
+    and advance ``advance`` along ``axis`` (``advance >= 0``: axis along the swimming direction).
+
+    ``angle`` (rad per beat) is signed about ``axis`` and lies in (-pi, pi].
+    """
+
+    axis: np.ndarray
+    point: np.ndarray
+    angle: float
+    advance: float
+    residual: float  # RMS misfit of the superposition (length)
+
+    def basis(self) -> np.ndarray:
+        """Orthonormal ``(3, 3)`` matrix with rows ``(e_u, e_v, axis)`` (right-handed)."""
+        n = self.axis
+        helper = np.eye(3)[np.argmin(np.abs(n))]
+        e_u = np.cross(n, helper)
+        e_u /= np.linalg.norm(e_u)
+        return np.vstack([e_u, np.cross(n, e_u), n])
+
+
+def lowpass_resample(tau: np.ndarray, p: np.ndarray, samples_per_beat: int) -> tuple[np.ndarray, np.ndarray]:
+    """Low-pass the path at ``LOWPASS_HARMONIC`` beat harmonics and resample it uniformly.
+
+    Parameters
+    ----------
+    tau : (n,) array, beats, strictly increasing.
+    p : (n, 3) array, positions.
+    samples_per_beat : int
+        Output sampling (per beat).
+
+    Returns
+    -------
+    tau_u, p_u : uniformly sampled beat times and positions (a natural cubic spline through
+    the filtered samples). Gaussian filtering (sigma chosen so the -3 dB point is at
+    ``LOWPASS_HARMONIC`` beat harmonics) makes the noise content nearly independent of the
+    input frame rate; it is a no-op at coarse sampling.
+    """
+    dt = np.median(np.diff(tau))
+    sigma = 0.1325 / (LOWPASS_HARMONIC * dt)  # Gaussian -3 dB at f: sigma_t = 0.1325 / f
+    p_f = gaussian_filter1d(p, sigma, axis=0, mode="nearest") if sigma > 0.3 else p
+    spline = CubicSpline(tau, p_f, axis=0, bc_type="natural")
+    n = int(np.floor((tau[-1] - tau[0]) * samples_per_beat)) + 1
+    tau_u = tau[0] + np.arange(n) / samples_per_beat
+    return tau_u, spline(tau_u)
+
+
+def running_mean(p: np.ndarray, samples_per_beat: int) -> tuple[np.ndarray, slice]:
+    """Centred running mean over exactly one beat (trapezoid rule on uniform samples).
+
+    Returns the averaged positions for the samples that have a full beat around them and the
+    slice of input samples they belong to. A one-beat window removes every beat harmonic.
+    """
+    s = samples_per_beat
+    w = np.full(s + 1, 1.0 / s)
+    w[0] = w[-1] = 0.5 / s
+    avg = np.stack([np.convolve(p[:, k], w, mode="valid") for k in range(p.shape[1])], axis=1)
+    half = s // 2
+    return avg, slice(half, half + len(avg))
+
+
+def fit_rigid(x: np.ndarray, y: np.ndarray) -> tuple[Rotation, np.ndarray, float]:
+    """Best rigid motion ``y ~ R x + d`` (least squares, Kabsch via ``Rotation.align_vectors``)."""
+    xc, yc = x.mean(axis=0), y.mean(axis=0)
+    rot, _ = Rotation.align_vectors(y - yc, x - xc)
+    d = yc - rot.apply(xc)
+    resid = float(np.sqrt(np.mean(np.sum((rot.apply(x) + d - y) ** 2, axis=1))))
+    return rot, d, resid
+
+
+def screw_from_motion(rot: Rotation, d: np.ndarray, lag: float, centroid: np.ndarray,
+                      residual: float = np.nan) -> Screw:
+    """Screw per beat of the rigid motion ``(rot, d)`` observed over ``lag`` beats.
+
+    Nearly pure translations (rotation below ``MIN_AXIS_ROTATION`` per beat) take the
+    translation direction as axis (through ``centroid``) and keep the roll about it.
+    """
+    rv = rot.as_rotvec()
+    theta = np.linalg.norm(rv)
+    if theta / lag >= MIN_AXIS_ROTATION or np.linalg.norm(d) < 1e-12:
+        n = rv / theta if theta > 0 else np.array([0.0, 0.0, 1.0])
+    else:
+        n = d / np.linalg.norm(d)
+    advance = float(d @ n)
+    if advance < 0:
+        n, advance = -n, -advance
+    angle = float(rv @ n)
+    # point on the axis: (I - R) c = d - (d.n) n, solved in the plane normal to n
+    if theta / lag >= MIN_AXIS_ROTATION:
+        a = np.eye(3) - rot.as_matrix()
+        c, *_ = np.linalg.lstsq(a, d - advance * n, rcond=1e-10)
+        c = c - (c - centroid) @ n * n  # move along the axis next to the path
+    else:
+        c = centroid.copy()
+    return Screw(axis=n, point=c, angle=angle / lag, advance=advance / lag, residual=residual)
+
+
+def fit_screw(p: np.ndarray, samples_per_beat: int, max_lag_beats: int = 8) -> Screw:
+    """Screw per beat of a uniformly sampled path (``samples_per_beat`` samples per beat).
+
+    First the rigid motion over one beat; then, when its rotation is small, over ``K`` beats
+    (up to a quarter turn, at most ``max_lag_beats`` and half the track) for a better resolved
+    roll. Angles above 180 degrees per beat alias (positions alone cannot tell them apart).
+    """
+    s = samples_per_beat
+    n_beats = (len(p) - 1) // s
+    centre = p.mean(axis=0)
+    p = p - centre  # rotations about the path's centroid: well conditioned, translation invariant
+    rot, d, res = fit_rigid(p[:-s], p[s:])
+    screw = screw_from_motion(rot, d, 1.0, np.zeros(3), res)
+    k = int(min(max_lag_beats, n_beats // 2, np.floor(np.pi / 2 / max(abs(screw.angle), 1e-6))))
+    if k > 1:
+        rot, d, res = fit_rigid(p[:-k * s], p[k * s:])
+        screw = screw_from_motion(rot, d, float(k), np.zeros(3), res)
+    return Screw(screw.axis, screw.point + centre, screw.angle, screw.advance, screw.residual)
+
+
+def corotating(p: np.ndarray, tau: np.ndarray, screw: Screw) -> np.ndarray:
+    """Positions in the frame that follows the screw: axis coordinates ``(u, v, w)``.
+
+    ``q(tau) = B . R(-angle * tau) (p - c) - advance * tau * e_w`` with ``B`` the basis of
+    :meth:`Screw.basis`; for an exactly screw-periodic track ``q`` is periodic in ``tau``.
+    """
+    back = Rotation.from_rotvec(np.outer(-screw.angle * (tau - tau[0]), screw.axis))
+    q = back.apply(p - screw.point) @ screw.basis().T
+    q[:, 2] -= screw.advance * (tau - tau[0])
+    return q
+
+
+def projected(p: np.ndarray, screw: Screw) -> np.ndarray:
+    """Lab path projected on the plane normal to the axis, in axis coordinates ``(u, v)``."""
+    return ((p - screw.point) @ screw.basis().T)[:, :2]

@@ -1,0 +1,260 @@
+"""Geometric features of a swimming path, for the path-mode rules and classifier (SPEC s5).
+
+Every feature is computed per track from the head positions (orientation, when present,
+adds one informational column). Time is measured in beats, lengths relative to the
+beat-scale wiggle amplitude, angles about the path's own axis: the features do not change
+under rotation, translation or time shift of a track, nor (within the limits below) with the
+frame rate or the unit of length.
+
+Pipeline for one track (``tau`` = time in beats, from the beat frequency):
+
+1. low-pass at 6 beat harmonics and resample with a cubic spline at ``S = 24`` samples per
+   beat (frame-rate independence);
+2. screw fit: the rigid motion ``G`` with ``p(tau + 1) ~ G p(tau)`` (least-squares
+   superposition, ``Rotation.align_vectors``), written as a roll ``theta`` per beat about the
+   **central axis** ``n`` through ``c`` plus an advance ``h`` per beat along it;
+3. co-rotating frame ``q(tau) = R_n(-theta tau)(p - c) - h tau n`` (periodic for an ideal
+   screw-periodic swimmer); its one-beat running mean is the **average path** ``a`` and
+   ``w = q - a`` the **wiggle**;
+4. the wiggle covariance ``C_w`` (eigenvalues ``l1 >= l2 >= l3``, major axis ``e``); the
+   ribbon plane is spanned by ``e`` and the average path's tangent ``T``, with normal
+   ``m = e x T``.
+
+Features (columns of :func:`path_features`):
+
+============================  ===============================================================
+``roll_deg_per_beat``          ``|theta|``: rotation of the path -- and of its wiggle (ribbon)
+                               plane -- about the central axis per beat, degrees, in [0, 180]
+                               (positions alone alias faster rolls).
+``ribbon_twist_deg_per_beat``  ``|theta| sin(angle(m, n))``: turning of the ribbon-plane normal
+                               per beat (0 when the ribbon lies in the plane of a circle).
+``wiggle_amplitude``           ``A_w = sqrt(2 l1)``: beat-scale wiggle amplitude (length unit).
+``average_path_radius``        median ``|a_perp|``: radius of the average path about the axis.
+``avg_radius_ratio``           ``average_path_radius / A_w``: global revolution (> 1: the
+                               average path winds round the axis farther than the wiggle reaches).
+``advance_ratio``              ``h / A_w``: advance along the axis per beat, in wiggle amplitudes.
+``pitch_angle_deg``            ``atan2(h, R_avg |theta|)``: angle of the average path to the
+                               plane normal to the axis (90 straight, 0 closed circle).
+``wiggle_ellipticity``         ``sqrt(l2 / l1)``: 0 for a flat ribbon, 1 for a circular wiggle.
+``wiggle_nonplanarity``        ``sqrt(l3 / l1)``.
+``path_planarity``             ``sqrt(k3 / k2)`` of the whole resampled path's covariance
+                               (``k1 >= k2 >= k3``): 0 for a path in one plane.
+``centre_pass_fraction``       fraction of beats in which the path projected on the plane normal
+                               to the axis comes within ``0.5 A_w`` of the axis (star-like
+                               strokes through the middle).
+``loop_rate``                  small self-intersecting loops of the projected path per beat:
+                               closed within 1.5 beats, area >= ``0.1 A_w^2``, never nearer than
+                               ``0.5 A_w`` to the axis (loops riding on a revolution).
+``screw_residual_ratio``       RMS misfit of ``p(tau + 1) ~ G p(tau)`` over ``A_w``: how
+                               regular the path is from beat to beat (noise, drift).
+``head_roll_deg_per_beat``     rotation angle of the mean of ``R(tau + 1) R(tau)^-1`` (head
+                               orientation; NaN without full orientation). Informational.
+============================  ===============================================================
+
+Limits: at least :data:`MIN_BEATS` beats and :data:`MIN_SAMPLES_PER_BEAT` samples per beat
+(below that the wiggle is not resolved; such tracks get a ``feature_status`` reason and NaN
+features). Positions need z (3D).
+"""
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+from scipy.signal import welch
+
+from ..orientation import track_rotations
+from ..tracks import Tracks
+from . import _geometry as geo
+from ._loops import centre_pass_fraction, local_loops
+
+#: Resampling of every track before the features are computed.
+SAMPLES_PER_BEAT = 24
+#: Shortest track that gets features (beats).
+MIN_BEATS = 4.0
+#: Coarsest sampling that resolves the wiggle (input samples per beat).
+MIN_SAMPLES_PER_BEAT = 4.0
+#: Loop and centre-pass geometry, in wiggle amplitudes.
+CENTRE_RADIUS = 0.5
+LOOP_MIN_AREA = 0.1
+LOOP_MAX_GAP_BEATS = 1.5
+
+#: Features the rules and the classifier use (all dimensionless).
+MODEL_FEATURES = [
+    "roll_deg_per_beat", "ribbon_twist_deg_per_beat", "avg_radius_ratio", "advance_ratio",
+    "pitch_angle_deg", "wiggle_ellipticity", "wiggle_nonplanarity", "path_planarity",
+    "centre_pass_fraction", "loop_rate", "screw_residual_ratio",
+]
+#: Other feature columns (lengths in the track's unit; axis in lab coordinates).
+INFO_FEATURES = ["wiggle_amplitude", "average_path_radius", "advance_per_beat", "handedness",
+                 "head_roll_deg_per_beat", "axis_x", "axis_y", "axis_z"]
+COUNT_COLUMNS = ["n_samples", "n_beats", "samples_per_beat", "beat_frequency_hz", "beat_frequency_source"]
+FEATURE_COLUMNS = ["track_id", "feature_status", *COUNT_COLUMNS, *MODEL_FEATURES, *INFO_FEATURES]
+
+
+def estimate_beat_frequency(t: np.ndarray, p: np.ndarray) -> float:
+    """Beat frequency (per time unit) of a track from the spectrum of its lateral velocity.
+
+    The peak of the summed Welch power spectra of the velocity components, after removing
+    their slow part, searched above three cycles per track. Approximate for fast-rolling
+    tracks (the peak splits into ``(1 +/- roll) f_beat``); give ``beat_frequency_hz`` in the
+    sidecar whenever it is known.
+    """
+    dt = np.median(np.diff(t))
+    v = np.gradient(p, t, axis=0)
+    v = v - v.mean(axis=0)
+    f, pxx = welch(v, fs=1.0 / dt, axis=0, nperseg=min(len(v), 1024))
+    power = pxx.sum(axis=1)
+    band = f > 3.0 / (t[-1] - t[0])
+    if not band.any():
+        return np.nan
+    fb, pb = f[band], power[band]
+    i = int(np.argmax(pb))
+    if 0 < i < len(pb) - 1:  # parabolic refinement of the peak
+        y0, y1, y2 = np.log(pb[i - 1: i + 2] + 1e-300)
+        denom = y0 - 2 * y1 + y2
+        shift = 0.5 * (y0 - y2) / denom if denom != 0 else 0.0
+        return float(fb[i] + np.clip(shift, -0.5, 0.5) * (fb[1] - fb[0]))
+    return float(fb[i])
+
+
+def _nan_features(reason: str) -> dict:
+    out = {c: np.nan for c in MODEL_FEATURES + INFO_FEATURES}
+    out["feature_status"] = reason
+    return out
+
+
+def track_features(t: np.ndarray, p: np.ndarray, beat_frequency: float | None,
+                   rotations=None) -> dict:
+    """Features of one track (see the module docstring for each formula).
+
+    Parameters
+    ----------
+    t : (n,) array
+        Sample times in the track's time unit, strictly increasing.
+    p : (n, 3) array
+        Head positions in the track's length unit.
+    beat_frequency : float or None
+        Beats per time unit (Hz for seconds, 1 for beat-cycle time); None: estimated.
+    rotations : scipy.spatial.transform.Rotation, optional
+        Head orientation (body -> lab) per sample, for ``head_roll_deg_per_beat``.
+
+    Returns
+    -------
+    dict with the :data:`FEATURE_COLUMNS` except ``track_id``.
+    """
+    t = np.asarray(t, float)
+    p = np.asarray(p, float)
+    n = len(t)
+    source = "meta" if beat_frequency else "estimated"
+    out = {"n_samples": n, "beat_frequency_source": source}
+    if n < 8:
+        return {**out, "n_beats": np.nan, "samples_per_beat": np.nan, "beat_frequency_hz": np.nan,
+                **_nan_features(f"too short: {n} samples")}
+    if not beat_frequency:
+        beat_frequency = estimate_beat_frequency(t, p)
+    out["beat_frequency_hz"] = beat_frequency
+    tau = (t - t[0]) * beat_frequency
+    out["n_beats"] = float(tau[-1])
+    out["samples_per_beat"] = float((n - 1) / tau[-1]) if tau[-1] > 0 else np.nan
+    if not np.isfinite(beat_frequency) or beat_frequency <= 0:
+        return {**out, **_nan_features("no beat frequency: none in the metadata and none found in the track")}
+    if tau[-1] < MIN_BEATS:
+        return {**out, **_nan_features(f"too short: {tau[-1]:.1f} beats < {MIN_BEATS:g}")}
+    if out["samples_per_beat"] < MIN_SAMPLES_PER_BEAT:
+        return {**out, **_nan_features(
+            f"sampled too coarsely: {out['samples_per_beat']:.1f} samples per beat < {MIN_SAMPLES_PER_BEAT:g}")}
+
+    s = SAMPLES_PER_BEAT
+    tau_u, pu = geo.lowpass_resample(tau, p, s)
+    screw = geo.fit_screw(pu, s)
+    q = geo.corotating(pu, tau_u, screw)
+    avg, valid = geo.running_mean(q, s)
+    wig = q[valid] - avg
+    lw, vw = np.linalg.eigh(np.cov(wig.T))  # ascending
+    lw = np.clip(lw, 0, None)
+    amp = float(np.sqrt(2 * lw[2]))
+    if amp <= 0:
+        return {**out, **_nan_features("no wiggle: the path has no beat-scale motion")}
+    theta = abs(screw.angle)
+    r_avg = float(np.median(np.hypot(avg[:, 0], avg[:, 1])))
+    # ribbon plane: spanned by the wiggle's major axis and the average path's tangent
+    # (co-rotating coordinates: tangent = theta e_w x a + h e_w)
+    a_mean = avg.mean(axis=0)
+    tangent = np.array([-theta * a_mean[1], theta * a_mean[0], screw.advance])
+    normal = np.cross(vw[:, 2], tangent)
+    sin_tilt = np.hypot(normal[0], normal[1]) / np.linalg.norm(normal) if np.linalg.norm(normal) > 0 else 0.0
+    kp = np.clip(np.linalg.eigvalsh(np.cov(pu.T)), 0, None)
+    xy = geo.projected(pu, screw)
+    loops = local_loops(xy, max_gap=int(round(LOOP_MAX_GAP_BEATS * s)),
+                        min_area=LOOP_MIN_AREA * amp ** 2, min_radius=CENTRE_RADIUS * amp)
+    head_roll = np.nan
+    if rotations is not None:
+        # orientation at tau and tau + 1 beat, by spherical interpolation of the samples
+        from scipy.spatial.transform import Slerp
+
+        slerp = Slerp(tau, rotations)
+        tt = tau[tau <= tau[-1] - 1.0]
+        if len(tt) > 1:
+            head_roll = float(np.rad2deg((slerp(tt + 1.0) * slerp(tt).inv()).mean().magnitude()))
+    out.update({
+        "feature_status": "ok",
+        "roll_deg_per_beat": float(np.rad2deg(theta)),
+        "ribbon_twist_deg_per_beat": float(np.rad2deg(theta) * sin_tilt),
+        "avg_radius_ratio": r_avg / amp,
+        "advance_ratio": screw.advance / amp,
+        "pitch_angle_deg": float(np.rad2deg(np.arctan2(screw.advance, r_avg * theta))),
+        "wiggle_ellipticity": float(np.sqrt(lw[1] / lw[2])),
+        "wiggle_nonplanarity": float(np.sqrt(lw[0] / lw[2])),
+        "path_planarity": float(np.sqrt(kp[0] / kp[1])) if kp[1] > 0 else np.nan,
+        "centre_pass_fraction": centre_pass_fraction(xy, s, CENTRE_RADIUS * amp),
+        "loop_rate": len(loops) / float(tau_u[-1] - tau_u[0]),
+        "screw_residual_ratio": screw.residual / amp,
+        "wiggle_amplitude": amp,
+        "average_path_radius": r_avg,
+        "advance_per_beat": screw.advance,
+        "handedness": float(np.sign(screw.angle)) if theta > 0 else 0.0,
+        "head_roll_deg_per_beat": head_roll,
+        "axis_x": screw.axis[0], "axis_y": screw.axis[1], "axis_z": screw.axis[2],
+    })
+    return out
+
+
+def path_features(tracks: Tracks, beat_frequency: float | None = None) -> pd.DataFrame:
+    """Path-mode features of every track (one row per track, never dropped).
+
+    Parameters
+    ----------
+    tracks : Tracks
+        3D tracks (positions in the file's length unit).
+    beat_frequency : float, optional
+        Beats per time unit for all tracks; default: ``tracks.beat_frequency`` (sidecar), else
+        estimated per track (``beat_frequency_source`` says which).
+
+    Returns
+    -------
+    DataFrame with :data:`FEATURE_COLUMNS`; ``feature_status`` is ``"ok"`` or the reason the
+    features are NaN. ``attrs["units"]`` gives each column's unit.
+    """
+    fb = beat_frequency if beat_frequency is not None else tracks.beat_frequency
+    rows = []
+    for tid, g in tracks:
+        try:
+            if "z" not in g.columns or g["z"].isna().all():
+                rec = {"n_samples": len(g), **_nan_features("2D track: path modes need z positions")}
+            else:
+                good = g[["t", "x", "y", "z"]].notna().all(axis=1).to_numpy()
+                g = g[good]
+                rec = track_features(g["t"].to_numpy(float), Tracks.positions(g), fb, track_rotations(g))
+                if not good.all():
+                    rec["feature_status"] = (f"{rec['feature_status']} ({(~good).sum()} rows with missing"
+                                             " t/x/y/z left out)")
+        except Exception as exc:  # one failing track never stops the others
+            rec = {"n_samples": len(g), **_nan_features(f"failed: {exc}")}
+        rows.append({"track_id": tid, **rec})
+    df = pd.DataFrame(rows).reindex(columns=FEATURE_COLUMNS)
+    length = tracks.length_unit
+    df.attrs["units"] = {"n_beats": "beat", "samples_per_beat": "1/beat", "beat_frequency_hz": "1/" + tracks.time_unit,
+                         "roll_deg_per_beat": "deg/beat", "ribbon_twist_deg_per_beat": "deg/beat",
+                         "pitch_angle_deg": "deg", "head_roll_deg_per_beat": "deg/beat", "loop_rate": "1/beat",
+                         "wiggle_amplitude": length, "average_path_radius": length,
+                         "advance_per_beat": f"{length}/beat"}
+    return df
