@@ -20,9 +20,6 @@ from scipy.spatial.transform import Rotation
 
 #: Highest harmonic of the beat kept by the anti-noise low-pass (lab frequency, in beats^-1).
 LOWPASS_HARMONIC = 6.0
-#: Rotations slower than this (rad per beat) are treated as pure translation when choosing
-#: the axis direction (the axis of a nearly-identity rotation is noise).
-MIN_AXIS_ROTATION = np.deg2rad(0.5)
 
 
 @dataclass(frozen=True)
@@ -30,7 +27,10 @@ class Screw:
     """Rigid motion per beat as a screw: rotation ``angle`` about ``axis`` through ``point``
     and advance ``advance`` along ``axis`` (``advance >= 0``: axis along the swimming direction).
 
-    ``angle`` (rad per beat) is signed about ``axis`` and lies in (-pi, pi].
+    ``angle`` (rad per beat) is signed about ``axis``, ``|angle| <= pi``. When the rotation is
+    below what the data resolve, ``axis`` is the translation direction (``snapped``);
+    ``rotation`` (rad per beat, >= 0) and ``pitch_angle`` (rad: angle between the translation
+    and the plane normal to the rotation axis) are always those of the fitted rotation.
     """
 
     axis: np.ndarray
@@ -38,6 +38,9 @@ class Screw:
     angle: float
     advance: float
     residual: float  # RMS misfit of the superposition (length)
+    rotation: float = 0.0
+    pitch_angle: float = np.pi / 2
+    snapped: bool = False
 
     def basis(self) -> np.ndarray:
         """Orthonormal ``(3, 3)`` matrix with rows ``(e_u, e_v, axis)`` (right-handed)."""
@@ -98,50 +101,63 @@ def fit_rigid(x: np.ndarray, y: np.ndarray) -> tuple[Rotation, np.ndarray, float
 
 
 def screw_from_motion(rot: Rotation, d: np.ndarray, lag: float, centroid: np.ndarray,
-                      residual: float = np.nan) -> Screw:
+                      residual: float = np.nan, min_rotation: float = 0.0) -> Screw:
     """Screw per beat of the rigid motion ``(rot, d)`` observed over ``lag`` beats.
 
-    Nearly pure translations (rotation below ``MIN_AXIS_ROTATION`` per beat) take the
+    Rotations below ``min_rotation`` (rad per beat: what the data resolve) take the
     translation direction as axis (through ``centroid``) and keep the roll about it.
     """
     rv = rot.as_rotvec()
-    theta = np.linalg.norm(rv)
-    if theta / lag >= MIN_AXIS_ROTATION or np.linalg.norm(d) < 1e-12:
-        n = rv / theta if theta > 0 else np.array([0.0, 0.0, 1.0])
-    else:
-        n = d / np.linalg.norm(d)
+    theta = float(np.linalg.norm(rv))
+    dn = float(np.linalg.norm(d))
+    snapped = theta / lag < min_rotation and dn > 1e-12
+    resolved = theta > 0 and dn > 0 and not snapped
+    pitch = float(np.arcsin(min(1.0, abs(rv @ d) / (theta * dn)))) if resolved else np.pi / 2
+    n = d / dn if snapped else (rv / theta if theta > 0 else np.array([0.0, 0.0, 1.0]))
     advance = float(d @ n)
     if advance < 0:
         n, advance = -n, -advance
     angle = float(rv @ n)
     # point on the axis: (I - R) c = d - (d.n) n, solved in the plane normal to n
-    if theta / lag >= MIN_AXIS_ROTATION:
+    if not snapped and theta > 0:
         a = np.eye(3) - rot.as_matrix()
-        c, *_ = np.linalg.lstsq(a, d - advance * n, rcond=1e-10)
+        c, *_ = np.linalg.lstsq(a, d - advance * n, rcond=1e-12)
         c = c - (c - centroid) @ n * n  # move along the axis next to the path
     else:
         c = centroid.copy()
-    return Screw(axis=n, point=c, angle=angle / lag, advance=advance / lag, residual=residual)
+    return Screw(axis=n, point=c, angle=angle / lag, advance=advance / lag, residual=residual,
+                 rotation=theta / lag, pitch_angle=pitch, snapped=bool(snapped))
 
 
-def fit_screw(p: np.ndarray, samples_per_beat: int, max_lag_beats: int = 8) -> Screw:
+def fit_screw(p: np.ndarray, samples_per_beat: int, n_independent: int | None = None,
+              max_lag_beats: int = 8) -> Screw:
     """Screw per beat of a uniformly sampled path (``samples_per_beat`` samples per beat).
 
     First the rigid motion over one beat; then, when its rotation is small, over ``K`` beats
     (up to a quarter turn, at most ``max_lag_beats`` and half the track) for a better resolved
     roll. Angles above 180 degrees per beat alias (positions alone cannot tell them apart).
+    A rotation below five times its standard error (misfit / (RMS extent sqrt(n_independent)),
+    ``n_independent`` = number of independent input samples) counts as none for the choice of
+    axis.
     """
     s = samples_per_beat
     n_beats = (len(p) - 1) // s
+    n_ind = n_independent if n_independent else len(p)
     centre = p.mean(axis=0)
     p = p - centre  # rotations about the path's centroid: well conditioned, translation invariant
-    rot, d, res = fit_rigid(p[:-s], p[s:])
-    screw = screw_from_motion(rot, d, 1.0, np.zeros(3), res)
-    k = int(min(max_lag_beats, n_beats // 2, np.floor(np.pi / 2 / max(abs(screw.angle), 1e-6))))
-    if k > 1:
+    extent = float(np.sqrt(np.mean(np.sum(p ** 2, axis=1))))
+
+    def one(k: int) -> Screw:
         rot, d, res = fit_rigid(p[:-k * s], p[k * s:])
-        screw = screw_from_motion(rot, d, float(k), np.zeros(3), res)
-    return Screw(screw.axis, screw.point + centre, screw.angle, screw.advance, screw.residual)
+        se = res / (extent * np.sqrt(max(n_ind * (n_beats - k) / n_beats, 1.0))) if extent > 0 else np.inf
+        return screw_from_motion(rot, d, float(k), np.zeros(3), res, min_rotation=5 * se / k)
+
+    screw = one(1)
+    k = int(min(max_lag_beats, n_beats // 2, np.floor(np.pi / 2 / max(screw.rotation, 1e-6))))
+    if k > 1:
+        screw = one(k)
+    return Screw(screw.axis, screw.point + centre, screw.angle, screw.advance, screw.residual,
+                 screw.rotation, screw.pitch_angle, screw.snapped)
 
 
 def corotating(p: np.ndarray, tau: np.ndarray, screw: Screw) -> np.ndarray:

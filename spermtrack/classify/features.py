@@ -12,7 +12,9 @@ Pipeline for one track (``tau`` = time in beats, from the beat frequency):
    beat (frame-rate independence);
 2. screw fit: the rigid motion ``G`` with ``p(tau + 1) ~ G p(tau)`` (least-squares
    superposition, ``Rotation.align_vectors``), written as a roll ``theta`` per beat about the
-   **central axis** ``n`` through ``c`` plus an advance ``h`` per beat along it;
+   **central axis** ``n`` through ``c`` plus an advance ``h`` per beat along it (a rotation
+   below five standard errors of the fit counts as none: ``n`` is then the direction of
+   travel);
 3. co-rotating frame ``q(tau) = R_n(-theta tau)(p - c) - h tau n`` (periodic for an ideal
    screw-periodic swimmer); its one-beat running mean is the **average path** ``a`` and
    ``w = q - a`` the **wiggle**;
@@ -23,18 +25,20 @@ Pipeline for one track (``tau`` = time in beats, from the beat frequency):
 Features (columns of :func:`path_features`):
 
 ============================  ===============================================================
-``roll_deg_per_beat``          ``|theta|``: rotation of the path -- and of its wiggle (ribbon)
-                               plane -- about the central axis per beat, degrees, in [0, 180]
-                               (positions alone alias faster rolls).
+``roll_deg_per_beat``          ``|theta|``, the rotation angle of ``G`` per beat (degrees, in
+                               [0, 180]; positions alone alias faster rolls): how fast the path
+                               -- and its wiggle (ribbon) plane -- turns about the central axis.
 ``ribbon_twist_deg_per_beat``  ``|theta| sin(angle(m, n))``: turning of the ribbon-plane normal
                                per beat (0 when the ribbon lies in the plane of a circle).
-``wiggle_amplitude``           ``A_w = sqrt(2 l1)``: beat-scale wiggle amplitude (length unit).
-``average_path_radius``        median ``|a_perp|``: radius of the average path about the axis.
-``avg_radius_ratio``           ``average_path_radius / A_w``: global revolution (> 1: the
+``screw_wiggle_amplitude``     ``A_w = sqrt(2 l1)``: beat-scale wiggle amplitude (length unit).
+``screw_average_path_radius`` median ``|a_perp|``: radius of the average path about the axis.
+``avg_radius_ratio``           ``screw_average_path_radius / A_w``: global revolution (> 1: the
                                average path winds round the axis farther than the wiggle reaches).
 ``advance_ratio``              ``h / A_w``: advance along the axis per beat, in wiggle amplitudes.
-``pitch_angle_deg``            ``atan2(h, R_avg |theta|)``: angle of the average path to the
-                               plane normal to the axis (90 straight, 0 closed circle).
+``pitch_angle_deg``            ``asin(|d . r| / |d|)``: angle between the displacement ``d`` of
+                               ``G`` and the plane normal to its rotation axis ``r`` (90: the path
+                               advances along the axis, or no resolved rotation; 0: it closes on
+                               a circle).
 ``wiggle_ellipticity``         ``sqrt(l2 / l1)``: 0 for a flat ribbon, 1 for a circular wiggle.
 ``wiggle_nonplanarity``        ``sqrt(l3 / l1)``.
 ``path_planarity``             ``sqrt(k3 / k2)`` of the whole resampled path's covariance
@@ -84,7 +88,7 @@ MODEL_FEATURES = [
     "centre_pass_fraction", "loop_rate", "screw_residual_ratio",
 ]
 #: Other feature columns (lengths in the track's unit; axis in lab coordinates).
-INFO_FEATURES = ["wiggle_amplitude", "average_path_radius", "advance_per_beat", "handedness",
+INFO_FEATURES = ["screw_wiggle_amplitude", "screw_average_path_radius", "advance_per_beat", "handedness",
                  "head_roll_deg_per_beat", "axis_x", "axis_y", "axis_z"]
 COUNT_COLUMNS = ["n_samples", "n_beats", "samples_per_beat", "beat_frequency_hz", "beat_frequency_source"]
 FEATURE_COLUMNS = ["track_id", "feature_status", *COUNT_COLUMNS, *MODEL_FEATURES, *INFO_FEATURES]
@@ -165,7 +169,8 @@ def track_features(t: np.ndarray, p: np.ndarray, beat_frequency: float | None,
 
     s = SAMPLES_PER_BEAT
     tau_u, pu = geo.lowpass_resample(tau, p, s)
-    screw = geo.fit_screw(pu, s)
+    # independent samples: the input samples, at most two per low-passed harmonic per beat
+    screw = geo.fit_screw(pu, s, n_independent=int(min(n, 2 * geo.LOWPASS_HARMONIC * tau[-1])))
     q = geo.corotating(pu, tau_u, screw)
     avg, valid = geo.running_mean(q, s)
     wig = q[valid] - avg
@@ -197,19 +202,19 @@ def track_features(t: np.ndarray, p: np.ndarray, beat_frequency: float | None,
             head_roll = float(np.rad2deg((slerp(tt + 1.0) * slerp(tt).inv()).mean().magnitude()))
     out.update({
         "feature_status": "ok",
-        "roll_deg_per_beat": float(np.rad2deg(theta)),
+        "roll_deg_per_beat": float(np.rad2deg(screw.rotation)),
         "ribbon_twist_deg_per_beat": float(np.rad2deg(theta) * sin_tilt),
         "avg_radius_ratio": r_avg / amp,
         "advance_ratio": screw.advance / amp,
-        "pitch_angle_deg": float(np.rad2deg(np.arctan2(screw.advance, r_avg * theta))),
+        "pitch_angle_deg": float(np.rad2deg(screw.pitch_angle)),
         "wiggle_ellipticity": float(np.sqrt(lw[1] / lw[2])),
         "wiggle_nonplanarity": float(np.sqrt(lw[0] / lw[2])),
         "path_planarity": float(np.sqrt(kp[0] / kp[1])) if kp[1] > 0 else np.nan,
         "centre_pass_fraction": centre_pass_fraction(xy, s, CENTRE_RADIUS * amp),
         "loop_rate": len(loops) / float(tau_u[-1] - tau_u[0]),
         "screw_residual_ratio": screw.residual / amp,
-        "wiggle_amplitude": amp,
-        "average_path_radius": r_avg,
+        "screw_wiggle_amplitude": amp,
+        "screw_average_path_radius": r_avg,
         "advance_per_beat": screw.advance,
         "handedness": float(np.sign(screw.angle)) if theta > 0 else 0.0,
         "head_roll_deg_per_beat": head_roll,
@@ -255,6 +260,6 @@ def path_features(tracks: Tracks, beat_frequency: float | None = None) -> pd.Dat
     df.attrs["units"] = {"n_beats": "beat", "samples_per_beat": "1/beat", "beat_frequency_hz": "1/" + tracks.time_unit,
                          "roll_deg_per_beat": "deg/beat", "ribbon_twist_deg_per_beat": "deg/beat",
                          "pitch_angle_deg": "deg", "head_roll_deg_per_beat": "deg/beat", "loop_rate": "1/beat",
-                         "wiggle_amplitude": length, "average_path_radius": length,
+                         "screw_wiggle_amplitude": length, "screw_average_path_radius": length,
                          "advance_per_beat": f"{length}/beat"}
     return df

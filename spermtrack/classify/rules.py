@@ -4,7 +4,7 @@ No public code defines the modes numerically; this module does. The first rule t
 matches decides (features from :func:`spermtrack.classify.path_features`):
 
 1. ``feature_status != "ok"`` (too short, too coarse, 2D, ...): **unclassified**.
-2. ``roll_deg_per_beat < roll_still`` (1 deg/beat): **SR**, straight ribbon. The path does
+2. ``roll_deg_per_beat < roll_still`` (0.01 deg/beat, one turn in 36 000 beats): **SR**, straight ribbon. The path does
    not turn: a wiggle in a fixed plane along a straight line (planar symmetric beat).
 3. ``pitch_angle_deg < pitch_flat`` (5 deg): **CR**, circular ribbon. The path turns but
    does not advance along its axis: the ribbon closes on a circle in its own plane
@@ -56,7 +56,7 @@ class ModeRules:
         deg/beat at and above which an axial path is SS.
     """
 
-    roll_still: float = 1.0
+    roll_still: float = 0.01
     pitch_flat: float = 5.0
     revolving: float = 1.0
     loops: float = 0.5

@@ -1,0 +1,96 @@
+"""Build the bundled path-mode training table (and evaluate the classifier on a held-out grid).
+
+Reproducible: the same arguments give the same table (seeded augmentations)::
+
+    python -m spermtrack.classify.train --workers 2
+    python -m spermtrack.classify.train --evaluate-only --report out/mode_eval.md
+
+writes ``spermtrack/data/mode_training_features.csv`` (about 5 minutes on 2 cores: ~300
+simulations, each reused for ``--n-aug`` augmented tracks) and, with ``--evaluate``, the
+held-out confusion matrices (clean and sigma = 0.2 um at 50 fps) as Markdown.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+
+from .evaluate import confusion, evaluation_table
+from .library import Augmentation, build_library, compact, grid_points
+from .model import PathModeClassifier, training_table_path
+
+
+def _progress(label):
+    t0 = time.time()
+
+    def show(done, total):
+        print(f"\r{label}: {done}/{total} points, {time.time() - t0:.0f} s", end="", file=sys.stderr, flush=True)
+        if done == total:
+            print(file=sys.stderr)
+
+    return show
+
+
+def report_markdown(cms: dict) -> str:
+    """Confusion matrices as Markdown tables with their accuracies."""
+    lines = []
+    for name, cm in cms.items():
+        lines.append(f"**{name}** ({cm.attrs['n']} held-out points): agreement {100 * cm.attrs['accuracy']:.1f} %\n")
+        cols = [str(c) for c in cm.columns]
+        lines.append("| rule \\ classifier | " + " | ".join(cols) + " |")
+        lines.append("|---" * (len(cols) + 1) + "|")
+        for mode, row in cm.iterrows():
+            lines.append(f"| {mode} | " + " | ".join(str(int(v)) for v in row) + " |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m spermtrack.classify.train", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("-o", "--output", type=Path, default=None, help="training table (default: the bundled file)")
+    ap.add_argument("--n-asymmetry", type=int, default=6, help="B / kappa0 grid points (default 6)")
+    ap.add_argument("--n-out-of-plane", type=int, default=12, help="alpha / tau log grid points (default 12, plus 0)")
+    ap.add_argument("--n-aug", type=int, default=10, help="augmented tracks per simulation (default 10)")
+    ap.add_argument("--workers", type=int, default=1)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--evaluate", action="store_true", help="also evaluate on the held-out grid")
+    ap.add_argument("--evaluate-only", action="store_true", help="evaluate the existing table only")
+    ap.add_argument("--report", type=Path, default=None, help="write the evaluation (Markdown) here")
+    ap.add_argument("--eval-table", type=Path, default=None, help="save the evaluation features (CSV)")
+    args = ap.parse_args(argv)
+
+    out = args.output or training_table_path()
+    if not args.evaluate_only:
+        pts = grid_points(args.n_asymmetry, args.n_out_of_plane)
+        table = build_library(pts, Augmentation(n=args.n_aug), workers=args.workers, seed=args.seed,
+                              progress=_progress("training library"))
+        out.parent.mkdir(parents=True, exist_ok=True)
+        header = (f"# spermtrack path-mode training table: python -m spermtrack.classify.train "
+                  f"--n-asymmetry {args.n_asymmetry} --n-out-of-plane {args.n_out_of_plane} --n-aug {args.n_aug} "
+                  f"--seed {args.seed}\n")
+        with open(out, "w", encoding="utf-8") as fh:
+            fh.write(header)
+            compact(table).to_csv(fh, index=False)
+        print(f"wrote {len(table)} rows ({table['point'].nunique()} simulations) to {out}", file=sys.stderr)
+        print(table.groupby("label")["point"].nunique().to_string(), file=sys.stderr)
+    if args.evaluate or args.evaluate_only:
+        table = pd.read_csv(out, comment="#")
+        clf = PathModeClassifier().fit(table, table["label"])
+        pts = grid_points(args.n_asymmetry, args.n_out_of_plane, offset=True)
+        ev = evaluation_table(pts, workers=args.workers)
+        if args.eval_table:
+            ev.to_csv(args.eval_table, index=False)
+        text = report_markdown(confusion(ev, clf))
+        print(text)
+        if args.report:
+            args.report.parent.mkdir(parents=True, exist_ok=True)
+            args.report.write_text(text)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
