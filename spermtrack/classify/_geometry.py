@@ -29,8 +29,7 @@ class Screw:
 
     ``angle`` (rad per beat) is signed about ``axis``, ``|angle| <= pi``. When the rotation is
     below what the data resolve, ``axis`` is the translation direction (``snapped``);
-    ``rotation`` (rad per beat, >= 0) and ``pitch_angle`` (rad: angle between the translation
-    and the plane normal to the rotation axis) are always those of the fitted rotation.
+    ``rotation`` (rad per beat, >= 0) is always that of the fitted rotation.
     """
 
     axis: np.ndarray
@@ -39,7 +38,6 @@ class Screw:
     advance: float
     residual: float  # RMS misfit of the superposition (length)
     rotation: float = 0.0
-    pitch_angle: float = np.pi / 2
     snapped: bool = False
 
     def basis(self) -> np.ndarray:
@@ -111,8 +109,6 @@ def screw_from_motion(rot: Rotation, d: np.ndarray, lag: float, centroid: np.nda
     theta = float(np.linalg.norm(rv))
     dn = float(np.linalg.norm(d))
     snapped = theta / lag < min_rotation and dn > 1e-12
-    resolved = theta > 0 and dn > 0 and not snapped
-    pitch = float(np.arcsin(min(1.0, abs(rv @ d) / (theta * dn)))) if resolved else np.pi / 2
     n = d / dn if snapped else (rv / theta if theta > 0 else np.array([0.0, 0.0, 1.0]))
     advance = float(d @ n)
     if advance < 0:
@@ -126,7 +122,7 @@ def screw_from_motion(rot: Rotation, d: np.ndarray, lag: float, centroid: np.nda
     else:
         c = centroid.copy()
     return Screw(axis=n, point=c, angle=angle / lag, advance=advance / lag, residual=residual,
-                 rotation=theta / lag, pitch_angle=pitch, snapped=bool(snapped))
+                 rotation=theta / lag, snapped=bool(snapped))
 
 
 def fit_screw(p: np.ndarray, samples_per_beat: int, n_independent: int | None = None,
@@ -157,7 +153,7 @@ def fit_screw(p: np.ndarray, samples_per_beat: int, n_independent: int | None = 
     if k > 1:
         screw = one(k)
     return Screw(screw.axis, screw.point + centre, screw.angle, screw.advance, screw.residual,
-                 screw.rotation, screw.pitch_angle, screw.snapped)
+                 screw.rotation, screw.snapped)
 
 
 def corotating(p: np.ndarray, tau: np.ndarray, screw: Screw) -> np.ndarray:

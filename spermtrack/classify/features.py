@@ -35,10 +35,10 @@ Features (columns of :func:`path_features`):
 ``avg_radius_ratio``           ``screw_average_path_radius / A_w``: global revolution (> 1: the
                                average path winds round the axis farther than the wiggle reaches).
 ``advance_ratio``              ``h / A_w``: advance along the axis per beat, in wiggle amplitudes.
-``pitch_angle_deg``            ``asin(|d . r| / |d|)``: angle between the displacement ``d`` of
-                               ``G`` and the plane normal to its rotation axis ``r`` (90: the path
-                               advances along the axis, or no resolved rotation; 0: it closes on
-                               a circle).
+``pitch_angle_deg``            ``atan2(h, R_avg |theta|)``: pitch angle of the average path, the
+                               angle between its tangent and the plane normal to the axis (90: it
+                               runs along the axis, or no rotation is resolved; 0: it closes on a
+                               circle).
 ``wiggle_ellipticity``         ``sqrt(l2 / l1)``: 0 for a flat ribbon, 1 for a circular wiggle.
 ``wiggle_nonplanarity``        ``sqrt(l3 / l1)``.
 ``path_planarity``             ``sqrt(k3 / k2)`` of the whole resampled path's covariance
@@ -206,7 +206,7 @@ def track_features(t: np.ndarray, p: np.ndarray, beat_frequency: float | None,
         "ribbon_twist_deg_per_beat": float(np.rad2deg(theta) * sin_tilt),
         "avg_radius_ratio": r_avg / amp,
         "advance_ratio": screw.advance / amp,
-        "pitch_angle_deg": float(np.rad2deg(screw.pitch_angle)),
+        "pitch_angle_deg": 90.0 if screw.snapped else float(np.rad2deg(np.arctan2(screw.advance, r_avg * theta))),
         "wiggle_ellipticity": float(np.sqrt(lw[1] / lw[2])),
         "wiggle_nonplanarity": float(np.sqrt(lw[0] / lw[2])),
         "path_planarity": float(np.sqrt(kp[0] / kp[1])) if kp[1] > 0 else np.nan,

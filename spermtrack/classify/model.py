@@ -20,6 +20,9 @@ from .features import MODEL_FEATURES
 from .rules import MODES, UNCLASSIFIED
 
 TRAINING_TABLE = "mode_training_features.csv"
+#: Classifier inputs: the dimensionless path features plus the track length in beats (how
+#: much a small roll or a few loops can be trusted).
+CLASSIFIER_FEATURES = [*MODEL_FEATURES, "n_beats"]
 
 
 class PathModeClassifier(ClassifierMixin, BaseEstimator):
@@ -28,7 +31,8 @@ class PathModeClassifier(ClassifierMixin, BaseEstimator):
     Parameters
     ----------
     features : list of str, optional
-        Feature columns used (default :data:`spermtrack.classify.MODEL_FEATURES`).
+        Feature columns used (default :data:`CLASSIFIER_FEATURES`: the path features of
+        :data:`spermtrack.classify.MODEL_FEATURES` and ``n_beats``).
     min_confidence : float
         Smallest winning class probability reported as a mode; below it ``predict`` says
         ``"unclassified"``.
@@ -55,7 +59,7 @@ class PathModeClassifier(ClassifierMixin, BaseEstimator):
         self.random_state = random_state
 
     def _columns(self) -> list[str]:
-        return list(self.features) if self.features is not None else list(MODEL_FEATURES)
+        return list(self.features) if self.features is not None else list(CLASSIFIER_FEATURES)
 
     def _matrix(self, X) -> np.ndarray:
         if isinstance(X, pd.DataFrame):
@@ -116,7 +120,7 @@ def load_training_table(path: str | Path | None = None) -> pd.DataFrame:
         raise FileNotFoundError(f"{path}: mode training table not found; make it with "
                                 "`python -m spermtrack.classify.train`")
     table = pd.read_csv(path, comment="#")
-    missing = [c for c in [*MODEL_FEATURES, "label"] if c not in table.columns]
+    missing = [c for c in [*CLASSIFIER_FEATURES, "label"] if c not in table.columns]
     if missing:
         raise ValueError(f"{path}: training table lacks columns {missing}")
     return table

@@ -4,11 +4,13 @@ No public code defines the modes numerically; this module does. The first rule t
 matches decides (features from :func:`spermtrack.classify.path_features`):
 
 1. ``feature_status != "ok"`` (too short, too coarse, 2D, ...): **unclassified**.
-2. ``roll_deg_per_beat < roll_still`` (0.01 deg/beat, one turn in 36 000 beats): **SR**, straight ribbon. The path does
-   not turn: a wiggle in a fixed plane along a straight line (planar symmetric beat).
-3. ``pitch_angle_deg < pitch_flat`` (5 deg): **CR**, circular ribbon. The path turns but
-   does not advance along its axis: the ribbon closes on a circle in its own plane
-   (planar asymmetric beat).
+2. ``roll_deg_per_beat < roll_still`` (2e-4 deg/beat: no turning that a clean track
+   resolves): **SR**, straight ribbon. The path does not turn: a wiggle in a fixed plane along
+   a straight line (planar symmetric beat).
+3. ``pitch_angle_deg < pitch_flat`` (5 deg) and ``ribbon_twist_deg_per_beat < twist_flat``
+   (1 deg/beat): **CR**, circular ribbon. The path turns but does not advance along its axis
+   and the ribbon stays in the plane of the turn: the ribbon closes on a circle in its own
+   plane (planar asymmetric beat, however weak the asymmetry).
 4. ``avg_radius_ratio >= revolving`` (1): the average path revolves round the central axis
    farther out than the wiggle reaches (global revolution):
 
@@ -47,7 +49,9 @@ class ModeRules:
     roll_still : float
         deg/beat; below it the path does not turn (SR).
     pitch_flat : float
-        deg; average path flatter than this closes on a circle (CR).
+        deg; average path flatter than this closes on a circle (CR) ...
+    twist_flat : float
+        deg/beat; ... provided its ribbon plane turns slower than this.
     revolving : float
         average-path radius / wiggle amplitude at and above which the path revolves (HR, HL).
     loops : float
@@ -56,8 +60,9 @@ class ModeRules:
         deg/beat at and above which an axial path is SS.
     """
 
-    roll_still: float = 0.01
+    roll_still: float = 2e-4
     pitch_flat: float = 5.0
+    twist_flat: float = 1.0
     revolving: float = 1.0
     loops: float = 0.5
     roll_fast: float = 30.0
@@ -89,7 +94,8 @@ def rule_mode(features: pd.DataFrame, rules: ModeRules = DEFAULT_RULES) -> pd.Se
     ok = (f["feature_status"] == "ok").to_numpy()
     roll = f["roll_deg_per_beat"].to_numpy(float)
     still = roll < rules.roll_still
-    flat = f["pitch_angle_deg"].to_numpy(float) < rules.pitch_flat
+    flat = ((f["pitch_angle_deg"].to_numpy(float) < rules.pitch_flat)
+            & (f["ribbon_twist_deg_per_beat"].to_numpy(float) < rules.twist_flat))
     revolving = f["avg_radius_ratio"].to_numpy(float) >= rules.revolving
     loops = f["loop_rate"].to_numpy(float) >= rules.loops
     fast = roll >= rules.roll_fast
