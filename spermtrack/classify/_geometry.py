@@ -64,12 +64,16 @@ def lowpass_resample(tau: np.ndarray, p: np.ndarray, samples_per_beat: int) -> t
     tau_u, p_u : uniformly sampled beat times and positions (a natural cubic spline through
     the filtered samples). Gaussian filtering (sigma chosen so the -3 dB point is at
     ``LOWPASS_HARMONIC`` beat harmonics) makes the noise content nearly independent of the
-    input frame rate; it is a no-op at coarse sampling.
+    input frame rate; it is a no-op at coarse sampling. The filter's end effects (three sigma
+    at each end) are cut off.
     """
     dt = np.median(np.diff(tau))
     sigma = 0.1325 / (LOWPASS_HARMONIC * dt)  # Gaussian -3 dB at f: sigma_t = 0.1325 / f
-    p_f = gaussian_filter1d(p, sigma, axis=0, mode="nearest") if sigma > 0.3 else p
-    spline = CubicSpline(tau, p_f, axis=0, bc_type="natural")
+    if sigma > 0.3:
+        p = gaussian_filter1d(p, sigma, axis=0, mode="nearest")
+        trim = int(np.ceil(3 * sigma))  # the filter's end effects are not part of the path
+        tau, p = tau[trim:len(tau) - trim], p[trim:len(p) - trim]
+    spline = CubicSpline(tau, p, axis=0, bc_type="natural")
     n = int(np.floor((tau[-1] - tau[0]) * samples_per_beat)) + 1
     tau_u = tau[0] + np.arange(n) / samples_per_beat
     return tau_u, spline(tau_u)

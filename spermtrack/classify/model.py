@@ -36,7 +36,7 @@ class PathModeClassifier(ClassifierMixin, BaseEstimator):
     min_confidence : float
         Smallest winning class probability reported as a mode; below it ``predict`` says
         ``"unclassified"``.
-    max_iter, learning_rate, max_leaf_nodes, l2_regularization : 
+    max_iter, learning_rate, max_leaf_nodes, min_samples_leaf, l2_regularization :
         Passed to :class:`sklearn.ensemble.HistGradientBoostingClassifier`.
     random_state : int
 
@@ -48,13 +48,14 @@ class PathModeClassifier(ClassifierMixin, BaseEstimator):
     """
 
     def __init__(self, features: list[str] | None = None, min_confidence: float = 0.6, max_iter: int = 200,
-                 learning_rate: float = 0.1, max_leaf_nodes: int = 15, l2_regularization: float = 1e-3,
-                 random_state: int = 0):
+                 learning_rate: float = 0.1, max_leaf_nodes: int = 15, min_samples_leaf: int = 20,
+                 l2_regularization: float = 1e-3, random_state: int = 0):
         self.features = features
         self.min_confidence = min_confidence
         self.max_iter = max_iter
         self.learning_rate = learning_rate
         self.max_leaf_nodes = max_leaf_nodes
+        self.min_samples_leaf = min_samples_leaf
         self.l2_regularization = l2_regularization
         self.random_state = random_state
 
@@ -78,7 +79,7 @@ class PathModeClassifier(ClassifierMixin, BaseEstimator):
             raise ValueError("no usable training rows (all labels unclassified or features missing)")
         self.model_ = HistGradientBoostingClassifier(
             max_iter=self.max_iter, learning_rate=self.learning_rate, max_leaf_nodes=self.max_leaf_nodes,
-            l2_regularization=self.l2_regularization, random_state=self.random_state)
+            min_samples_leaf=self.min_samples_leaf, l2_regularization=self.l2_regularization, random_state=self.random_state)
         self.model_.fit(A[use], y[use].astype(str))
         self.classes_ = np.array(MODES, dtype=object)
         self.n_features_in_ = A.shape[1]
