@@ -22,6 +22,10 @@ from scipy.spatial.transform import Rotation
 LOWPASS_HARMONIC = 6.0
 
 
+#: Rotations below this (rad per beat; 6e-5 deg) are round-off, never a resolved turn.
+MIN_ROTATION = 1e-6
+
+
 @dataclass(frozen=True)
 class Screw:
     """Rigid motion per beat as a screw: rotation ``angle`` about ``axis`` through ``point``
@@ -38,6 +42,7 @@ class Screw:
     advance: float
     residual: float  # RMS misfit of the superposition (length)
     rotation: float = 0.0
+    significance: float = np.inf  # rotation / its standard error
     snapped: bool = False
 
     def basis(self) -> np.ndarray:
@@ -103,16 +108,18 @@ def fit_rigid(x: np.ndarray, y: np.ndarray) -> tuple[Rotation, np.ndarray, float
 
 
 def screw_from_motion(rot: Rotation, d: np.ndarray, lag: float, centroid: np.ndarray,
-                      residual: float = np.nan, min_rotation: float = 0.0) -> Screw:
+                      residual: float = np.nan, rotation_se: float = 0.0) -> Screw:
     """Screw per beat of the rigid motion ``(rot, d)`` observed over ``lag`` beats.
 
-    Rotations below ``min_rotation`` (rad per beat: what the data resolve) take the
-    translation direction as axis (through ``centroid``) and keep the roll about it.
+    A rotation below five standard errors (``rotation_se``, rad over the lag) or below
+    ``MIN_ROTATION`` per beat (round-off) is not resolved:
+    the axis is then the translation direction (through ``centroid``), keeping the roll about it.
     """
     rv = rot.as_rotvec()
     theta = float(np.linalg.norm(rv))
     dn = float(np.linalg.norm(d))
-    snapped = theta / lag < min_rotation and dn > 1e-12
+    significance = theta / rotation_se if rotation_se > 0 else np.inf
+    snapped = (significance < 5 or theta / lag < MIN_ROTATION) and dn > 1e-12
     n = d / dn if snapped else (rv / theta if theta > 0 else np.array([0.0, 0.0, 1.0]))
     advance = float(d @ n)
     if advance < 0:
@@ -126,7 +133,7 @@ def screw_from_motion(rot: Rotation, d: np.ndarray, lag: float, centroid: np.nda
     else:
         c = centroid.copy()
     return Screw(axis=n, point=c, angle=angle / lag, advance=advance / lag, residual=residual,
-                 rotation=theta / lag, snapped=bool(snapped))
+                 rotation=theta / lag, significance=float(significance), snapped=bool(snapped))
 
 
 def fit_screw(p: np.ndarray, samples_per_beat: int, n_independent: int | None = None,
@@ -136,28 +143,33 @@ def fit_screw(p: np.ndarray, samples_per_beat: int, n_independent: int | None = 
     First the rigid motion over one beat; then, when its rotation is small, over ``K`` beats
     (up to a quarter turn, at most ``max_lag_beats`` and half the track) for a better resolved
     roll. Angles above 180 degrees per beat alias (positions alone cannot tell them apart).
-    A rotation below five times its standard error (misfit / (RMS extent sqrt(n_independent)),
-    ``n_independent`` = number of independent input samples) counts as none for the choice of
-    axis.
+    The rotation's standard error is ``misfit / (lever sqrt(n_independent))``, with ``lever``
+    the RMS distance of the path from the fitted rotation axis and ``n_independent`` the number
+    of independent input samples; a rotation below five standard errors is not resolved.
     """
     s = samples_per_beat
     n_beats = (len(p) - 1) // s
     n_ind = n_independent if n_independent else len(p)
     centre = p.mean(axis=0)
     p = p - centre  # rotations about the path's centroid: well conditioned, translation invariant
-    extent = float(np.sqrt(np.mean(np.sum(p ** 2, axis=1))))
 
     def one(k: int) -> Screw:
-        rot, d, res = fit_rigid(p[:-k * s], p[k * s:])
-        se = res / (extent * np.sqrt(max(n_ind * (n_beats - k) / n_beats, 1.0))) if extent > 0 else np.inf
-        return screw_from_motion(rot, d, float(k), np.zeros(3), res, min_rotation=5 * se / k)
+        x, y = p[:-k * s], p[k * s:]
+        rot, d, res = fit_rigid(x, y)
+        rv = rot.as_rotvec()
+        r = rv / np.linalg.norm(rv) if np.linalg.norm(rv) > 0 else np.array([0.0, 0.0, 1.0])
+        xc = x - x.mean(axis=0)
+        lever = float(np.sqrt(np.mean(np.sum(np.cross(xc, r) ** 2, axis=1))))
+        n_eff = max(n_ind * (n_beats - k) / n_beats, 1.0)
+        se = res / (lever * np.sqrt(n_eff)) if lever > 0 else np.inf
+        return screw_from_motion(rot, d, float(k), np.zeros(3), res, rotation_se=se)
 
     screw = one(1)
     k = int(min(max_lag_beats, n_beats // 2, np.floor(np.pi / 2 / max(screw.rotation, 1e-6))))
     if k > 1:
         screw = one(k)
     return Screw(screw.axis, screw.point + centre, screw.angle, screw.advance, screw.residual,
-                 screw.rotation, screw.snapped)
+                 screw.rotation, screw.significance, screw.snapped)
 
 
 def corotating(p: np.ndarray, tau: np.ndarray, screw: Screw) -> np.ndarray:

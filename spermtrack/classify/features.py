@@ -28,6 +28,10 @@ Features (columns of :func:`path_features`):
 ``roll_deg_per_beat``          ``|theta|``, the rotation angle of ``G`` per beat (degrees, in
                                [0, 180]; positions alone alias faster rolls): how fast the path
                                -- and its wiggle (ribbon) plane -- turns about the central axis.
+``roll_significance``          ``|theta|`` over its standard error (misfit of the superposition
+                               over the RMS lever arm about the rotation axis and the square root
+                               of the number of independent samples), capped at 1e6; below 5 the
+                               roll is not resolved.
 ``ribbon_twist_deg_per_beat``  ``|theta| sin(angle(m, n))``: turning of the ribbon-plane normal
                                per beat (0 when the ribbon lies in the plane of a circle).
 ``screw_wiggle_amplitude``     ``A_w = sqrt(2 l1)``: beat-scale wiggle amplitude (length unit).
@@ -83,7 +87,7 @@ LOOP_MAX_GAP_BEATS = 1.5
 
 #: Features the rules and the classifier use (all dimensionless).
 MODEL_FEATURES = [
-    "roll_deg_per_beat", "ribbon_twist_deg_per_beat", "avg_radius_ratio", "advance_ratio",
+    "roll_deg_per_beat", "roll_significance", "ribbon_twist_deg_per_beat", "avg_radius_ratio", "advance_ratio",
     "pitch_angle_deg", "wiggle_ellipticity", "wiggle_nonplanarity", "path_planarity",
     "centre_pass_fraction", "loop_rate", "screw_residual_ratio",
 ]
@@ -203,6 +207,7 @@ def track_features(t: np.ndarray, p: np.ndarray, beat_frequency: float | None,
     out.update({
         "feature_status": "ok",
         "roll_deg_per_beat": float(np.rad2deg(screw.rotation)),
+        "roll_significance": float(min(screw.significance, 1e6)),
         "ribbon_twist_deg_per_beat": float(np.rad2deg(theta) * sin_tilt),
         "avg_radius_ratio": r_avg / amp,
         "advance_ratio": screw.advance / amp,

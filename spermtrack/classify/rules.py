@@ -4,8 +4,8 @@ No public code defines the modes numerically; this module does. The first rule t
 matches decides (features from :func:`spermtrack.classify.path_features`):
 
 1. ``feature_status != "ok"`` (too short, too coarse, 2D, ...): **unclassified**.
-2. ``roll_deg_per_beat < roll_still`` (2e-4 deg/beat: no turning that a clean track
-   resolves): **SR**, straight ribbon. The path does not turn: a wiggle in a fixed plane along
+2. ``roll_deg_per_beat < roll_still`` (2e-4 deg/beat) or ``roll_significance < 5`` (the
+   turning is not resolved): **SR**, straight ribbon. The path does not turn: a wiggle in a fixed plane along
    a straight line (planar symmetric beat).
 3. ``pitch_angle_deg < pitch_flat`` (5 deg) and ``ribbon_twist_deg_per_beat < twist_flat``
    (1 deg/beat): **CR**, circular ribbon. The path turns but does not advance along its axis
@@ -48,6 +48,8 @@ class ModeRules:
     ----------
     roll_still : float
         deg/beat; below it the path does not turn (SR).
+    resolved : float
+        ``roll_significance`` below which the turning is not resolved (SR).
     pitch_flat : float
         deg; average path flatter than this closes on a circle (CR) ...
     twist_flat : float
@@ -61,6 +63,7 @@ class ModeRules:
     """
 
     roll_still: float = 2e-4
+    resolved: float = 5.0
     pitch_flat: float = 5.0
     twist_flat: float = 1.0
     revolving: float = 1.0
@@ -93,7 +96,7 @@ def rule_mode(features: pd.DataFrame, rules: ModeRules = DEFAULT_RULES) -> pd.Se
     f = features
     ok = (f["feature_status"] == "ok").to_numpy()
     roll = f["roll_deg_per_beat"].to_numpy(float)
-    still = roll < rules.roll_still
+    still = (roll < rules.roll_still) | (f["roll_significance"].to_numpy(float) < rules.resolved)
     flat = ((f["pitch_angle_deg"].to_numpy(float) < rules.pitch_flat)
             & (f["ribbon_twist_deg_per_beat"].to_numpy(float) < rules.twist_flat))
     revolving = f["avg_radius_ratio"].to_numpy(float) >= rules.revolving
