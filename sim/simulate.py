@@ -51,8 +51,9 @@ from scipy.spatial.transform import Rotation
 from .kinematics import (ATOL, RTOL, TWO_PI, Motion, PeriodicVelocities, Screw, integrate_motion,
                          lift)
 
-#: Default number of phase samples per beat, from the M-doubling convergence test (README).
-DEFAULT_N_PHASES = 24
+#: Default number of phase samples per beat (README): observables change < 1e-6 relative when M
+#: doubles, and trajectories agree with the direct method to <= 1e-6 (24 suffices for 1e-5).
+DEFAULT_N_PHASES = 32
 
 #: Tolerances of the ``direct`` reference mode (a mobility solve in every integrator step).
 DIRECT_RTOL, DIRECT_ATOL = 1e-11, 1e-13
@@ -140,7 +141,7 @@ def exact_observables(motion: Motion, screw: Screw, mean_velocities: tuple[np.nd
         "Omega_b_mean": [float(v) for v in Om_mean],
         # where the axis is, for R0 = identity and x0 = 0 (the track table rotates these)
         "precession_axis": [float(v) for v in screw.axis],
-        "axis_point": [float(v) for v in screw.point],
+        "axis_point": [float(v) for v in point],
     }
     return exact, screw
 
@@ -294,7 +295,9 @@ class Simulation:
             "params": params,
             "head": _jsonable(self.head),
             "discretisation": _jsonable(self.disc),
-            "length_convention": params.get("length_convention"),
+            # the kappa-model is parametrised by arclength by construction
+            "length_convention": params.get("length_convention",
+                                            "arclength" if params.get("model") == "kappa" else None),
             "n_phases": self.n_phases,
             "method": self.method,
             "exact": dict(self.exact),

@@ -222,3 +222,59 @@ def test_lift_is_periodic_composition():
     G3x, G3R = s.screw.power([3])
     np.testing.assert_allclose(x3, G3x + G3R[0].apply(x0), atol=1e-12)
     assert (R3 * (G3R[0] * R0).inv()).magnitude().max() < 1e-12
+
+
+from hypothesis import given, settings, strategies as st  # noqa: E402
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.lists(st.floats(-3.0, 3.0), min_size=3, max_size=3),
+       st.lists(st.floats(-2.0, 2.0), min_size=3, max_size=3))
+def test_rigid_rotation_of_start_rotates_track_and_keeps_screw(rotvec, x0):
+    """Any initial orientation R0 and position x0: the table is the rotated table, and the screw
+    read off the rotated samples (one beat apart) has the same roll, advance and radius."""
+    s = _WOBBLE_SIM
+    R0 = Rotation.from_rotvec(rotvec)
+    df, meta = s.track_table(beats=3, samples_per_beat=8)
+    dfr, metar = s.track_table(beats=3, samples_per_beat=8, R0=R0, x0=x0)
+    p = df[["x", "y", "z"]].to_numpy(copy=True)
+    np.testing.assert_allclose(dfr[["x", "y", "z"]].to_numpy(), np.asarray(x0) + R0.apply(p), atol=1e-12)
+    # one-beat map of the rotated track: G' = g'(2 pi) g'(0)^-1 must be a screw about R0 n
+    q = dfr[["qx", "qy", "qz", "qw"]].to_numpy()
+    Ra, Rb = Rotation.from_quat(q[0]), Rotation.from_quat(q[8])
+    Gr = Rb * Ra.inv()
+    n = np.asarray(metar["simulation"]["exact_track_units"]["precession_axis"])
+    np.testing.assert_allclose(n, R0.apply(s.exact["precession_axis"]), atol=1e-12)
+    assert abs(abs(Gr.as_rotvec() @ n) - Gr.magnitude()) < 1e-9  # rotation about n
+    xa, xb = dfr[["x", "y", "z"]].to_numpy()[[0, 8]]
+    assert abs((xb - xa) @ n) == pytest.approx(s.exact["progressive_speed"], rel=1e-10)
+    for k, v in meta["simulation"]["exact_track_units"].items():
+        if k not in ("precession_axis", "axis_point"):
+            assert metar["simulation"]["exact_track_units"][k] == pytest.approx(v, nan_ok=True), k
+
+
+_WOBBLE_SIM = Simulation.from_velocities(wobble(c=0.37)[0], n_phases=32)
+
+
+def test_straight_swimming_axis_through_average_path():
+    # no net rotation, but a beat-scale oscillation sideways: the central axis is the line of
+    # travel through the average path, not through the start
+    def vel(ph):
+        ph = np.atleast_1d(ph)
+        U = np.column_stack([0.05 * np.cos(ph), 0 * ph, -0.02 + 0 * ph])
+        return U, np.zeros((len(ph), 3))
+    ex = Simulation.from_velocities(vel, n_phases=8).exact
+    assert ex["rotates"] is False
+    # x1(t) = 0.05 sin t: average path at x1 = 0, the head swings 0.05 either side
+    np.testing.assert_allclose(ex["axis_point"], [0, 0, 0], atol=1e-12)
+    assert ex["helix_radius"] == pytest.approx(0.05, rel=1e-9)
+    assert ex["wiggle_amplitude"] == pytest.approx(0.05, rel=1e-9)
+    assert ex["average_path_radius"] == pytest.approx(0, abs=1e-12)
+
+    def vel_shift(ph):  # cos -> sin: x1(t) = 0.05 (1 - cos t), average path at x1 = 0.05
+        U, Om = vel(ph)
+        U[:, 0] = 0.05 * np.sin(np.atleast_1d(ph))
+        return U, Om
+    ex = Simulation.from_velocities(vel_shift, n_phases=8).exact
+    np.testing.assert_allclose(ex["axis_point"], [0.05, 0, 0], atol=1e-12)
+    assert ex["helix_radius"] == pytest.approx(0.05, rel=1e-9)

@@ -1,0 +1,91 @@
+"""Sampling helpers shared by the estimators: beat-phase bins, whole-beat windows, bootstrap
+blocks, grouped and block sums, lagged copies.
+
+All functions work on batches of equal-length tracks: arrays ``(B, N, ...)`` with a
+per-track number of samples per beat ``spb`` (``(B,)``, float).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+
+def whole_beat_window(n_samples: int, spb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Number of whole beats ``K`` in a track and the number of samples ``J`` covering them.
+
+    The window is samples ``0 .. J-1`` with ``J = round(K * spb)``: for an integer number
+    of samples per beat it holds every beat phase exactly ``K`` times.
+    """
+    K = np.floor((n_samples - 1) / spb + 1e-6).astype(int)
+    J = np.minimum(np.rint(K * spb).astype(int), n_samples)
+    return K, J
+
+
+def phase_bins(n_samples: int, spb: np.ndarray, max_bins: int) -> tuple[np.ndarray, np.ndarray]:
+    """Beat-phase bin of every sample ``(B, N)`` and the number of bins per track ``(B,)``.
+
+    The phase is counted from the first sample (a time shift only relabels the bins).
+    With an integer number of samples per beat up to ``max_bins`` every bin holds one
+    exact sample phase.
+    """
+    n_bins = np.clip(np.rint(spb), 1, max_bins).astype(int)
+    j = np.arange(n_samples)[None, :]
+    phase = np.mod(j / spb[:, None] + 1e-6, 1.0)
+    return np.minimum((phase * n_bins[:, None]).astype(int), n_bins[:, None] - 1), n_bins
+
+
+def beat_blocks(n_samples: int, spb: np.ndarray, K: np.ndarray, max_blocks: int):
+    """Bootstrap blocks: runs of ``ceil(K / max_blocks)`` whole beats covering the whole-beat window.
+
+    Returns
+    -------
+    blk : (B, N) block of every sample (-1 outside the whole-beat window).
+    n_blocks : (B,) number of blocks.
+    edges : (B, max(n_blocks) + 1) first sample of every block (and the end of the last);
+        blocks beyond ``n_blocks`` are empty.
+    """
+    beats_per_block = np.maximum(1, np.ceil(K / max_blocks)).astype(int)
+    n_blocks = np.ceil(K / beats_per_block).astype(int)
+    _, J = whole_beat_window(n_samples, spb)
+    j = np.arange(n_samples)[None, :]
+    blk = np.floor(j / (spb[:, None] * beats_per_block[:, None]) + 1e-6).astype(int)
+    blk = np.where((blk < n_blocks[:, None]) & (j < J[:, None]), blk, -1)
+    k = np.arange(int(n_blocks.max()) + 1)[None, :]
+    edges = np.ceil(k * spb[:, None] * beats_per_block[:, None] - 1e-6).astype(int)
+    edges = np.minimum(edges, J[:, None])
+    return blk, n_blocks, edges
+
+
+def block_sums(values: np.ndarray, edges: np.ndarray) -> np.ndarray:
+    """Sums of ``values`` (B, N, ...) over contiguous sample ranges ``[edges[k], edges[k+1])`` -> (B, K, ...)."""
+    B, N = values.shape[:2]
+    c = np.zeros((B, N + 1) + values.shape[2:])
+    np.cumsum(values, axis=1, out=c[:, 1:])
+    bi = np.arange(B)[:, None]
+    return c[bi, edges[:, 1:]] - c[bi, edges[:, :-1]]
+
+
+def shifted(x: np.ndarray, lag: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``x[b, j + lag[b]]`` for every track (B, N, ...), zero past the end, and the validity mask (B, N)."""
+    B, N = x.shape[:2]
+    out = np.zeros_like(x)
+    valid = np.zeros((B, N), bool)
+    for b in range(B):
+        L = int(lag[b])
+        if 0 <= L < N:
+            out[b, : N - L] = x[b, L:]
+            valid[b, : N - L] = True
+    return out, valid
+
+
+def grouped_sum(values: np.ndarray, groups: np.ndarray, n_groups: int) -> np.ndarray:
+    """Sum ``values`` ``(B, N, *shape)`` into groups ``(B, N)`` (ints, -1 = skip) -> ``(B, n_groups, *shape)``."""
+    B, N = groups.shape
+    shape = values.shape[2:]
+    cols = np.ascontiguousarray(values.reshape(B * N, -1).T)  # (C, B*N): contiguous rows for bincount
+    g = groups.reshape(-1)
+    dump = B * n_groups  # samples with group -1 land in one extra slot, dropped below
+    idx = np.where(g >= 0, np.repeat(np.arange(B) * n_groups, N) + g, dump)
+    out = np.empty((B * n_groups, cols.shape[0]))
+    for c in range(cols.shape[0]):
+        out[:, c] = np.bincount(idx, weights=cols[c], minlength=dump + 1)[:dump]
+    return out.reshape((B, n_groups) + shape)
