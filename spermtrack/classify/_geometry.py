@@ -18,6 +18,8 @@ from scipy.interpolate import CubicSpline
 from scipy.ndimage import gaussian_filter1d
 from scipy.spatial.transform import Rotation
 
+from ..observables import path as obs_path
+
 #: Highest harmonic of the beat kept by the anti-noise low-pass (lab frequency, in beats^-1).
 LOWPASS_HARMONIC = 6.0
 
@@ -99,10 +101,9 @@ def running_mean(p: np.ndarray, samples_per_beat: int) -> tuple[np.ndarray, slic
 
 
 def fit_rigid(x: np.ndarray, y: np.ndarray) -> tuple[Rotation, np.ndarray, float]:
-    """Best rigid motion ``y ~ R x + d`` (least squares, Kabsch via ``Rotation.align_vectors``)."""
-    xc, yc = x.mean(axis=0), y.mean(axis=0)
-    rot, _ = Rotation.align_vectors(y - yc, x - xc)
-    d = yc - rot.apply(xc)
+    """Best rigid motion ``y ~ R x + d`` (least squares; the observables' Kabsch fit)."""
+    R, d = obs_path.kabsch(np.float64(len(x)), x.sum(axis=0), y.sum(axis=0), x.T @ y)
+    rot = Rotation.from_matrix(R)
     resid = float(np.sqrt(np.mean(np.sum((rot.apply(x) + d - y) ** 2, axis=1))))
     return rot, d, resid
 
@@ -111,28 +112,26 @@ def screw_from_motion(rot: Rotation, d: np.ndarray, lag: float, centroid: np.nda
                       residual: float = np.nan, rotation_se: float = 0.0) -> Screw:
     """Screw per beat of the rigid motion ``(rot, d)`` observed over ``lag`` beats.
 
-    A rotation below five standard errors (``rotation_se``, rad over the lag) or below
-    ``MIN_ROTATION`` per beat (round-off) is not resolved:
-    the axis is then the translation direction (through ``centroid``), keeping the roll about it.
+    The decomposition is the observables' (:func:`spermtrack.observables.path.screw`); what
+    counts as "no rotation" is decided here: a rotation below five standard errors
+    (``rotation_se``, rad over the lag) or below ``MIN_ROTATION`` per beat (round-off) is not
+    resolved, and the axis is then the translation direction (through ``centroid``), keeping
+    the roll about it.
     """
-    rv = rot.as_rotvec()
-    theta = float(np.linalg.norm(rv))
-    dn = float(np.linalg.norm(d))
+    theta = float(rot.magnitude())
+    if theta == 0 and np.linalg.norm(d) <= 1e-12:  # no motion at all
+        return Screw(axis=np.array([0.0, 0.0, 1.0]), point=np.asarray(centroid, float).copy(), angle=0.0,
+                     advance=0.0, residual=residual, rotation=0.0, significance=0.0, snapped=True)
     significance = theta / rotation_se if rotation_se > 0 else np.inf
-    snapped = (significance < 5 or theta / lag < MIN_ROTATION) and dn > 1e-12
-    n = d / dn if snapped else (rv / theta if theta > 0 else np.array([0.0, 0.0, 1.0]))
-    advance = float(d @ n)
-    if advance < 0:
-        n, advance = -n, -advance
-    angle = float(rv @ n)
-    # point on the axis: (I - R) c = d - (d.n) n, solved in the plane normal to n
-    if not snapped and theta > 0:
-        a = np.eye(3) - rot.as_matrix()
-        c, *_ = np.linalg.lstsq(a, d - advance * n, rcond=1e-12)
-        c = c - (c - centroid) @ n * n  # move along the axis next to the path
+    straight_rad = max(5 * rotation_se, MIN_ROTATION * lag) if np.linalg.norm(d) > 1e-12 else 0.0
+    axis, angle, advance, point, snapped = obs_path.screw(rot.as_matrix(), np.asarray(d, float),
+                                                          straight_deg=np.degrees(straight_rad))
+    axis = np.asarray(axis, float)
+    if snapped or not np.all(np.isfinite(point)):
+        c = np.asarray(centroid, float).copy()
     else:
-        c = centroid.copy()
-    return Screw(axis=n, point=c, angle=angle / lag, advance=advance / lag, residual=residual,
+        c = point - (point - centroid) @ axis * axis  # the axis point next to the path
+    return Screw(axis=axis, point=c, angle=float(angle) / lag, advance=float(advance) / lag, residual=residual,
                  rotation=theta / lag, significance=float(significance), snapped=bool(snapped))
 
 

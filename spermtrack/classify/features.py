@@ -67,7 +67,6 @@ from __future__ import annotations
 
 import numpy as np
 import pandas as pd
-from scipy.signal import welch
 
 from ..orientation import track_rotations
 from ..tracks import Tracks
@@ -99,29 +98,22 @@ FEATURE_COLUMNS = ["track_id", "feature_status", *COUNT_COLUMNS, *MODEL_FEATURES
 
 
 def estimate_beat_frequency(t: np.ndarray, p: np.ndarray) -> float:
-    """Beat frequency (per time unit) of a track from the spectrum of its lateral velocity.
+    """Beat frequency (per time unit) of a track from the spectrum of its lab-frame velocity.
 
-    The peak of the summed Welch power spectra of the velocity components, after removing
-    their slow part, searched above three cycles per track. Approximate for fast-rolling
-    tracks (the peak splits into ``(1 +/- roll) f_beat``); give ``beat_frequency_hz`` in the
-    sidecar whenever it is known.
+    The observables' spectral-peak estimator
+    (:func:`spermtrack.observables.beat.spectral_peak_frequency`) on the velocity of the path
+    resampled at its median sampling interval, searched above three cycles per track.
+    Approximate for fast-rolling tracks (the beat line splits into ``f_beat +/- f_roll``);
+    give ``beat_frequency_hz`` in the sidecar whenever it is known.
     """
-    dt = np.median(np.diff(t))
-    v = np.gradient(p, t, axis=0)
-    v = v - v.mean(axis=0)
-    f, pxx = welch(v, fs=1.0 / dt, axis=0, nperseg=min(len(v), 1024))
-    power = pxx.sum(axis=1)
-    band = f > 3.0 / (t[-1] - t[0])
-    if not band.any():
-        return np.nan
-    fb, pb = f[band], power[band]
-    i = int(np.argmax(pb))
-    if 0 < i < len(pb) - 1:  # parabolic refinement of the peak
-        y0, y1, y2 = np.log(pb[i - 1: i + 2] + 1e-300)
-        denom = y0 - 2 * y1 + y2
-        shift = 0.5 * (y0 - y2) / denom if denom != 0 else 0.0
-        return float(fb[i] + np.clip(shift, -0.5, 0.5) * (fb[1] - fb[0]))
-    return float(fb[i])
+    from ..observables.beat import spectral_peak_frequency
+
+    dt = float(np.median(np.diff(t)))
+    tu = np.arange(t[0], t[-1] + 0.5 * dt, dt)
+    pu = np.column_stack([np.interp(tu, t, p[:, k]) for k in range(3)])
+    v = np.gradient(pu, dt, axis=0)
+    f, _ = spectral_peak_frequency(v[None], np.array([1.0 / dt]), min_cycles=3.0)
+    return float(f[0])
 
 
 def _nan_features(reason: str) -> dict:
