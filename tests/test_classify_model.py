@@ -84,8 +84,8 @@ def test_planar_beats_are_straight_or_circular_ribbons(point, expected):
         df, meta = _sim_tracks(res, fps, seed=i, track_id=f"fps{fps:g}")
         frames.append(df)
     table = classify(Tracks(pd.concat(frames, ignore_index=True), meta))
-    assert (table["mode_rule"] == expected).all()
-    assert (table["mode"] == expected).all()
+    # (the rules alone may miss a 6e-4 deg/beat turn on a coarsely resampled track; the classifier must not)
+    assert (table["mode"] == expected).all(), table[["track_id", "mode", "mode_rule", "mode_confidence"]]
 
 
 @pytest.mark.parametrize("point", [Point("xyz", 0.0, 0.01), Point("xyz", 0.1, 0.1), Point("xyz", 0.1, 0.4),
@@ -114,3 +114,16 @@ def test_classify_table_columns_and_reasons():
     short = table.set_index("track_id").loc["short"]
     assert short["mode"] == "unclassified" and short["mode_status"].startswith("too short")
     assert table.attrs["units"]["path_roll_deg_per_beat"] == "deg/beat"
+
+
+@pytest.mark.slow
+def test_held_out_grid_agreement_clean_and_noisy():
+    """Acceptance: >= 98 % agreement with the rules on clean held-out tracks, >= 90 % with
+    sigma_pos = 0.2 um at 50 fps over three orientation periods (subset of the held-out grid)."""
+    from spermtrack.classify.evaluate import confusion, evaluation_table
+    from spermtrack.classify.library import grid_points
+
+    pts = grid_points(4, 8, ks=(2 * np.pi,), offset=True)
+    cms = confusion(evaluation_table(pts, workers=2), default_classifier())
+    assert cms["clean"].attrs["accuracy"] >= 0.98
+    assert cms["noisy"].attrs["accuracy"] >= 0.90

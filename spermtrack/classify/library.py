@@ -1,8 +1,8 @@
 """Simulated training library for the path-mode classifier.
 
 Each parameter point (xyz-model with k = pi, 2 pi, 3 pi over B in [0, 0.5] and alpha in
-{0} + [1e-3, 1] log; kappa-model over kappa0 in [0, 0.6] and tau in {0} + [1e-3, 20] log) is
-simulated **once** (``sim.simulate``, ~0.25 s); the trajectory is then sampled many times:
+{0} + [1e-3, 1] log; kappa-model over kappa0 in [0, 0.6] and tau in {0} + [1e-3, 20] log; the
+grid plus random points in the same ranges) is simulated **once** (``sim.simulate``, ~0.25 s); the trajectory is then sampled many times:
 
 * the **label** comes from the rules (:func:`spermtrack.classify.rule_mode`) applied to the
   features of one clean, long, finely sampled track of the point (``label_beats`` beats:
@@ -81,6 +81,24 @@ def grid_points(n_asymmetry: int = 6, n_out_of_plane: int = 12, ks=(np.pi, 2 * n
     return pts
 
 
+def random_points(n: int, seed: int = 0, kappa_fraction: float = 0.3) -> list[Point]:
+    """``n`` points drawn uniformly in B / kappa0 and log-uniformly in alpha / tau over the LUT ranges.
+
+    They fill the gaps of the grid where the mode changes quickly with alpha (e.g. HL), so the
+    classifier sees every boundary; ``kappa_fraction`` of them are kappa-model points, the rest
+    xyz with k drawn from pi, 2 pi, 3 pi.
+    """
+    rng = np.random.default_rng(seed)
+    pts = []
+    for _ in range(n):
+        if rng.random() < kappa_fraction:
+            pts.append(Point("kappa", float(rng.uniform(0, 0.6)), float(10 ** rng.uniform(-3, np.log10(20)))))
+        else:
+            pts.append(Point("xyz", float(rng.uniform(0, 0.5)), float(10 ** rng.uniform(-3, 0)),
+                             float(np.pi * rng.integers(1, 4))))
+    return pts
+
+
 def label_beats(exact: dict) -> float:
     """Duration of the labelling track: three orientation periods, clipped to [60, 400] beats."""
     rot = exact.get("dT_rot_beats", math.inf)
@@ -105,6 +123,7 @@ class Augmentation:
     """Ranges of the augmented copies (see the module docstring)."""
 
     n: int = 10
+    planar_factor: int = 3  # planar beats (alpha = 0, tau = 0: SR, CR) get this many times n
     length_um: tuple = (40.0, 60.0)
     beat_hz: tuple = (4.0, 12.0)
     fps: tuple = (50.0, 500.0)
@@ -115,12 +134,13 @@ class Augmentation:
     clean_fraction: float = 0.25
 
 
-def augmented_tracks(simulation, aug: Augmentation, rng: np.random.Generator, prefix: str = "aug"):
-    """Yield ``(Tracks, description dict)`` for ``aug.n`` augmented copies of one simulation."""
+def augmented_tracks(simulation, aug: Augmentation, rng: np.random.Generator, prefix: str = "aug",
+                     n: int | None = None):
+    """Yield ``(Tracks, description dict)`` for ``n`` (default ``aug.n``) augmented copies of one simulation."""
     rot = simulation.exact.get("dT_rot_beats", math.inf)
     rot = math.inf if rot is None or not np.isfinite(rot) else float(rot)
     hi = float(np.clip(4 * rot, 60, aug.max_beats))
-    for i in range(aug.n):
+    for i in range(aug.n if n is None else n):
         length = rng.uniform(*aug.length_um)
         fps = float(np.exp(rng.uniform(*np.log(aug.fps))))
         beat = rng.uniform(aug.beat_hz[0], min(aug.beat_hz[1], fps / aug.min_samples_per_beat))
@@ -156,7 +176,8 @@ def point_rows(point: Point, aug: Augmentation, seed: int) -> list[dict]:
     rows = [{**base, "augmented": False, "length_um": np.nan, "fps": np.nan, "beat_hz": np.nan,
              "beats": float(feats["n_beats"].iloc[0]), "noise_um": 0.0, **feats.iloc[0].to_dict()}]
     rng = np.random.default_rng(seed)
-    for tr, desc in augmented_tracks(res, aug, rng):
+    n = aug.n * (aug.planar_factor if point.out_of_plane == 0 else 1)
+    for tr, desc in augmented_tracks(res, aug, rng, n=n):
         f = path_features(tr)
         rows.append({**base, "augmented": True, **desc, **f.iloc[0].to_dict()})
     return rows
@@ -209,9 +230,15 @@ def build_library(points: Iterable[Point], aug: Augmentation = Augmentation(), w
     return table[first + exact + rest]
 
 
-def compact(table: pd.DataFrame, digits: int = 5) -> pd.DataFrame:
-    """Round the float columns to ``digits`` significant digits (small bundled file)."""
-    out = table.copy()
+def compact(table: pd.DataFrame, digits: int = 4) -> pd.DataFrame:
+    """The columns the classifier and the atlas need, floats rounded to ``digits`` significant
+    digits (a small bundled file)."""
+    from .model import CLASSIFIER_FEATURES
+
+    keep = ["model", "k", "asymmetry", "out_of_plane", "label", "augmented", "length_um", "fps", "beat_hz",
+            "beats", "noise_um", "exact_roll_per_beat_deg", "exact_dT_rot_beats", "feature_status",
+            *CLASSIFIER_FEATURES]
+    out = table[[c for c in dict.fromkeys(keep) if c in table.columns]].copy()
     for c in out.columns:
         if pd.api.types.is_float_dtype(out[c]):
             v = out[c].to_numpy(float)
@@ -221,5 +248,5 @@ def compact(table: pd.DataFrame, digits: int = 5) -> pd.DataFrame:
     return out
 
 
-__all__ = ["Point", "grid_points", "label_point", "label_beats", "Augmentation", "augmented_tracks",
+__all__ = ["Point", "grid_points", "random_points", "label_point", "label_beats", "Augmentation", "augmented_tracks",
            "point_rows", "simulate_point", "build_library", "compact", "MODEL_FEATURES"]

@@ -5,7 +5,7 @@ Reproducible: the same arguments give the same table (seeded augmentations)::
     python -m spermtrack.classify.train --workers 2
     python -m spermtrack.classify.train --evaluate-only --report out/mode_eval.md
 
-writes ``spermtrack/data/mode_training_features.csv`` (about 5 minutes on 2 cores: ~300
+writes ``spermtrack/data/mode_training_features.csv`` (about 7 minutes on 2 cores: ~460
 simulations, each reused for ``--n-aug`` augmented tracks) and, with ``--evaluate``, the
 held-out confusion matrices (clean and sigma = 0.2 um at 50 fps) as Markdown.
 """
@@ -19,7 +19,7 @@ from pathlib import Path
 import pandas as pd
 
 from .evaluate import confusion, evaluation_table
-from .library import Augmentation, build_library, compact, grid_points
+from .library import Augmentation, build_library, compact, grid_points, random_points
 from .model import PathModeClassifier, training_table_path
 
 
@@ -54,7 +54,8 @@ def main(argv=None) -> int:
     ap.add_argument("-o", "--output", type=Path, default=None, help="training table (default: the bundled file)")
     ap.add_argument("--n-asymmetry", type=int, default=6, help="B / kappa0 grid points (default 6)")
     ap.add_argument("--n-out-of-plane", type=int, default=12, help="alpha / tau log grid points (default 12, plus 0)")
-    ap.add_argument("--n-aug", type=int, default=10, help="augmented tracks per simulation (default 10)")
+    ap.add_argument("--n-random", type=int, default=150, help="random points on top of the grid (default 150)")
+    ap.add_argument("--n-aug", type=int, default=10, help="augmented tracks per simulation (default 10; x3 for planar beats)")
     ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--evaluate", action="store_true", help="also evaluate on the held-out grid")
@@ -65,16 +66,17 @@ def main(argv=None) -> int:
 
     out = args.output or training_table_path()
     if not args.evaluate_only:
-        pts = grid_points(args.n_asymmetry, args.n_out_of_plane)
+        pts = grid_points(args.n_asymmetry, args.n_out_of_plane) + random_points(args.n_random, seed=args.seed)
         table = build_library(pts, Augmentation(n=args.n_aug), workers=args.workers, seed=args.seed,
                               progress=_progress("training library"))
         out.parent.mkdir(parents=True, exist_ok=True)
         header = (f"# spermtrack path-mode training table: python -m spermtrack.classify.train "
-                  f"--n-asymmetry {args.n_asymmetry} --n-out-of-plane {args.n_out_of_plane} --n-aug {args.n_aug} "
+                  f"--n-asymmetry {args.n_asymmetry} --n-out-of-plane {args.n_out_of_plane} --n-random {args.n_random} "
+                  f"--n-aug {args.n_aug} "
                   f"--seed {args.seed}\n")
         with open(out, "w", encoding="utf-8") as fh:
             fh.write(header)
-            compact(table).to_csv(fh, index=False)
+            compact(table).to_csv(fh, index=False, float_format="%.4g")
         print(f"wrote {len(table)} rows ({table['point'].nunique()} simulations) to {out}", file=sys.stderr)
         print(table.groupby("label")["point"].nunique().to_string(), file=sys.stderr)
     if args.evaluate or args.evaluate_only:
