@@ -2,8 +2,8 @@
 
 The model is never pickled: the package ships the training feature table
 (``spermtrack/data/mode_training_features.csv``, made by ``python -m spermtrack.classify.train``)
-and :func:`default_classifier` refits on it at first use (about a second), caching the
-result in memory.
+and :func:`default_classifier` refits on it at first use (about a second, one thread),
+caching the result in memory.
 """
 from __future__ import annotations
 
@@ -15,6 +15,7 @@ import numpy as np
 import pandas as pd
 from sklearn.base import BaseEstimator, ClassifierMixin
 from sklearn.ensemble import HistGradientBoostingClassifier
+from threadpoolctl import threadpool_limits
 
 from .features import MODEL_FEATURES
 from .rules import MODES, UNCLASSIFIED
@@ -80,7 +81,8 @@ class PathModeClassifier(ClassifierMixin, BaseEstimator):
         self.model_ = HistGradientBoostingClassifier(
             max_iter=self.max_iter, learning_rate=self.learning_rate, max_leaf_nodes=self.max_leaf_nodes,
             min_samples_leaf=self.min_samples_leaf, l2_regularization=self.l2_regularization, random_state=self.random_state)
-        self.model_.fit(A[use], y[use].astype(str))
+        with threadpool_limits(1):  # small problem: one thread beats oversubscribed OpenMP
+            self.model_.fit(A[use], y[use].astype(str))
         self.classes_ = np.array(MODES, dtype=object)
         self.n_features_in_ = A.shape[1]
         self.n_training_rows_ = int(use.sum())
@@ -92,7 +94,8 @@ class PathModeClassifier(ClassifierMixin, BaseEstimator):
         out = np.full((len(A), len(MODES)), np.nan)
         ok = np.isfinite(A).all(axis=1)
         if ok.any():
-            p = self.model_.predict_proba(A[ok])
+            with threadpool_limits(1):
+                p = self.model_.predict_proba(A[ok])
             full = np.zeros((ok.sum(), len(MODES)))
             for j, c in enumerate(self.model_.classes_):
                 full[:, MODES.index(c)] = p[:, j]
