@@ -34,7 +34,7 @@ from matplotlib.colors import ListedColormap  # noqa: E402
 from spermtrack import Tracks  # noqa: E402
 from spermtrack.classify import MODE_NAMES, MODES, path_features  # noqa: E402
 from spermtrack.classify import _geometry as geo  # noqa: E402
-from spermtrack.classify.library import Point, grid_points, label_beats, label_point, simulate_point  # noqa: E402
+from spermtrack.classify.library import Point, grid_points, label_point, simulate_point  # noqa: E402
 from spermtrack.classify.model import load_training_table  # noqa: E402
 
 COLOURS = {"SR": "#4c72b0", "CR": "#55a868", "HR": "#c44e52", "TR": "#8172b2", "SS": "#ccb974", "HL": "#64b5cd",
@@ -88,9 +88,9 @@ def mode_map(labels: pd.DataFrame, out: Path) -> Path:
             g = g[np.isclose(g["k"], k)]
         draw_map(ax, g, title, a, o)
     handles = [plt.Rectangle((0, 0), 1, 1, color=COLOURS[m]) for m in MODES]
-    fig.legend(handles, [f"{m}: {MODE_NAMES[m]}" for m in MODES], loc="lower center", ncol=6, fontsize=8,
+    fig.legend(handles, [f"{m}: {MODE_NAMES[m]}" for m in MODES], loc="lower center", ncol=3, fontsize=8,
                frameon=False)
-    fig.tight_layout(rect=(0, 0.08, 1, 1))
+    fig.tight_layout(rect=(0, 0.12, 1, 1))
     path = out / "mode_map.png"
     fig.savefig(path, dpi=150)
     plt.close(fig)
@@ -112,7 +112,8 @@ def gallery(picks: dict[str, Point], out: Path) -> Path:
     fig = plt.figure(figsize=(3.0 * len(picks), 6.2))
     for col, (mode, point) in enumerate(picks.items()):
         res = simulate_point(point)
-        beats = float(np.clip(2 * label_beats(res.exact) / 3, 20, 2000))
+        roll = abs(res.exact.get("roll_per_beat_deg") or 0.0)
+        beats = 60.0 if mode == "SR" else float(np.clip(1.1 * 360 / max(roll, 1e-9), 20, 3000))  # ~one turn
         spb = 24 if beats <= 400 else 6
         df, meta = res.track_table(beats=beats, samples_per_beat=spb, track_id=mode)
         p = df[["x", "y", "z"]].to_numpy()
@@ -121,6 +122,8 @@ def gallery(picks: dict[str, Point], out: Path) -> Path:
         screw = geo.fit_screw(pu, 24)
         ax3 = fig.add_subplot(2, len(picks), col + 1, projection="3d")
         ax3.plot(*p.T, lw=0.5, color=COLOURS[mode])
+        span = np.ptp(p, axis=0)
+        ax3.set_box_aspect(np.maximum(span, 0.05 * span.max()))  # equal scales, flat paths stay visible
         ax3.set_title(f"{mode}: {MODE_NAMES[mode]}\n{point.name}\n{beats:.0f} beats", fontsize=7)
         ax3.tick_params(labelsize=5)
         ax2 = fig.add_subplot(2, len(picks), len(picks) + col + 1)

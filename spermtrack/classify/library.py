@@ -81,6 +81,46 @@ def grid_points(n_asymmetry: int = 6, n_out_of_plane: int = 12, ks=(np.pi, 2 * n
     return pts
 
 
+@dataclass(frozen=True)
+class AnalyticPoint:
+    """An analytic screw-periodic swimmer (:class:`~spermtrack.classify.synthetic.AnalyticSwimmer`)."""
+
+    roll_deg_per_beat: float
+    advance: float
+    radius: float
+    wiggle: tuple
+    model: str = "analytic"
+    k: float = np.nan
+    asymmetry: float = np.nan
+    out_of_plane: float = np.nan
+
+    @property
+    def name(self) -> str:
+        a = ",".join(f"{w:.3g}" for w in self.wiggle)
+        return f"analytic_roll{self.roll_deg_per_beat:.3g}_h{self.advance:.3g}_r{self.radius:.3g}_w{a}"
+
+
+def analytic_points(n: int, seed: int = 0) -> list[AnalyticPoint]:
+    """``n`` analytic swimmers spread over the feature space (every rule branch, wide ranges).
+
+    Roll 0 (15 %) or 10^U(log10 0.3, 2.2) deg/beat (slower turning is left to the simulated
+    swimmers, whose noisy tracks show when it can be resolved), advance 0 (10 %) or 10^U(-3, -0.5) L/beat,
+    average-path radius 0 (30 %) or 10^U(-2.5, 0.3) L, wiggle amplitude 10^U(-2, -1) L with
+    random tangential (50 %) and axial (40 %) components. They teach the classifier the rules'
+    geometry beyond the paths the two waveform models happen to make.
+    """
+    rng = np.random.default_rng(seed)
+    pts = []
+    for _ in range(n):
+        roll = 0.0 if rng.random() < 0.15 else float(10 ** rng.uniform(np.log10(0.3), 2.2))
+        advance = 0.0 if (roll > 0 and rng.random() < 0.1) else float(10 ** rng.uniform(-3, -0.5))
+        radius = 0.0 if rng.random() < 0.3 else float(10 ** rng.uniform(-2.5, 0.3))
+        a = float(10 ** rng.uniform(-2, -1))
+        wig = (a, a * rng.uniform(0, 1) if rng.random() < 0.5 else 0.0, a * rng.uniform(0, 0.5) if rng.random() < 0.4 else 0.0)
+        pts.append(AnalyticPoint(roll, advance, radius, wig))
+    return pts
+
+
 def random_points(n: int, seed: int = 0, kappa_fraction: float = 0.3) -> list[Point]:
     """``n`` points drawn uniformly in B / kappa0 and log-uniformly in alpha / tau over the LUT ranges.
 
@@ -155,7 +195,11 @@ def augmented_tracks(simulation, aug: Augmentation, rng: np.random.Generator, pr
 
 
 def simulate_point(point: Point):
-    """``sim.simulate`` of one point, with one BLAS thread (SPEC s3.3)."""
+    """``sim.simulate`` of one point, with one BLAS thread (SPEC s3.3) (or the analytic swimmer)."""
+    if isinstance(point, AnalyticPoint):
+        from .synthetic import AnalyticSwimmer
+
+        return AnalyticSwimmer(point.roll_deg_per_beat, point.advance, point.radius, point.wiggle)
     import sim
     from threadpoolctl import threadpool_limits
 
@@ -171,12 +215,14 @@ def point_rows(point: Point, aug: Augmentation, seed: int) -> list[dict]:
     res = simulate_point(point)
     exact = {k: res.exact.get(k, np.nan) for k in EXACT_KEYS}
     label, feats = label_point(res)
-    base = {"point": point.name, **{k: v for k, v in asdict(point).items()}, "label": label,
+    base = {"point": point.name, **{k: v for k, v in asdict(point).items() if k != "wiggle"}, "label": label,
             **{f"exact_{k}": (float(v) if v is not None else np.nan) for k, v in exact.items()}}
     rows = [{**base, "augmented": False, "length_um": np.nan, "fps": np.nan, "beat_hz": np.nan,
              "beats": float(feats["n_beats"].iloc[0]), "noise_um": 0.0, **feats.iloc[0].to_dict()}]
     rng = np.random.default_rng(seed)
     n = aug.n * (aug.planar_factor if point.out_of_plane == 0 else 1)
+    if isinstance(point, AnalyticPoint):
+        n = max(1, aug.n // 2)
     for tr, desc in augmented_tracks(res, aug, rng, n=n):
         f = path_features(tr)
         rows.append({**base, "augmented": True, **desc, **f.iloc[0].to_dict()})
@@ -248,5 +294,5 @@ def compact(table: pd.DataFrame, digits: int = 4) -> pd.DataFrame:
     return out
 
 
-__all__ = ["Point", "grid_points", "random_points", "label_point", "label_beats", "Augmentation", "augmented_tracks",
+__all__ = ["Point", "AnalyticPoint", "grid_points", "random_points", "analytic_points", "label_point", "label_beats", "Augmentation", "augmented_tracks",
            "point_rows", "simulate_point", "build_library", "compact", "MODEL_FEATURES"]

@@ -80,3 +80,33 @@ def mode_example_tracks(beats: float = 30.0, fps: float = 100.0, beat_hz: float 
     return Tracks(pd.concat(frames, ignore_index=True),
                   {"fps": fps, "beat_frequency_hz": beat_hz, "flagellum_length_um": 45.0,
                    "units": {"length": "um", "time": "s"}})
+
+
+class AnalyticSwimmer:
+    """A :func:`screw_track` swimmer with the two methods of ``sim.Simulation`` the training
+    library uses (``exact`` and ``track_table``), so analytic paths can join the library.
+
+    Parameters are those of :func:`screw_track` (lengths in flagellum lengths).
+    """
+
+    def __init__(self, roll_deg_per_beat: float, advance: float, radius: float, wiggle=(0.05, 0.0, 0.0)):
+        self.params = dict(roll_deg_per_beat=float(roll_deg_per_beat), advance=float(advance), radius=float(radius),
+                           wiggle=tuple(float(w) for w in wiggle))
+        roll = abs(self.params["roll_deg_per_beat"])
+        self.exact = {"roll_per_beat_deg": roll, "dT_rot_beats": 360.0 / roll if roll > 0 else np.inf}
+
+    def track_table(self, beats=None, samples_per_beat=None, *, fps=None, duration_s=None, length_um=None,
+                    beat_hz=None, track_id="analytic", R0=None, x0=None, noise_pos=0.0, seed=None):
+        """Canonical table + sidecar, like ``sim.Simulation.track_table`` (dimensionless without
+        ``length_um``/``beat_hz``: lengths in L, time in beats)."""
+        dimensional = fps is not None
+        if dimensional:
+            rate, hz, n_beats, scale = fps, beat_hz, duration_s * beat_hz, (length_um or 1.0)
+        else:
+            rate, hz, n_beats, scale = float(samples_per_beat), 1.0, float(beats), 1.0
+        df = screw_track(**self.params, beats=n_beats, fps=rate, beat_hz=hz, scale_um=scale, noise_um=noise_pos,
+                         rotation=R0, offset=np.zeros(3) if x0 is None else x0, track_id=track_id, seed=seed)
+        units = {"length": "um" if length_um else "L", "time": "s" if dimensional else "beat"}
+        meta = {"units": units, "fps": rate, "beat_frequency_hz": hz if dimensional else None,
+                "flagellum_length_um": length_um, "source_format": "analytic"}
+        return df, {k: v for k, v in meta.items() if v is not None}

@@ -19,7 +19,7 @@ from pathlib import Path
 import pandas as pd
 
 from .evaluate import confusion, evaluation_table
-from .library import Augmentation, build_library, compact, grid_points, random_points
+from .library import Augmentation, analytic_points, build_library, compact, grid_points, random_points
 from .model import PathModeClassifier, training_table_path
 
 
@@ -55,6 +55,8 @@ def main(argv=None) -> int:
     ap.add_argument("--n-asymmetry", type=int, default=6, help="B / kappa0 grid points (default 6)")
     ap.add_argument("--n-out-of-plane", type=int, default=12, help="alpha / tau log grid points (default 12, plus 0)")
     ap.add_argument("--n-random", type=int, default=150, help="random points on top of the grid (default 150)")
+    ap.add_argument("--n-analytic", type=int, default=400,
+                    help="analytic screw-path swimmers (no simulation; default 400, 5 tracks each)")
     ap.add_argument("--n-aug", type=int, default=10, help="augmented tracks per simulation (default 10; x3 for planar beats)")
     ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--seed", type=int, default=0)
@@ -66,18 +68,20 @@ def main(argv=None) -> int:
 
     out = args.output or training_table_path()
     if not args.evaluate_only:
-        pts = grid_points(args.n_asymmetry, args.n_out_of_plane) + random_points(args.n_random, seed=args.seed)
+        pts = (grid_points(args.n_asymmetry, args.n_out_of_plane) + random_points(args.n_random, seed=args.seed)
+               + analytic_points(args.n_analytic, seed=args.seed + 1))
         table = build_library(pts, Augmentation(n=args.n_aug), workers=args.workers, seed=args.seed,
                               progress=_progress("training library"))
         out.parent.mkdir(parents=True, exist_ok=True)
         header = (f"# spermtrack path-mode training table: python -m spermtrack.classify.train "
                   f"--n-asymmetry {args.n_asymmetry} --n-out-of-plane {args.n_out_of_plane} --n-random {args.n_random} "
+                  f"--n-analytic {args.n_analytic} "
                   f"--n-aug {args.n_aug} "
                   f"--seed {args.seed}\n")
         with open(out, "w", encoding="utf-8") as fh:
             fh.write(header)
             compact(table).to_csv(fh, index=False, float_format="%.4g")
-        print(f"wrote {len(table)} rows ({table['point'].nunique()} simulations) to {out}", file=sys.stderr)
+        print(f"wrote {len(table)} rows ({table['point'].nunique()} swimmers) to {out}", file=sys.stderr)
         print(table.groupby("label")["point"].nunique().to_string(), file=sys.stderr)
     if args.evaluate or args.evaluate_only:
         table = pd.read_csv(out, comment="#")
