@@ -122,14 +122,16 @@ def gallery(picks: dict[str, Point], out: Path) -> Path:
         screw = geo.fit_screw(pu, 24)
         ax3 = fig.add_subplot(2, len(picks), col + 1, projection="3d")
         ax3.plot(*p.T, lw=0.5, color=COLOURS[mode])
-        span = np.ptp(p, axis=0)
-        ax3.set_box_aspect(np.maximum(span, 0.05 * span.max()))  # equal scales, flat paths stay visible
         ax3.set_title(f"{mode}: {MODE_NAMES[mode]}\n{point.name}\n{beats:.0f} beats", fontsize=7)
         ax3.tick_params(labelsize=5)
         ax2 = fig.add_subplot(2, len(picks), len(picks) + col + 1)
         xy = geo.projected(p, screw)
         ax2.plot(*xy.T, lw=0.4, color=COLOURS[mode])
         ax2.plot([0], [0], "k+", ms=6)
+        lo, hi = np.minimum(xy.min(axis=0), 0), np.maximum(xy.max(axis=0), 0)
+        mid, half = (lo + hi) / 2, 0.55 * max(np.max(hi - lo), 1e-9)
+        ax2.set_xlim(mid[0] - half, mid[0] + half)  # square window with the axis (+) in view
+        ax2.set_ylim(mid[1] - half, mid[1] + half)
         ax2.set_aspect("equal")
         ax2.set_title(f"normal to the axis; roll {feats['roll_deg_per_beat']:.3g}°/beat", fontsize=7)
         ax2.tick_params(labelsize=5)

@@ -24,40 +24,53 @@ Pipeline for one track (``tau`` = time in beats, from the beat frequency):
 
 Features (columns of :func:`path_features`):
 
-============================  ===============================================================
-``roll_deg_per_beat``          ``|theta|``, the rotation angle of ``G`` per beat (degrees, in
-                               [0, 180]; positions alone alias faster rolls): how fast the path
-                               -- and its wiggle (ribbon) plane -- turns about the central axis.
-``roll_significance``          ``|theta|`` over its standard error (misfit of the superposition
-                               over the RMS lever arm about the rotation axis and the square root
-                               of the number of independent samples), capped at 1e6; below 5 the
-                               roll is not resolved.
-``ribbon_twist_deg_per_beat``  ``|theta| sin(angle(m, n))``: turning of the ribbon-plane normal
-                               per beat (0 when the ribbon lies in the plane of a circle).
-``screw_wiggle_amplitude``     ``A_w = sqrt(2 l1)``: beat-scale wiggle amplitude (length unit).
-``screw_average_path_radius`` median ``|a_perp|``: radius of the average path about the axis.
-``avg_radius_ratio``           ``screw_average_path_radius / A_w``: global revolution (> 1: the
-                               average path winds round the axis farther than the wiggle reaches).
-``advance_ratio``              ``h / A_w``: advance along the axis per beat, in wiggle amplitudes.
-``pitch_angle_deg``            ``atan2(h, R_avg |theta|)``: pitch angle of the average path, the
-                               angle between its tangent and the plane normal to the axis (90: it
-                               runs along the axis, or no rotation is resolved; 0: it closes on a
-                               circle).
-``wiggle_ellipticity``         ``sqrt(l2 / l1)``: 0 for a flat ribbon, 1 for a circular wiggle.
-``wiggle_nonplanarity``        ``sqrt(l3 / l1)``.
-``path_planarity``             ``sqrt(k3 / k2)`` of the whole resampled path's covariance
-                               (``k1 >= k2 >= k3``): 0 for a path in one plane.
-``centre_pass_fraction``       fraction of beats in which the path projected on the plane normal
-                               to the axis comes within ``0.5 A_w`` of the axis (star-like
-                               strokes through the middle).
-``loop_rate``                  small self-intersecting loops of the projected path per beat:
-                               closed within 1.5 beats, area >= ``0.1 A_w^2``, never nearer than
-                               ``0.5 A_w`` to the axis (loops riding on a revolution).
-``screw_residual_ratio``       RMS misfit of ``p(tau + 1) ~ G p(tau)`` over ``A_w``: how
-                               regular the path is from beat to beat (noise, drift).
-``head_roll_deg_per_beat``     rotation angle of the mean of ``R(tau + 1) R(tau)^-1`` (head
-                               orientation; NaN without full orientation). Informational.
-============================  ===============================================================
+``roll_deg_per_beat``
+    ``|theta|``, the rotation angle of ``G`` per beat (degrees, in [0, 180]; positions alone
+    alias faster rolls): how fast the path -- and its wiggle (ribbon) plane -- turns about
+    the central axis.
+``roll_significance``
+    ``|theta|`` over its standard error (misfit of the superposition
+    over the RMS lever arm about the rotation axis and the square root
+    of the number of independent samples), capped at 1e6; below 5 the
+    roll is not resolved.
+``ribbon_twist_deg_per_beat``
+    ``|theta| sin(angle(m, n))``: turning of the ribbon-plane normal
+    per beat (0 when the ribbon lies in the plane of a circle).
+``screw_wiggle_amplitude``
+    ``A_w = sqrt(2 l1)``: beat-scale wiggle amplitude (length unit).
+``screw_average_path_radius``
+    median ``|a_perp|``: radius of the average path about the axis.
+``avg_radius_ratio``
+    ``screw_average_path_radius / A_w``: global revolution (> 1: the
+    average path winds round the axis farther than the wiggle reaches).
+``advance_ratio``
+    ``h / A_w``: advance along the axis per beat, in wiggle amplitudes.
+``pitch_angle_deg``
+    ``atan2(h, R_avg |theta|)``: pitch angle of the average path, the
+    angle between its tangent and the plane normal to the axis (90: it
+    runs along the axis, or no rotation is resolved; 0: it closes on a
+    circle).
+``wiggle_ellipticity``
+    ``sqrt(l2 / l1)``: 0 for a flat ribbon, 1 for a circular wiggle.
+``wiggle_nonplanarity``
+    ``sqrt(l3 / l1)``.
+``path_planarity``
+    ``sqrt(k3 / k2)`` of the whole resampled path's covariance
+    (``k1 >= k2 >= k3``): 0 for a path in one plane.
+``centre_pass_fraction``
+    fraction of beats in which the path projected on the plane normal
+    to the axis comes within ``0.5 A_w`` of the axis (star-like
+    strokes through the middle).
+``loop_rate``
+    small self-intersecting loops of the projected path per beat:
+    closed within 1.5 beats, area >= ``0.1 A_w^2``, never nearer than
+    ``0.5 A_w`` to the axis (loops riding on a revolution).
+``screw_residual_ratio``
+    RMS misfit of ``p(tau + 1) ~ G p(tau)`` over ``A_w``: how
+    regular the path is from beat to beat (noise, drift).
+``head_roll_deg_per_beat``
+    rotation angle of the mean of ``R(tau + 1) R(tau)^-1`` (head
+    orientation; NaN without full orientation). Informational.
 
 Limits: at least :data:`MIN_BEATS` beats and :data:`MIN_SAMPLES_PER_BEAT` samples per beat
 (below that the wiggle is not resolved; such tracks get a ``feature_status`` reason and NaN
