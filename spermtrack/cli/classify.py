@@ -46,10 +46,16 @@ def classify(
     for tid, status in zip(table["track_id"], table["mode_status"]):
         if status != "ok":
             err_console.print(f"  track {tid}: {status}", highlight=False)
+    guessed = table[table["path_beat_frequency_source"] == "estimated"]
+    if len(guessed):
+        err_console.print(f"  note: beat frequency estimated from the track for {len(guessed)} track(s) "
+                          f"(e.g. {guessed['track_id'].iloc[0]}: {guessed['path_beat_frequency_hz'].iloc[0]:.3g} per "
+                          f"{tracks.time_unit}); give beat_frequency_hz in the sidecar or --beat-frequency",
+                          highlight=False)
     shown = table
     if output is None and out_format == OutputFormat.table and not all_features:
-        shown = table[["track_id", "mode", "mode_confidence", "mode_rule", "p_SR", "p_CR", "p_HR", "p_TR", "p_SS",
-                       "p_HL", "path_n_beats", "path_roll_deg_per_beat", "path_avg_radius_ratio", "path_loop_rate"]]
+        shown = table[["track_id", "mode", "mode_confidence", "mode_rule", "path_n_beats", "path_roll_deg_per_beat",
+                       "path_avg_radius_ratio", "path_loop_rate", "path_centre_pass_fraction"]]
     emit(shown, out_format, output, title=f"path modes in {file}")
     input_errors = any(p.severity == "error" for p in tracks.problems)
     raise typer.Exit(EXIT_PROBLEMS if n_bad or input_errors else EXIT_OK)
