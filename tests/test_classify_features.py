@@ -147,3 +147,11 @@ def test_estimated_beat_frequency_when_sidecar_has_none():
 def test_head_roll_from_orientation():
     f = _features("TR", beats=20)
     assert f["head_roll_deg_per_beat"] == pytest.approx(5.0, rel=1e-3)
+
+
+def test_rows_with_missing_positions_are_left_out_and_reported():
+    df = screw_track(**MODE_EXAMPLES["HL"], beats=30, track_id="gappy")
+    df.loc[[10, 11, 200], "x"] = np.nan
+    feats = path_features(_tracks(df))
+    assert feats["feature_status"].iloc[0] == "ok; 3 rows with missing t/x/y/z left out"
+    assert rule_mode(feats).iloc[0] == "HL"

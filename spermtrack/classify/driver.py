@@ -5,7 +5,7 @@ import numpy as np
 import pandas as pd
 
 from ..tracks import Tracks
-from .features import FEATURE_COLUMNS, path_features
+from .features import FEATURE_COLUMNS, features_ok, path_features
 from .model import PathModeClassifier, default_classifier
 from .rules import MODES, UNCLASSIFIED, rule_mode
 
@@ -38,8 +38,8 @@ def classify(tracks: Tracks, classifier: PathModeClassifier | None = None, beat_
     * ``track_id``;
     * ``mode``: SR, CR, HR, TR, SS, HL or ``"unclassified"``;
     * ``mode_confidence``: the winning class probability (NaN without features);
-    * ``mode_status``: ``"ok"``, or why the track is unclassified (too short, too coarse,
-      2D, weak evidence);
+    * ``mode_status``: ``"ok"`` (possibly with a note, e.g. ``"ok; 3 rows with missing t/x/y/z
+      left out"``), or why the track is unclassified (too short, too coarse, 2D, weak evidence);
     * ``mode_rule``: the rule-based label of the same features (the definition; on noisy or short
       tracks the classifier is the better estimate);
     * ``p_SR .. p_HL``: class probabilities;
@@ -54,7 +54,7 @@ def classify(tracks: Tracks, classifier: PathModeClassifier | None = None, beat_
     best = np.nanargmax(np.nan_to_num(proba, nan=-1.0), axis=1)
     mode = np.array([MODES[b] for b in best], dtype=object)
     status = feats["feature_status"].astype(str).to_numpy(dtype=object)
-    ok = status == "ok"
+    ok = features_ok(feats)
     weak = ok & ~(conf >= threshold)
     status = np.where(weak, [f"weak evidence: best mode {m} with probability {c:.2f} < {threshold:g}"
                              for m, c in zip(mode, conf)], status)

@@ -129,6 +129,12 @@ def estimate_beat_frequency(t: np.ndarray, p: np.ndarray) -> float:
     return float(f[0])
 
 
+def features_ok(features: pd.DataFrame) -> np.ndarray:
+    """Rows of a feature table whose features were computed (``feature_status`` "ok" or "ok; note")."""
+    st = features["feature_status"].astype(str)
+    return ((st == "ok") | st.str.startswith("ok;")).to_numpy()
+
+
 def _nan_features(reason: str) -> dict:
     out = {c: np.nan for c in MODEL_FEATURES + INFO_FEATURES}
     out["feature_status"] = reason
@@ -246,7 +252,8 @@ def path_features(tracks: Tracks, beat_frequency: float | None = None) -> pd.Dat
 
     Returns
     -------
-    DataFrame with :data:`FEATURE_COLUMNS`; ``feature_status`` is ``"ok"`` or the reason the
+    DataFrame with :data:`FEATURE_COLUMNS`; ``feature_status`` is ``"ok"`` (possibly followed
+    by ``"; "`` and a note, e.g. rows left out) or the reason the
     features are NaN. ``attrs["units"]`` gives each column's unit.
     """
     fb = beat_frequency if beat_frequency is not None else tracks.beat_frequency
@@ -260,8 +267,8 @@ def path_features(tracks: Tracks, beat_frequency: float | None = None) -> pd.Dat
                 g = g[good]
                 rec = track_features(g["t"].to_numpy(float), Tracks.positions(g), fb, track_rotations(g))
                 if not good.all():
-                    rec["feature_status"] = (f"{rec['feature_status']} ({(~good).sum()} rows with missing"
-                                             " t/x/y/z left out)")
+                    rec["feature_status"] = (f"{rec['feature_status']}; {(~good).sum()} rows with missing"
+                                             " t/x/y/z left out")
         except Exception as exc:  # one failing track never stops the others
             rec = {"n_samples": len(g), **_nan_features(f"failed: {exc}")}
         rows.append({"track_id": tid, **rec})

@@ -3,7 +3,7 @@
 No public code defines the modes numerically; this module does. The first rule that
 matches decides (features from :func:`spermtrack.classify.path_features`):
 
-1. ``feature_status != "ok"`` (too short, too coarse, 2D, ...): **unclassified**.
+1. ``feature_status`` not ``"ok"`` (too short, too coarse, 2D, ...): **unclassified**.
 2. ``roll_deg_per_beat < roll_still`` (2e-4 deg/beat) or ``roll_significance < 5`` (the
    turning is not resolved): **SR**, straight ribbon. The path does not turn: a wiggle in a fixed plane along
    a straight line (planar symmetric beat).
@@ -32,6 +32,8 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 import pandas as pd
+
+from .features import features_ok
 
 #: The six modes, in the order of the probability columns.
 MODES = ["SR", "CR", "HR", "TR", "SS", "HL"]
@@ -94,7 +96,7 @@ def rule_mode(features: pd.DataFrame, rules: ModeRules = DEFAULT_RULES) -> pd.Se
     ``features``.
     """
     f = features
-    ok = (f["feature_status"] == "ok").to_numpy()
+    ok = features_ok(f)
     roll = f["roll_deg_per_beat"].to_numpy(float)
     still = (roll < rules.roll_still) | (f["roll_significance"].to_numpy(float) < rules.resolved)
     flat = ((f["pitch_angle_deg"].to_numpy(float) < rules.pitch_flat)

@@ -44,7 +44,7 @@ def classify(
     n_bad = int((table["mode"] == "unclassified").sum())
     err_console.print(f"{file}: {len(table)} tracks, {len(table) - n_bad} classified, {n_bad} unclassified")
     for tid, status in zip(table["track_id"], table["mode_status"]):
-        if status != "ok":
+        if status != "ok":  # reasons and notes
             err_console.print(f"  track {tid}: {status}", highlight=False)
     guessed = table[table["path_beat_frequency_source"] == "estimated"]
     if len(guessed):
