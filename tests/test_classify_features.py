@@ -155,3 +155,11 @@ def test_rows_with_missing_positions_are_left_out_and_reported():
     feats = path_features(_tracks(df))
     assert feats["feature_status"].iloc[0] == "ok; 3 rows with missing t/x/y/z left out"
     assert rule_mode(feats).iloc[0] == "HL"
+
+
+def test_per_track_beat_frequency():
+    a = screw_track(**MODE_EXAMPLES["TR"], beats=30, beat_hz=10.0, track_id="a")
+    b = screw_track(**MODE_EXAMPLES["TR"], beats=30, beat_hz=20.0, fps=200.0, track_id="b")
+    feats = path_features(Tracks(pd.concat([a, b], ignore_index=True), {}), beat_frequency={"a": 10.0, "b": 20.0})
+    assert list(feats["beat_frequency_source"]) == ["meta", "meta"]
+    assert np.allclose(feats["roll_deg_per_beat"], 5.0, rtol=1e-3)

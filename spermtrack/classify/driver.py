@@ -14,7 +14,7 @@ from .rules import MODES, UNCLASSIFIED, rule_mode
 FEATURE_PREFIX = "path_"
 
 
-def classify(tracks: Tracks, classifier: PathModeClassifier | None = None, beat_frequency: float | None = None,
+def classify(tracks: Tracks, classifier: PathModeClassifier | None = None, beat_frequency: float | dict | None = None,
              min_confidence: float | None = None) -> pd.DataFrame:
     """Path mode of every track (SPEC s5), one row per track.
 
@@ -26,8 +26,8 @@ def classify(tracks: Tracks, classifier: PathModeClassifier | None = None, beat_
     classifier : PathModeClassifier, optional
         Default: :func:`~spermtrack.classify.model.default_classifier` (fitted on the bundled
         simulated library at first use, cached).
-    beat_frequency : float, optional
-        Beats per time unit for all tracks (overrides the sidecar).
+    beat_frequency : float or dict, optional
+        Beats per time unit for all tracks, or per track id (overrides the sidecar).
     min_confidence : float, optional
         Override the classifier's abstain threshold.
 

@@ -239,15 +239,16 @@ def track_features(t: np.ndarray, p: np.ndarray, beat_frequency: float | None,
     return out
 
 
-def path_features(tracks: Tracks, beat_frequency: float | None = None) -> pd.DataFrame:
+def path_features(tracks: Tracks, beat_frequency: float | dict | None = None) -> pd.DataFrame:
     """Path-mode features of every track (one row per track, never dropped).
 
     Parameters
     ----------
     tracks : Tracks
         3D tracks (positions in the file's length unit).
-    beat_frequency : float, optional
-        Beats per time unit for all tracks; default: ``tracks.beat_frequency`` (sidecar), else
+    beat_frequency : float or dict, optional
+        Beats per time unit for all tracks, or per track id (``{track_id: f}``; tracks not in
+        it fall back to the default); default: ``tracks.beat_frequency`` (sidecar), else
         estimated per track (``beat_frequency_source`` says which).
 
     Returns
@@ -256,9 +257,11 @@ def path_features(tracks: Tracks, beat_frequency: float | None = None) -> pd.Dat
     by ``"; "`` and a note, e.g. rows left out) or the reason the
     features are NaN. ``attrs["units"]`` gives each column's unit.
     """
-    fb = beat_frequency if beat_frequency is not None else tracks.beat_frequency
+    per_track = beat_frequency if isinstance(beat_frequency, dict) else {}
+    fb_all = beat_frequency if (beat_frequency is not None and not per_track) else tracks.beat_frequency
     rows = []
     for tid, g in tracks:
+        fb = per_track.get(tid, fb_all)
         try:
             if "z" not in g.columns or g["z"].isna().all():
                 rec = {"n_samples": len(g), **_nan_features("2D track: path modes need z positions")}
