@@ -110,14 +110,15 @@ COUNT_COLUMNS = ["n_samples", "n_beats", "samples_per_beat", "beat_frequency_hz"
 FEATURE_COLUMNS = ["track_id", "feature_status", *COUNT_COLUMNS, *MODEL_FEATURES, *INFO_FEATURES]
 
 
-def estimate_beat_frequency(t: np.ndarray, p: np.ndarray) -> float:
-    """Beat frequency (per time unit) of a track from the spectrum of its lab-frame velocity.
+def estimate_beat_frequency(t: np.ndarray, p: np.ndarray, rotations=None) -> float:
+    """Beat frequency (per time unit) of a track from the spectrum of its head velocity.
 
     The observables' spectral-peak estimator
-    (:func:`spermtrack.observables.beat.spectral_peak_frequency`) on the velocity of the path
-    resampled at its median sampling interval, searched above three cycles per track.
-    Approximate for fast-rolling tracks (the beat line splits into ``f_beat +/- f_roll``);
-    give ``beat_frequency_hz`` in the sidecar whenever it is known.
+    (:func:`spermtrack.observables.beat.spectral_peak_frequency`), searched above three cycles
+    per track, on the velocity of the path resampled at its median sampling interval: in the
+    body frame when the head orientation is known (exactly beat-periodic), else in the lab
+    frame, where fast rolling splits the beat line into ``f_beat +/- f_roll`` (biased: give
+    ``beat_frequency_hz`` in the sidecar whenever it is known).
     """
     from ..observables.beat import spectral_peak_frequency
 
@@ -125,6 +126,10 @@ def estimate_beat_frequency(t: np.ndarray, p: np.ndarray) -> float:
     tu = np.arange(t[0], t[-1] + 0.5 * dt, dt)
     pu = np.column_stack([np.interp(tu, t, p[:, k]) for k in range(3)])
     v = np.gradient(pu, dt, axis=0)
+    if rotations is not None:
+        from scipy.spatial.transform import Slerp
+
+        v = Slerp(t, rotations)(np.clip(tu, t[0], t[-1])).apply(v, inverse=True)
     f, _ = spectral_peak_frequency(v[None], np.array([1.0 / dt]), min_cycles=3.0)
     return float(f[0])
 
@@ -169,7 +174,7 @@ def track_features(t: np.ndarray, p: np.ndarray, beat_frequency: float | None,
         return {**out, "n_beats": np.nan, "samples_per_beat": np.nan, "beat_frequency_hz": np.nan,
                 **_nan_features(f"too short: {n} samples")}
     if not beat_frequency:
-        beat_frequency = estimate_beat_frequency(t, p)
+        beat_frequency = estimate_beat_frequency(t, p, rotations)
     out["beat_frequency_hz"] = beat_frequency
     tau = (t - t[0]) * beat_frequency
     out["n_beats"] = float(tau[-1])
