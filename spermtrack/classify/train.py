@@ -5,8 +5,8 @@ Reproducible: the same arguments give the same table (seeded augmentations)::
     python -m spermtrack.classify.train --workers 2
     python -m spermtrack.classify.train --evaluate-only --report out/mode_eval.md
 
-writes ``spermtrack/data/mode_training_features.csv`` (about 7 minutes on 2 cores: ~460
-simulations, each reused for ``--n-aug`` augmented tracks) and, with ``--evaluate``, the
+writes ``spermtrack/data/mode_training_features.csv`` (about 6 minutes on 2 cores: 462
+simulations, each reused for ``--n-aug`` augmented tracks, and 400 analytic swimmers) and, with ``--evaluate``, the
 held-out confusion matrices (clean and sigma = 0.2 um at 50 fps) as Markdown.
 """
 from __future__ import annotations
