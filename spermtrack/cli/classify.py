@@ -25,8 +25,8 @@ def classify(
 ) -> None:
     """Path mode (SR CR HR TR SS HL or unclassified), confidence, class probabilities and features per track.
 
-    Exit 0 when every track was classified, 1 when some could not be (each still reported), 2 on an
-    unreadable file.
+    Exit 0 when every track was classified, 1 when some could not be (each still reported),
+    2 on an unreadable file or unusable option.
     """
     from ..classify import classify as run
     from ..classify.model import default_classifier
