@@ -2,6 +2,8 @@
 import numpy as np
 import pandas as pd
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
 from spermtrack import Tracks
@@ -72,10 +74,11 @@ def test_psi_coverage_noisy():
         err = df[k] - ex[k]
         assert abs(err.mean()) < 3 * err.std() / np.sqrt(len(err)) + 0.02  # no bias beyond 0.02 deg
         assert df[k + "_se"].mean() == pytest.approx(err.std(), rel=0.2)
-    # the path estimates are unbiased within their spread
-    for k in ("pitch", "progressive_speed", "dT_rot_beats"):
+    # the path estimates are unbiased within their spread, and their standard errors match it
+    for k in ("pitch", "progressive_speed", "dT_rot_beats", "dT_tra_beats", "average_path_radius"):
         err = df[k] - ex[k]
         assert abs(err.mean()) < 4 * err.std() / np.sqrt(len(err)) + 1e-3 * ex[k], k
+        assert df[k + "_se"].mean() == pytest.approx(err.std(), rel=0.3), k
 
 
 def _transform(df, Q: Rotation, shift, dt=0.0):
@@ -105,6 +108,22 @@ def test_rigid_motion_and_time_shift_invariance():
         assert b[k] == pytest.approx(a[k], rel=1e-6), k
     na, nb = a[["nx", "ny", "nz"]].to_numpy(float), b[["nx", "ny", "nz"]].to_numpy(float)
     np.testing.assert_allclose(nb, Q.apply(na), atol=1e-9)
+
+
+_BASE = Screw().table(fps=80, beats=24)
+_BASE_OBS = estimate(tracks_of([_BASE]), n_boot=0).iloc[0]
+
+
+@settings(max_examples=12, deadline=None)
+@given(rv=st.lists(st.floats(-3.0, 3.0), min_size=3, max_size=3),
+       shift=st.lists(st.floats(-1e3, 1e3), min_size=3, max_size=3), dt=st.floats(-1e4, 1e4))
+def test_invariance_property(rv, shift, dt):
+    """Any rigid motion and time shift of a whole track leaves every scalar observable unchanged."""
+    moved = _transform(_BASE, Rotation.from_rotvec(rv), np.asarray(shift), dt=dt)
+    b = estimate(tracks_of([moved]), n_boot=0).iloc[0]
+    assert b["status"] == "ok"
+    for k in INVARIANT:
+        assert b[k] == pytest.approx(_BASE_OBS[k], rel=1e-6, abs=1e-6, nan_ok=True), k
 
 
 @pytest.mark.parametrize("fps,start_beat", [(150.0, 0.0), (77.0, 0.37), (400.0, 0.81)])
@@ -215,3 +234,33 @@ def test_dimensionless_units_and_estimate_track():
     assert s["dT_rot_beats"] == pytest.approx(ex["dT_rot_beats"], rel=1e-6)
     assert s["progressive_speed"] == pytest.approx(sc.v, rel=1e-6)  # L per beat
     assert s.attrs["units"]["progressive_speed"] == "L/beat"
+
+
+def test_planar_circular_swimming_curvature():
+    """No advance along the axis (circular ribbon): pitch 0 and kappa_swim = 1 / average-path radius."""
+    sc = Screw(v=0.0, theta_deg=30.0)
+    ex = sc.exact()
+    r = estimate(tracks_of([sc.table(fps=200, beats=40)]), n_boot=20).iloc[0]
+    assert r["status"] == "ok"
+    assert r["kappa_swim"] == pytest.approx(1 / ex["average_path_radius"], rel=1e-6)
+    assert abs(r["pitch"]) < 1e-9 and abs(r["progressive_speed"]) < 1e-9
+    helical = estimate(tracks_of([Screw().table(fps=200, beats=30)]), n_boot=0).iloc[0]
+    assert np.isnan(helical["kappa_swim"])
+
+
+@pytest.mark.parametrize("orientation", ["e3", "none"])
+def test_beat_frequency_from_invariants_without_full_orientation(orientation):
+    """Without body axes the beat comes from screw-invariant signals (no f +- f_rev sideband bias)."""
+    sc = Screw()
+    df = sc.table(fps=100, beats=40, noise_pos=0.2, noise_orient_deg=3, rng=np.random.default_rng(4),
+                  orientation=orientation)
+    r = estimate(Tracks(df, {"units": {"length": "um", "time": "s"}}), n_boot=0).iloc[0]
+    assert r["beat_frequency_source"] == "estimated"
+    assert r["beat_frequency_hz"] == pytest.approx(sc.beat_hz, rel=3e-3)
+    assert r["pitch"] == pytest.approx(sc.exact()["pitch"], rel=0.02)
+
+
+def test_2d_track_is_flagged():
+    df = Screw().table(fps=100, beats=30).drop(columns="z")
+    r = estimate(tracks_of([df]), n_boot=0).iloc[0]
+    assert "2D track" in r["status"]
