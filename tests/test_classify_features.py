@@ -163,3 +163,17 @@ def test_per_track_beat_frequency():
     feats = path_features(Tracks(pd.concat([a, b], ignore_index=True), {}), beat_frequency={"a": 10.0, "b": 20.0})
     assert list(feats["beat_frequency_source"]) == ["meta", "meta"]
     assert np.allclose(feats["roll_deg_per_beat"], 5.0, rtol=1e-3)
+
+
+def test_beat_frequency_estimated_from_body_frame_velocity_with_orientation():
+    # the analytic head frame turns with the path, so the body-frame velocity is beat-periodic
+    df = screw_track(**MODE_EXAMPLES["HL"], beats=40, beat_hz=9.0, fps=90.0, noise_um=0.05, seed=2, track_id="a")
+    feats = path_features(Tracks(df, {}))
+    assert feats["beat_frequency_hz"].iloc[0] == pytest.approx(9.0, rel=1e-3)
+
+
+def test_uniform_helix_has_no_beat_frequency():
+    tau = np.arange(0, 20, 0.02)
+    df = pd.DataFrame({"track_id": "h", "t": tau, "x": np.cos(tau), "y": np.sin(tau), "z": 0.3 * tau})
+    feats = path_features(Tracks(df, {}))
+    assert feats["feature_status"].iloc[0].startswith("no beat frequency")

@@ -111,27 +111,40 @@ FEATURE_COLUMNS = ["track_id", "feature_status", *COUNT_COLUMNS, *MODEL_FEATURES
 
 
 def estimate_beat_frequency(t: np.ndarray, p: np.ndarray, rotations=None) -> float:
-    """Beat frequency (per time unit) of a track from the spectrum of its head velocity.
+    """Beat frequency (per time unit) of a track from spectral peaks of its head motion.
 
-    The observables' spectral-peak estimator
-    (:func:`spermtrack.observables.beat.spectral_peak_frequency`), searched above three cycles
-    per track, on the velocity of the path resampled at its median sampling interval: in the
-    body frame when the head orientation is known (exactly beat-periodic), else in the lab
-    frame, where fast rolling splits the beat line into ``f_beat +/- f_roll`` (biased: give
-    ``beat_frequency_hz`` in the sidecar whenever it is known).
+    Uses the observables' peak finder (:func:`spermtrack.observables.beat.spectral_peak_frequency`,
+    above three cycles per track) on the path resampled at its median sampling interval:
+
+    * orientation known: the head velocity in the body frame (exactly beat-periodic);
+    * positions only: the head speed is exactly beat-periodic, but its strongest line may be a
+      harmonic (a symmetric beat modulates the speed twice per beat), while the lab-frame
+      velocity's line is at the beat frequency shifted by up to the roll rate. The estimate is
+      the speed line divided by the harmonic number that brings it closest to the velocity line.
+
+    NaN when there is no clear peak (prominence < 5) or no oscillation (a uniform helix).
     """
     from ..observables.beat import spectral_peak_frequency
 
     dt = float(np.median(np.diff(t)))
     tu = np.arange(t[0], t[-1] + 0.5 * dt, dt)
     pu = np.column_stack([np.interp(tu, t, p[:, k]) for k in range(3)])
-    v = np.gradient(pu, dt, axis=0)
+    v = np.diff(pu, axis=0) / dt  # (one-sided end differences would fake an oscillation)
+    fps = np.array([1.0 / dt])
+
+    def peak(sig):
+        osc = sig.std(axis=0).sum() / (np.linalg.norm(sig.mean(axis=0)) + sig.std(axis=0).sum() + 1e-300)
+        f, prominence = spectral_peak_frequency(sig[None], fps, min_cycles=3.0)
+        return float(f[0]) if np.isfinite(f[0]) and prominence[0] > 5 and osc > 1e-6 else np.nan
+
     if rotations is not None:
         from scipy.spatial.transform import Slerp
 
-        v = Slerp(t, rotations)(np.clip(tu, t[0], t[-1])).apply(v, inverse=True)
-    f, _ = spectral_peak_frequency(v[None], np.array([1.0 / dt]), min_cycles=3.0)
-    return float(f[0])
+        return peak(Slerp(t, rotations)(np.clip(tu[:-1], t[0], t[-1])).apply(v, inverse=True))
+    f_speed, f_vel = peak(np.linalg.norm(v, axis=1)[:, None]), peak(v)
+    if not np.isfinite(f_speed) or not np.isfinite(f_vel):  # no speed oscillation: no beat seen
+        return f_speed
+    return f_speed / max(1, round(f_speed / f_vel))
 
 
 def features_ok(features: pd.DataFrame) -> np.ndarray:
