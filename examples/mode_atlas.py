@@ -9,7 +9,7 @@ Draws
 * ``mode_gallery.png``: one simulated track per mode, in 3D and projected on the plane normal
   to its central axis.
 
-Run (about 3 minutes on 2 cores; each grid point is one simulation)::
+Run (about 1 minute on 2 shared cores, 162 simulations; --all-k about 3 minutes)::
 
     python examples/mode_atlas.py --out out/mode_atlas --workers 2
     python examples/mode_atlas.py --from-library      # instant: the labels of the bundled training table
