@@ -1,0 +1,303 @@
+"""Geometric features of a swimming path, for the path-mode rules and classifier (SPEC s5).
+
+Every feature is computed per track from the head positions (orientation, when present,
+adds one informational column). Time is measured in beats, lengths relative to the
+beat-scale wiggle amplitude, angles about the path's own axis: the features do not change
+under rotation, translation or time shift of a track, nor (within the limits below) with the
+frame rate or the unit of length.
+
+Pipeline for one track (``tau`` = time in beats, from the beat frequency):
+
+1. low-pass at 6 beat harmonics and resample with a cubic spline at ``S = 24`` samples per
+   beat (frame-rate independence);
+2. screw fit: the rigid motion ``G`` with ``p(tau + 1) ~ G p(tau)`` (least-squares
+   superposition, ``Rotation.align_vectors``), written as a roll ``theta`` per beat about the
+   **central axis** ``n`` through ``c`` plus an advance ``h`` per beat along it (a rotation
+   below five standard errors of the fit counts as none: ``n`` is then the direction of
+   travel);
+3. co-rotating frame ``q(tau) = R_n(-theta tau)(p - c) - h tau n`` (periodic for an ideal
+   screw-periodic swimmer); its one-beat running mean is the **average path** ``a`` and
+   ``w = q - a`` the **wiggle**;
+4. the wiggle covariance ``C_w`` (eigenvalues ``l1 >= l2 >= l3``, major axis ``e``); the
+   ribbon plane is spanned by ``e`` and the average path's tangent ``T``, with normal
+   ``m = e x T``.
+
+Features (columns of :func:`path_features`):
+
+``roll_deg_per_beat``
+    ``|theta|``, the rotation angle of ``G`` per beat (degrees, in [0, 180]; positions alone
+    alias faster rolls): how fast the path -- and its wiggle (ribbon) plane -- turns about
+    the central axis.
+``roll_significance``
+    ``|theta|`` over its standard error (misfit of the superposition
+    over the RMS lever arm about the rotation axis and the square root
+    of the number of independent samples), capped at 1e6; below 5 the
+    roll is not resolved.
+``ribbon_twist_deg_per_beat``
+    ``|theta| sin(angle(m, n))``: turning of the ribbon-plane normal
+    per beat (0 when the ribbon lies in the plane of a circle).
+``screw_wiggle_amplitude``
+    ``A_w = sqrt(2 l1)``: beat-scale wiggle amplitude (length unit).
+``screw_average_path_radius``
+    median ``|a_perp|``: radius of the average path about the axis.
+``avg_radius_ratio``
+    ``screw_average_path_radius / A_w``: global revolution (> 1: the
+    average path winds round the axis farther than the wiggle reaches).
+``advance_ratio``
+    ``h / A_w``: advance along the axis per beat, in wiggle amplitudes.
+``pitch_angle_deg``
+    ``atan2(h, R_avg |theta|)``: pitch angle of the average path, the
+    angle between its tangent and the plane normal to the axis (90: it
+    runs along the axis, or no rotation is resolved; 0: it closes on a
+    circle).
+``wiggle_ellipticity``
+    ``sqrt(l2 / l1)``: 0 for a flat ribbon, 1 for a circular wiggle.
+``wiggle_nonplanarity``
+    ``sqrt(l3 / l1)``.
+``path_planarity``
+    ``sqrt(k3 / k2)`` of the whole resampled path's covariance
+    (``k1 >= k2 >= k3``): 0 for a path in one plane.
+``centre_pass_fraction``
+    fraction of beats in which the path projected on the plane normal
+    to the axis comes within ``0.5 A_w`` of the axis (star-like
+    strokes through the middle).
+``loop_rate``
+    small self-intersecting loops of the projected path per beat:
+    closed within 1.5 beats, area >= ``0.1 A_w^2``, never nearer than
+    ``0.5 A_w`` to the axis (loops riding on a revolution).
+``screw_residual_ratio``
+    RMS misfit of ``p(tau + 1) ~ G p(tau)`` over ``A_w``: how
+    regular the path is from beat to beat (noise, drift).
+``head_roll_deg_per_beat``
+    rotation angle of the mean of ``R(tau + 1) R(tau)^-1`` (head
+    orientation; NaN without full orientation). Informational.
+
+Limits: at least :data:`MIN_BEATS` beats and :data:`MIN_SAMPLES_PER_BEAT` samples per beat
+(below that the wiggle is not resolved; such tracks get a ``feature_status`` reason and NaN
+features). Positions need z (3D).
+"""
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from ..orientation import track_rotations
+from ..tracks import Tracks
+from . import _geometry as geo
+from ._loops import centre_pass_fraction, local_loops
+
+#: Resampling of every track before the features are computed.
+SAMPLES_PER_BEAT = 24
+#: Shortest track that gets features (beats).
+MIN_BEATS = 4.0
+#: Coarsest sampling that resolves the wiggle (input samples per beat).
+MIN_SAMPLES_PER_BEAT = 4.0
+#: Loop and centre-pass geometry, in wiggle amplitudes.
+CENTRE_RADIUS = 0.5
+LOOP_MIN_AREA = 0.1
+LOOP_MAX_GAP_BEATS = 1.5
+
+#: Features the rules and the classifier use (all dimensionless).
+MODEL_FEATURES = [
+    "roll_deg_per_beat", "roll_significance", "ribbon_twist_deg_per_beat", "avg_radius_ratio", "advance_ratio",
+    "pitch_angle_deg", "wiggle_ellipticity", "wiggle_nonplanarity", "path_planarity",
+    "centre_pass_fraction", "loop_rate", "screw_residual_ratio",
+]
+#: Other feature columns (lengths in the track's unit; axis in lab coordinates).
+INFO_FEATURES = ["screw_wiggle_amplitude", "screw_average_path_radius", "advance_per_beat", "handedness",
+                 "head_roll_deg_per_beat", "axis_x", "axis_y", "axis_z"]
+COUNT_COLUMNS = ["n_samples", "n_beats", "samples_per_beat", "beat_frequency_hz", "beat_frequency_source"]
+FEATURE_COLUMNS = ["track_id", "feature_status", *COUNT_COLUMNS, *MODEL_FEATURES, *INFO_FEATURES]
+
+
+def estimate_beat_frequency(t: np.ndarray, p: np.ndarray, rotations=None) -> float:
+    """Beat frequency (per time unit) of a track from spectral peaks of its head motion.
+
+    Uses the observables' peak finder (:func:`spermtrack.observables.beat.spectral_peak_frequency`,
+    above three cycles per track) on the path resampled at its median sampling interval:
+
+    * orientation known: the head velocity in the body frame (exactly beat-periodic);
+    * positions only: the head speed is exactly beat-periodic, but its strongest line may be a
+      harmonic (a symmetric beat modulates the speed twice per beat), while the lab-frame
+      velocity's line is at the beat frequency shifted by up to the roll rate. The estimate is
+      the speed line divided by the harmonic number that brings it closest to the velocity line.
+
+    NaN when there is no clear peak (prominence < 5) or no oscillation (a uniform helix).
+    """
+    from ..observables.beat import spectral_peak_frequency
+
+    dt = float(np.median(np.diff(t)))
+    tu = np.arange(t[0], t[-1] + 0.5 * dt, dt)
+    pu = np.column_stack([np.interp(tu, t, p[:, k]) for k in range(3)])
+    v = np.diff(pu, axis=0) / dt  # (one-sided end differences would fake an oscillation)
+    fps = np.array([1.0 / dt])
+
+    def peak(sig):
+        osc = sig.std(axis=0).sum() / (np.linalg.norm(sig.mean(axis=0)) + sig.std(axis=0).sum() + 1e-300)
+        f, prominence = spectral_peak_frequency(sig[None], fps, min_cycles=3.0)
+        return float(f[0]) if np.isfinite(f[0]) and prominence[0] > 5 and osc > 1e-6 else np.nan
+
+    if rotations is not None:
+        from scipy.spatial.transform import Slerp
+
+        return peak(Slerp(t, rotations)(np.clip(tu[:-1], t[0], t[-1])).apply(v, inverse=True))
+    f_speed, f_vel = peak(np.linalg.norm(v, axis=1)[:, None]), peak(v)
+    if not np.isfinite(f_speed) or not np.isfinite(f_vel):  # no speed oscillation: no beat seen
+        return f_speed
+    return f_speed / max(1, round(f_speed / f_vel))
+
+
+def features_ok(features: pd.DataFrame) -> np.ndarray:
+    """Rows of a feature table whose features were computed (``feature_status`` "ok" or "ok; note")."""
+    st = features["feature_status"].astype(str)
+    return ((st == "ok") | st.str.startswith("ok;")).to_numpy()
+
+
+def _nan_features(reason: str) -> dict:
+    out = {c: np.nan for c in MODEL_FEATURES + INFO_FEATURES}
+    out["feature_status"] = reason
+    return out
+
+
+def track_features(t: np.ndarray, p: np.ndarray, beat_frequency: float | None,
+                   rotations=None) -> dict:
+    """Features of one track (see the module docstring for each formula).
+
+    Parameters
+    ----------
+    t : (n,) array
+        Sample times in the track's time unit, strictly increasing.
+    p : (n, 3) array
+        Head positions in the track's length unit.
+    beat_frequency : float or None
+        Beats per time unit (Hz for seconds, 1 for beat-cycle time); None: estimated.
+    rotations : scipy.spatial.transform.Rotation, optional
+        Head orientation (body -> lab) per sample, for ``head_roll_deg_per_beat``.
+
+    Returns
+    -------
+    dict with the :data:`FEATURE_COLUMNS` except ``track_id``.
+    """
+    t = np.asarray(t, float)
+    p = np.asarray(p, float)
+    n = len(t)
+    source = "meta" if beat_frequency else "estimated"
+    out = {"n_samples": n, "beat_frequency_source": source}
+    if n < 8:
+        return {**out, "n_beats": np.nan, "samples_per_beat": np.nan, "beat_frequency_hz": np.nan,
+                **_nan_features(f"too short: {n} samples")}
+    if not beat_frequency:
+        beat_frequency = estimate_beat_frequency(t, p, rotations)
+    out["beat_frequency_hz"] = beat_frequency
+    tau = (t - t[0]) * beat_frequency
+    out["n_beats"] = float(tau[-1])
+    out["samples_per_beat"] = float((n - 1) / tau[-1]) if tau[-1] > 0 else np.nan
+    if not np.isfinite(beat_frequency) or beat_frequency <= 0:
+        return {**out, **_nan_features("no beat frequency: none in the metadata and none found in the track")}
+    if tau[-1] < MIN_BEATS:
+        return {**out, **_nan_features(f"too short: {tau[-1]:.1f} beats < {MIN_BEATS:g}")}
+    if out["samples_per_beat"] < MIN_SAMPLES_PER_BEAT:
+        return {**out, **_nan_features(
+            f"sampled too coarsely: {out['samples_per_beat']:.1f} samples per beat < {MIN_SAMPLES_PER_BEAT:g}")}
+
+    s = SAMPLES_PER_BEAT
+    tau_u, pu = geo.lowpass_resample(tau, p, s)
+    # independent samples: the input samples, at most two per low-passed harmonic per beat
+    screw = geo.fit_screw(pu, s, n_independent=int(min(n, 2 * geo.LOWPASS_HARMONIC * tau[-1])))
+    q = geo.corotating(pu, tau_u, screw)
+    avg, valid = geo.running_mean(q, s)
+    wig = q[valid] - avg
+    lw, vw = np.linalg.eigh(np.cov(wig.T))  # ascending
+    lw = np.clip(lw, 0, None)
+    amp = float(np.sqrt(2 * lw[2]))
+    if amp <= 0:
+        return {**out, **_nan_features("no wiggle: the path has no beat-scale motion")}
+    theta = abs(screw.angle)
+    r_avg = float(np.median(np.hypot(avg[:, 0], avg[:, 1])))
+    # ribbon plane: spanned by the wiggle's major axis and the average path's tangent
+    # (co-rotating coordinates: tangent = theta e_w x a + h e_w)
+    a_mean = avg.mean(axis=0)
+    tangent = np.array([-theta * a_mean[1], theta * a_mean[0], screw.advance])
+    normal = np.cross(vw[:, 2], tangent)
+    sin_tilt = np.hypot(normal[0], normal[1]) / np.linalg.norm(normal) if np.linalg.norm(normal) > 0 else 0.0
+    kp = np.clip(np.linalg.eigvalsh(np.cov(pu.T)), 0, None)
+    xy = geo.projected(pu, screw)
+    loops = local_loops(xy, max_gap=int(round(LOOP_MAX_GAP_BEATS * s)),
+                        min_area=LOOP_MIN_AREA * amp ** 2, min_radius=CENTRE_RADIUS * amp)
+    head_roll = np.nan
+    if rotations is not None:
+        # orientation at tau and tau + 1 beat, by spherical interpolation of the samples
+        from scipy.spatial.transform import Slerp
+
+        slerp = Slerp(tau, rotations)
+        tt = tau[tau <= tau[-1] - 1.0]
+        if len(tt) > 1:
+            head_roll = float(np.rad2deg((slerp(tt + 1.0) * slerp(tt).inv()).mean().magnitude()))
+    out.update({
+        "feature_status": "ok",
+        "roll_deg_per_beat": float(np.rad2deg(screw.rotation)),
+        "roll_significance": float(min(screw.significance, 1e6)),
+        "ribbon_twist_deg_per_beat": float(np.rad2deg(theta) * sin_tilt),
+        "avg_radius_ratio": r_avg / amp,
+        "advance_ratio": screw.advance / amp,
+        "pitch_angle_deg": 90.0 if screw.snapped else float(np.rad2deg(np.arctan2(screw.advance, r_avg * theta))),
+        "wiggle_ellipticity": float(np.sqrt(lw[1] / lw[2])),
+        "wiggle_nonplanarity": float(np.sqrt(lw[0] / lw[2])),
+        "path_planarity": float(np.sqrt(kp[0] / kp[1])) if kp[1] > 0 else np.nan,
+        "centre_pass_fraction": centre_pass_fraction(xy, s, CENTRE_RADIUS * amp),
+        "loop_rate": len(loops) / float(tau_u[-1] - tau_u[0]),
+        "screw_residual_ratio": screw.residual / amp,
+        "screw_wiggle_amplitude": amp,
+        "screw_average_path_radius": r_avg,
+        "advance_per_beat": screw.advance,
+        "handedness": float(np.sign(screw.angle)) if theta > 0 else 0.0,
+        "head_roll_deg_per_beat": head_roll,
+        "axis_x": screw.axis[0], "axis_y": screw.axis[1], "axis_z": screw.axis[2],
+    })
+    return out
+
+
+def path_features(tracks: Tracks, beat_frequency: float | dict | None = None) -> pd.DataFrame:
+    """Path-mode features of every track (one row per track, never dropped).
+
+    Parameters
+    ----------
+    tracks : Tracks
+        3D tracks (positions in the file's length unit).
+    beat_frequency : float or dict, optional
+        Beats per time unit for all tracks, or per track id (``{track_id: f}``; tracks not in
+        it fall back to the default); default: ``tracks.beat_frequency`` (sidecar), else
+        estimated per track (``beat_frequency_source`` says which).
+
+    Returns
+    -------
+    DataFrame with :data:`FEATURE_COLUMNS`; ``feature_status`` is ``"ok"`` (possibly followed
+    by ``"; "`` and a note, e.g. rows left out) or the reason the
+    features are NaN. ``attrs["units"]`` gives each column's unit.
+    """
+    per_track = beat_frequency if isinstance(beat_frequency, dict) else {}
+    fb_all = beat_frequency if (beat_frequency is not None and not per_track) else tracks.beat_frequency
+    rows = []
+    for tid, g in tracks:
+        fb = per_track.get(tid, fb_all)
+        try:
+            if "z" not in g.columns or g["z"].isna().all():
+                rec = {"n_samples": len(g), **_nan_features("2D track: path modes need z positions")}
+            else:
+                good = g[["t", "x", "y", "z"]].notna().all(axis=1).to_numpy()
+                g = g[good]
+                rec = track_features(g["t"].to_numpy(float), Tracks.positions(g), fb, track_rotations(g))
+                if not good.all():
+                    rec["feature_status"] = (f"{rec['feature_status']}; {(~good).sum()} rows with missing"
+                                             " t/x/y/z left out")
+        except Exception as exc:  # one failing track never stops the others
+            rec = {"n_samples": len(g), **_nan_features(f"failed: {exc}")}
+        rows.append({"track_id": tid, **rec})
+    df = pd.DataFrame(rows).reindex(columns=FEATURE_COLUMNS)
+    length = tracks.length_unit
+    df.attrs["units"] = {"n_beats": "beat", "samples_per_beat": "1/beat", "beat_frequency_hz": "1/" + tracks.time_unit,
+                         "roll_deg_per_beat": "deg/beat", "ribbon_twist_deg_per_beat": "deg/beat",
+                         "pitch_angle_deg": "deg", "head_roll_deg_per_beat": "deg/beat", "loop_rate": "1/beat",
+                         "screw_wiggle_amplitude": length, "screw_average_path_radius": length,
+                         "advance_per_beat": f"{length}/beat"}
+    return df
