@@ -10,6 +10,7 @@ from __future__ import annotations
 import pandas as pd
 
 from .casa import casa
+from .classify import classify
 from .observables import estimate
 from .tracks import Tracks
 
@@ -51,7 +52,9 @@ def analyze(tracks: Tracks, beat_frequency: float | dict | None = None, n_boot: 
     -------
     pandas.DataFrame
         The columns of :func:`spermtrack.observables.estimate` (``status`` is the
-        observables' status), then those of :func:`spermtrack.casa.casa` (``fps`` dropped,
+        observables' status), then those of :func:`spermtrack.classify.classify` (``mode``,
+        ``mode_confidence``, ``mode_status``, probabilities, ``path_*`` features), then those of
+        :func:`spermtrack.casa.casa` (``fps`` dropped,
         ``window_s`` renamed ``casa_window_s``); units in ``df.attrs["units"]``.
     """
     obs = estimate(tracks, beat_frequency=beat_frequency, n_boot=n_boot, ci=ci, seed=seed, n_jobs=n_jobs,
@@ -59,6 +62,9 @@ def analyze(tracks: Tracks, beat_frequency: float | dict | None = None, n_boot: 
     units = dict(obs.attrs.get("units", {}))
     casa_table = _casa_columns(tracks, fps, casa_window_s)
     units.update(casa_table.attrs.get("units", {}))
-    table = obs.merge(casa_table, on="track_id", how="left", validate="one_to_one")
+    modes = classify(tracks, beat_frequency=beat_frequency)
+    units.update(modes.attrs.get("units", {}))
+    table = (obs.merge(modes, on="track_id", how="left", validate="one_to_one")
+             .merge(casa_table, on="track_id", how="left", validate="one_to_one"))
     table.attrs["units"] = units
     return table

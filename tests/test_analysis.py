@@ -16,9 +16,10 @@ def test_analyze_joins_every_part_one_row_per_track(example):
     sub = example.subset(example.track_ids[:2])
     table = analyze(sub, n_boot=20)
     assert list(table["track_id"]) == sub.track_ids
-    for col in ["status", "psi1_deg", "casa_status", "VCL_3d", "VCL_2d", "VCL_dev", "casa_window_s"]:
+    for col in ["status", "psi1_deg", "mode", "mode_confidence", "mode_status", "p_HR", "casa_status", "VCL_3d", "VCL_2d", "VCL_dev", "casa_window_s"]:
         assert col in table.columns
     assert (table["status"] == "ok").all() and (table["casa_status"] == "ok").all()
+    assert set(table["mode"]) <= {"SR", "CR", "HR", "TR", "SS", "HL", "unclassified"}
     # over many revolutions the straight-line speed is the progressive speed along the axis (um/s)
     assert np.allclose(table["VSL_3d"], table["progressive_speed"], rtol=0.02)
 

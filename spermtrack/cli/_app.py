@@ -112,7 +112,11 @@ def emit(df, fmt: OutputFormat = OutputFormat.table, output: Path | None = None,
                 else:
                     cells.append(str(v))
             table.add_row(*cells)
-        Console(soft_wrap=False, width=max(120, Console().width)).print(table)
+        screen = Console()
+        if not screen.is_terminal:  # piped or captured: print at the table's natural width, no folding
+            natural = Console(width=100_000).measure(table).maximum
+            screen = Console(width=max(80, natural))
+        screen.print(table)
 
 
 def load_tracks(path: Path, format: str = "auto", **options):

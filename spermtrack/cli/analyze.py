@@ -8,6 +8,12 @@ import typer
 from ._app import EXIT_OK, EXIT_PROBLEMS, OutputFormat, app, emit, err_console, fail, load_tracks
 
 
+#: Columns shown by the terminal table (the rest are in csv/json/-o output).
+TABLE_COLUMNS = ["track_id", "status", "mode", "mode_confidence", "psi1_deg", "psi2_deg", "psi3_deg",
+                 "dT_rot_beats", "progressive_speed", "helix_radius", "pitch", "VCL_3d", "VCL_2d", "grade_3d",
+                 "grade_2d", "mode_status", "casa_status"]
+
+
 @app.command()
 def analyze(
     file: Path = typer.Argument(..., help="Track file (canonical CSV/Parquet + sidecar, or any importer)."),
@@ -23,7 +29,7 @@ def analyze(
     output: Path = typer.Option(None, "-o", "--output", help="Write results to .csv/.parquet/.json."),
 ) -> None:
     """Precession axis, tilt angles psi, periods, central axis and helix of every track, with
-    bootstrap uncertainties and a status per track. Exit 0 all ok, 1 some tracks (or rows) had
+    bootstrap uncertainties, the path mode and 3D/2D CASA, and a status per part per track. Exit 0 all ok, 1 some tracks (or rows) had
     problems (every track is still reported), 2 unreadable input."""
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
 
@@ -43,5 +49,11 @@ def analyze(
     n_bad = int((table["status"] != "ok").sum())
     err_console.print(f"{file}: {len(table)} tracks, {len(table) - n_bad} ok, {n_bad} with a status "
                       f"(see the status column), {len(import_errors)} import errors")
-    emit(table, out_format, output, title=f"observables of {file}")
+    if output is None and out_format == OutputFormat.table:
+        # the full table has ~120 columns: the terminal gets the headline ones, csv/json/-o get all
+        shown = [c for c in TABLE_COLUMNS if c in table.columns]
+        emit(table[shown], out_format, None,
+             title=f"{file}: headline columns (--format csv|json or -o FILE give all {table.shape[1]})")
+    else:
+        emit(table, out_format, output, title=f"observables of {file}")
     raise typer.Exit(EXIT_PROBLEMS if (n_bad or import_errors) else EXIT_OK)
