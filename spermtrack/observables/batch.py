@@ -81,22 +81,11 @@ def orientation(g: SimpleNamespace):
     if axes is not None:
         A = axes.shape[2]
         # stage 1: one-beat lag -> folded roll angle -> the best number of whole beats m
+        # (the roll from the lagged pairs' azimuths: unbiased by noise, unlike the size of the differences)
         L1 = np.maximum(np.rint(spb).astype(int), 1)
-        later, valid = shifted(axes, L1)
-        use = valid & win
-        npair = np.maximum(use.sum(1), 1)
-        if A == 3:
-            tr1 = (((later - axes) ** 2).sum((2, 3)) * use).sum(1)
-            sin2 = np.full(B, 2.0)
-        else:
-            S1 = _prec.scatter(_prec.lagged_differences(axes, L1, win)).sum(1)
-            n1, _ = _prec.axis_from_scatter(S1)
-            tr1 = np.trace(S1, axis1=1, axis2=2)
-            c3 = (np.matmul(axes[:, :, 0], n1[:, :, None])[..., 0] * win).sum(1) / nwin
-            sin2 = 1 - c3**2
-        del later
-        phi1 = _prec.fold_angle(tr1 / npair, sin2)
-        m = _prec.best_lag_beats(phi1, K // 2)
+        n1, _ = _prec.axis_from_scatter(_prec.scatter(_prec.lagged_differences(axes, L1, win)).sum(1))
+        theta1, _ = _prec.stroboscopic_roll(_prec.components(axes, n1), spb, win, np.ones(B, int))
+        m = _prec.best_lag_beats(np.abs(theta1), K // 2)
         # stage 2: scatter at lag m beats, per bootstrap block
         L = np.rint(m * spb).astype(int)
         dlag = _prec.lagged_differences(axes, L, win)
@@ -110,20 +99,30 @@ def orientation(g: SimpleNamespace):
         n_prog = n * sgn[:, None]
         # components of every axis on (u, w, n_prog): tilt and azimuth about n
         comp = _prec.components(axes, n_prog)  # (B, N, A, 3)
-        sinpsi = np.sqrt(np.clip(1 - comp[..., 2] ** 2, 0, 1)).mean(1)  # (B, A)
-        a_star = np.argmax(sinpsi, axis=1)
-        ca = comp[bi, :, a_star]  # (B, N, 3)
-        az = np.unwrap(np.arctan2(ca[..., 1], ca[..., 0]), axis=1)
-        # roll per beat: azimuth change over lagged pairs of many whole beats (exact for a
-        # steady swimmer), averaged over pair starts, per bootstrap block
+        # roll per beat modulo 360 deg: rotation about n between pairs of many whole beats
+        # (exact for a steady swimmer), per bootstrap block
         m2 = np.maximum(K // 2, 1)
-        L2 = np.rint(m2 * spb).astype(int)
-        az_l, ok2 = shifted(az[..., None], L2)
-        droll = np.where(ok2 & win, az_l[..., 0] - az, 0.0)
-        roll_blk = block_sums(np.stack([droll, (ok2 & win).astype(float)], -1), edges)
-        theta = roll_blk[..., 0].sum(1) / np.maximum(roll_blk[..., 1].sum(1), 1) / m2
+        theta_s, prod = _prec.stroboscopic_roll(comp, spb, win, m2)
+        if A == 3:
+            # whole turns per beat: follow the most tilted axis continuously through the beats
+            sinpsi = np.sqrt(np.clip(1 - comp[..., 2] ** 2, 0, 1)).mean(1)  # (B, A)
+            ca = comp[bi, :, np.argmax(sinpsi, axis=1)]  # (B, N, 3)
+            az = np.unwrap(np.arctan2(ca[..., 1], ca[..., 0]), axis=1)
+            L2 = np.rint(m2 * spb).astype(int)
+            az_l, ok2 = shifted(az[..., None], L2)
+            ok2 = ok2 & win
+            theta_c = np.where(ok2, az_l[..., 0] - az, 0.0).sum(1) / np.maximum(ok2.sum(1), 1) / m2
+            turns = np.rint((theta_c - theta_s) / (2 * np.pi))
+        else:
+            # xi3 alone cannot tell them: a spin about xi3 of one turn per beat leaves xi3(t) as it
+            # is (and its azimuth about n winds with the beat wobble, and is noise where xi3 nears
+            # n): report the slow alias, roll in [-180, 180] deg per beat
+            turns = -np.rint(theta_s / (2 * np.pi))
+        theta = theta_s + 2 * np.pi * turns
+        roll_blk = block_sums(np.stack([prod.real, prod.imag], -1), edges)
         if R:
-            theta_r = contract(Wb, roll_blk[..., 0]) / contract(Wb, roll_blk[..., 1]) / m2[:, None]
+            ang_r = np.angle(contract(Wb, roll_blk[..., 0]) + 1j * contract(Wb, roll_blk[..., 1]))
+            theta_r = (ang_r + 2 * np.pi * np.rint(((theta * m2)[:, None] - ang_r) / (2 * np.pi))) / m2[:, None]
         # psi: beat-phase bins; noise shrinkage measured in the co-rotating frame
         flip = np.sign((comp[:, :, -1, 2] * win).sum(1))
         flip = np.where(flip == 0, 1, flip)
@@ -176,7 +175,8 @@ def orientation(g: SimpleNamespace):
                      dT_rot_beats=dT[b], dT_rot_beats_se=dT_se[b], dT_rot_s=dT[b] * to_s[b],
                      dT_rot_s_se=dT_se[b] * to_s[b])
             if A == 1:
-                reasons[b].append("only e3 known: psi3 only (psi1, psi2 need the full orientation)")
+                reasons[b].append("only e3 known: psi3 only (psi1, psi2 need the full orientation); dT_rot is the "
+                                   "slow alias (roll per beat known modulo 360 deg)")
             if n_rot[b] < 1:
                 reasons[b].append(f"fewer than one rotation ({n_rot[b]:.2f}): psi not estimated")
                 continue

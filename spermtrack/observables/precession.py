@@ -13,6 +13,12 @@ rotation vector -- are biased by the beat wobble on finite tracks: ``xi_i . n`` 
 beat-periodic, not constant.) The lag ``m`` is chosen so that ``m theta`` is near 180
 degrees, where the differences are largest.
 
+The roll per beat theta is the rotation about n between the components of the axes
+perpendicular to n at pairs of whole beats (:func:`stroboscopic_roll`): exact modulo
+2 pi, and robust where an axis passes close to n (its azimuth is then noise; xi3 with a
+small psi3 does so every beat). The whole turns per beat need the axes followed
+continuously through the beat, and only the full orientation fixes them.
+
 psi_i is the time average over whole beats of ``angle(xi_i, n)`` (``xi_i . n`` is
 exactly beat-periodic): samples are averaged per beat-phase bin first (so noise is
 averaged before the non-linear arccos), the bin means of ``xi_i . n`` are divided by the
@@ -79,6 +85,46 @@ def fold_angle(trace_per_pair: np.ndarray, sin2_psi_sum: np.ndarray) -> np.ndarr
     """Rotation angle in [0, pi] of the lagged rotation from ``E sum_i |d_i|^2 = 4 sin^2(phi/2) sum_i sin^2 psi_i``."""
     s2 = np.clip(trace_per_pair / np.maximum(4 * sin2_psi_sum, 1e-12), 0, 1)
     return 2 * np.arcsin(np.sqrt(s2))
+
+
+def lagged_roll_products(comp: np.ndarray, lag: np.ndarray, use: np.ndarray) -> np.ndarray:
+    """Per-pair roll products ``sum_i conj(z_i(j)) z_i(j + lag)`` (B, N), complex.
+
+    ``comp`` (B, N, A, 3): axis components on ``(u, w, n)``, ``z_i = u_i + i w_i`` the part
+    of xi_i perpendicular to n. For whole-beat lags of a steady swimmer ``z_i(j + lag) =
+    exp(i m theta) z_i(j)`` exactly, so the argument of the sum over pairs is ``m theta``
+    (mod 2 pi), weighted by ``|z_i|^2``: samples where an axis passes close to n (where its
+    azimuth is ill-defined, e.g. xi3 with small psi3 and noise) count little, and
+    independent noise at the two ends of a pair averages out. Pairs not in ``use`` or
+    running past the end are zero.
+    """
+    from .sampling import shifted
+
+    z = comp[..., 0] + 1j * comp[..., 1]  # (B, N, A)
+    later, valid = shifted(z, lag)
+    return np.where(valid & use, (np.conj(z) * later).sum(-1), 0.0)
+
+
+def stroboscopic_roll(comp: np.ndarray, spb: np.ndarray, use: np.ndarray, m_final: np.ndarray):
+    """Roll per beat [rad] about n, modulo 2 pi, from whole-beat lagged pairs.
+
+    The lag-one-beat products give ``theta`` in (-pi, pi]; lags of 2, 4, ... beats up to
+    ``m_final`` (B,) refine it, each step choosing the branch of ``arg / m`` nearest the
+    previous value (the error of each step is far below ``pi / m``). Returns ``theta``
+    (B,) and the per-pair products at the final lag (B, N) for the bootstrap. The
+    number of whole turns per beat is not visible at whole-beat lags (see
+    :func:`spermtrack.observables.batch.orientation`).
+    """
+    m_final = np.maximum(np.asarray(m_final, int), 1)
+    m = np.ones_like(m_final)
+    prod = lagged_roll_products(comp, np.maximum(np.rint(spb), 1).astype(int), use)
+    theta = np.angle(prod.sum(1))
+    while (m < m_final).any():
+        m = np.minimum(2 * m, m_final)
+        prod = lagged_roll_products(comp, np.rint(m * spb).astype(int), use)
+        ang = np.angle(prod.sum(1))
+        theta = (ang + 2 * np.pi * np.rint((theta * m - ang) / (2 * np.pi))) / m
+    return theta, prod
 
 
 def best_lag_beats(phi1: np.ndarray, m_max: np.ndarray, cap: int = 200) -> np.ndarray:
