@@ -125,3 +125,25 @@ def test_bundled_examples_e3_only_psi3_agrees_with_full():
     exact = np.array([c["exact"]["psi3_deg"] for c in tr.meta["simulation"]["cells"].values()])
     assert np.all(np.abs(e3["psi3_deg"] - full["psi3_deg"]) <= 0.25 * e3["psi3_deg_se"])
     assert np.all(np.abs(e3["psi3_deg"].to_numpy() - exact) <= 0.5)
+
+
+def test_e3_only_and_full_agree_at_a_non_integer_number_of_samples_per_beat(simulations):
+    """50 fps, 11.3 Hz (4.42 samples per beat): a phase bin then spans many sample phases, and the
+    noise shrinkage of xi3 must be measured in the frame turning with xi3's own winding (which
+    often differs from the body's by a turn per beat); in the body's frame full-orientation psi3
+    came out 0.75 deg below the e3-only value here."""
+    rng = np.random.default_rng(3)
+    frames, exact = [], []
+    for i, s in enumerate(simulations):
+        df, meta = s.track_table(track_id=f"c{i}", **dict(SAMPLING, beat_hz=11.3), seed=int(rng.integers(2**31)),
+                                 R0=Rotation.random(random_state=int(rng.integers(2**31))))
+        frames.append(df)
+        exact.append(meta["simulation"]["exact_track_units"])
+    tr = Tracks(pd.concat(frames, ignore_index=True), {k: v for k, v in meta.items() if k != "simulation"})
+    full, e3 = estimate(tr, n_boot=50), estimate(e3_only(tr), n_boot=50)
+    se = e3["psi3_deg_se"].to_numpy()
+    assert np.all(np.abs(e3["psi3_deg"].to_numpy() - full["psi3_deg"].to_numpy()) <= se)
+    # (not compared with the exact psi3 here: with 4 phase bins of a quarter beat both estimates of
+    # the slow, asymmetric cell share a bias of about -1.2 deg from the beat wobble inside a bin)
+    roll = np.array([x["roll_per_beat_deg"] for x in exact])
+    assert np.allclose(e3["dT_rot_beats"], slow_alias_dT(roll), rtol=3e-3)

@@ -127,8 +127,11 @@ def orientation(g: SimpleNamespace):
         flip = np.sign((comp[:, :, -1, 2] * win).sum(1))
         flip = np.where(flip == 0, 1, flip)
         n_psi = n_prog * flip[:, None]
-        cs = _prec.corotating_bin_sums(comp, theta / spb, fcell, NBF)
-        shrink = _prec.shrinkage(cs, fcount)
+        # the frame may turn by whole turns per beat more or less (the same at whole-beat phases):
+        # per axis, the one in which it is most concentrated (a phase bin wider than one sample
+        # phase, when spb is not an integer, blurs the others; xi3 often winds the other way)
+        shrink = np.max([_prec.shrinkage(_prec.corotating_bin_sums(comp, (theta + 2 * np.pi * j) / spb, fcell, NBF),
+                                         fcount) for j in (-1, 0, 1)], axis=0)
         fs = grouped_sum(axes.reshape(B, N, A * 3), fcell, NBF).reshape(B, NBF, A, 3)
         # variance of every bin mean of xi.n (for the arccos bias): within-bin scatter / count
         fsq = grouped_sum(comp[..., 2] ** 2, fcell, NBF)  # (B, NBF, A)
