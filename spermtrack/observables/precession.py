@@ -81,12 +81,6 @@ def axis_from_scatter(S: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return v[..., :, 0], w
 
 
-def fold_angle(trace_per_pair: np.ndarray, sin2_psi_sum: np.ndarray) -> np.ndarray:
-    """Rotation angle in [0, pi] of the lagged rotation from ``E sum_i |d_i|^2 = 4 sin^2(phi/2) sum_i sin^2 psi_i``."""
-    s2 = np.clip(trace_per_pair / np.maximum(4 * sin2_psi_sum, 1e-12), 0, 1)
-    return 2 * np.arcsin(np.sqrt(s2))
-
-
 def lagged_roll_products(comp: np.ndarray, lag: np.ndarray, use: np.ndarray) -> np.ndarray:
     """Per-pair roll products ``sum_i conj(z_i(j)) z_i(j + lag)`` (B, N), complex.
 
