@@ -16,46 +16,63 @@ def local_loops(xy: np.ndarray, max_gap: int, min_area: float, min_radius: float
     and stays farther than ``min_radius`` from the axis (so the petals of a star, which pass
     through the middle, are not loops).
 
+    Only segment pairs with overlapping bounding boxes get the exact crossing test (a cheap
+    filter on slices; most pairs are far apart), which is what makes this fast.
+
     Returns
     -------
-    (m, 2) int array of the ``(i, j)`` segment pairs of the loops found.
+    (m, 2) int array of the ``(i, j)`` segment pairs of the loops found, ordered by
+    ``j - i``, then ``i``.
     """
     n_seg = len(xy) - 1
-    if n_seg < 3:
+    k_max = min(max_gap, n_seg - 1)
+    if n_seg < 3 or k_max < 2:
         return np.empty((0, 2), int)
     a, b = xy[:-1], xy[1:]
     d = b - a
-    rho = np.hypot(xy[:, 0], xy[:, 1])
-    # prefix sums of the shoelace terms x_m y_{m+1} - x_{m+1} y_m
+    i, j = _candidate_pairs(a, b, k_max)
+    di, dj = d[i].T, d[j].T
+    denom = di[0] * dj[1] - di[1] * dj[0]
+    r = (a[j] - a[i]).T
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s_i = (r[0] * dj[1] - r[1] * dj[0]) / denom
+        s_j = (r[0] * di[1] - r[1] * di[0]) / denom
+    hit = (np.abs(denom) > 1e-300) & (s_i >= 0) & (s_i < 1) & (s_j >= 0) & (s_j < 1)
+    ii, jj, s_hit = i[hit], j[hit], s_i[hit]
+    if len(ii) == 0:
+        return np.empty((0, 2), int)
+    px = a[ii] + s_hit[:, None] * d[ii]
+    # polygon: crossing point P, vertices i+1 .. j, back to P; shoelace terms by prefix sums
     cross_terms = a[:, 0] * b[:, 1] - b[:, 0] * a[:, 1]
     prefix = np.concatenate([[0.0], np.cumsum(cross_terms)])
-    found = []
-    run_min = np.minimum(rho[1:n_seg - 1], rho[2:n_seg])  # min rho over the loop vertices i+1 .. i+k, k = 2
-    for k in range(2, min(max_gap, n_seg - 1) + 1):
-        i = np.arange(n_seg - k)
-        j = i + k
-        if k > 2:
-            run_min = np.minimum(run_min[:-1], rho[i + k])
-        denom = d[i, 0] * d[j, 1] - d[i, 1] * d[j, 0]
-        ok = np.abs(denom) > 1e-300
-        r = a[j] - a[i]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            s_i = (r[:, 0] * d[j, 1] - r[:, 1] * d[j, 0]) / denom
-            s_j = (r[:, 0] * d[i, 1] - r[:, 1] * d[i, 0]) / denom
-        hit = ok & (s_i >= 0) & (s_i < 1) & (s_j >= 0) & (s_j < 1)
-        if not hit.any():
-            continue
-        ii, jj = i[hit], j[hit]
-        px = a[ii] + s_i[hit, None] * d[ii]
-        # polygon: crossing point P, vertices i+1 .. j, back to P
-        inner = prefix[jj] - prefix[ii + 1]  # terms for vertices i+1 .. j (edges i+1 -> j)
-        close = (xy[jj, 0] * px[:, 1] - px[:, 0] * xy[jj, 1]) + (px[:, 0] * xy[ii + 1, 1] - xy[ii + 1, 0] * px[:, 1])
-        area = 0.5 * np.abs(inner + close)
-        far = run_min[hit] > min_radius
-        keep = (area >= min_area) & far
-        if keep.any():
-            found.append(np.column_stack([ii[keep], jj[keep]]))
-    return np.concatenate(found) if found else np.empty((0, 2), int)
+    inner = prefix[jj] - prefix[ii + 1]  # terms for vertices i+1 .. j (edges i+1 -> j)
+    close = (xy[jj, 0] * px[:, 1] - px[:, 0] * xy[jj, 1]) + (px[:, 0] * xy[ii + 1, 1] - xy[ii + 1, 0] * px[:, 1])
+    area = 0.5 * np.abs(inner + close)
+    rho = np.hypot(xy[:, 0], xy[:, 1])
+    # min rho over the loop's vertices i+1 .. j (reduceat over the interleaved [i+1, j+1) ranges)
+    run_min = np.minimum.reduceat(rho, np.column_stack([ii + 1, jj + 1]).ravel())[::2]
+    keep = (area >= min_area) & (run_min > min_radius)
+    found = np.column_stack([ii[keep], jj[keep]])
+    return found
+
+
+def _candidate_pairs(a: np.ndarray, b: np.ndarray, k_max: int) -> tuple[np.ndarray, np.ndarray]:
+    """Segment pairs ``(i, j = i + k)``, ``2 <= k <= k_max``, whose bounding boxes overlap (ordered by k, i).
+
+    Two segments that cross both contain the crossing point, so their boxes overlap; the
+    boxes get a round-off margin so that a crossing computed at a box edge is kept.
+    """
+    lo, hi = np.minimum(a, b), np.maximum(a, b)
+    tol = 1e-9 * max(float(np.max(np.abs(lo))), float(np.max(np.abs(hi))), 1e-300)
+    (lx, ly), (hx, hy) = (lo - tol).T.copy(), (hi + tol).T.copy()
+    n_seg = len(a)
+    ii, jj = [], []
+    for k in range(2, k_max + 1):
+        m = n_seg - k
+        i = np.flatnonzero((lx[k:] <= hx[:m]) & (lx[:m] <= hx[k:]) & (ly[k:] <= hy[:m]) & (ly[:m] <= hy[k:]))
+        ii.append(i)
+        jj.append(i + k)
+    return np.concatenate(ii), np.concatenate(jj)
 
 
 def centre_pass_fraction(xy: np.ndarray, samples_per_beat: int, radius: float) -> float:
