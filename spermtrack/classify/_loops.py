@@ -52,8 +52,7 @@ def local_loops(xy: np.ndarray, max_gap: int, min_area: float, min_radius: float
     # min rho over the loop's vertices i+1 .. j (reduceat over the interleaved [i+1, j+1) ranges)
     run_min = np.minimum.reduceat(rho, np.column_stack([ii + 1, jj + 1]).ravel())[::2]
     keep = (area >= min_area) & (run_min > min_radius)
-    found = np.column_stack([ii[keep], jj[keep]])
-    return found
+    return np.column_stack([ii[keep], jj[keep]])
 
 
 def _candidate_pairs(a: np.ndarray, b: np.ndarray, k_max: int) -> tuple[np.ndarray, np.ndarray]:
@@ -63,7 +62,8 @@ def _candidate_pairs(a: np.ndarray, b: np.ndarray, k_max: int) -> tuple[np.ndarr
     boxes get a round-off margin so that a crossing computed at a box edge is kept.
     """
     lo, hi = np.minimum(a, b), np.maximum(a, b)
-    tol = 1e-9 * max(float(np.max(np.abs(lo))), float(np.max(np.abs(hi))), 1e-300)
+    ends = np.abs(a[np.isfinite(a)])  # (NaN segments never cross; they must not spoil the margin)
+    tol = 1e-9 * max(float(ends.max(initial=0.0)), 1e-300)
     (lx, ly), (hx, hy) = (lo - tol).T.copy(), (hi + tol).T.copy()
     n_seg = len(a)
     ii, jj = [], []

@@ -78,10 +78,14 @@ features). Positions need z (3D).
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 import pandas as pd
+from scipy.spatial.transform import Rotation
 
-from ..orientation import track_rotations
+from ..orientation import (E1_COLUMNS, E3_COLUMNS, QUAT_COLUMNS, rotations_from_directors, rotations_from_quaternions,
+                           track_rotations)
 from ..tracks import Tracks
 from . import _geometry as geo
 from ._loops import centre_pass_fraction, local_loops
@@ -159,6 +163,41 @@ def _nan_features(reason: str) -> dict:
     return out
 
 
+def head_roll_deg_per_beat(tau: np.ndarray, rotations: Rotation) -> float:
+    """Rotation angle of the mean of ``R(tau + 1) R(tau)^-1`` (degrees per beat).
+
+    Parameters
+    ----------
+    tau : (n,) array
+        Sample times in beats, strictly increasing.
+    rotations : Rotation
+        Head orientation (body -> lab) at each sample.
+
+    Returns
+    -------
+    float: the angle of the (chordal L2) mean rotation over all samples ``tau <= tau[-1] - 1``,
+    with ``R(tau + 1)`` interpolated spherically between samples (as
+    :class:`scipy.spatial.transform.Slerp` does); NaN when fewer than two such samples.
+    """
+    tt = tau[tau <= tau[-1] - 1.0]
+    if len(tt) < 2:
+        return np.nan
+    # Rotations shaped (1, n): scipy (1.17) composes these with its vectorised numpy backend,
+    # several times faster than 1-D rotation arrays (the Cython loop)
+    q = rotations.as_quat()[None]
+    steps = (Rotation.from_quat(q[:, :-1]).inv() * Rotation.from_quat(q[:, 1:])).as_rotvec()[0]
+    dtau = np.diff(tau)
+
+    def slerp(times):  # Slerp(tau, rotations)(times)
+        ind = np.searchsorted(tau, times) - 1
+        ind[times == tau[0]] = 0
+        alpha = (times - tau[ind]) / dtau[ind]
+        return Rotation.from_quat(q[:, ind]) * Rotation.from_rotvec((steps[ind] * alpha[:, None])[None])
+
+    roll = (slerp(tt + 1.0) * slerp(tt).inv()).as_quat()[0]
+    return float(np.rad2deg(Rotation.from_quat(roll).mean().magnitude()))
+
+
 def track_features(t: np.ndarray, p: np.ndarray, beat_frequency: float | None,
                    rotations=None) -> dict:
     """Features of one track (see the module docstring for each formula).
@@ -224,15 +263,7 @@ def track_features(t: np.ndarray, p: np.ndarray, beat_frequency: float | None,
     xy = geo.projected(pu, screw)
     loops = local_loops(xy, max_gap=int(round(LOOP_MAX_GAP_BEATS * s)),
                         min_area=LOOP_MIN_AREA * amp ** 2, min_radius=CENTRE_RADIUS * amp)
-    head_roll = np.nan
-    if rotations is not None:
-        # orientation at tau and tau + 1 beat, by spherical interpolation of the samples
-        from scipy.spatial.transform import Slerp
-
-        slerp = Slerp(tau, rotations)
-        tt = tau[tau <= tau[-1] - 1.0]
-        if len(tt) > 1:
-            head_roll = float(np.rad2deg((slerp(tt + 1.0) * slerp(tt).inv()).mean().magnitude()))
+    head_roll = head_roll_deg_per_beat(tau, rotations) if rotations is not None else np.nan
     out.update({
         "feature_status": "ok",
         "roll_deg_per_beat": float(np.rad2deg(screw.rotation)),
@@ -257,7 +288,7 @@ def track_features(t: np.ndarray, p: np.ndarray, beat_frequency: float | None,
     return out
 
 
-def path_features(tracks: Tracks, beat_frequency: float | dict | None = None) -> pd.DataFrame:
+def path_features(tracks: Tracks, beat_frequency: float | dict | None = None, n_jobs: int | None = 1) -> pd.DataFrame:
     """Path-mode features of every track (one row per track, never dropped).
 
     Parameters
@@ -268,6 +299,9 @@ def path_features(tracks: Tracks, beat_frequency: float | dict | None = None) ->
         Beats per time unit for all tracks, or per track id (``{track_id: f}``; tracks not in
         it fall back to the default); default: ``tracks.beat_frequency`` (sidecar), else
         estimated per track (``beat_frequency_source`` says which).
+    n_jobs : int or None
+        Worker processes over chunks of tracks (1: in this process; 0 or None: all available
+        cores). The features do not depend on it.
 
     Returns
     -------
@@ -277,22 +311,9 @@ def path_features(tracks: Tracks, beat_frequency: float | dict | None = None) ->
     """
     per_track = beat_frequency if isinstance(beat_frequency, dict) else {}
     fb_all = beat_frequency if (beat_frequency is not None and not per_track) else tracks.beat_frequency
-    rows = []
-    for tid, g in tracks:
-        fb = per_track.get(tid, fb_all)
-        try:
-            if "z" not in g.columns or g["z"].isna().all():
-                rec = {"n_samples": len(g), **_nan_features("2D track: path modes need z positions")}
-            else:
-                good = g[["t", "x", "y", "z"]].notna().all(axis=1).to_numpy()
-                g = g[good]
-                rec = track_features(g["t"].to_numpy(float), Tracks.positions(g), fb, track_rotations(g))
-                if not good.all():
-                    rec["feature_status"] = (f"{rec['feature_status']}; {(~good).sum()} rows with missing"
-                                             " t/x/y/z left out")
-        except Exception as exc:  # one failing track never stops the others
-            rec = {"n_samples": len(g), **_nan_features(f"failed: {exc}")}
-        rows.append({"track_id": tid, **rec})
+    table = _TrackArrays.of(tracks)
+    fb = [per_track.get(tid, fb_all) for tid in table.ids]
+    rows = _map_chunks(table, fb, n_jobs)
     df = pd.DataFrame(rows).reindex(columns=FEATURE_COLUMNS)
     length = tracks.length_unit
     df.attrs["units"] = {"n_beats": "beat", "samples_per_beat": "1/beat", "beat_frequency_hz": "1/" + tracks.time_unit,
@@ -301,3 +322,128 @@ def path_features(tracks: Tracks, beat_frequency: float | dict | None = None) ->
                          "screw_wiggle_amplitude": length, "screw_average_path_radius": length,
                          "advance_per_beat": f"{length}/beat"}
     return df
+
+
+@dataclass
+class _TrackArrays:
+    """Columns of a whole track table as arrays, read once (per-track pandas indexing is slow).
+
+    Track ``k`` is rows ``starts[k] .. starts[k + 1]`` (:class:`Tracks` keeps each track's rows
+    together, sorted by time). ``clean[k]``: every row has finite t, x, y, z, so the track's
+    arrays can be sliced directly; the other tracks take the per-row route of
+    :func:`_rows_features` (missing rows left out, 2D tracks, partial orientation).
+    """
+
+    data: pd.DataFrame
+    ids: list
+    starts: np.ndarray
+    t: np.ndarray
+    pos: np.ndarray
+    clean: np.ndarray
+    kind: list  # orientation kind per clean track: "quaternion", "directors" or None
+    quat: np.ndarray | None
+    e3: np.ndarray | None
+    e1: np.ndarray | None
+
+    @classmethod
+    def of(cls, tracks: Tracks) -> "_TrackArrays":
+        data = tracks.data
+        tid = data["track_id"].to_numpy()
+        n = len(tid)
+        starts = np.flatnonzero(np.r_[True, tid[1:] != tid[:-1]]) if n else np.zeros(0, int)
+        bounds = np.r_[starts, n]
+
+        def per_track_all(flags):  # flag true on every row of each track
+            return np.logical_and.reduceat(flags, starts) if n else np.zeros(0, bool)
+
+        def per_track_any(cols):  # some row of each track has all of cols (orientation_kind's test)
+            if not all(c in data.columns for c in cols) or not n:
+                return np.zeros(len(starts), bool)
+            return np.logical_or.reduceat(data[cols].notna().all(axis=1).to_numpy(), starts)
+
+        has_z = "z" in data.columns
+        clean = (per_track_all(data[["t", "x", "y", "z"]].notna().all(axis=1).to_numpy()) if has_z
+                 else np.zeros(len(starts), bool))
+        quat, dirs_e3, dirs_e1 = per_track_any(QUAT_COLUMNS), per_track_any(E3_COLUMNS), per_track_any(E1_COLUMNS)
+        kind = ["quaternion" if q else ("directors" if d3 and d1 else None)
+                for q, d3, d1 in zip(quat, dirs_e3, dirs_e1)]
+
+        def cols(names, needed):
+            return data[names].to_numpy(float) if needed else None
+
+        return cls(data=data, ids=[tid[s] for s in starts], starts=bounds, t=data["t"].to_numpy(float),
+                   pos=Tracks.positions(data) if has_z else np.zeros((n, 3)), clean=clean, kind=kind,
+                   quat=cols(QUAT_COLUMNS, quat.any()), e3=cols(E3_COLUMNS, (dirs_e3 & dirs_e1).any()),
+                   e1=cols(E1_COLUMNS, (dirs_e3 & dirs_e1).any()))
+
+    def __len__(self) -> int:
+        return len(self.ids)
+
+    def features(self, k: int, beat_frequency) -> dict:
+        """Feature row of track ``k`` (never raises)."""
+        a, b = self.starts[k], self.starts[k + 1]
+        if not self.clean[k]:
+            return {"track_id": self.ids[k], **_rows_features(self.data.iloc[a:b], beat_frequency)}
+        try:
+            if self.kind[k] == "quaternion":
+                rot = rotations_from_quaternions(self.quat[a:b])
+            elif self.kind[k] == "directors":
+                rot = rotations_from_directors(self.e3[a:b], self.e1[a:b])
+            else:
+                rot = None
+            rec = track_features(self.t[a:b], self.pos[a:b], beat_frequency, rot)
+        except Exception as exc:  # one failing track never stops the others
+            rec = {"n_samples": int(b - a), **_nan_features(f"failed: {exc}")}
+        return {"track_id": self.ids[k], **rec}
+
+
+def _rows_features(g: pd.DataFrame, beat_frequency) -> dict:
+    """Features of one track's rows: the per-row route (rows with missing t/x/y/z left out, with a note)."""
+    try:
+        if "z" not in g.columns or g["z"].isna().all():
+            return {"n_samples": len(g), **_nan_features("2D track: path modes need z positions")}
+        good = g[["t", "x", "y", "z"]].notna().all(axis=1).to_numpy()
+        g = g[good]
+        rec = track_features(g["t"].to_numpy(float), Tracks.positions(g), beat_frequency, track_rotations(g))
+        if not good.all():
+            rec["feature_status"] = f"{rec['feature_status']}; {(~good).sum()} rows with missing t/x/y/z left out"
+        return rec
+    except Exception as exc:  # one failing track never stops the others
+        return {"n_samples": len(g), **_nan_features(f"failed: {exc}")}
+
+
+#: Tracks per task of the worker pool.
+CHUNK_TRACKS = 64
+_SHARED: tuple | None = None  # (table, beat frequencies) for forked workers
+
+
+def _map_chunks(table: _TrackArrays, beat_frequency: list, n_jobs: int | None) -> list[dict]:
+    """Feature rows of every track, in order; chunks over forked workers when ``n_jobs`` > 1.
+
+    The mechanism of :mod:`spermtrack.observables.driver`: the workers inherit the input
+    arrays copy-on-write (fork), only the feature rows travel back.
+    """
+    from ..observables.driver import _n_jobs
+
+    chunks = [range(c, min(c + CHUNK_TRACKS, len(table))) for c in range(0, len(table), CHUNK_TRACKS)]
+    global _SHARED
+    _SHARED = (table, beat_frequency)
+    try:
+        jobs = _n_jobs(n_jobs, len(chunks))
+        if jobs > 1:
+            import multiprocessing as mp
+
+            with mp.get_context("fork").Pool(jobs) as pool:
+                done = pool.imap(_run_chunk, chunks, chunksize=1)
+                return [row for rows in done for row in rows]
+        return [row for chunk in chunks for row in _run_chunk(chunk)]
+    finally:
+        _SHARED = None
+
+
+def _run_chunk(chunk: range) -> list[dict]:
+    from threadpoolctl import threadpool_limits
+
+    table, fb = _SHARED
+    with threadpool_limits(1):  # one BLAS thread per worker: small matrices, many processes
+        return [table.features(k, fb[k]) for k in chunk]
