@@ -157,8 +157,10 @@ def fit_screw(p: np.ndarray, samples_per_beat: int, n_independent: int | None = 
         rot, d, res = fit_rigid(x, y)
         rv = rot.as_rotvec()
         r = rv / np.linalg.norm(rv) if np.linalg.norm(rv) > 0 else np.array([0.0, 0.0, 1.0])
-        xc = x - x.mean(axis=0)
-        lever = float(np.sqrt(np.mean(np.sum(np.cross(xc, r) ** 2, axis=1))))
+        # RMS distance from the axis r through the centroid: mean |xc|^2 - r.C.r (C: covariance of x)
+        m = x.mean(axis=0)
+        cov = x.T @ x / len(x) - np.outer(m, m)
+        lever = float(np.sqrt(max(np.trace(cov) - r @ cov @ r, 0.0)))
         n_eff = max(n_ind * (n_beats - k) / n_beats, 1.0)
         se = res / (lever * np.sqrt(n_eff)) if lever > 0 else np.inf
         return screw_from_motion(rot, d, float(k), np.zeros(3), res, rotation_se=se)

@@ -15,7 +15,7 @@ FEATURE_PREFIX = "path_"
 
 
 def classify(tracks: Tracks, classifier: PathModeClassifier | None = None, beat_frequency: float | dict | None = None,
-             min_confidence: float | None = None) -> pd.DataFrame:
+             min_confidence: float | None = None, n_jobs: int | None = 1) -> pd.DataFrame:
     """Path mode of every track (SPEC s5), one row per track.
 
     Parameters
@@ -30,6 +30,9 @@ def classify(tracks: Tracks, classifier: PathModeClassifier | None = None, beat_
         Beats per time unit for all tracks, or per track id (overrides the sidecar).
     min_confidence : float, optional
         Override the classifier's abstain threshold.
+    n_jobs : int or None
+        Worker processes for the features (1: this process; 0 or None: all available cores);
+        the result does not depend on it.
 
     Returns
     -------
@@ -46,7 +49,7 @@ def classify(tracks: Tracks, classifier: PathModeClassifier | None = None, beat_
     * the features (:mod:`spermtrack.classify.features`) prefixed ``path_``.
     """
     clf = classifier if classifier is not None else default_classifier()
-    feats = path_features(tracks, beat_frequency=beat_frequency)
+    feats = path_features(tracks, beat_frequency=beat_frequency, n_jobs=n_jobs)
     proba = clf.predict_proba(feats)
     conf = np.nanmax(np.where(np.isfinite(proba), proba, -np.inf), axis=1)
     conf = np.where(np.isfinite(conf), conf, np.nan)

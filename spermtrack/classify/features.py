@@ -179,22 +179,19 @@ def head_roll_deg_per_beat(tau: np.ndarray, rotations: Rotation) -> float:
     with ``R(tau + 1)`` interpolated spherically between samples (as
     :class:`scipy.spatial.transform.Slerp` does); NaN when fewer than two such samples.
     """
-    tt = tau[tau <= tau[-1] - 1.0]
-    if len(tt) < 2:
+    m = int(np.searchsorted(tau, tau[-1] - 1.0, side="right"))  # samples tau <= tau[-1] - 1
+    if m < 2:
         return np.nan
     # Rotations shaped (1, n): scipy (1.17) composes these with its vectorised numpy backend,
     # several times faster than 1-D rotation arrays (the Cython loop)
     q = rotations.as_quat()[None]
     steps = (Rotation.from_quat(q[:, :-1]).inv() * Rotation.from_quat(q[:, 1:])).as_rotvec()[0]
-    dtau = np.diff(tau)
-
-    def slerp(times):  # Slerp(tau, rotations)(times)
-        ind = np.searchsorted(tau, times) - 1
-        ind[times == tau[0]] = 0
-        alpha = (times - tau[ind]) / dtau[ind]
-        return Rotation.from_quat(q[:, ind]) * Rotation.from_rotvec((steps[ind] * alpha[:, None])[None])
-
-    roll = (slerp(tt + 1.0) * slerp(tt).inv()).as_quat()[0]
+    # R(tau + 1) as Slerp(tau, rotations) gives it; R(tau) at the samples themselves
+    later = tau[:m] + 1.0
+    ind = np.searchsorted(tau, later) - 1
+    alpha = (later - tau[ind]) / (tau[ind + 1] - tau[ind])
+    ahead = Rotation.from_quat(q[:, ind]) * Rotation.from_rotvec((steps[ind] * alpha[:, None])[None])
+    roll = (ahead * Rotation.from_quat(q[:, :m]).inv()).as_quat()[0]
     return float(np.rad2deg(Rotation.from_quat(roll).mean().magnitude()))
 
 
@@ -412,7 +409,7 @@ def _rows_features(g: pd.DataFrame, beat_frequency) -> dict:
         return {"n_samples": len(g), **_nan_features(f"failed: {exc}")}
 
 
-#: Tracks per task of the worker pool.
+#: Most tracks per task of the worker pool.
 CHUNK_TRACKS = 64
 _SHARED: tuple | None = None  # (table, beat frequencies) for forked workers
 
@@ -425,11 +422,13 @@ def _map_chunks(table: _TrackArrays, beat_frequency: list, n_jobs: int | None) -
     """
     from ..observables.driver import _n_jobs
 
-    chunks = [range(c, min(c + CHUNK_TRACKS, len(table))) for c in range(0, len(table), CHUNK_TRACKS)]
+    jobs = _n_jobs(n_jobs, len(table))
+    # several chunks per worker keep the workers evenly busy
+    size = max(1, min(CHUNK_TRACKS, -(-len(table) // (4 * jobs))))
+    chunks = [range(c, min(c + size, len(table))) for c in range(0, len(table), size)]
     global _SHARED
     _SHARED = (table, beat_frequency)
     try:
-        jobs = _n_jobs(n_jobs, len(chunks))
         if jobs > 1:
             import multiprocessing as mp
 
