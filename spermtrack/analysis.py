@@ -26,7 +26,7 @@ def _casa_columns(tracks: Tracks, fps: float | None, window_s: float | None) -> 
 
 def analyze(tracks: Tracks, beat_frequency: float | dict | None = None, n_boot: int = 200, ci: float = 0.9,
             seed: int = 0, n_jobs: int = 1, progress=None, fps: float | None = None,
-            casa_window_s: float | None = None) -> pd.DataFrame:
+            casa_window_s: float | None = None, stage=None) -> pd.DataFrame:
     """All per-track observables of ``tracks``, one row per track (input order).
 
     Parameters
@@ -40,9 +40,11 @@ def analyze(tracks: Tracks, beat_frequency: float | dict | None = None, n_boot: 
         Bootstrap replicates, interval coverage and seed (see
         :func:`spermtrack.observables.estimate`).
     n_jobs : int
-        Worker processes (0: all available cores).
+        Worker processes for the observables and the path modes (0: all available cores).
     progress : callable, optional
         ``progress(done, total)`` after every batch of tracks.
+    stage : callable, optional
+        ``stage(name)`` when the analysis moves on to the next part (``"CASA"``, ``"path modes"``).
     fps : float, optional
         Sampling rate for CASA [frames per time unit]; default from the sidecar.
     casa_window_s : float, optional
@@ -60,9 +62,13 @@ def analyze(tracks: Tracks, beat_frequency: float | dict | None = None, n_boot: 
     obs = estimate(tracks, beat_frequency=beat_frequency, n_boot=n_boot, ci=ci, seed=seed, n_jobs=n_jobs,
                    progress=progress)
     units = dict(obs.attrs.get("units", {}))
+    if stage:
+        stage("CASA")
     casa_table = _casa_columns(tracks, fps, casa_window_s)
     units.update(casa_table.attrs.get("units", {}))
-    modes = classify(tracks, beat_frequency=beat_frequency)
+    if stage:
+        stage("path modes")
+    modes = classify(tracks, beat_frequency=beat_frequency, n_jobs=n_jobs)
     units.update(modes.attrs.get("units", {}))
     table = (obs.merge(modes, on="track_id", how="left", validate="one_to_one")
              .merge(casa_table, on="track_id", how="left", validate="one_to_one"))

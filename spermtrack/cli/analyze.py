@@ -43,9 +43,10 @@ def analyze(
         err_console.print(str(p), highlight=False)
     with Progress("[progress.description]{task.description}", BarColumn(), MofNCompleteColumn(),
                   TimeElapsedColumn(), console=err_console, transient=True) as bar:
-        task = bar.add_task("analyze", total=len(tracks))
+        task = bar.add_task("observables", total=len(tracks))
         table = run_analyze(tracks, beat_frequency=beat_frequency, n_boot=n_boot, ci=ci, seed=seed, n_jobs=jobs,
-                            progress=lambda done, total: bar.update(task, completed=done))
+                            progress=lambda done, total: bar.update(task, completed=done),
+                            stage=lambda name: bar.update(task, description=name, completed=0))
     n_bad = int((table["status"] != "ok").sum())
     err_console.print(f"{file}: {len(table)} tracks, {len(table) - n_bad} ok, {n_bad} with a status "
                       f"(see the status column), {len(import_errors)} import errors")
