@@ -109,8 +109,13 @@ def finalize_tracks(df: pd.DataFrame, meta: dict, problems: list[Problem] | None
     # non-numeric cells -> NaN, reported (empty cells are NaN already)
     for col in [c for c in NUMERIC if c in df.columns]:
         raw = df[col]
-        num = pd.to_numeric(raw, errors="coerce")
-        bad = num.isna().to_numpy() & raw.notna().to_numpy() & (raw.astype(str).str.strip() != "").to_numpy()
+        if pd.api.types.is_numeric_dtype(raw):  # nothing to coerce: skip the (slow) text checks
+            num, bad = raw, np.zeros(len(raw), bool)
+        else:
+            num = pd.to_numeric(raw, errors="coerce")
+            bad = num.isna().to_numpy() & raw.notna().to_numpy()
+            if bad.any():  # only cells that failed to parse are looked at as text
+                bad[bad] = (raw[bad].astype(str).str.strip() != "").to_numpy()
         report_rows(problems, df, bad, "not_a_number", f"non-numeric value in column {col!r}", file=file, column=col)
         df[col] = num.astype("float64")
     lf = 1.0 if canonical_units else length_factor(length_unit, pixel_size_um, where=where)
@@ -121,12 +126,15 @@ def finalize_tracks(df: pd.DataFrame, meta: dict, problems: list[Problem] | None
     if tf != 1.0:
         df["t"] = df["t"] * tf
     # rows without a required value cannot be used: removed and reported
-    tid = df["track_id"]
-    no_tid = tid.isna() | (tid.astype(str).str.strip().isin(["", "nan", "None", "<NA>"]))
-    report_rows(problems, df.assign(track_id=None), no_tid.to_numpy(), "missing_track_id",
+    # track ids as clean strings, computed once per distinct id (files have few ids, many rows)
+    codes, uniques = pd.factorize(df["track_id"], use_na_sentinel=True)
+    clean = pd.Index(uniques).astype(str).str.strip()
+    unusable = np.asarray(clean.isin(["", "nan", "None", "<NA>"]), bool)
+    no_tid = (codes < 0) | unusable[np.maximum(codes, 0)]
+    report_rows(problems, df.assign(track_id=None), no_tid, "missing_track_id",
                 "row has no track identifier: not used", file=file, column="track_id")
-    df = df[~no_tid.to_numpy()].copy()
-    df["track_id"] = df["track_id"].astype(str).str.strip()
+    df = df[~no_tid].copy()
+    df["track_id"] = pd.Series(np.asarray(clean, dtype=object)[codes[~no_tid]], index=df.index, dtype="str")
     missing = np.zeros(len(df), bool)
     for col in [c for c in required_columns() if c != "track_id"]:
         m = df[col].isna().to_numpy()

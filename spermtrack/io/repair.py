@@ -67,9 +67,8 @@ def repair_quaternions(df: pd.DataFrame, problems: list[Problem], file: str | No
     if fix.any():
         out[fix] = Rotation.from_quat(q[fix], scalar_first=True).as_quat(scalar_first=True, canonical=False)
     flips = np.zeros(len(q), bool)
-    tids = df["track_id"].to_numpy()
-    for tid in pd.unique(tids):
-        idx = np.flatnonzero((tids == tid) & use)
+    for rows in df.groupby("track_id", sort=False).indices.values():  # row positions per track, ascending
+        idx = rows[use[rows]]
         if len(idx) > 1:
             cont = continuous_quaternions(Rotation.from_quat(out[idx], scalar_first=True))
             flips[idx] = np.einsum("ij,ij->i", cont, out[idx]) < 0
