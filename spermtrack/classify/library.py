@@ -2,7 +2,8 @@
 
 Each parameter point (xyz-model with k = pi, 2 pi, 3 pi over B in [0, 0.5] and alpha in
 {0} + [1e-3, 1] log; kappa-model over kappa0 in [0, 0.6] and tau in {0} + [1e-3, 20] log; the
-grid plus random points in the same ranges) is simulated **once** (``sim.simulate``, ~0.25 s); the trajectory is then sampled many times:
+grid plus random points in the same ranges) is simulated **once** (``sim.simulate`` through
+:func:`spermtrack.lut.synthetic.simulate`, ~0.25 s); the trajectory is then sampled many times:
 
 * the **label** comes from the rules (:func:`spermtrack.classify.rule_mode`) applied to the
   features of one clean, long, finely sampled track of the point (``label_beats`` beats:
@@ -41,14 +42,11 @@ class Point:
     out_of_plane: float  # alpha or tau
     k: float = 2 * np.pi
 
-    def waveform(self):
-        import sim
-
-        if self.model == "xyz":
-            return sim.XYZWaveform(k=self.k, B=self.asymmetry, alpha=self.out_of_plane)
-        if self.model == "kappa":
-            return sim.KappaWaveform(kappa0=self.asymmetry, tau=self.out_of_plane)
-        raise ValueError(f"unknown waveform model {self.model!r} (xyz or kappa)")
+    def cell(self) -> dict:
+        """The point as a :mod:`spermtrack.lut` cell (the one place that builds ``sim`` waveforms)."""
+        if self.model not in ("xyz", "kappa"):
+            raise ValueError(f"unknown waveform model {self.model!r} (xyz or kappa)")
+        return {"model": self.model, "k": self.k, "asymmetry": self.asymmetry, "out_of_plane": self.out_of_plane}
 
     @property
     def name(self) -> str:
@@ -195,19 +193,17 @@ def augmented_tracks(simulation, aug: Augmentation, rng: np.random.Generator, pr
 
 
 def simulate_point(point: Point):
-    """``sim.simulate`` of one point, with one BLAS thread (SPEC s3.3) (or the analytic swimmer)."""
+    """``sim.simulate`` of one point via :mod:`spermtrack.lut`, one BLAS thread (SPEC s3.3) (or the analytic swimmer)."""
     if isinstance(point, AnalyticPoint):
         from .synthetic import AnalyticSwimmer
 
         return AnalyticSwimmer(point.roll_deg_per_beat, point.advance, point.radius, point.wiggle)
-    import sim
     from threadpoolctl import threadpool_limits
 
-    run = getattr(sim, "simulate", None)
-    if not callable(run):  # older sim layouts export it from the submodule only
-        from sim.simulate import simulate as run
+    from ..lut.synthetic import simulate  # only spermtrack.lut calls the simulator
+
     with threadpool_limits(1):
-        return run(point.waveform())
+        return simulate([point.cell()])[0]
 
 
 def point_rows(point: Point, aug: Augmentation, seed: int) -> list[dict]:
