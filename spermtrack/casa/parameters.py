@@ -126,14 +126,22 @@ def _lateral_bcf(raw: np.ndarray, average: np.ndarray, scale: float, fps: float)
     return lateral, bcf
 
 
-def _default(p: np.ndarray, fps: float, w: int, out: dict, notes: list[str], scale: float) -> None:
-    average, offset = centred_average(p, w)
+def _vap(average: np.ndarray, n: int, fps: float, w: int, out: dict, notes: list[str]) -> bool:
+    """VAP = path length of the average path / its duration; False (with a note) when it is too short."""
     m = len(average)
     if m < 2:
-        notes.append(f"track ({len(p)} samples) is not longer than the averaging window ({w} frames): "
+        notes.append(f"track ({n} samples) is not longer than the averaging window ({w} frames): "
                      "VAP, STR, WOB, ALH and BCF not computed")
-        return
+        return False
     out["VAP"] = path_length(average) * fps / (m - 1)
+    return True
+
+
+def _default(p: np.ndarray, fps: float, w: int, out: dict, notes: list[str], scale: float) -> None:
+    average, offset = centred_average(p, w)
+    if not _vap(average, len(p), fps, w, out, notes):
+        return
+    m = len(average)
     raw = p[offset:offset + m]
     lateral, out["BCF"] = _lateral_bcf(raw, average, scale, fps)
     distance = np.linalg.norm(lateral, axis=1)
@@ -180,12 +188,9 @@ def _opencasa_bcf_2d(p: np.ndarray, average: np.ndarray, fps: float) -> float:
 
 def _opencasa(p: np.ndarray, fps: float, w: int, out: dict, notes: list[str], scale: float) -> None:
     average = trailing_average(p, w)
-    m = len(average)
-    if m < 2:
-        notes.append(f"track ({len(p)} samples) is not longer than the averaging window ({w} frames): "
-                     "VAP, STR, WOB, ALH and BCF not computed")
+    if not _vap(average, len(p), fps, w, out, notes):
         return
-    out["VAP"] = path_length(average) * fps / (m - 1)
+    m = len(average)
     r = opencasa_risers(p, average, w)
     r0, r1, r2 = r[:-2], r[1:-1], r[2:]
     peak = np.isfinite(r0) & np.isfinite(r1) & np.isfinite(r2) & (r1 > r0) & (r1 > r2)
