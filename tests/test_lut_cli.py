@@ -59,3 +59,23 @@ def test_infer_asymmetry_refuses_a_tampered_lut(tmp_path):
     r = runner.invoke(app, ["infer-asymmetry", "examples/helix_tracks.csv", "--lut", str(out)])
     assert r.exit_code == 2
     assert "t.parquet" in r.output
+
+
+def test_best_keeps_tracks_that_no_family_fits(tmp_path):
+    """--best never drops a track: a track without a fit keeps one row with its reason."""
+    import pandas as pd
+    from typer.testing import CliRunner
+
+    from spermtrack import Tracks
+    from spermtrack.cli import app
+    from spermtrack.io import read_tracks, write_tracks
+
+    tr = read_tracks("examples/example_tracks.csv")
+    sub = tr.subset(tr.track_ids[:2])
+    short = sub.data[sub.data["track_id"] == sub.track_ids[1]].iloc[:10]  # too short to estimate psi
+    df = pd.concat([sub.data[sub.data["track_id"] == sub.track_ids[0]], short])
+    path = write_tracks(Tracks(df, sub.meta), tmp_path / "mixed.csv")
+    res = CliRunner().invoke(app, ["infer-asymmetry", str(path), "--best", "--format", "csv", "--n-boot", "20"])
+    out = pd.read_csv(__import__("io").StringIO(res.stdout))
+    assert list(out["track_id"]) == sub.track_ids
+    assert out.loc[1, "lut_status"].startswith("cannot decide")

@@ -51,3 +51,20 @@ def test_analyze_bad_track_exit_1_and_file_output(tmp_path):
 def test_analyze_unreadable_exit_2(tmp_path):
     res = runner.invoke(app, ["analyze", str(tmp_path / "missing.csv")])
     assert res.exit_code == 2
+
+
+def test_analyze_takes_import_options(tmp_path):
+    """Any importable file can be analysed directly: here a generic CSV in mm with a frame column."""
+    sc = Screw()
+    df = sc.table(fps=100, beats=25, track_id="c0")
+    raw = pd.DataFrame({"cell": df["track_id"], "frame": np.arange(len(df)), "X": df["x"] / 1000.0,
+                        "Y": df["y"] / 1000.0, "Z": df["z"] / 1000.0})
+    path = tmp_path / "lab.csv"
+    raw.to_csv(path, index=False)
+    res = runner.invoke(app, ["analyze", str(path), "--map", "track_id=cell,frame=frame,x=X,y=Y,z=Z",
+                              "--fps", "100", "--units", "mm", "--format", "json", "--n-boot", "0", "-j", "1"])
+    assert res.exit_code in (0, 1), res.output
+    row = json.loads(res.stdout)[0]
+    assert row["track_id"] == "c0" and row["fps"] == 100.0
+    assert abs(row["VSL_3d"] - np.linalg.norm(df[["x", "y", "z"]].iloc[-1] - df[["x", "y", "z"]].iloc[0])
+               / (len(df) - 1) * 100) < 1e-6 * max(1.0, row["VSL_3d"])

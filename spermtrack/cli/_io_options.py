@@ -1,4 +1,5 @@
-"""Import options shared by ``validate`` and ``convert`` (typer parameters -> read_tracks kwargs)."""
+"""Import options shared by ``validate``, ``convert``, ``analyze`` and ``infer-asymmetry``
+(typer parameters -> read_tracks kwargs), so any importable file can be analysed directly."""
 from __future__ import annotations
 
 from pathlib import Path

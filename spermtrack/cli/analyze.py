@@ -5,6 +5,7 @@ from pathlib import Path
 
 import typer
 
+from . import _io_options as o
 from ._app import EXIT_OK, EXIT_PROBLEMS, OutputFormat, app, emit, err_console, fail, load_tracks
 
 
@@ -17,7 +18,13 @@ TABLE_COLUMNS = ["track_id", "status", "mode", "mode_confidence", "psi1_deg", "p
 @app.command()
 def analyze(
     file: Path = typer.Argument(..., help="Track file (canonical CSV/Parquet + sidecar, or any importer)."),
-    format: str = typer.Option("auto", "--input-format", help="Importer (auto by suffix/content)."),
+    format: str = o.InputFormat,
+    map: str = o.Map,
+    fps: float = o.Fps,
+    units: str = o.Units,
+    time_units: str = o.TimeUnits,
+    pixel_size_um: float = o.PixelSize,
+    head_axis_forward: bool = o.HeadForward,
     beat_frequency: float = typer.Option(None, "--beat-frequency", min=0.0,
                                          help="Beat frequency [Hz] for all tracks (default: sidecar, else "
                                               "estimated per track)."),
@@ -37,7 +44,8 @@ def analyze(
 
     if output is not None and output.suffix.lower() not in (".csv", ".parquet", ".pq", ".json"):
         raise fail(f"{output}: output suffix must be .csv, .parquet or .json")
-    tracks = load_tracks(file, format=format)
+    tracks = load_tracks(file, format=format, **o.import_options(map, fps, units, time_units, pixel_size_um,
+                                                                  head_axis_forward, beat_frequency))
     import_errors = [p for p in tracks.problems if p.severity == "error"]
     for p in import_errors[:20]:
         err_console.print(str(p), highlight=False)

@@ -5,6 +5,7 @@ from pathlib import Path
 
 import typer
 
+from . import _io_options as o
 from ._app import EXIT_OK, EXIT_PROBLEMS, OutputFormat, app, emit, err_console, fail, load_tracks
 
 @app.command("infer-asymmetry")
@@ -19,7 +20,13 @@ def infer_asymmetry(
                                    "(default: unknown; psi1 enters as |psi1-90|)."),
     ci: float = typer.Option(0.9, "--ci", help="Interval coverage."),
     n_boot: int = typer.Option(200, "--n-boot", help="Bootstrap resamples for the psi uncertainties."),
-    format: str = typer.Option("auto", "--input-format", help="Importer (auto by suffix/content)."),
+    format: str = o.InputFormat,
+    map: str = o.Map,
+    fps: float = o.Fps,
+    units: str = o.Units,
+    time_units: str = o.TimeUnits,
+    pixel_size_um: float = o.PixelSize,
+    head_axis_forward: bool = o.HeadForward,
     out_format: OutputFormat = typer.Option(OutputFormat.table, "--format", help="Output: table, csv or json."),
     output: Path = typer.Option(None, "-o", "--output", help="Write results to .csv/.parquet/.json."),
 ) -> None:
@@ -39,7 +46,8 @@ def infer_asymmetry(
         from ..observables import estimate
     except ImportError:
         raise fail("spermtrack.observables is not available in this installation")
-    tracks = load_tracks(file, format=format)
+    tracks = load_tracks(file, format=format, **o.import_options(map, fps, units, time_units, pixel_size_um,
+                                                                  head_axis_forward, beat_hz))
     for p in tracks.problems:
         err_console.print(str(p), highlight=False)
     err_console.print(f"{file}: {len(tracks)} tracks; LUT {table.path.name} ({', '.join(table.families)})")
@@ -49,7 +57,10 @@ def infer_asymmetry(
     except ValueError as exc:
         raise fail(str(exc))
     if best_only:
-        res = res[res["best_model"]].reset_index(drop=True)
+        # one row per track: its best family, or (when no family could be fitted) its first row,
+        # whose lut_status says why — a track is never dropped
+        fitted = res.groupby("track_id", sort=False)["best_model"].transform("any")
+        res = res[res["best_model"] | (~fitted & ~res.duplicated("track_id"))].reset_index(drop=True)
     if output is None and out_format == OutputFormat.table:
         from ..lut.infer import summary_table
 
