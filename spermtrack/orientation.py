@@ -84,17 +84,28 @@ def track_axes(df: pd.DataFrame) -> dict[str, np.ndarray]:
     return {}
 
 
-def continuous_quaternions(rot: Rotation) -> np.ndarray:
+def continuous_quaternions(rot: Rotation, groups: np.ndarray | None = None) -> np.ndarray:
     """Scalar-first quaternions of ``rot`` with the sign chosen continuous along the sequence.
 
     ``q`` and ``-q`` are the same rotation; consecutive samples are made to have a
-    non-negative dot product so the columns are smooth in time.
+    non-negative dot product so the columns are smooth in time. The first sample keeps its
+    sign. With ``groups`` (one label per sample, each group's samples contiguous, e.g. the
+    track ids of a sorted table) every group is made continuous on its own, in one pass.
     """
     q = rot.as_quat(scalar_first=True)
-    if len(q) > 1:
-        flips = np.einsum("ij,ij->i", q[1:], q[:-1]) < 0
-        sign = np.concatenate([[1.0], np.where(np.cumsum(flips) % 2 == 1, -1.0, 1.0)])
-        q = q * sign[:, None]
+    n = len(q)
+    if n > 1:
+        step_flip = np.einsum("ij,ij->i", q[1:], q[:-1]) < 0  # between samples i and i + 1
+        start = np.zeros(n, bool)
+        start[0] = True
+        if groups is not None:
+            groups = np.asarray(groups)
+            new_group = groups[1:] != groups[:-1]
+            step_flip &= ~new_group
+            start[1:] = new_group
+        parity = np.concatenate([[0], np.cumsum(step_flip)])
+        first = np.maximum.accumulate(np.where(start, np.arange(n), 0))  # first sample of each one's group
+        q = q * np.where((parity - parity[first]) % 2 == 1, -1.0, 1.0)[:, None]
     return q
 
 

@@ -161,3 +161,24 @@ def test_sidecar_is_strict_json_with_infinite_values(tmp_path):
     text = (tmp_path / "a.csv.meta.json").read_text()
     assert "Infinity" not in text and "NaN" not in text
     assert json.loads(text)["simulation"]["exact"] == {"dT_rot_beats": None, "pitch": None, "rotates": False}
+
+
+def test_grouped_sign_continuity_equals_per_track(rng):
+    """continuous_quaternions(groups=...) makes each track continuous on its own, never across tracks."""
+    import numpy as np
+    from scipy.spatial.transform import Rotation
+
+    from spermtrack.orientation import continuous_quaternions
+
+    sizes = [1, 5, 40, 2, 17]
+    rots = [Rotation.from_rotvec(np.cumsum(rng.normal(0, 0.3, (n, 3)), axis=0)) for n in sizes]
+    qs = [r.as_quat(scalar_first=True) * rng.choice([-1.0, 1.0], (len(r), 1)) for r in rots]  # random signs
+    groups = np.repeat(np.arange(len(sizes)), sizes)
+    together = continuous_quaternions(Rotation.from_quat(np.vstack(qs), scalar_first=True), groups=groups)
+    apart = np.vstack([continuous_quaternions(Rotation.from_quat(q, scalar_first=True)) for q in qs])
+    np.testing.assert_allclose(together, apart, rtol=0, atol=1e-14)
+    starts = np.cumsum([0] + sizes[:-1])
+    np.testing.assert_allclose(together[starts], np.vstack(qs)[starts], rtol=0, atol=1e-14)  # first samples keep their sign
+    for g in range(len(sizes)):
+        q = together[groups == g]
+        assert (np.einsum("ij,ij->i", q[1:], q[:-1]) >= 0).all()

@@ -67,8 +67,8 @@ def summary_frame(simulation, meta: dict, track_id: str) -> pd.DataFrame:
              "kappa_swim": f"1/{L}", "progressive_speed": f"{L}/{T}", "dT_rot_beats": "beat",
              "dT_tra_beats": "beat", "dT_rot_s": "s", "dT_tra_s": "s"}
     units.update({c: "deg" for c in df.columns if c.endswith("_deg")})
-    units.update({f"U_b{c}": "L/rad" for c in "123"})
-    units.update({f"Omega_b{c}": "1/rad" for c in "123"})
+    units.update({f"U_b{c}": "L per rad of beat phase" for c in "123"})
+    units.update({f"Omega_b{c}": "rad per rad of beat phase" for c in "123"})
     df.attrs["units"] = units
     return df
 

@@ -67,11 +67,11 @@ def repair_quaternions(df: pd.DataFrame, problems: list[Problem], file: str | No
     if fix.any():
         out[fix] = Rotation.from_quat(q[fix], scalar_first=True).as_quat(scalar_first=True, canonical=False)
     flips = np.zeros(len(q), bool)
-    for rows in df.groupby("track_id", sort=False).indices.values():  # row positions per track, ascending
-        idx = rows[use[rows]]
-        if len(idx) > 1:
-            cont = continuous_quaternions(Rotation.from_quat(out[idx], scalar_first=True))
-            flips[idx] = np.einsum("ij,ij->i", cont, out[idx]) < 0
+    idx = np.flatnonzero(use)  # rows are sorted by track and time here: each track's rows are contiguous
+    if len(idx) > 1:
+        cont = continuous_quaternions(Rotation.from_quat(out[idx], scalar_first=True),
+                                      groups=df["track_id"].to_numpy()[idx])
+        flips[idx] = np.einsum("ij,ij->i", cont, out[idx]) < 0
     out[flips] = -out[flips]
     _report(problems, df, flips, "quaternion_sign", "quaternion sign flipped to make it continuous in time "
             "(same rotation)", "info", file, "qw")
