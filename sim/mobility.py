@@ -168,7 +168,7 @@ class MobilitySolver:
 
     def _head_system(self) -> np.ndarray:
         """Everything in the linear system that does not change with the phase."""
-        Nh, N = self.n_head, self.n_force
+        Nh = self.n_head
         A = np.zeros((self.n_unknowns, self.n_unknowns))
         with self._blas:
             A[:3 * Nh, :3 * Nh] = nn_block(self.head_points, self.head_quad, self.head_weights,

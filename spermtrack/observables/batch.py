@@ -66,11 +66,11 @@ def orientation(g: SimpleNamespace):
     Returns ``(rotates, m, n_prog, theta, n_r_prog)``: rotation detected, lag in whole beats,
     axis along the progression, roll per beat [rad] and the replicate axes.
     """
-    (B, N, R, K, J, fbins, NBF, NB, bins, n_blocks, edges, KB, Wb, bi, reasons, vals, beats_total, to_s,
-     nan, win, nwin, prog, cell, ones, bc_blk, fcell, fcount, axes, f, spb, time_unit, opts) = (
-        g.B, g.N, g.R, g.K, g.J, g.fbins, g.NBF, g.NB, g.bins, g.n_blocks, g.edges, g.KB, g.Wb, g.bi,
-        g.reasons, g.vals, g.beats_total, g.to_s, g.nan, g.win, g.nwin, g.prog, g.cell, g.ones, g.bc_blk,
-        g.fcell, g.fcount, g.axes, g.f, g.spb, g.time_unit, g.opts)
+    (B, N, R, K, J, fbins, NBF, NB, n_blocks, edges, KB, Wb, bi, reasons, vals, beats_total, to_s,
+     nan, win, prog, cell, bc_blk, fcell, fcount, axes, spb, time_unit, opts) = (
+        g.B, g.N, g.R, g.K, g.J, g.fbins, g.NBF, g.NB, g.n_blocks, g.edges, g.KB, g.Wb, g.bi,
+        g.reasons, g.vals, g.beats_total, g.to_s, g.nan, g.win, g.prog, g.cell, g.bc_blk,
+        g.fcell, g.fcount, g.axes, g.spb, g.time_unit, g.opts)
     # ---------------- orientation: precession axis, roll, psi ----------------------
     rotates = np.zeros(B, bool)
     m = np.ones(B, int)
