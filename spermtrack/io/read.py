@@ -63,7 +63,7 @@ def detect_format(path: str | Path) -> str:
     return "generic"
 
 
-def read_tracks(path: str | Path, format: str = "auto", **options) -> Tracks:
+def read_tracks(path: str | Path, format: str = "auto", conditioning=None, **options) -> Tracks:
     """Read a track file into the canonical :class:`~spermtrack.Tracks`.
 
     Parameters
@@ -72,6 +72,10 @@ def read_tracks(path: str | Path, format: str = "auto", **options) -> Tracks:
         Input file (for SpermQ-MF, any of the three ``*_coordX/Y/Z.txt`` files).
     format : str
         ``"auto"`` (by suffix and content) or one of :data:`FORMATS`.
+    conditioning : ConditioningSettings, dict or bool, optional
+        Apply :func:`spermtrack.conditioning.condition` after import (``True``: default
+        settings; a dict: :meth:`ConditioningSettings.from_options`). Default None: the table
+        as imported.
     **options
         Importer options, e.g. ``map={"x": "PosX"}`` (or ``"x=PosX,y=PosY"``), ``fps``, ``units``
         (``um``, ``nm``, ``mm``, ``px``), ``pixel_size_um``, ``time_units``, ``head_axis_forward``;
@@ -84,7 +88,24 @@ def read_tracks(path: str | Path, format: str = "auto", **options) -> Tracks:
         Positions in um, time in s (or the canonical file's own units); problems found on
         import (rows not used, repairs) in ``.problems``.
     """
-    path = Path(path)
+    settings = _conditioning_settings(conditioning)
+    tracks = _read(Path(path), format, **options)
+    if settings is None:
+        return tracks
+    from ..conditioning import condition
+
+    return condition(tracks, settings)
+
+
+def _conditioning_settings(conditioning):
+    if conditioning is None:
+        return None
+    from ..conditioning import ConditioningSettings
+
+    return ConditioningSettings.coerce(conditioning)
+
+
+def _read(path: Path, format: str, **options) -> Tracks:
     if not path.exists():
         raise FileNotFoundError(f"{path}: no such file")
     if path.is_dir():

@@ -34,6 +34,7 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -87,7 +88,7 @@ class ExportFaults:
     @classmethod
     def none(cls, **kw) -> "ExportFaults":
         """No faults and no noise (a clean export); keyword arguments override."""
-        base = dict(nan_frames=0, partial_frames=0, jump_frames=0, late_start_frames=0, long_gap_frames=0,
+        base: dict[str, Any] = dict(nan_frames=0, partial_frames=0, jump_frames=0, late_start_frames=0, long_gap_frames=0,
                     z_noise_head_um=0.0, z_noise_far_um=0.0, xy_noise_um=0.0)
         base.update(kw)
         return cls(**base)
@@ -176,8 +177,8 @@ def _pick_frames(rng: np.random.Generator, n_frames: int, counts: dict[str, int]
     """Isolated frames for each fault kind, ``spacing`` apart, away from the ends and ``taken``."""
     free = np.ones(n_frames, bool)
     free[:spacing] = free[n_frames - spacing:] = False
-    for f in np.flatnonzero(taken):
-        free[max(0, f - spacing):f + spacing + 1] = False
+    for busy in np.flatnonzero(taken):
+        free[max(0, busy - spacing):busy + spacing + 1] = False
     out = {}
     for kind, n in counts.items():
         chosen = []
@@ -280,10 +281,10 @@ def write_synthetic_spermq(centreline: pd.DataFrame, stem: str | Path, *, faults
         out[f] += size[f] * _random_directions(rng, 1)[0]
     for f in np.flatnonzero(fault == "late_start"):
         size[f] = rng.uniform(*faults.late_start_um)
-        k = int(round(size[f] / arc_step_um))
-        size[f] = arc[k] if k < P else arc[-1]
+        n_skip = int(round(size[f] / arc_step_um))
+        size[f] = arc[n_skip] if n_skip < P else arc[-1]
         shifted = np.full((P, 3), np.nan)
-        shifted[:P - k] = out[f, k:]
+        shifted[:P - n_skip] = out[f, n_skip:]
         out[f] = shifted
     out[(fault == "nan") | (fault == "long_gap")] = np.nan
     values = [out[..., a].copy() for a in range(3)]

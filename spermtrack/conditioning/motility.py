@@ -1,0 +1,109 @@
+"""Motile, immotile or drifting: recognise cells that do not swim, so that CASA does not grade them.
+
+A cell **beats** when its flagellum changes shape (with a centreline: the RMS over time and over
+the proximal ``BEAT_ARC_UM`` of the trace of the centreline relative to its first point, after
+removing its time average, is at least ``BEAT_MIN_UM``) or, for head-only tracks, when the head
+wiggles laterally (RMS of the x-y positions about their 0.1 s moving average at least
+``HEAD_WIGGLE_MIN_UM``; z is left out because multifocal z is the noisiest coordinate).
+
+* ``"motile"``: it beats;
+* ``"immotile"``: no beat and net x-y drift below ``DRIFT_MAX_UM_S`` -- whatever it does along
+  the optical axis (an immotile cell seen during a z scan moves along z only);
+* ``"drifting"``: no beat, but carried sideways at ``DRIFT_MAX_UM_S`` or more (flow);
+* ``"unknown"``: the track is not in um and s, or shorter than ``MIN_DURATION_S``.
+"""
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from scipy.ndimage import uniform_filter1d
+
+from ..tracks import Tracks
+
+BEAT_MIN_UM = 1.0
+BEAT_ARC_UM = 20.0
+HEAD_WIGGLE_MIN_UM = 0.5
+DRIFT_MAX_UM_S = 5.0
+MIN_DURATION_S = 0.1
+STATES = ("motile", "immotile", "drifting", "unknown")
+
+
+def _shape_rms(cl: pd.DataFrame) -> float:
+    """RMS shape change (um) of the proximal trace relative to its first point."""
+    grid = np.arange(0.5, BEAT_ARC_UM + 1e-9, 0.5)
+    rel = []
+    for _, g in cl.groupby("t", sort=True):
+        s = g["s"].to_numpy(float)
+        if len(s) < 3 or s.max() < grid[-1]:
+            continue
+        xyz = g[["x", "y", "z"]].to_numpy(float)
+        order = np.argsort(s)
+        s, xyz = s[order], xyz[order]
+        rel.append(np.column_stack([np.interp(grid, s, xyz[:, k]) - xyz[0, k] for k in range(3)]))
+    if len(rel) < 3:
+        return np.nan
+    r = np.asarray(rel)
+    return float(np.sqrt(((r - r.mean(axis=0)) ** 2).sum(axis=2).mean()))
+
+
+def _head_wiggle(t: np.ndarray, xy: np.ndarray) -> float:
+    dt = np.median(np.diff(t))
+    w = max(3, int(round(0.1 / dt)) | 1)
+    if len(xy) <= w:
+        return np.nan
+    trend = uniform_filter1d(xy, size=w, axis=0, mode="nearest")
+    h = w // 2
+    res = (xy - trend)[h:len(xy) - h]
+    return float(np.sqrt((res ** 2).sum(axis=1).mean()))
+
+
+def motility_state(tracks: Tracks) -> pd.DataFrame:
+    """Per-track motility class (module docstring).
+
+    Returns
+    -------
+    pandas.DataFrame
+        ``track_id, motility, beat_um`` (flagellar shape RMS, or head wiggle RMS without a
+        centreline; um), ``beat_source`` ("centreline" / "head"), ``drift_um_s`` (net x-y speed),
+        ``axial_um_s`` (net z speed), ``reason``.
+    """
+    rows = []
+    ok_units = tracks.length_unit == "um" and tracks.time_unit == "s"
+    cl = tracks.centreline
+    cl_by = dict(tuple(cl.groupby("track_id", sort=False))) if cl is not None and len(cl) else {}
+    for tid, g in tracks:
+        rec: dict[str, Any] = {"track_id": str(tid), "motility": "unknown", "beat_um": np.nan, "beat_source": None,
+               "drift_um_s": np.nan, "axial_um_s": np.nan, "reason": ""}
+        p = Tracks.positions(g)
+        t = g["t"].to_numpy(float)
+        ok = np.isfinite(p).all(axis=1)
+        p, t = p[ok], t[ok]
+        if not ok_units:
+            rec["reason"] = f"units {tracks.length_unit}/{tracks.time_unit}, not um/s"
+        elif len(t) < 5 or t[-1] - t[0] < MIN_DURATION_S:
+            rec["reason"] = f"shorter than {MIN_DURATION_S:g} s"
+        else:
+            T = t[-1] - t[0]
+            n_end = max(1, min(len(t) // 4, int(round(0.05 / np.median(np.diff(t))))))
+            net = p[-n_end:].mean(axis=0) - p[:n_end].mean(axis=0)
+            rec["drift_um_s"] = float(np.linalg.norm(net[:2]) / T)
+            rec["axial_um_s"] = float(abs(net[2]) / T)
+            if str(tid) in cl_by:
+                rec["beat_um"], rec["beat_source"], floor = _shape_rms(cl_by[str(tid)]), "centreline", BEAT_MIN_UM
+            else:
+                rec["beat_um"], rec["beat_source"], floor = _head_wiggle(t, p[:, :2]), "head", HEAD_WIGGLE_MIN_UM
+            if not np.isfinite(rec["beat_um"]):
+                rec["reason"] = "beat amplitude not measurable"
+            elif rec["beat_um"] >= floor:
+                rec["motility"] = "motile"
+                rec["reason"] = f"beats ({rec['beat_source']} RMS {rec['beat_um']:.2f} um)"
+            else:
+                state = "immotile" if rec["drift_um_s"] < DRIFT_MAX_UM_S else "drifting"
+                rec["motility"] = state
+                rec["reason"] = (f"no beat ({rec['beat_source']} RMS {rec['beat_um']:.2f} um < {floor:g}); "
+                                 f"x-y drift {rec['drift_um_s']:.1f} um/s, along z {rec['axial_um_s']:.1f} um/s")
+        rows.append(rec)
+    return pd.DataFrame(rows, columns=["track_id", "motility", "beat_um", "beat_source", "drift_um_s", "axial_um_s",
+                                       "reason"])
