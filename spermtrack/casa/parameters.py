@@ -6,8 +6,12 @@ ALH_mean, ALH_max and BCF for an ``(n, 2)`` or ``(n, 3)`` array of uniformly sam
 Definitions (N samples, T = (N - 1) / fps):
 
 * VCL = sum |p(i+1) - p(i)| / T; VSL = |p(N) - p(1)| / T;
-  VAP = length of the average path / its duration; LIN = VSL/VCL, STR = VSL/VAP,
-  WOB = VAP/VCL (fractions, not percent).
+  VAP = length of the average path / its duration; LIN = VSL/VCL, WOB = VAP/VCL (fractions,
+  not percent); STR = straightness of the average path: its end-to-end distance / its length
+  (= VSL/VAP with both taken on the average path over the same span of time), at most 1 by the
+  triangle inequality. The raw-endpoint VSL divided by VAP mixes two time spans and the beat
+  phase of the raw end points, and exceeded 1 on short or noisy tracks. ``mode="opencasa"``
+  keeps openCASA's STR = VSL/VAP (raw end points), which can exceed 1.
 * ``mode="default"``: the average path is a *centred* moving average spanning ``w`` frames,
   ``w = round(window_s * fps)`` (see :func:`~spermtrack.casa.geometry.centred_average`).
   The lateral displacement of each raw sample is its offset from the average path at the same
@@ -134,6 +138,7 @@ def _vap(average: np.ndarray, n: int, fps: float, w: int, out: dict, notes: list
                      "VAP, STR, WOB, ALH and BCF not computed")
         return False
     out["VAP"] = path_length(average) * fps / (m - 1)
+    out["_VSL_average"] = float(np.linalg.norm(average[-1] - average[0])) * fps / (m - 1)
     return True
 
 
@@ -249,7 +254,11 @@ def casa_parameters(positions, fps: float, window_s: float | None = None, mode: 
         if out[key] < STILL_TOLERANCE * out["VCL"]:
             out[key] = 0.0
     out["LIN"] = _ratio(out["VSL"], out["VCL"])
-    out["STR"] = _ratio(out["VSL"], out["VAP"])
+    vsl_average = out.pop("_VSL_average", math.nan)
+    if mode == "opencasa":
+        out["STR"] = _ratio(out["VSL"], out["VAP"])
+    else:  # min: rounding residue of a straight average path
+        out["STR"] = min(_ratio(vsl_average, out["VAP"]), 1.0)
     out["WOB"] = _ratio(out["VAP"], out["VCL"])
     out["window_frames"] = w
     out["note"] = "; ".join(notes)
