@@ -18,7 +18,8 @@ def _contract_columns():
     cols = ["track_id", "casa_status", "fps", "window_s"]
     for p in ["VCL", "VSL", "VAP", "LIN", "STR", "WOB", "ALH_mean", "ALH_max", "BCF"]:
         cols += [f"{p}_3d", f"{p}_2d", f"{p}_dev"]
-    return cols + ["grade_3d", "grade_2d", "hyperactivated_3d", "hyperactivated_2d", "class_disagree"]
+    return cols + ["grade_3d", "grade_2d", "hyperactivated_3d", "hyperactivated_2d", "class_disagree",
+                   "casa_frames_used", "casa_frames_filled", "casa_frames_rejected", "motility", "species"]
 
 
 def test_columns_follow_the_contract():

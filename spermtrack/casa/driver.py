@@ -18,8 +18,10 @@ from .parameters import DEFAULT_WINDOW_S, OPENCASA_WINDOW_FRAMES, PARAMETERS, Mo
 SAMPLING_TOLERANCE = 0.01
 
 CLASS_COLUMNS = ["grade_3d", "grade_2d", "hyperactivated_3d", "hyperactivated_2d", "class_disagree"]
+#: Which positions CASA used (conditioning provenance), the cell's motility and the species preset.
+USED_COLUMNS = ["casa_frames_used", "casa_frames_filled", "casa_frames_rejected", "motility", "species"]
 COLUMNS = (["track_id", "casa_status", "fps", "window_s"]
-           + [f"{p}_{s}" for p in PARAMETERS for s in ("3d", "2d", "dev")] + CLASS_COLUMNS)
+           + [f"{p}_{s}" for p in PARAMETERS for s in ("3d", "2d", "dev")] + CLASS_COLUMNS + USED_COLUMNS)
 
 
 def resolve_fps(tracks: Tracks, fps: float | None = None) -> tuple[float, str]:
@@ -81,18 +83,19 @@ def _sampling_problem(t: np.ndarray, index: pd.Index, fps: float) -> str | None:
     return None
 
 
-def _classes(values: dict, scales, th: CasaThresholds) -> tuple[str | None, bool | None]:
-    if isinstance(scales, str):
+def _classes(values: dict, scales, th: CasaThresholds | None, hyper_ok: bool = True) -> tuple[str | None, bool | None]:
+    if isinstance(scales, str) or th is None:
         return None, None
     um, s = scales
     speed = um / s
     grade = motility_grade(values[th.progressive_velocity] * speed, th)
-    hyper = is_hyperactivated(values["VCL"] * speed, values["LIN"], values["ALH_mean"] * um, th)
+    hyper = is_hyperactivated(values["VCL"] * speed, values["LIN"], values["ALH_mean"] * um, th) if hyper_ok else None
     return grade, hyper
 
 
 def _one_track(tid: str, rows: pd.DataFrame, tracks_3d: bool, fps: float, window_s: float,
-               view_axis, mode: Mode, scales, th: CasaThresholds) -> dict:
+               view_axis, mode: Mode, scales, th: CasaThresholds | None, species: tuple[str, bool, str] = ("", True, ""),
+               motility: str | None = None, used: dict | None = None) -> dict:
     row = {"track_id": tid, "fps": fps, "window_s": window_s}
     values = {"3d": dict.fromkeys(PARAMETERS, math.nan), "2d": dict.fromkeys(PARAMETERS, math.nan)}
     notes: list[str] = []
@@ -132,8 +135,20 @@ def _one_track(tid: str, rows: pd.DataFrame, tracks_3d: bool, fps: float, window
         row[f"{p}_dev"] = (v2 - v3) / v3 if (np.isfinite(v3) and np.isfinite(v2) and v3 != 0) else math.nan
     if problem is None and isinstance(scales, str):
         notes.append(scales)
-    row["grade_3d"], row["hyperactivated_3d"] = _classes(values["3d"], scales, th)
-    row["grade_2d"], row["hyperactivated_2d"] = _classes(values["2d"], scales, th)
+    species_name, hyper_ok, species_status = species
+    if motility in ("immotile", "drifting"):
+        th = None
+        notes.append(f"{motility}: not graded")
+    elif species_status and (th is None or not hyper_ok):
+        notes.append(species_status)
+    row["grade_3d"], row["hyperactivated_3d"] = _classes(values["3d"], scales, th, hyper_ok)
+    row["grade_2d"], row["hyperactivated_2d"] = _classes(values["2d"], scales, th, hyper_ok)
+    used = used or {}
+    row["casa_frames_used"] = len(rows) if problem is None else 0
+    row["casa_frames_filled"] = used.get("frames_filled", 0)
+    row["casa_frames_rejected"] = used.get("frames_rejected", 0)
+    row["motility"] = motility
+    row["species"] = species_name or None
     known = [row[c] is not None for c in CLASS_COLUMNS[:4]]
     row["class_disagree"] = (bool(row["grade_3d"] != row["grade_2d"] or row["hyperactivated_3d"] != row["hyperactivated_2d"])
                              if all(known) else None)
@@ -143,7 +158,7 @@ def _one_track(tid: str, rows: pd.DataFrame, tracks_3d: bool, fps: float, window
 
 def casa(tracks: Tracks | pd.DataFrame, fps: float | None = None, window_s: float | None = None,
          view_axis: str | Sequence[float] = "z", mode: Mode = "default",
-         thresholds: CasaThresholds | dict | None = None) -> pd.DataFrame:
+         thresholds: CasaThresholds | dict | None = None, species=None) -> pd.DataFrame:
     """3D and 2D CASA parameters of every track, their deviation and the motility classes.
 
     Parameters
@@ -163,7 +178,12 @@ def casa(tracks: Tracks | pd.DataFrame, fps: float | None = None, window_s: floa
     mode : {"default", "opencasa"}
         Parameter definitions (:mod:`spermtrack.casa.parameters`).
     thresholds : CasaThresholds or dict, optional
-        Class thresholds (defaults in :class:`~spermtrack.casa.CasaThresholds`).
+        Class thresholds; given, they replace the species preset's (and grade every species).
+    species : str or SpeciesPreset, optional
+        Species preset (:func:`spermtrack.species.get_species`) for the class criteria. Default:
+        the sidecar's ``species``; none stated: human. A preset without a criterion (sea urchin:
+        no grades, no hyperactivation) and a sidecar species without preset give classes None
+        with the reason in ``casa_status``.
 
     Returns
     -------
@@ -173,7 +193,11 @@ def casa(tracks: Tracks | pd.DataFrame, fps: float | None = None, window_s: floa
         where the 3D value is 0 or unknown); ``grade_3d, grade_2d`` ("rapid", "slow",
         "non-progressive" or None), ``hyperactivated_3d, hyperactivated_2d`` and
         ``class_disagree`` (bool or None when a class is unknown). ``casa_status`` is "ok" or
-        every reason a value is missing. ``df.attrs``: ``units`` per column, ``fps_source``,
+        every reason a value is missing. ``casa_frames_used`` (positions used, 0 when not
+        analysed), ``casa_frames_filled`` and ``casa_frames_rejected`` (of those, filled by the
+        conditioning step; rejected frames it replaced; 0 without conditioning), ``motility``
+        ("motile", "immotile", "drifting", "unknown": immotile and drifting cells are not
+        graded) and ``species`` (the preset used). ``df.attrs``: ``units`` per column, ``fps_source``,
         ``mode``, ``view_axis``, ``thresholds``.
 
     Notes
@@ -187,7 +211,12 @@ def casa(tracks: Tracks | pd.DataFrame, fps: float | None = None, window_s: floa
         tracks = Tracks(pd.DataFrame(tracks))
     if mode not in ("default", "opencasa"):
         raise ValueError(f"mode must be 'default' or 'opencasa', got {mode!r}")
-    th = CasaThresholds.from_any(thresholds)
+    from ..conditioning import conditioning_counts, motility_state
+    from ..species import get_species
+
+    preset = get_species(species if species is not None else tracks.meta)
+    th = CasaThresholds.from_any(thresholds) if thresholds is not None else preset.grades
+    species_info = (preset.name, thresholds is not None or preset.hyperactivation, preset.status)
     fps, fps_source = resolve_fps(tracks, fps)
     if window_s is None:
         window_s = default_window_s(tracks, fps, mode)
@@ -197,17 +226,23 @@ def casa(tracks: Tracks | pd.DataFrame, fps: float | None = None, window_s: floa
         view_axis = tuple(float(v) for v in np.asarray(view_axis, float).reshape(-1))
     project(np.zeros((1, 3)), view_axis)  # bad view_axis: fail once, before any track
     is_3d = tracks.is_3d
-    rows = [_one_track(str(tid), g, is_3d, fps, float(window_s), view_axis, mode, scales, th) for tid, g in tracks]
+    motility = tracks.meta.get("motility")
+    if not isinstance(motility, dict):
+        states = motility_state(tracks)
+        motility = dict(zip(states["track_id"], states["motility"]))
+    rows = [_one_track(str(tid), g, is_3d, fps, float(window_s), view_axis, mode, scales, th, species_info,
+                       motility.get(str(tid)), conditioning_counts(tracks, str(tid))) for tid, g in tracks]
     df = pd.DataFrame(rows, columns=COLUMNS)
     for c in ["hyperactivated_3d", "hyperactivated_2d", "class_disagree"]:
         df[c] = df[c].astype("boolean")
     lu, tu = tracks.length_unit, tracks.time_unit
-    units = {"fps": f"1/{tu}", "window_s": tu}
+    units = {"fps": f"1/{tu}", "window_s": tu, "casa_frames_used": "1", "casa_frames_filled": "1",
+             "casa_frames_rejected": "1"}
     for p in PARAMETERS:
         unit = {"VCL": f"{lu}/{tu}", "VSL": f"{lu}/{tu}", "VAP": f"{lu}/{tu}", "ALH_mean": lu,
                 "ALH_max": lu, "BCF": f"1/{tu}"}.get(p, "1")
         units.update({f"{p}_3d": unit, f"{p}_2d": unit, f"{p}_dev": "1"})
     df.attrs.update(units=units, fps_source=fps_source, mode=mode,
                     view_axis=view_axis if isinstance(view_axis, str) else list(view_axis),
-                    thresholds=th.to_dict())
+                    thresholds=None if th is None else th.to_dict(), species=preset.to_dict())
     return df

@@ -24,7 +24,6 @@ trimmed. Every rejected, filled, trimmed or split frame is a :class:`~spermtrack
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -375,9 +374,9 @@ def condition(tracks: Tracks, settings: ConditioningSettings | dict | None = Non
     return out
 
 
-def conditioning_counts(tracks: Tracks, track_id: str) -> dict[str, float]:
-    """Frames used / filled / rejected for one output track (NaN when not conditioned)."""
+def conditioning_counts(tracks: Tracks, track_id: str) -> dict[str, int]:
+    """Frames used / filled / rejected for one output track; empty dict when not conditioned."""
     seg = tracks.meta.get("conditioning", {}).get("segments", {}).get(str(track_id))
     if not seg:
-        return {"frames_used": math.nan, "frames_filled": math.nan, "frames_rejected": math.nan}
-    return {k: float(seg[k]) for k in ("frames_used", "frames_filled", "frames_rejected")}
+        return {}
+    return {k: int(seg[k]) for k in ("frames_used", "frames_filled", "frames_rejected")}
