@@ -117,31 +117,32 @@ def _condition_one(tid: str, rows: pd.DataFrame, cl: pd.DataFrame | None, fps: f
     ok_pos = np.isfinite(pos).all(axis=1)
     ok_ori = np.isfinite(rows[prim].to_numpy(float)).all(axis=1) if prim else np.ones(len(rows), bool)
 
-    # 1. rejections
+    # 1. rejections: jump frames first (never a reference for the trace-start test), then late starts
+    jumps = np.zeros(len(rows), bool)
+    shifts = np.zeros(len(rows), bool)
+    if ok_pos.sum() >= 5:
+        j, s = jump_frames(frames[ok_pos], pos[ok_pos], settings.jump_threshold, settings.max_jump_frames)
+        jumps[np.flatnonzero(ok_pos)[j]] = True
+        shifts[np.flatnonzero(ok_pos)[s]] = True
     late = np.zeros(len(rows), bool)
     traces = _traces(cl, frames, fps)
     if traces is not None:
         heads = np.array([tr[1][0] if tr is not None else [np.nan] * 3 for tr in traces])
-        late, start = late_trace_starts(heads, traces, settings.trace_start_tolerance_um)
+        late, start = late_trace_starts(heads, traces, settings.trace_start_tolerance_um, skip=jumps | shifts)
+        jumps &= ~late
+        shifts &= ~late
         if late.any():
             problem("late_trace_start", f"{int(late.sum())} frame(s) whose trace starts "
                     f"{np.nanmin(start[late]):.1f}-{np.nanmax(start[late]):.1f} um down the flagellum of the "
                     f"neighbouring frames (tolerance {settings.trace_start_tolerance_um:g} um): first point is not the "
                     "head; rejected", frames[late])
-    use = ok_pos & ~late
-    jumps = np.zeros(len(rows), bool)
-    shifts = np.zeros(len(rows), bool)
-    if use.sum() >= 5:
-        j, s = jump_frames(frames[use], pos[use], settings.jump_threshold, settings.max_jump_frames)
-        jumps[np.flatnonzero(use)[j]] = True
-        shifts[np.flatnonzero(use)[s]] = True
-        if jumps.any():
-            problem("jump_frame", f"{int(jumps.sum())} frame(s) off the path: a frame-to-frame step beyond "
-                    f"{settings.jump_threshold:g} robust SD and back; rejected", frames[jumps])
-        if shifts.any():
-            problem("split_at_jump", "large persistent displacement (a step beyond "
-                    f"{settings.jump_threshold:g} robust SD with no return): track split before these frames",
-                    frames[shifts])
+    if jumps.any():
+        problem("jump_frame", f"{int(jumps.sum())} frame(s) off the path: a frame-to-frame step beyond "
+                f"{settings.jump_threshold:g} robust SD and back; rejected", frames[jumps])
+    if shifts.any():
+        problem("split_at_jump", "large persistent displacement (a step beyond "
+                f"{settings.jump_threshold:g} robust SD with no return): track split before these frames",
+                frames[shifts])
     rejected = late | jumps
     if not rejected.any() and ok_pos.all() and ok_ori.all() and np.all(np.diff(frames) == 1) and (
             not sec or np.isfinite(rows[sec].to_numpy(float)).all()) and _cutoff(settings, beat_hz, tid) is None:
