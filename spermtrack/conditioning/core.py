@@ -45,6 +45,7 @@ GRID_TOLERANCE = 0.05
 @dataclass
 class _Result:
     segments: list[pd.DataFrame] = field(default_factory=list)
+    keep: list[np.ndarray] = field(default_factory=list)   # rows of the input kept as they are
     centreline: list[pd.DataFrame] = field(default_factory=list)
     problems: list[Problem] = field(default_factory=list)
     record: dict = field(default_factory=dict)
@@ -82,14 +83,20 @@ def _cutoff(settings: ConditioningSettings, beat_hz: float | None, tid: str) -> 
     return None
 
 
-def _condition_one(tid: str, rows: pd.DataFrame, cl: pd.DataFrame | None, fps: float, kind, settings,
-                   file: str | None, beat_hz: float | None) -> _Result:
+def _condition_one(tid: str, idx: np.ndarray, data: pd.DataFrame, arrays: dict[str, np.ndarray],
+                   cl: pd.DataFrame | None, fps: float, kind, settings, file: str | None,
+                   beat_hz: float | None) -> _Result:
     res = _Result()
     res.record = {"source_id": tid, "segments": []}
-    pcols = [c for c in ("x", "y", "z") if c in rows.columns]
+    pcols = [c for c in ("x", "y", "z") if c in data.columns]
+
+    def get(cols: list[str]) -> np.ndarray:
+        return np.column_stack([arrays[c][idx] for c in cols])
+
     prim = QUAT_COLUMNS if kind == "quaternion" else (E3_COLUMNS if kind in ("directors", "e3") else [])
     sec = E1_COLUMNS if kind == "directors" else []
-    t = rows["t"].to_numpy(float)
+    t = arrays["t"][idx]
+    n = len(idx)
     kf = t * fps
     frames = np.rint(kf).astype(np.int64)
 
@@ -100,31 +107,31 @@ def _condition_one(tid: str, rows: pd.DataFrame, cl: pd.DataFrame | None, fps: f
     def unchanged(reason: str | None = None) -> _Result:
         if reason:
             problem("not_conditioned", reason, [], severity="warning")
-        res.segments.append(rows)
+        res.keep.append(idx)
         if cl is not None:
             res.centreline.append(cl)
         res.record["segments"].append({"track_id": tid, "frames": f"{frames[0]}-{frames[-1]}" if len(frames) else "",
-                                       "n_frames": len(rows), "n_filled": 0, "n_rejected": 0})
-        res.segment_records[tid] = {"source_id": tid, "frames_used": len(rows), "frames_filled": 0,
+                                       "n_frames": n, "n_filled": 0, "n_rejected": 0})
+        res.segment_records[tid] = {"source_id": tid, "frames_used": n, "frames_filled": 0,
                                     "frames_rejected": 0}
         return res
 
-    if len(rows) < 2:
+    if n < 2:
         return unchanged()
     if np.any(np.abs(kf - frames) > GRID_TOLERANCE) or np.any(np.diff(frames) <= 0):
         return unchanged(f"times are not on the frame grid of fps={fps:g} (or not increasing): not conditioned")
-    pos = rows[pcols].to_numpy(float)
+    pos = get(pcols)
     ok_pos = np.isfinite(pos).all(axis=1)
-    ok_ori = np.isfinite(rows[prim].to_numpy(float)).all(axis=1) if prim else np.ones(len(rows), bool)
+    ok_ori = np.isfinite(get(prim)).all(axis=1) if prim else np.ones(n, bool)
 
     # 1. rejections: jump frames first (never a reference for the trace-start test), then late starts
-    jumps = np.zeros(len(rows), bool)
-    shifts = np.zeros(len(rows), bool)
+    jumps = np.zeros(n, bool)
+    shifts = np.zeros(n, bool)
     if ok_pos.sum() >= 5:
         j, s = jump_frames(frames[ok_pos], pos[ok_pos], settings.jump_threshold, settings.max_jump_frames)
         jumps[np.flatnonzero(ok_pos)[j]] = True
         shifts[np.flatnonzero(ok_pos)[s]] = True
-    late = np.zeros(len(rows), bool)
+    late = np.zeros(n, bool)
     traces = _traces(cl, frames, fps)
     if traces is not None:
         heads = np.array([tr[1][0] if tr is not None else [np.nan] * 3 for tr in traces])
@@ -145,10 +152,11 @@ def _condition_one(tid: str, rows: pd.DataFrame, cl: pd.DataFrame | None, fps: f
                 frames[shifts])
     rejected = late | jumps
     if not rejected.any() and ok_pos.all() and ok_ori.all() and np.all(np.diff(frames) == 1) and (
-            not sec or np.isfinite(rows[sec].to_numpy(float)).all()) and _cutoff(settings, beat_hz, tid) is None:
+            not sec or np.isfinite(get(sec)).all()) and _cutoff(settings, beat_hz, tid) is None:
         return unchanged()
 
     # 2. the frame grid
+    rows = data.iloc[idx]
     f0 = int(frames[0])
     G = int(frames[-1]) - f0 + 1
     gi = frames - f0
@@ -159,10 +167,10 @@ def _condition_one(tid: str, rows: pd.DataFrame, cl: pd.DataFrame | None, fps: f
     P[gi[keep]] = pos[keep]
     Q = np.full((G, len(prim)), np.nan)
     if prim:
-        Q[gi[keep]] = rows[prim].to_numpy(float)[keep]
+        Q[gi[keep]] = get(prim)[keep]
     E1 = np.full((G, 3), np.nan)
     if sec:
-        E1[gi[keep]] = rows[sec].to_numpy(float)[keep]
+        E1[gi[keep]] = get(sec)[keep]
     good = np.isfinite(P).all(axis=1) & (np.isfinite(Q).all(axis=1) if prim else True)
     breaks = np.zeros(G, bool)          # a segment must start at these grid frames
     breaks[gi[shifts]] = True
@@ -345,16 +353,21 @@ def condition(tracks: Tracks, settings: ConditioningSettings | dict | None = Non
     beat_hz = tracks.beat_frequency
     cl = tracks.centreline
     cl_by = dict(tuple(cl.groupby("track_id", sort=False))) if cl is not None else {}
-    parts, cparts, problems = [], [], list(tracks.problems)
+    parts, keep, cparts, problems = [], [], [], list(tracks.problems)
+    src = tracks.data
+    arrays = {c: src[c].to_numpy(float) for c in ["t", "x", "y", "z", *QUAT_COLUMNS, *E3_COLUMNS, *E1_COLUMNS]
+              if c in src.columns}
     record: dict[str, Any] = {"enabled": True, "settings": settings.to_dict(), "fps": fps, "tracks": {}, "segments": {}}
-    for tid, rows in tracks:
-        r = _condition_one(str(tid), rows, cl_by.get(tid), fps, kind, settings, file, beat_hz)
+    for tid, idx in src.groupby("track_id", sort=False).indices.items():
+        r = _condition_one(str(tid), idx, src, arrays, cl_by.get(tid), fps, kind, settings, file, beat_hz)
         parts += r.segments
+        keep += r.keep
         cparts += r.centreline
         problems += r.problems
         record["tracks"][str(tid)] = r.record
         record["segments"].update(r.segment_records)
-    data = pd.concat(parts, ignore_index=True) if parts else tracks.data.iloc[:0]
+    kept = src.iloc[np.concatenate(keep)] if keep else src.iloc[:0]
+    data = pd.concat([kept, *parts], ignore_index=True) if parts else kept.reset_index(drop=True)
     for c in tracks.data.columns:
         if c in data.columns and data[c].dtype != tracks.data[c].dtype and c != "track_id":
             try:

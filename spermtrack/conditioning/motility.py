@@ -73,11 +73,13 @@ def motility_state(tracks: Tracks) -> pd.DataFrame:
     ok_units = tracks.length_unit == "um" and tracks.time_unit == "s"
     cl = tracks.centreline
     cl_by = dict(tuple(cl.groupby("track_id", sort=False))) if cl is not None and len(cl) else {}
-    for tid, g in tracks:
+    data = tracks.data
+    t_all = data["t"].to_numpy(float)
+    p_all = Tracks.positions(data)
+    for tid, idx in data.groupby("track_id", sort=False).indices.items():
         rec: dict[str, Any] = {"track_id": str(tid), "motility": "unknown", "beat_um": np.nan, "beat_source": None,
                "drift_um_s": np.nan, "axial_um_s": np.nan, "reason": ""}
-        p = Tracks.positions(g)
-        t = g["t"].to_numpy(float)
+        p, t = p_all[idx], t_all[idx]
         ok = np.isfinite(p).all(axis=1)
         p, t = p[ok], t[ok]
         if not ok_units:
