@@ -155,3 +155,17 @@ def test_str_never_exceeds_one(n, w, amp, noise, speed, freq, seed):
         return
     assert not out["STR"] > 1.0
     assert not out["LIN"] > 1.0 + 1e-12
+
+
+def test_2d_track_with_extra_columns():
+    t = np.arange(100) / FPS
+    df = pd.DataFrame({"track_id": "p", "t": t, "x": 30 * t, "y": np.sin(9 * t), "frame": np.arange(100),
+                       "label": "L"})
+    df.loc[[10, 11], "x"] = np.nan
+    df = df.drop(index=[30])
+    df.loc[60, "y"] += 25.0
+    out = condition(_tracks(df))
+    assert len(out.data) == 100 and "z" not in out.data.columns
+    assert out.data["frame"].tolist() == list(range(100)) and (out.data["label"] == "L").all()
+    np.testing.assert_allclose(out.data["x"], 30 * t, atol=1e-9)
+    assert {p.kind: p.rows for p in out.problems} == {"jump_frame": "60", "filled_gap": "10-11,30,60"}

@@ -8,7 +8,7 @@ from scipy.spatial.transform import Rotation
 
 from spermtrack import Tracks
 from spermtrack.casa import casa, casa_parameters
-from spermtrack.conditioning import ConditioningSettings, condition
+from spermtrack.conditioning import condition
 from spermtrack.io import read_tracks, validate
 from spermtrack.io.synthetic_spermq import ExportFaults, write_synthetic_spermq
 

@@ -59,8 +59,10 @@ class CasaThresholds:
         """``None`` -> defaults; a dict -> thresholds with those fields replaced (unknown keys are an error)."""
         if value is None:
             return cls()
-        if isinstance(value, cls):
+        if isinstance(value, CasaThresholds):
             return value
+        if not isinstance(value, dict):
+            raise TypeError(f"CASA thresholds must be CasaThresholds, a dict or None, got {type(value).__name__}")
         known = {f.name for f in fields(cls)}
         unknown = set(value) - known
         if unknown:

@@ -268,6 +268,11 @@ def _condition_one(tid: str, idx: np.ndarray, data: pd.DataFrame, arrays: dict[s
                 if pd.api.types.is_numeric_dtype(seg[c]) and not pd.api.types.is_float_dtype(seg[c]):
                     seg[c] = seg[c].astype(float)
                 seg.loc[~has_row, c] = np.nan
+                if c == "frame":   # frame numbers of inserted rows: linear between the neighbours
+                    v = seg[c].to_numpy(float)
+                    ok = np.isfinite(v)
+                    if ok.sum() >= 2:
+                        seg[c] = np.interp(idx, idx[ok], v[ok])
                 if not pd.api.types.is_numeric_dtype(seg[c]):
                     seg[c] = seg[c].ffill()
         seg["track_id"] = new_id
@@ -352,14 +357,15 @@ def condition(tracks: Tracks, settings: ConditioningSettings | dict | None = Non
     file = tracks.meta.get("source_file")
     beat_hz = tracks.beat_frequency
     cl = tracks.centreline
-    cl_by = dict(tuple(cl.groupby("track_id", sort=False))) if cl is not None else {}
+    cl_by = {str(k): g for k, g in cl.groupby("track_id", sort=False)} if cl is not None else {}
     parts, keep, cparts, problems = [], [], [], list(tracks.problems)
     src = tracks.data
     arrays = {c: src[c].to_numpy(float) for c in ["t", "x", "y", "z", *QUAT_COLUMNS, *E3_COLUMNS, *E1_COLUMNS]
               if c in src.columns}
     record: dict[str, Any] = {"enabled": True, "settings": settings.to_dict(), "fps": fps, "tracks": {}, "segments": {}}
     for tid, idx in src.groupby("track_id", sort=False).indices.items():
-        r = _condition_one(str(tid), idx, src, arrays, cl_by.get(tid), fps, kind, settings, file, beat_hz)
+        r = _condition_one(str(tid), np.asarray(idx), src, arrays, cl_by.get(str(tid)), fps, kind, settings, file,
+                           beat_hz)
         parts += r.segments
         keep += r.keep
         cparts += r.centreline
