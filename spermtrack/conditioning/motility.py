@@ -33,15 +33,16 @@ STATES = ("motile", "immotile", "drifting", "unknown")
 def _shape_rms(cl: pd.DataFrame) -> float:
     """RMS shape change (um) of the proximal trace relative to its first point."""
     grid = np.arange(0.5, BEAT_ARC_UM + 1e-9, 0.5)
+    t, s = cl["t"].to_numpy(float), cl["s"].to_numpy(float)
+    xyz = cl[["x", "y", "z"]].to_numpy(float)
+    order = np.lexsort((s, t))
+    t, s, xyz = t[order], s[order], xyz[order]
+    starts = np.flatnonzero(np.r_[True, t[1:] != t[:-1]])
     rel = []
-    for _, g in cl.groupby("t", sort=True):
-        s = g["s"].to_numpy(float)
-        if len(s) < 3 or s.max() < grid[-1]:
+    for a, b in zip(starts, np.r_[starts[1:], len(t)]):
+        if b - a < 3 or s[b - 1] < grid[-1]:
             continue
-        xyz = g[["x", "y", "z"]].to_numpy(float)
-        order = np.argsort(s)
-        s, xyz = s[order], xyz[order]
-        rel.append(np.column_stack([np.interp(grid, s, xyz[:, k]) - xyz[0, k] for k in range(3)]))
+        rel.append(np.column_stack([np.interp(grid, s[a:b], xyz[a:b, k]) - xyz[a, k] for k in range(3)]))
     if len(rel) < 3:
         return np.nan
     r = np.asarray(rel)
