@@ -195,3 +195,18 @@ def test_real_sample_imports_and_conditions():
     rec = out.meta["conditioning"]["segments"]["sample"]
     assert out.track_ids == ["sample"] and rec["frames_used"] == 250
     assert out.meta["motility"]["sample"] == "motile"
+
+
+def test_decimal_points_utf8_and_clean_export_read_back_exactly(tmp_path):
+    truth = swimmer_centreline("urchin", duration_s=0.3)
+    faults = ExportFaults.none(decimal=".", encoding="utf-8")
+    export = write_synthetic_spermq(truth.centreline, tmp_path / "u", faults=faults, seed=0, fps=FPS)
+    text = export.path.read_text(encoding="utf-8")
+    assert "\t0.550\t" in text.splitlines()[1] and "," not in text.splitlines()[2]
+    t = read_tracks(export.path, fps=FPS)
+    np.testing.assert_allclose(t.data[["x", "y", "z"]], export.truth[["x", "y", "z"]], atol=1e-6)
+    with pytest.raises(ValueError, match="too short"):
+        write_synthetic_spermq(truth.centreline, tmp_path / "v", faults=ExportFaults(nan_frames=40), fps=FPS)
+    with pytest.raises(ValueError, match="one with track_id"):
+        two = pd.concat([truth.centreline, truth.centreline.assign(track_id="other")])
+        write_synthetic_spermq(two, tmp_path / "w", fps=FPS)

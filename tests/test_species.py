@@ -26,6 +26,7 @@ def test_presets_and_lookup():
     assert human.grades == CasaThresholds() and human.hyperactivation
     assert human.grades.rapid_um_s == 25.0 and human.grades.slow_um_s == 5.0   # WHO 2021
     assert get_species("Sea urchin") is SPECIES["sea_urchin"] is get_species({"species": "Arbacia punctulata"})
+    assert get_species("sea-urchin") is SPECIES["sea_urchin"]
     assert get_species(None) is human and get_species({"species": "synthetic"}) is human
     assert beat_band_hz("sea_urchin") == (20.0, 90.0) and beat_band_hz() == (5.0, 40.0)
     lo, hi = beat_band_hz("human")
