@@ -12,33 +12,51 @@ import scipy.sparse as sp
 from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 
-__all__ = ["Head", "Discretisation", "cube_sphere", "nearest_neighbour_matrix",
-           "check_ownership", "flagellum_parameters"]
+__all__ = ["Head", "Discretisation", "CoarseQuadratureWarning", "cube_sphere",
+           "nearest_neighbour_matrix", "check_ownership", "flagellum_parameters", "flagellum_cells"]
 
 
-def cube_sphere(n: int) -> tuple[np.ndarray, np.ndarray]:
-    """Unit-sphere points by projecting an equiangular grid on the cube's six faces.
+#: Head grids: ``"equiangular"`` (face points uniform in the face angles θ ∈ [−π/4, π/4]²) or
+#: ``"cube"`` (uniform in the cube coordinates u ∈ [−1, 1]², as the Gallagher–Smith NEAREST code).
+HEAD_GRIDS = ("equiangular", "cube")
+
+
+def cube_sphere(n: int, grid: str = "equiangular") -> tuple[np.ndarray, np.ndarray]:
+    """Unit-sphere points by projecting a grid on the cube's six faces onto the sphere.
 
     Parameters
     ----------
     n : int
         Points per face edge; 6·n² points in total (cell centres, so no point is shared by two
         faces).
+    grid : {"equiangular", "cube"}
+        ``"equiangular"``: cell centres uniform in the face angles θ ∈ [−π/4, π/4]² (u = tan θ);
+        ``"cube"``: cell centres uniform in the cube coordinates u ∈ [−1, 1]², i.e.
+        u = −1 + (2i + 1)/n (the NEAREST code's grid).
 
     Returns
     -------
     points : (6n², 3) array
         Unit vectors.
     jacobians : (6n², 3, 2) array
-        ∂p/∂(θ1, θ2) of the map from the face's angular coordinates θ ∈ [−π/4, π/4]² to the
-        sphere, at each point (used for exact surface-area elements of the scaled ellipsoid).
+        ∂p/∂(c1, c2) of the map from the face coordinates (angles for ``"equiangular"``, cube
+        coordinates for ``"cube"``) to the sphere, at each point (for exact surface-area
+        elements of the scaled ellipsoid).
     """
     if n < 1:
         raise ValueError(f"cube_sphere needs n >= 1, got {n}")
-    theta = (np.arange(n) + 0.5) / n * (np.pi / 2) - np.pi / 4
-    th1, th2 = np.meshgrid(theta, theta, indexing="ij")
-    u, v = np.tan(th1).ravel(), np.tan(th2).ravel()
-    du, dv = 1.0 / np.cos(th1).ravel() ** 2, 1.0 / np.cos(th2).ravel() ** 2
+    if grid not in HEAD_GRIDS:
+        raise ValueError(f"cube_sphere grid must be one of {HEAD_GRIDS}, got {grid!r}")
+    if grid == "equiangular":
+        theta = (np.arange(n) + 0.5) / n * (np.pi / 2) - np.pi / 4
+        th1, th2 = np.meshgrid(theta, theta, indexing="ij")
+        u, v = np.tan(th1).ravel(), np.tan(th2).ravel()
+        du, dv = 1.0 / np.cos(th1).ravel() ** 2, 1.0 / np.cos(th2).ravel() ** 2
+    else:
+        c1 = -1.0 + (2 * np.arange(n) + 1.0) / n
+        g1, g2 = np.meshgrid(c1, c1, indexing="ij")
+        u, v = g1.ravel(), g2.ravel()
+        du = dv = np.ones_like(u)
     one = np.ones_like(u)
     pts, jacs = [], []
     # each face: cube point c = e_normal + u e_a + v e_b
@@ -99,27 +117,29 @@ class Head:
         c = 1.0 / np.sqrt(np.sum((local / self.semi_axes) ** 2))
         return np.array([0.0, 0.0, c])
 
-    def surface(self, n: int) -> tuple[np.ndarray, np.ndarray]:
+    def surface(self, n: int, grid: str = "equiangular") -> tuple[np.ndarray, np.ndarray]:
         """Surface points and their area weights.
 
         Parameters
         ----------
         n : int
             Cube-sphere resolution: 6·n² points.
+        grid : {"equiangular", "cube"}
+            Face grid of :func:`cube_sphere`.
 
         Returns
         -------
         points : (6n², 3) array
             Body-frame surface points [L].
         weights : (6n²,) array
-            Surface-area element of each point's cell [L²] (midpoint rule in the face angles;
-            they sum to the ellipsoid area with O(n⁻²) error).
+            Surface-area element of each point's cell [L²] (midpoint rule in the face
+            coordinates; they sum to the ellipsoid area with O(n⁻²) error).
         """
-        p, J = cube_sphere(n)
+        p, J = cube_sphere(n, grid)
         D = self.semi_axes
         X = p * D
         dX = J * D[None, :, None]
-        h = (np.pi / 2 / n) ** 2
+        h = (np.pi / 2 / n) ** 2 if grid == "equiangular" else (2.0 / n) ** 2
         w = np.linalg.norm(np.cross(dX[:, :, 0], dX[:, :, 1]), axis=1) * h
         if self.orientation is not None:
             X = self.orientation.apply(X)
@@ -145,9 +165,31 @@ def _carlson_rg(x: float, y: float, z: float) -> float:
                   + np.sqrt(x * y / z))
 
 
+#: Flagellum point layouts: ``"centres"`` ((i + ½)/n, cell centres) or ``"ends"``
+#: (linspace(0, 1, n): the junction and the tip included, as the NEAREST code).
+FLAG_POINTS = ("centres", "ends")
+#: Quadrature weights: ``"area"`` (each quadrature point carries its area / length element) or
+#: ``"none"`` (every quadrature point carries its owner's force unweighted, as the NEAREST code).
+WEIGHTS = ("area", "none")
+#: Nearest-neighbour assignment: ``"per-part"`` (head quadrature points to head force points in
+#: space, flagellum ones to flagellum ones in the flagellum parameter; fixed over the beat) or
+#: ``"global"`` (one nearest-neighbour search over all points in space at every phase, as NEAREST).
+ASSIGNMENTS = ("per-part", "global")
+
+#: Largest quadrature spacing, in units of ε, that :meth:`Discretisation.quadrature_status`
+#: accepts: above it the regularised kernel is under-resolved by the quadrature (docs/simulator.md:
+#: at the default point counts, halving ε takes the flagellum from 1.8 ε to 3.6 ε and the swimming
+#: speed moves by several per cent).
+MAX_QUAD_SPACING_EPS = 2.5
+
+
+class CoarseQuadratureWarning(UserWarning):
+    """The quadrature spacing is too coarse for the regularisation length ε."""
+
+
 @dataclass(frozen=True)
 class Discretisation:
-    """Resolution of the regularized-Stokeslet nearest-neighbour discretisation.
+    """Resolution and layout of the regularized-Stokeslet nearest-neighbour discretisation.
 
     Parameters
     ----------
@@ -156,13 +198,28 @@ class Discretisation:
     head_force_n, head_quad_n : int
         Cube-sphere resolution of the head force / quadrature points (6·n² points each).
     flag_force, flag_quad : int
-        Flagellum force / quadrature points, at cell centres uniform in the flagellum parameter
-        (arclength for inextensible waveforms).
+        Flagellum force / quadrature points, uniform in the flagellum parameter (arclength for
+        inextensible waveforms).
+    flag_points : {"centres", "ends"}
+        ``"centres"``: points at (i + ½)/n; ``"ends"``: ``linspace(0, 1, n)``, the junction
+        and the tip included.
+    head_grid : {"equiangular", "cube"}
+        Cube-sphere face grid, uniform in the face angles or in the cube coordinates.
+    weights : {"area", "none"}
+        ``"area"``: quadrature points weighted by their area (head) or chord-length (flagellum)
+        element, so the unknowns are force densities; ``"none"``: no weights, so the unknowns
+        are forces per quadrature point (the swimming velocities do not depend on a constant
+        factor per part, only on the relative weights within a part).
+    assignment : {"per-part", "global"}
+        Nearest-neighbour search within each body part (fixed over the beat) or over all points
+        at every phase.
 
     Notes
     -----
-    The defaults (136 force and 700 quadrature points, 414 unknowns) are those of the paper and
-    of the Gallagher–Smith code.
+    The point counts (136 force and 700 quadrature points, 414 unknowns) are those of the paper
+    and of the Gallagher–Smith code.  :meth:`nearest` also takes that code's layout conventions;
+    :meth:`legacy` is the layout of spermtrack ≤ 0.x (cell centres, equiangular head, weights,
+    per-part search), with which the bundled lookup table was built.
     """
 
     eps: float = 0.25 / 45
@@ -170,6 +227,10 @@ class Discretisation:
     head_quad_n: int = 10
     flag_force: int = 40
     flag_quad: int = 100
+    flag_points: str = "centres"
+    head_grid: str = "equiangular"
+    weights: str = "area"
+    assignment: str = "per-part"
 
     def __post_init__(self):
         if not (self.eps > 0):
@@ -181,6 +242,34 @@ class Discretisation:
             raise ValueError("quadrature sets must be at least as fine as the force sets "
                              f"(got head {self.head_force_n}/{self.head_quad_n}, "
                              f"flagellum {self.flag_force}/{self.flag_quad})")
+        for name, allowed in (("flag_points", FLAG_POINTS), ("head_grid", HEAD_GRIDS),
+                              ("weights", WEIGHTS), ("assignment", ASSIGNMENTS)):
+            if getattr(self, name) not in allowed:
+                raise ValueError(f"Discretisation.{name} must be one of {allowed}, "
+                                 f"got {getattr(self, name)!r}")
+        if self.flag_points == "ends" and min(self.flag_force, self.flag_quad) < 2:
+            raise ValueError("flag_points='ends' needs at least 2 flagellum force and quadrature points")
+
+    @classmethod
+    def nearest(cls, eps: float = 0.25 / 45, head_force_n: int = 4, head_quad_n: int = 10,
+                flag_force: int = 40, flag_quad: int = 100) -> "Discretisation":
+        """The conventions of the Gallagher–Smith NEAREST code (Gallagher & Smith 2018).
+
+        Flagellum force and quadrature points at ``linspace(0, 1, n)`` (junction and tip
+        included), head grid uniform in the cube coordinates, no quadrature weights and one
+        nearest-neighbour search over all points at every phase.
+        """
+        return cls(eps=eps, head_force_n=head_force_n, head_quad_n=head_quad_n,
+                   flag_force=flag_force, flag_quad=flag_quad, flag_points="ends",
+                   head_grid="cube", weights="none", assignment="global")
+
+    @classmethod
+    def legacy(cls, **kwargs) -> "Discretisation":
+        """The layout of earlier spermtrack versions: cell centres, equiangular head grid, area
+        weights, per-part search (what the bundled default lookup table was built with)."""
+        base = dict(flag_points="centres", head_grid="equiangular", weights="area",
+                    assignment="per-part")
+        return cls(**{**base, **kwargs})
 
     def refined(self, factor: float = 2.0, eps: float | None = None) -> "Discretisation":
         """A finer discretisation: every point count scaled by ``factor`` (head n by ``factor``,
@@ -198,13 +287,53 @@ class Discretisation:
     def n_quad(self) -> int:
         return 6 * self.head_quad_n**2 + self.flag_quad
 
+    def flagellum_parameters(self, n: int) -> np.ndarray:
+        """Flagellum parameters of ``n`` points in this layout."""
+        return flagellum_parameters(n, self.flag_points)
+
+    def quadrature_spacing(self, head: "Head | None" = None) -> dict:
+        """Largest quadrature spacing on the head and the flagellum [L] and in units of ε.
+
+        Head: the largest distance from a head quadrature point to its nearest neighbour.
+        Flagellum: the parameter step of the quadrature points (an arclength for inextensible
+        waveforms of unit length).
+        """
+        head = Head() if head is None else head
+        X, _ = head.surface(self.head_quad_n, self.head_grid)
+        h_head = float(cKDTree(X).query(X, k=2)[0][:, 1].max())
+        s = self.flagellum_parameters(self.flag_quad)
+        h_flag = float(np.diff(s).max()) if s.size > 1 else 1.0
+        return {"head": h_head, "flagellum": h_flag,
+                "head_over_eps": h_head / self.eps, "flagellum_over_eps": h_flag / self.eps}
+
+    def quadrature_status(self, head: "Head | None" = None) -> dict:
+        """``{"status": "ok" | "coarse", ...spacings}``: coarse when a quadrature spacing exceeds
+        :data:`MAX_QUAD_SPACING_EPS` ε (the kernel's width is not resolved)."""
+        sp_ = self.quadrature_spacing(head)
+        worst = max(sp_["head_over_eps"], sp_["flagellum_over_eps"])
+        return {"status": "ok" if worst <= MAX_QUAD_SPACING_EPS else "coarse",
+                "max_spacing_over_eps": worst, "limit_over_eps": MAX_QUAD_SPACING_EPS,
+                **{f"quad_spacing_{k}": v for k, v in sp_.items()}}
+
     def params(self) -> dict:
         return asdict(self)
 
 
-def flagellum_parameters(n: int) -> np.ndarray:
-    """Cell-centre parameters (i + ½)/n, i = 0 … n−1, of a flagellum cut into ``n`` equal cells."""
-    return (np.arange(n) + 0.5) / n
+def flagellum_parameters(n: int, layout: str = "centres") -> np.ndarray:
+    """Parameters of ``n`` flagellum points: cell centres (i + ½)/n of ``n`` equal cells
+    (``"centres"``) or ``linspace(0, 1, n)``, both ends included (``"ends"``)."""
+    if layout == "centres":
+        return (np.arange(n) + 0.5) / n
+    if layout == "ends":
+        return np.linspace(0.0, 1.0, n)
+    raise ValueError(f"flagellum layout must be one of {FLAG_POINTS}, got {layout!r}")
+
+
+def flagellum_cells(s: np.ndarray) -> np.ndarray:
+    """Cell boundaries (len(s) + 1) of sorted flagellum parameters ``s`` in [0, 1]: midpoints
+    between neighbours, 0 and 1 at the ends (half cells at points on the ends)."""
+    s = np.asarray(s, float)
+    return np.concatenate([[0.0], (s[1:] + s[:-1]) / 2, [1.0]])
 
 
 def nearest_neighbour_matrix(force: np.ndarray, quad: np.ndarray) -> sp.csr_matrix:

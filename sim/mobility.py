@@ -12,15 +12,17 @@ only the blocks involving the flagellum are rebuilt at each phase.
 """
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg as la
 import scipy.sparse as sp
+from scipy.spatial import cKDTree
 from threadpoolctl import threadpool_limits
 
-from .geometry import (Discretisation, Head, check_ownership, flagellum_parameters,
-                       nearest_neighbour_matrix)
+from .geometry import (MAX_QUAD_SPACING_EPS, CoarseQuadratureWarning, Discretisation, Head,
+                       check_ownership, flagellum_cells)
 from .stokeslet import nn_block
 from .waveforms import Waveform
 
@@ -66,20 +68,61 @@ def _skew(v: np.ndarray) -> np.ndarray:
                      np.stack([-v[:, 1], v[:, 0], z], -1)], axis=1)
 
 
-class _Part:
-    """Force points, owner-sorted quadrature points and the reduction indices of one body part."""
+def _owners(force: np.ndarray, quad: np.ndarray) -> np.ndarray:
+    """Index of the nearest force point of every quadrature point (one KD-tree search)."""
+    force = np.asarray(force, dtype=float).reshape(len(force), -1)
+    quad = np.asarray(quad, dtype=float).reshape(len(quad), -1)
+    return cKDTree(force).query(quad)[1]
 
-    def __init__(self, force_key: np.ndarray, quad_key: np.ndarray, name: str):
-        self.nu = nearest_neighbour_matrix(force_key, quad_key)
-        check_ownership(self.nu, name)
-        owner = self.nu.indices  # one entry per row (CSR, sorted rows)
-        self.order = np.argsort(owner, kind="stable")
-        self.starts = np.searchsorted(owner[self.order], np.arange(self.nu.shape[1]))
-        self.n_force = self.nu.shape[1]
+
+class _Owned:
+    """Quadrature points owned by a range of force points, sorted by owner (for ``nn_block``)."""
+
+    def __init__(self, owner: np.ndarray, lo: int, hi: int, name: str):
+        sel = np.flatnonzero((owner >= lo) & (owner < hi))
+        local = owner[sel] - lo
+        order = np.argsort(local, kind="stable")
+        self.index = sel[order]  # quadrature indices, owner-sorted
+        counts = np.bincount(local, minlength=hi - lo)
+        if np.any(counts == 0):
+            nu = sp.csr_matrix((np.ones(sel.size), (np.arange(sel.size), local)),
+                               shape=(sel.size, hi - lo))
+            check_ownership(nu, name)
+        self.starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+        self.key = owner[self.index].tobytes() + self.index.tobytes()
 
     def reduce(self, values: np.ndarray) -> np.ndarray:
         """Sum owner-sorted per-quadrature-point values onto their force points."""
         return np.add.reduceat(values, self.starts, axis=0)
+
+
+class _HeadBlock:
+    """Everything about the head rows and head-owned columns that does not change over the beat:
+    the head–head block's inverse and its products with the constant rows and columns."""
+
+    def __init__(self, xh: np.ndarray, Xq: np.ndarray, wq: np.ndarray, owned: _Owned, eps: float):
+        X, w = Xq[owned.index], wq[owned.index]
+        A_hh = nn_block(xh, X, w, owned.starts, eps)
+        self.A_hh = A_hh
+        self.inv = la.inv(A_hh, check_finite=False)
+        self.W = owned.reduce(w)
+        self.Y = owned.reduce(w[:, None] * X)
+        self.R = _rigid_columns(xh)                      # (3Nh, 6)
+        self.C = _constraint_rows(self.W, self.Y)       # (6, 3Nh)
+        self.inv_R = self.inv @ self.R                   # (3Nh, 6)
+        self.C_inv = self.C @ self.inv                   # (6, 3Nh)
+        self.C_inv_R = self.C_inv @ self.R               # (6, 6)
+
+
+def _rigid_columns(x: np.ndarray) -> np.ndarray:
+    """(3n, 6) columns of U and Ω in the no-slip rows of points ``x``: −U − Ω × x."""
+    return np.concatenate([-np.tile(np.eye(3), (len(x), 1)), _skew(x).reshape(-1, 3)], axis=1)
+
+
+def _constraint_rows(W: np.ndarray, Y: np.ndarray) -> np.ndarray:
+    """(6, 3n) force- and torque-free rows: Σ W_j f_j and Σ Y_j × f_j."""
+    top = (np.eye(3)[:, None, :] * W[None, :, None]).reshape(3, -1)
+    return np.vstack([top, _skew(Y).transpose(1, 0, 2).reshape(3, -1)])
 
 
 class _BlasOneThread:
@@ -115,15 +158,21 @@ class MobilitySolver:
     head : Head, optional
         Head geometry (default ``Head()``).
     disc : Discretisation, optional
-        Resolution and ε (default ``Discretisation()``: 136 force, 700 quadrature points).
+        Resolution, layout and ε (default ``Discretisation()``: 136 force, 700 quadrature points).
 
     Notes
     -----
-    Nearest-neighbour assignment (Smith 2018) is made within each body part: head quadrature
-    points to head force points (in space), flagellum quadrature points to flagellum force points
-    (in the flagellum parameter).  It is therefore the same at every phase, which keeps the
-    head–head block constant.  Flagellum quadrature weights are the chord lengths of the
-    quadrature cells, so a user waveform need not be parametrised by arclength.
+    Nearest-neighbour assignment (Smith 2018): with ``disc.assignment == "per-part"`` head
+    quadrature points go to head force points (in space) and flagellum ones to flagellum force
+    points (in the flagellum parameter), the same at every phase; with ``"global"`` one search
+    over all points is made at every phase (as the NEAREST code).  With ``disc.weights ==
+    "area"`` flagellum quadrature weights are the chord lengths of the quadrature cells, so a
+    user waveform need not be parametrised by arclength.
+
+    The head is rigid in the body frame, so the head–head block (head rows, columns of the head
+    force points) does not change over the beat while the head's quadrature points keep their
+    owners: its inverse is computed once and each phase solves only the Schur complement on the
+    flagellum unknowns and (U, Ω) — a 3N_f + 6 system instead of 3N + 6.
     """
 
     def __init__(self, waveform: Waveform, head: Head | None = None,
@@ -137,59 +186,48 @@ class MobilitySolver:
         self.disc = Discretisation() if disc is None else disc
         d, h = self.disc, self.head
 
-        self.head_points, _ = h.surface(d.head_force_n)
-        head_quad, head_w = h.surface(d.head_quad_n)
-        self._hp = _Part(self.head_points, head_quad, "head")
-        self.head_quad = head_quad[self._hp.order]
-        self.head_weights = head_w[self._hp.order]
-
-        self.s_force = flagellum_parameters(d.flag_force)
-        s_quad = flagellum_parameters(d.flag_quad)
-        self._fp = _Part(self.s_force, s_quad, "flagellum")
-        self.s_quad = s_quad[self._fp.order]
-        # quadrature-cell boundaries (for the chord-length weights), in owner order
-        self._s_all = np.concatenate([self.s_force, self.s_quad, np.linspace(0, 1, d.flag_quad + 1)])
+        self.head_points, _ = h.surface(d.head_force_n, d.head_grid)
+        self.head_quad, head_w = h.surface(d.head_quad_n, d.head_grid)
+        self.head_weights = head_w if d.weights == "area" else np.ones_like(head_w)
+        self.s_force = d.flagellum_parameters(d.flag_force)
+        self.s_quad = d.flagellum_parameters(d.flag_quad)
+        self._edges = flagellum_cells(self.s_quad)
+        self._s_all = np.concatenate([self.s_force, self.s_quad, self._edges])
         self.junction = h.junction
 
         self.n_head = len(self.head_points)
         self.n_force = self.n_head + d.flag_force
         self.n_unknowns = 3 * self.n_force + 6
+        self._global = d.assignment == "global"
+        if not self._global:  # fixed owners: head in space, flagellum in its parameter
+            owner = np.concatenate([_owners(self.head_points, self.head_quad),
+                                    self.n_head + _owners(self.s_force, self.s_quad)])
+            self._fixed_owner = owner
+            self._fixed = self._split(owner)
         self._blas = _BlasOneThread()
-        self._template = self._head_system()
+        self._heads: dict[bytes, _HeadBlock] = {}
+        self.quadrature = d.quadrature_status(h)
+        if self.quadrature["status"] != "ok":
+            warnings.warn(
+                f"quadrature spacing {self.quadrature['max_spacing_over_eps']:.2f} eps exceeds "
+                f"{MAX_QUAD_SPACING_EPS} eps (eps = {d.eps:.4g} L, head "
+                f"{self.quadrature['quad_spacing_head']:.4g} L, flagellum "
+                f"{self.quadrature['quad_spacing_flagellum']:.4g} L): the result is not "
+                "converged in the quadrature; use more quadrature points (head_quad_n, "
+                "flag_quad) or a larger eps", CoarseQuadratureWarning, stacklevel=2)
+
+    def _split(self, owner: np.ndarray) -> tuple[_Owned, _Owned]:
+        Nh, N = self.n_head, self.n_force
+        return _Owned(owner, 0, Nh, "head"), _Owned(owner, Nh, N, "flagellum")
 
     # ------------------------------------------------------------------ assembly
     @property
     def nu(self) -> sp.csr_matrix:
-        """Nearest-neighbour matrix (Q × N) over all points, head block first (quadrature points in
-        the order of :attr:`head_quad` and :attr:`s_quad`)."""
-        hp = self._hp.nu[self._hp.order]
-        fp = self._fp.nu[self._fp.order]
-        return sp.block_diag([hp, fp], format="csr")
-
-    def _head_system(self) -> np.ndarray:
-        """Everything in the linear system that does not change with the phase."""
-        Nh = self.n_head
-        A = np.zeros((self.n_unknowns, self.n_unknowns))
-        with self._blas:
-            A[:3 * Nh, :3 * Nh] = nn_block(self.head_points, self.head_quad, self.head_weights,
-                                           self._hp.starts, self.disc.eps)
-        self._set_rigid_columns(A, slice(0, Nh), self.head_points)
-        self._W_head = self._hp.reduce(self.head_weights)
-        Y = self._hp.reduce(self.head_weights[:, None] * self.head_quad)
-        self._set_constraint_rows(A, slice(0, Nh), self._W_head, Y)
-        return A
-
-    def _set_rigid_columns(self, A, rows: slice, x: np.ndarray) -> None:
-        N = self.n_force
-        r = slice(3 * rows.start, 3 * rows.stop)
-        A[r, 3 * N:3 * N + 3] = -np.tile(np.eye(3), (len(x), 1))
-        A[r, 3 * N + 3:] = _skew(x).reshape(-1, 3)  # −Ω × x = x × Ω
-
-    def _set_constraint_rows(self, A, cols: slice, W: np.ndarray, Y: np.ndarray) -> None:
-        N = self.n_force
-        c = slice(3 * cols.start, 3 * cols.stop)
-        A[3 * N:3 * N + 3, c] = (np.eye(3)[:, None, :] * W[None, :, None]).reshape(3, -1)
-        A[3 * N + 3:, c] = _skew(Y).transpose(1, 0, 2).reshape(3, -1)
+        """Nearest-neighbour matrix (Q × N), quadrature points head first, in the order of
+        :attr:`head_quad` and :attr:`s_quad` (for ``assignment="global"``: at phase 0)."""
+        owner = self._owner(self.flagellum(0.0))
+        Q = owner.size
+        return sp.csr_matrix((np.ones(Q), (np.arange(Q), owner)), shape=(Q, self.n_force))
 
     def flagellum(self, t: float) -> dict:
         """Body-frame flagellum geometry at phase ``t``.
@@ -197,36 +235,70 @@ class MobilitySolver:
         Returns
         -------
         dict with ``force_points`` (Nf, 3), ``force_velocity`` (Nf, 3), ``quad_points`` (Qf, 3)
-        (owner order), ``quad_weights`` (Qf,) [L] — positions include the junction.
+        and ``quad_weights`` (Qf,) [L, or 1 for ``weights="none"``], in the order of
+        :attr:`s_force` / :attr:`s_quad` — positions include the junction.
         """
         Nf, Qf = self.disc.flag_force, self.disc.flag_quad
         pos = self.waveform.centreline(self._s_all, t) + self.junction
         vel = self.waveform.velocity(self.s_force, t)
         xf, Xq = pos[:Nf], pos[Nf:Nf + Qf]
-        chords = np.linalg.norm(np.diff(pos[Nf + Qf:], axis=0), axis=1)[self._fp.order]
-        return {"force_points": xf, "force_velocity": vel, "quad_points": Xq,
-                "quad_weights": chords}
+        if self.disc.weights == "area":
+            w = np.linalg.norm(np.diff(pos[Nf + Qf:], axis=0), axis=1)
+        else:
+            w = np.ones(Qf)
+        return {"force_points": xf, "force_velocity": vel, "quad_points": Xq, "quad_weights": w}
+
+    def _owner(self, fl: dict) -> np.ndarray:
+        """Owner (force-point index, head first) of every quadrature point, head first."""
+        if not self._global:
+            return self._fixed_owner
+        return _owners(np.vstack([self.head_points, fl["force_points"]]),
+                       np.vstack([self.head_quad, fl["quad_points"]]))
+
+    def _blocks(self, t: float):
+        """The phase-dependent blocks, the constant head block and the rest of the geometry."""
+        fl = self.flagellum(t)
+        if self._global:
+            oh, of = self._split(self._owner(fl))
+        else:
+            oh, of = self._fixed
+        Xq = np.vstack([self.head_quad, fl["quad_points"]])
+        wq = np.concatenate([self.head_weights, fl["quad_weights"]])
+        eps = self.disc.eps
+        head = self._heads.get(oh.key)
+        if head is None:
+            if len(self._heads) > 16:
+                self._heads.clear()
+            head = self._heads[oh.key] = _HeadBlock(self.head_points, Xq, wq, oh, eps)
+        xf = fl["force_points"]
+        Xf, wf = Xq[of.index], wq[of.index]
+        Xh, wh = Xq[oh.index], wq[oh.index]
+        blocks = {
+            "hf": nn_block(self.head_points, Xf, wf, of.starts, eps),  # head rows, flagellum cols
+            "fh": nn_block(xf, Xh, wh, oh.starts, eps),
+            "ff": nn_block(xf, Xf, wf, of.starts, eps),
+            "Rf": _rigid_columns(xf),
+            "Cf": _constraint_rows(of.reduce(wf), of.reduce(wf[:, None] * Xf)),
+        }
+        return fl, head, blocks, of.reduce(wf)
 
     def system(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """The dense linear system (A, b) at phase ``t``; unknowns [f (point-major), U, Ω]."""
-        A, b, _, _ = self._assemble(float(t))
+        fl, head, B, _ = self._blocks(float(t))
+        nh = 3 * self.n_head
+        n = self.n_unknowns
+        A = np.zeros((n, n))
+        A[:nh, :nh] = head.A_hh
+        A[:nh, nh:n - 6] = B["hf"]
+        A[:nh, n - 6:] = head.R
+        A[nh:n - 6, :nh] = B["fh"]
+        A[nh:n - 6, nh:n - 6] = B["ff"]
+        A[nh:n - 6, n - 6:] = B["Rf"]
+        A[n - 6:, :nh] = head.C
+        A[n - 6:, nh:n - 6] = B["Cf"]
+        b = np.zeros(n)
+        b[nh:n - 6] = fl["force_velocity"].ravel()
         return A, b
-
-    def _assemble(self, t: float):
-        fl = self.flagellum(t)
-        xf, Xq, wq = fl["force_points"], fl["quad_points"], fl["quad_weights"]
-        Nh, N, eps = self.n_head, self.n_force, self.disc.eps
-        hf, ff = slice(0, 3 * Nh), slice(3 * Nh, 3 * N)
-        A = self._template.copy()
-        A[hf, ff] = nn_block(self.head_points, Xq, wq, self._fp.starts, eps)
-        A[ff, hf] = nn_block(xf, self.head_quad, self.head_weights, self._hp.starts, eps)
-        A[ff, ff] = nn_block(xf, Xq, wq, self._fp.starts, eps)
-        self._set_rigid_columns(A, slice(Nh, N), xf)
-        Wf = self._fp.reduce(wq)
-        self._set_constraint_rows(A, slice(Nh, N), Wf, self._fp.reduce(wq[:, None] * Xq))
-        b = np.zeros(self.n_unknowns)
-        b[ff] = fl["force_velocity"].ravel()
-        return A, b, np.vstack([self.head_points, xf]), np.concatenate([self._W_head, Wf])
 
     # ------------------------------------------------------------------ solve
     def solve(self, t: float) -> BodyVelocity:
@@ -238,15 +310,24 @@ class MobilitySolver:
             Body-frame U [L/rad], Ω [1/rad], per-point forces on the fluid and the force points.
         """
         with self._blas:
-            A, b, points, W = self._assemble(float(t))
-            sol = np.linalg.solve(A, b)
+            fl, head, B, Wf = self._blocks(float(t))
+            # Schur complement on r = [f_flagellum, U, Ω]: S = A_rr − A_rh A_hh⁻¹ A_hr, b_h = 0
+            P_f = B["fh"] @ head.inv                          # (3Nf, 3Nh)
+            S = np.block([[B["ff"] - P_f @ B["hf"], B["Rf"] - P_f @ head.R],
+                          [B["Cf"] - head.C_inv @ B["hf"], -head.C_inv_R]])
+            rhs = np.concatenate([fl["force_velocity"].ravel(), np.zeros(6)])
+            x_r = la.solve(S, rhs, check_finite=False)
+            x_h = -(head.inv @ (B["hf"] @ x_r[:-6]) + head.inv_R @ x_r[-6:])
+        sol = np.concatenate([x_h, x_r])
         if not np.all(np.isfinite(sol)):
             raise FloatingPointError(f"mobility solve at t={t} gave non-finite values "
                                      f"({self.waveform!r}, {self.disc!r})")
         N = self.n_force
         f = sol[:3 * N].reshape(N, 3)
+        W = np.concatenate([head.W, Wf])
         return BodyVelocity(t=float(t), U=sol[3 * N:3 * N + 3].copy(),
-                            Omega=sol[3 * N + 3:].copy(), forces=f * W[:, None], points=points,
+                            Omega=sol[3 * N + 3:].copy(), forces=f * W[:, None],
+                            points=np.vstack([self.head_points, fl["force_points"]]),
                             force_density=f)
 
     def velocities(self, phases) -> tuple[np.ndarray, np.ndarray]:
@@ -284,14 +365,16 @@ def resistance_matrix(head: Head | None = None, disc: Discretisation | None = No
     """
     head = Head() if head is None else head
     disc = Discretisation() if disc is None else disc
-    x, _ = head.surface(disc.head_force_n)
-    X, w = head.surface(disc.head_quad_n)
-    part = _Part(x, X, "head")
-    X, w = X[part.order], w[part.order]
+    x, _ = head.surface(disc.head_force_n, disc.head_grid)
+    X, w = head.surface(disc.head_quad_n, disc.head_grid)
+    if disc.weights == "none":
+        w = np.ones_like(w)
+    part = _Owned(_owners(x, X), 0, len(x), "head")
+    X, w = X[part.index], w[part.index]
     with threadpool_limits(limits=1, user_api="blas"):
         A = nn_block(x, X, w, part.starts, disc.eps)
         # rigid velocity at the force points for each of the 6 unit motions
-        V = np.concatenate([np.tile(np.eye(3), (len(x), 1)), -_skew(x).reshape(-1, 3)], axis=1)
+        V = -_rigid_columns(x)
         f = la.solve(A, V, check_finite=False).reshape(len(x), 3, 6)
     W = part.reduce(w)
     Y = part.reduce(w[:, None] * X)
