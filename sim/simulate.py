@@ -295,6 +295,9 @@ class Simulation:
             "params": params,
             "head": _jsonable(self.head),
             "discretisation": _jsonable(self.disc),
+            # "ok" or "coarse": is the quadrature spacing fine enough for eps (sim.Discretisation)
+            "quadrature": (self.disc.quadrature_status(self.head)
+                           if hasattr(self.disc, "quadrature_status") else None),
             # the kappa-model is parametrised by arclength by construction
             "length_convention": params.get("length_convention",
                                             "arclength" if params.get("model") == "kappa" else None),
