@@ -35,8 +35,12 @@ beats; ``g(t)`` starts from the identity, so lab = initial body frame):
   average_path_radius = helix_radius and no wiggle. For straight swimming (no rotation) the
   central axis is the line of travel through h_bar, and average_path_radius = 0;
 * pitch = progressive_speed * dT_tra_beats [L per revolution of the head centre];
-* kappa_swim = 1 / average_path_radius for planar circular swimming (rotation with zero advance),
-  0 for straight swimming (no rotation), NaN for 3D helical paths.
+* kappa_swim and path_torsion: curvature and torsion of the average path, a helix of radius
+  R = average_path_radius that turns by w = wrapped roll per beat about the axis while advancing
+  v (signed, along the axis) per beat: kappa = R w^2 / (R^2 w^2 + v^2), tau = w v / (R^2 w^2 + v^2)
+  (right-handed positive). Planar circular swimming (v = 0) gives 1/R and 0, straight swimming
+  (no rotation) 0 and 0; both are continuous between these limits. For a path along the axis
+  (R -> 0) kappa -> 0 and tau -> w / v (the turning of the degenerate helix).
 """
 from __future__ import annotations
 
@@ -118,11 +122,7 @@ def exact_observables(motion: Motion, screw: Screw, mean_velocities: tuple[np.nd
         dT_rot = dT_tra = pitch = math.inf
     helix_radius = _refine_max(motion, point, screw.axis, tg, _axis_distance(x_grid, point, screw.axis))
     average_path_radius = float(_axis_distance(h_bar[None], point, screw.axis)[0])
-    if rotates:
-        planar = speed <= 1e-9 * max(average_path_radius * abs(wrapped), 1e-300)
-        kappa = 1.0 / average_path_radius if planar and average_path_radius > 0 else math.nan
-    else:
-        kappa = 0.0
+    kappa, torsion = helix_curvature_torsion(average_path_radius, wrapped, screw.advance)
     gamma = 0.0
     U_mean, Om_mean = mean_velocities
     exact = {
@@ -135,6 +135,7 @@ def exact_observables(motion: Motion, screw: Screw, mean_velocities: tuple[np.nd
         "wiggle_amplitude": wiggle,
         "pitch": float(pitch),
         "kappa_swim": float(kappa),
+        "path_torsion": float(torsion),
         "roll_per_beat_deg": float(np.degrees(roll)),
         "rotates": bool(rotates),
         "U_b_mean": [float(v) for v in U_mean],
@@ -144,6 +145,20 @@ def exact_observables(motion: Motion, screw: Screw, mean_velocities: tuple[np.nd
         "axis_point": [float(v) for v in point],
     }
     return exact, screw
+
+
+def helix_curvature_torsion(radius: float, turn: float, advance: float) -> tuple[float, float]:
+    """Curvature and torsion [1/L] of the helix of ``radius`` [L] turning by ``turn`` [rad] about
+    its axis while advancing ``advance`` [L] along it (per beat, or per any common unit).
+
+    kappa = R w^2 / (R^2 w^2 + v^2), tau = w v / (R^2 w^2 + v^2); a circle (v = 0) has 1/R and 0,
+    a straight line (w = 0) 0 and 0.
+    """
+    R, w, v = abs(float(radius)), float(turn), float(advance)
+    den = R * R * w * w + v * v
+    if den == 0.0:  # no advance and no radius: a point (spinning or not), no curvature defined
+        return (0.0, 0.0) if w == 0.0 else (math.nan, 0.0)
+    return R * w * w / den, w * v / den
 
 
 def _refine_max(motion: Motion, point: np.ndarray, axis: np.ndarray, t_grid: np.ndarray,

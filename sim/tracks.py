@@ -95,6 +95,8 @@ def _exact_in_track_units(exact: dict, scale: float, beat_hz: float | None, R0: 
     for key in ("helix_radius", "average_path_radius", "wiggle_amplitude", "pitch"):
         out[key] = exact[key] * scale
     out["kappa_swim"] = exact["kappa_swim"] / scale
+    if "path_torsion" in exact:
+        out["path_torsion"] = exact["path_torsion"] / scale
     per = beat_hz if beat_hz is not None else 1.0
     out["progressive_speed"] = exact["progressive_speed"] * scale * per  # length unit / time unit
     for key in ("dT_rot", "dT_tra"):

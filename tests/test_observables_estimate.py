@@ -245,7 +245,9 @@ def test_planar_circular_swimming_curvature():
     assert r["kappa_swim"] == pytest.approx(1 / ex["average_path_radius"], rel=1e-6)
     assert abs(r["pitch"]) < 1e-9 and abs(r["progressive_speed"]) < 1e-9
     helical = estimate(tracks_of([Screw().table(fps=200, beats=30)]), n_boot=0).iloc[0]
-    assert np.isnan(helical["kappa_swim"])
+    hx = helical  # helical path: the curvature of the average-path helix, R / (R^2 + (p / 2 pi)^2)
+    assert hx["kappa_swim"] == pytest.approx(
+        hx["average_path_radius"] / (hx["average_path_radius"] ** 2 + (hx["pitch"] / (2 * np.pi)) ** 2), rel=1e-9)
 
 
 @pytest.mark.parametrize("orientation", ["e3", "none"])

@@ -31,7 +31,7 @@ def test_noise_free_sim_tracks_match_exact(sims, key):
         assert r[k] == pytest.approx(ex[k], rel=0.01, abs=1e-6), k
     assert r["wiggle_amplitude"] == pytest.approx(ex["wiggle_amplitude"], rel=0.02, abs=1e-5)
     assert r["gamma_deg"] < 0.01
-    assert np.isnan(r["kappa_swim"]) == np.isnan(ex["kappa_swim"])
+    assert r["kappa_swim"] == pytest.approx(ex["kappa_swim"], rel=0.02, abs=1e-6)
 
 
 def test_dimensional_sim_track_units(sims):

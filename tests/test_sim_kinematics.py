@@ -278,3 +278,19 @@ def test_straight_swimming_axis_through_average_path():
     ex = Simulation.from_velocities(vel_shift, n_phases=8).exact
     np.testing.assert_allclose(ex["axis_point"], [0.05, 0, 0], atol=1e-12)
     assert ex["helix_radius"] == pytest.approx(0.05, rel=1e-9)
+
+
+def test_kappa_swim_and_torsion_of_a_helical_average_path():
+    # constant body velocities: the head moves on an exact helix (no wiggle); its curvature and
+    # torsion are those of the helix, R w^2 / (R^2 w^2 + v^2) and w v / (R^2 w^2 + v^2)
+    for vz in (0.0, 1e-4, 0.01, 0.05):
+        ex = Simulation.from_velocities(constant([0.03, 0, -0.04], [0, 0.2, vz]), n_phases=8).exact
+        R, v = ex["average_path_radius"], ex["progressive_speed"]
+        w = math.radians(ex["roll_per_beat_deg"])
+        kappa = R * w * w / (R * R * w * w + v * v)
+        assert ex["kappa_swim"] == pytest.approx(kappa, rel=1e-8)
+        assert abs(ex["path_torsion"]) == pytest.approx(abs(w) * v / (R * R * w * w + v * v), rel=1e-8, abs=1e-12)
+        # the average path's curvature and torsion equal the head path's (no wiggle here)
+        assert ex["wiggle_amplitude"] < 1e-9 * max(R, 1e-3)
+    straight = Simulation.from_velocities(constant([0, 0, -0.03], [0, 0, 0]), n_phases=8).exact
+    assert straight["kappa_swim"] == 0.0 and straight["path_torsion"] == 0.0

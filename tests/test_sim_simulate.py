@@ -230,3 +230,21 @@ def test_default_resolution_convergence_and_direct():
     (xd, Rd), (x1, R1) = direct.trajectory(t), one.trajectory(t)
     assert np.abs(x1 - xd).max() <= 1e-6
     assert (R1 * Rd.inv()).magnitude().max() <= 1e-6
+
+
+def test_kappa_model_kappa_swim_continuous_at_the_planar_limit():
+    # tau = 0: planar circling, kappa_swim = 1 / R; a little torsion makes the average path a
+    # helix of small pitch whose curvature tends to the planar value (it was NaN for tau > 0).
+    # By tau = 0.01 the path itself has changed (its axis tilts towards the head axis and its
+    # radius drops from 2.7 L to 0.13 L) and the curvature has moved by 11 %.
+    taus = (0.0, 1e-4, 1e-3, 3e-3, 0.01)
+    res = {tau: sim.simulate(sim.KappaWaveform(kappa0=0.3, tau=tau)).exact for tau in taus}
+    k0 = res[0.0]["kappa_swim"]
+    assert np.isfinite(k0) and k0 == pytest.approx(1 / res[0.0]["average_path_radius"], rel=1e-6)
+    for tau in (1e-4, 1e-3, 3e-3):
+        assert res[tau]["kappa_swim"] == pytest.approx(k0, rel=0.02), tau
+    k = np.array([res[t]["kappa_swim"] for t in taus])
+    assert np.all(np.diff(k) > 0) and k[-1] / k0 - 1 < 0.15  # smooth, no jump
+    assert res[1e-4]["kappa_swim"] == pytest.approx(k0, rel=1e-4)
+    tors = np.array([res[t]["path_torsion"] for t in taus])
+    assert abs(tors[0]) < 1e-6 * k0 and np.all(np.isfinite(tors)) and np.all(np.diff(np.abs(tors)) > 0)

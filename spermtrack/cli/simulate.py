@@ -52,7 +52,7 @@ def summary_frame(simulation, meta: dict, track_id: str) -> pd.DataFrame:
     row["rotates"] = ex["rotates"]
     for key in ("psi1_deg", "psi2_deg", "psi3_deg", "roll_per_beat_deg", "dT_rot_beats", "dT_rot_s",
                 "dT_tra_beats", "dT_tra_s", "gamma_deg", "progressive_speed", "helix_radius",
-                "average_path_radius", "wiggle_amplitude", "pitch", "kappa_swim"):
+                "average_path_radius", "wiggle_amplitude", "pitch", "kappa_swim", "path_torsion"):
         row[key] = ex[key]
     for i, c in enumerate("xyz"):
         row[f"n{c}"] = ex["precession_axis"][i]
@@ -64,7 +64,7 @@ def summary_frame(simulation, meta: dict, track_id: str) -> pd.DataFrame:
     df = pd.DataFrame([row])
     L, T = meta["units"]["length"], meta["units"]["time"]
     units = {"helix_radius": L, "average_path_radius": L, "wiggle_amplitude": L, "pitch": L,
-             "kappa_swim": f"1/{L}", "progressive_speed": f"{L}/{T}", "dT_rot_beats": "beat",
+             "kappa_swim": f"1/{L}", "path_torsion": f"1/{L}", "progressive_speed": f"{L}/{T}", "dT_rot_beats": "beat",
              "dT_tra_beats": "beat", "dT_rot_s": "s", "dT_tra_s": "s"}
     units.update({c: "deg" for c in df.columns if c.endswith("_deg")})
     units.update({f"U_b{c}": "L per rad of beat phase" for c in "123"})

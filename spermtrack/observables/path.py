@@ -25,8 +25,9 @@ read off:
   near a full counter-rotation per beat the head axes orbit about once per beat while the
   head centre revolves slowly);
 * ``pitch``: advance along the axis per revolution of the head centre (inf without rotation);
-* ``kappa_swim``: ``1 / average_path_radius`` for planar circular swimming, 0 for straight
-  swimming, NaN for helical paths.
+* ``kappa_swim``: curvature of the average path (a helix of radius ``average_path_radius``
+  and ``pitch``): ``R / (R^2 + (pitch / 2 pi)^2)``, ``1 / R`` for planar circular swimming and
+  0 for straight swimming.
 """
 from __future__ import annotations
 
@@ -144,14 +145,14 @@ def distance_from_axis(x: np.ndarray, point: np.ndarray, axis: np.ndarray) -> np
 
 
 def swim_curvature(average_path_radius, pitch, straight, planar_tol: float = 0.05):
-    """kappa_swim [1/length]: ``1 / average_path_radius`` for planar circular swimming, 0 for straight.
+    """kappa_swim [1/length]: curvature of the average path, a helix of radius R and pitch p.
 
-    Planar circular swimming: the advance per revolution is below ``planar_tol`` times the
-    circumference of the average path. NaN for 3D helical paths (as the simulator's exact value).
+    kappa = R / (R^2 + (p / 2 pi)^2): ``1 / R`` for planar circular swimming (p = 0), 0 for
+    straight swimming, continuous in between (the simulator's exact value). ``planar_tol`` is
+    kept for compatibility and unused.
     """
-    r = np.asarray(average_path_radius, float)
-    p = np.abs(np.asarray(pitch, float))
-    with np.errstate(invalid="ignore", divide="ignore"):
-        planar = p <= planar_tol * 2 * np.pi * r
-        k = np.where(planar & (r > 0), 1.0 / r, np.nan)
+    r = np.abs(np.asarray(average_path_radius, float))
+    c = np.asarray(pitch, float) / (2 * np.pi)
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        k = np.where(np.isinf(c), 0.0, r / (r * r + c * c))
     return np.where(straight, 0.0, k)
