@@ -12,7 +12,7 @@ import scipy.sparse as sp
 from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 
-__all__ = ["Head", "Discretisation", "CoarseQuadratureWarning", "cube_sphere",
+__all__ = ["Head", "HEAD_PRESETS", "species_key", "Discretisation", "CoarseQuadratureWarning", "cube_sphere",
            "nearest_neighbour_matrix", "check_ownership", "flagellum_parameters", "flagellum_cells"]
 
 
@@ -79,6 +79,30 @@ def cube_sphere(n: int, grid: str = "equiangular") -> tuple[np.ndarray, np.ndarr
     return np.concatenate(pts), np.concatenate(jacs)
 
 
+#: Head presets: semi-axes [µm] along ξ1 (beat plane), ξ2 and ξ3 (long axis) and the flagellum
+#: length [µm] they are scaled by (docs/simulator.md gives the sources).
+HEAD_PRESETS: dict[str, dict] = {
+    "human": {"semi_axes_um": (1.6, 1.0, 2.0), "flagellum_length_um": 45.0,
+              "source": "Gallagher & Smith (2018) NEAREST sperm model (ConvSperm.m): head semi-axes "
+                        "2.0, 1.6, 1.0 um, flagellum 45 um; a flattened ellipsoid 4.0 x 3.2 x 2.0 um, "
+                        "inside the WHO range of head length 4-5 um and width 2.5-3.5 um"},
+    "sea_urchin": {"semi_axes_um": (0.5, 0.5, 2.0), "flagellum_length_um": 42.0,
+                   "source": "representative regular-echinoid sperm: conical head about 4 um long with "
+                             "length:width about 4:1 (regular echinoids 3.4-5.3:1, Hudson et al. 2015, "
+                             "Invertebr. Biol. 134:1) as an axisymmetric prolate spheroid; flagellum "
+                             "about 40-45 um (Arbacia, Strongylocentrotus)"},
+}
+
+_SPECIES_ALIASES = {"sea urchin": "sea_urchin", "sea-urchin": "sea_urchin", "urchin": "sea_urchin",
+                    "homo sapiens": "human"}
+
+
+def species_key(name: str) -> str:
+    """Normalised preset key of a species name (``"Sea urchin"`` -> ``"sea_urchin"``)."""
+    k = " ".join(str(name).strip().lower().split())
+    return _SPECIES_ALIASES.get(k, k.replace(" ", "_").replace("-", "_"))
+
+
 @dataclass(frozen=True)
 class Head:
     """Ellipsoidal sperm head.
@@ -92,12 +116,45 @@ class Head:
         Rotation of the ellipsoid about its centre relative to the body frame (None: semi-axes
         along ξ1, ξ2, ξ3).  The flagellum junction stays on the ξ3 axis, where it leaves the
         surface.
+    species : str or None
+        Preset this head was made from (:meth:`preset`), recorded in metadata; None: not stated.
+
+    Examples
+    --------
+    >>> Head.preset("sea_urchin").semi_axes * 42.0   # back to um
+    array([0.5, 0.5, 2. ])
     """
 
     a1: float = 1.6 / 45
     a2: float = 1.0 / 45
     a3: float = 2.0 / 45
     orientation: Rotation | None = field(default=None, compare=False)
+    species: str | None = None
+
+    @classmethod
+    def preset(cls, name: str) -> "Head":
+        """The head of a species preset (:data:`HEAD_PRESETS`: ``"human"``, ``"sea_urchin"``),
+        semi-axes in flagellum lengths."""
+        key = species_key(name)
+        if key not in HEAD_PRESETS:
+            raise ValueError(f"no head preset {name!r}; presets: {', '.join(HEAD_PRESETS)} "
+                             "(or Head.from_um(a1, a2, a3, flagellum_length_um))")
+        p = HEAD_PRESETS[key]
+        return cls.from_um(*p["semi_axes_um"], flagellum_length_um=p["flagellum_length_um"], species=key)
+
+    @classmethod
+    def from_um(cls, a1_um: float, a2_um: float, a3_um: float, flagellum_length_um: float,
+                species: str | None = None) -> "Head":
+        """A head from semi-axes [µm] and the flagellum length [µm] (the simulator's unit)."""
+        L = float(flagellum_length_um)
+        if not (np.isfinite(L) and L > 0):
+            raise ValueError(f"flagellum_length_um must be positive and finite, got {flagellum_length_um}")
+        return cls(a1_um / L, a2_um / L, a3_um / L, species=species)
+
+    @property
+    def length_ratio(self) -> float:
+        """Head length (2 a3, along the long axis) over the flagellum length."""
+        return 2.0 * self.a3
 
     def __post_init__(self):
         for name in ("a1", "a2", "a3"):
@@ -154,6 +211,8 @@ class Head:
         out = {"a1": self.a1, "a2": self.a2, "a3": self.a3}
         out["orientation_quat_xyzw"] = (None if self.orientation is None
                                         else self.orientation.as_quat().tolist())
+        out["species"] = self.species
+        out["head_to_flagellum_length"] = self.length_ratio
         return out
 
 
@@ -178,8 +237,8 @@ ASSIGNMENTS = ("per-part", "global")
 
 #: Largest quadrature spacing, in units of ε, that :meth:`Discretisation.quadrature_status`
 #: accepts: above it the regularised kernel is under-resolved by the quadrature (docs/simulator.md:
-#: at the default point counts, halving ε takes the flagellum from 1.8 ε to 3.6 ε and the swimming
-#: speed moves by several per cent).
+#: at the default point counts, halving ε takes the flagellum spacing from 1.8 ε to 3.6 ε and the
+#: swimming speed moves by 6-9 %).
 MAX_QUAD_SPACING_EPS = 2.5
 
 
@@ -217,9 +276,15 @@ class Discretisation:
     Notes
     -----
     The point counts (136 force and 700 quadrature points, 414 unknowns) are those of the paper
-    and of the Gallagher–Smith code.  :meth:`nearest` also takes that code's layout conventions;
-    :meth:`legacy` is the layout of spermtrack ≤ 0.x (cell centres, equiangular head, weights,
-    per-part search), with which the bundled lookup table was built.
+    and of the Gallagher–Smith code.  The default layout (flagellum points on both ends, no
+    weights, per-part search, equiangular head) was chosen by the convergence study of
+    docs/simulator.md: at the default point counts its phase-wise body velocities are 1.0 % from
+    the converged answer against 2.3 % for the cell-centre layout with weights, at the same cost.
+    :meth:`nearest` takes all of the NEAREST code's conventions (its one global search makes
+    the velocities jump where a quadrature point changes owner during the beat, which the
+    spectral one-beat integration does not like); :meth:`legacy` is the earlier layout (cell
+    centres, equiangular head, area weights, per-part search), with which the bundled lookup
+    table was built.
     """
 
     eps: float = 0.25 / 45
@@ -227,9 +292,9 @@ class Discretisation:
     head_quad_n: int = 10
     flag_force: int = 40
     flag_quad: int = 100
-    flag_points: str = "centres"
+    flag_points: str = "ends"
     head_grid: str = "equiangular"
-    weights: str = "area"
+    weights: str = "none"
     assignment: str = "per-part"
 
     def __post_init__(self):
@@ -247,8 +312,6 @@ class Discretisation:
             if getattr(self, name) not in allowed:
                 raise ValueError(f"Discretisation.{name} must be one of {allowed}, "
                                  f"got {getattr(self, name)!r}")
-        if self.flag_points == "ends" and min(self.flag_force, self.flag_quad) < 2:
-            raise ValueError("flag_points='ends' needs at least 2 flagellum force and quadrature points")
 
     @classmethod
     def nearest(cls, eps: float = 0.25 / 45, head_force_n: int = 4, head_quad_n: int = 10,

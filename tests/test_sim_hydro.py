@@ -103,8 +103,11 @@ def test_default_discretisation_sizes_and_weights():
     assert np.allclose(np.sum((X / h.semi_axes) ** 2, axis=1), 1.0)
     assert w.sum() == pytest.approx(h.area(), rel=2e-3)       # midpoint rule, O(n⁻²)
     assert h.surface(40)[1].sum() == pytest.approx(h.area(), rel=2e-4)
-    fl = solver.flagellum(0.7)
+    # area weights (the legacy layout): the flagellum quadrature weights are chord lengths
+    fl = sim.MobilitySolver(sim.XYZWaveform(), disc=Discretisation.legacy()).flagellum(0.7)
     assert fl["quad_weights"].sum() == pytest.approx(1.0, abs=1e-4)  # unit arclength
+    # the default layout carries no weights (every quadrature point counts once)
+    assert np.all(solver.flagellum(0.7)["quad_weights"] == 1.0) and np.all(solver.head_weights == 1.0)
     assert np.allclose(h.junction, [0, 0, h.a3])
     fine = Discretisation().refined(2)
     assert (fine.head_force_n, fine.head_quad_n, fine.flag_force, fine.flag_quad) == (8, 20, 80, 200)

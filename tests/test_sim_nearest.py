@@ -143,11 +143,11 @@ def test_nearest_preset_layout_and_one_search():
 
 def test_layout_choices_change_the_answer_but_not_the_limit():
     wf = DKWaveform()
-    base = sim.MobilitySolver(wf, disc=sim.Discretisation()).velocities([1.3])[0][0]
+    base = sim.MobilitySolver(wf, disc=sim.Discretisation.legacy()).velocities([1.3])[0][0]
     near = sim.MobilitySolver(wf, disc=sim.Discretisation.nearest()).velocities([1.3])[0][0]
     assert np.linalg.norm(base - near) > 1e-3 * np.linalg.norm(near)  # the layouts differ
     # at twice the points the two layouts are closer to each other than at the defaults
-    b2 = sim.MobilitySolver(wf, disc=sim.Discretisation().refined(2)).velocities([1.3])[0][0]
+    b2 = sim.MobilitySolver(wf, disc=sim.Discretisation.legacy().refined(2)).velocities([1.3])[0][0]
     n2 = sim.MobilitySolver(wf, disc=sim.Discretisation.nearest().refined(2)).velocities([1.3])[0][0]
     assert np.linalg.norm(b2 - n2) < np.linalg.norm(base - near)
 
@@ -166,7 +166,8 @@ def test_halving_eps_at_default_points_warns_and_reports_coarse():
         sim.MobilitySolver(sim.XYZWaveform())  # no warning at the defaults
     half = sim.Discretisation(eps=0.125 / 45)
     st = half.quadrature_status()
-    assert st["status"] == "coarse" and st["max_spacing_over_eps"] == pytest.approx(3.6)
+    # flagellum quadrature step 1/99 L (100 points, both ends) over eps = 0.125/45 L
+    assert st["status"] == "coarse" and st["max_spacing_over_eps"] == pytest.approx(360 / 99)
     with pytest.warns(sim.CoarseQuadratureWarning, match="eps"):
         res = sim.simulate(sim.XYZWaveform(B=0.2, alpha=0.5), disc=half, n_phases=8)
     assert res.metadata()["quadrature"]["status"] == "coarse"

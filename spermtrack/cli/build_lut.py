@@ -26,6 +26,26 @@ def _kv(items: list[str] | None, what: str) -> dict | None:
     return out
 
 
+def _head_and_layout(preset: str | None, layout: str | None, head: dict | None, disc: dict | None,
+                     length_um: float) -> tuple[dict | None, dict | None, float]:
+    """``--head-preset`` / ``--layout`` merged under the explicit ``--head`` / ``--disc`` keys."""
+    if preset:
+        import sim
+
+        h = sim.Head.preset(preset)
+        head = {"a1": h.a1, "a2": h.a2, "a3": h.a3, "species": h.species, **(head or {})}
+        if length_um == 45.0:  # the option's default: use the preset's flagellum for the CASA track
+            length_um = sim.HEAD_PRESETS[h.species]["flagellum_length_um"]
+    if layout not in (None, "default"):
+        import sim
+
+        makers = {"nearest": sim.Discretisation.nearest, "legacy": sim.Discretisation.legacy}
+        if layout not in makers:
+            raise ValueError(f"--layout {layout!r}: expected default, nearest or legacy")
+        disc = {**makers[layout]().params(), **(disc or {})}
+    return head, disc, length_um
+
+
 @app.command("build-lut")
 def build_lut(
     model: str = typer.Option("xyz", "--model", help="Waveform model(s): xyz, kappa, or both as 'xyz,kappa'."),
@@ -42,6 +62,10 @@ def build_lut(
     n_phases: int = typer.Option(None, "--n-phases", help="Phases per beat of the mobility solve (default: simulator's choice)."),
     disc: list[str] = typer.Option(None, "--disc", help="Discretisation option key=value (sim.Discretisation), repeatable."),
     head: list[str] = typer.Option(None, "--head", help="Head option key=value (sim.Head), repeatable."),
+    head_preset: str = typer.Option(None, "--head-preset", help="Head preset human or sea_urchin (recorded in the "
+                                    "LUT metadata; sets the CASA track's flagellum length unless --length-um is given)."),
+    layout: str = typer.Option(None, "--layout", help="Discretisation layout: default, nearest or legacy "
+                               "(combined with --disc key=value)."),
     length_um: float = typer.Option(45.0, "--length-um", help="Flagellum length of the CASA track, um."),
     beat_hz: float = typer.Option(20.0, "--beat-hz", help="Beat frequency of the CASA track, Hz."),
     track_fps: float = typer.Option(200.0, "--track-fps", help="Sampling rate of the CASA track, frames/s."),
@@ -75,7 +99,12 @@ def build_lut(
     except ValueError as exc:
         raise fail(str(exc))
     scheduler = scheduler or os.environ.get("DASK_SCHEDULER_ADDRESS") or None
-    settings = {"n_phases": n_phases, "discretisation": _kv(disc, "disc"), "head": _kv(head, "head"),
+    try:
+        head_kw, disc_kw, length_um = _head_and_layout(head_preset, layout, _kv(head, "head"), _kv(disc, "disc"),
+                                                       length_um)
+    except ValueError as exc:
+        raise fail(str(exc))
+    settings = {"n_phases": n_phases, "discretisation": disc_kw, "head": head_kw,
                 "casa": None if casa else False,
                 "track": {"flagellum_length_um": length_um, "beat_frequency_hz": beat_hz, "fps": track_fps,
                           "duration_s": track_s}}

@@ -51,6 +51,10 @@ def infer_asymmetry(
     for p in tracks.problems:
         err_console.print(str(p), highlight=False)
     err_console.print(f"{file}: {len(tracks)} tracks; LUT {table.path.name} ({', '.join(table.families)})")
+    from ..lut.compat import head_mismatch
+
+    for msg in head_mismatch(tracks.meta, table.meta):  # a LUT for another head gives biased answers
+        err_console.print(f"warning: {msg}", highlight=False)
     obs = estimate(tracks, beat_frequency=beat_hz, n_boot=n_boot, ci=ci)
     try:
         res = infer(obs, table, models=model, ci=ci, xi1_sign="known" if xi1_known else "unknown")

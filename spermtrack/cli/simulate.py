@@ -43,6 +43,30 @@ def parse_wavenumber(text: str) -> float:
     return value
 
 
+def head_and_discretisation(head_preset: str | None, head_um: str | None, length_um: float | None,
+                            layout: str | None):
+    """``--head``, ``--head-um`` and ``--layout`` -> (sim.Head or None, sim.Discretisation or None)."""
+    import sim
+
+    head = sim.Head.preset(head_preset) if head_preset else None
+    if head_um:
+        try:
+            a = [float(v) for v in head_um.split(",")]
+        except ValueError:
+            a = []
+        if len(a) != 3:
+            raise ValueError(f"--head-um {head_um!r}: expected three semi-axes a1,a2,a3 in um")
+        L = length_um or (sim.HEAD_PRESETS[sim.species_key(head_preset)]["flagellum_length_um"]
+                          if head_preset else 45.0)
+        head = sim.Head.from_um(*a, flagellum_length_um=L, species=head.species if head else None)
+    layouts = {None: None, "default": None, "nearest": sim.Discretisation.nearest,
+               "legacy": sim.Discretisation.legacy}
+    if layout not in layouts:
+        raise ValueError(f"--layout {layout!r}: expected default, nearest or legacy")
+    make = layouts[layout]
+    return head, (make() if make else None)
+
+
 def summary_frame(simulation, meta: dict, track_id: str) -> pd.DataFrame:
     """One-row table of the exact observables in the track's units (JSON-friendly scalars)."""
     ex = meta["simulation"]["exact_track_units"]
@@ -109,6 +133,14 @@ def simulate(
     out_format: OutputFormat = typer.Option(OutputFormat.table, "--format",
                                             help="Summary on stdout: table, csv or json."),
     # --- visualisation outputs (spermtrack.cli.view) ---
+    head_preset: str = typer.Option(None, "--head-preset", help="Head preset: human (default head) or sea_urchin "
+                                    "(semi-axes over the flagellum length; docs/simulator.md)."),
+    head_um: str = typer.Option(None, "--head-um", help="Head semi-axes a1,a2,a3 [um] (beat plane, normal, long "
+                                "axis), scaled by --length-um (default: the preset's flagellum, else 45 um)."),
+    layout: str = typer.Option(None, "--layout", help="Discretisation layout: default, nearest (Gallagher-Smith "
+                               "NEAREST conventions) or legacy (cell centres, as the bundled LUT)."),
+    convergence: bool = typer.Option(False, "--convergence", help="Print a convergence study instead: change of "
+                                     "U, Omega, psi and speed under refinement (x1, x1.5, x2 vs x3) and eps/2."),
     rrd: Path = typer.Option(None, "--rrd", help="Also write a rerun recording (.rrd): track, flagellum, "
                                                   "head in the lab and body frames."),
     movie: Path = typer.Option(None, "--movie", help="Also write an MP4: lab and body frames side by side "
@@ -144,9 +176,20 @@ def simulate(
         sample_times(beats, samples_per_beat, fps, duration_s, beat_hz)
     except ValueError as exc:
         raise fail(str(exc))
+    try:
+        head, disc = head_and_discretisation(head_preset, head_um, length_um, layout)
+    except ValueError as exc:
+        raise fail(str(exc))
+    if convergence:
+        from sim.convergence import convergence_study, format_study
+
+        err_console.print(f"convergence study of {waveform!r} (about a minute) ...")
+        rows = convergence_study(waveform, head=head, disc=disc, n_phases=n_phases or 16)
+        typer.echo(format_study(rows))
+        return
     err_console.print(f"simulating {waveform!r} ...")
     try:
-        simulation = sim.simulate(waveform, n_phases=n_phases)
+        simulation = sim.simulate(waveform, head=head, disc=disc, n_phases=n_phases)
     except (ValueError, FloatingPointError, RuntimeError) as exc:
         raise fail(f"simulation failed: {exc}", code=EXIT_USAGE)
     try:
