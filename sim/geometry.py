@@ -336,9 +336,14 @@ class Discretisation:
 
     def refined(self, factor: float = 2.0, eps: float | None = None) -> "Discretisation":
         """A finer discretisation: every point count scaled by ``factor`` (head n by ``factor``,
-        so head point numbers by ``factor²``), ε unchanged unless given."""
+        so head point numbers by ``factor²``; ``head_force_n`` rounded to even with
+        ``flag_points="ends"``), ε unchanged unless given."""
         r = lambda v: max(1, int(round(v * factor)))  # noqa: E731
-        return replace(self, head_force_n=r(self.head_force_n), head_quad_n=r(self.head_quad_n),
+        # with flagellum points on the ends, keep head_force_n even (an odd one puts a head force
+        # point on the junction, on top of the flagellum's first point)
+        nh = (max(2, 2 * int(round(self.head_force_n * factor / 2))) if self.flag_points == "ends"
+              else r(self.head_force_n))
+        return replace(self, head_force_n=nh, head_quad_n=r(self.head_quad_n),
                        flag_force=r(self.flag_force), flag_quad=r(self.flag_quad),
                        eps=self.eps if eps is None else eps)
 

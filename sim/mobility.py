@@ -204,6 +204,7 @@ class MobilitySolver:
                                     self.n_head + _owners(self.s_force, self.s_quad)])
             self._fixed_owner = owner
             self._fixed = self._split(owner)
+        self._check_distinct_force_points()
         self._blas = _BlasOneThread()
         self._heads: dict[bytes, _HeadBlock] = {}
         self.quadrature = d.quadrature_status(h)
@@ -215,6 +216,19 @@ class MobilitySolver:
                 f"{self.quadrature['quad_spacing_flagellum']:.4g} L): the result is not "
                 "converged in the quadrature; use more quadrature points (head_quad_n, "
                 "flag_quad) or a larger eps", CoarseQuadratureWarning, stacklevel=2)
+
+    def _check_distinct_force_points(self) -> None:
+        """Two force points in one place give two equal no-slip rows: a singular system.  It
+        happens when the flagellum's first point sits on the junction (``flag_points="ends"``)
+        and the head grid has a point there (odd ``head_force_n``)."""
+        xf = self.waveform.centreline(self.s_force[:1], 0.0) + self.junction
+        d = np.linalg.norm(self.head_points - xf, axis=1).min()
+        if d < 1e-6 * self.disc.eps:
+            raise ValueError(
+                f"a head force point coincides with the flagellum's first force point at the junction "
+                f"(head_force_n={self.disc.head_force_n} is odd, so the head grid has a point on the "
+                f"ξ3 axis, and flag_points={self.disc.flag_points!r}): the system would be singular. "
+                "Use an even head_force_n or flag_points='centres'.")
 
     def _split(self, owner: np.ndarray) -> tuple[_Owned, _Owned]:
         Nh, N = self.n_head, self.n_force

@@ -102,7 +102,13 @@ def test_constant_velocity_helix_exact(omega):
     assert ex["psi1_deg"] == pytest.approx(90, abs=1e-9)
     assert ex["psi2_deg"] == pytest.approx(90, abs=1e-9)
     assert ex["psi3_deg"] == pytest.approx(0, abs=1e-6)
-    assert ex["gamma_deg"] == 0.0 and math.isnan(ex["kappa_swim"])
+    assert ex["gamma_deg"] == 0.0
+    # kappa_swim: curvature of the average-path helix (it was NaN for helices before); torsion
+    # right-handed positive: the cell turns by w about +xi3 per beat while advancing -v along it
+    Ra, w, adv = ex["average_path_radius"], TWO_PI * wrapped, TWO_PI * u
+    den = Ra * Ra * w * w + adv * adv
+    assert ex["kappa_swim"] == pytest.approx(Ra * w * w / den, rel=1e-9, abs=1e-12)
+    assert ex["path_torsion"] == pytest.approx(-w * adv / den, rel=1e-9)
     np.testing.assert_allclose(ex["precession_axis"], [0, 0, 1], atol=1e-12)
     np.testing.assert_allclose(ex["axis_point"], [0, v / omega, 0], atol=1e-12)
     # the whole helix, 7 beats out, against the closed form
