@@ -1,4 +1,4 @@
-"""Simulator benchmark: ``python -m sim.bench [--json] [--repeats N] [--direct-beats B]``.
+"""Simulator benchmark: ``python -m sim.bench [--json] [--repeats N] [--direct-beats B] [--convergence]``.
 
 At the default resolution (SPEC s3.2: 136 force / 700 quadrature points, M = DEFAULT_N_PHASES)
 for the xyz-model (k = 2 pi, B = 0.2, alpha = 0.5) it reports
@@ -10,6 +10,11 @@ for the xyz-model (k = 2 pi, B = 0.2, alpha = 0.5) it reports
 * ``one_beat_1000_beats_s``: a full point plus a 1000-beat trajectory at 50 samples per beat;
   ``direct_1000_beats_s``: the ``direct`` method (a solve in every integrator step) run for a few
   beats and extrapolated to 1000;
+* ``lut_point_s``: a lookup-table point (``spermtrack.lut.point.simulate_point``: the point plus
+  its CASA track); ``floor_point_s``: M dense LU factorisations of the full system (what the
+  solves alone would cost without the Schur complement); ``*_cpu_*``: CPU time of this process
+  (meaningful on a shared machine); ``default_lut_2cores_s``: 1,100 LUT points on 2 cores;
+* ``--convergence``: the discretisation study of :func:`sim.convergence.convergence_study`;
 * ``lu_gflops``: achieved rate of the dense factorisation of the mobility system (one BLAS
   thread, as the solver runs), against ``peak_gflops_1thread`` / ``peak_gflops_all``: numpy's own
   rate on a large matrix product (2 n^3 flops) with one thread and with all threads.
@@ -36,15 +41,21 @@ TWO_PI = 2 * np.pi
 _BEST: dict = {}
 
 
+_CPU: dict = {}
+
+
 def _median_time(fn, repeats: int, name: str | None = None) -> float:
-    """Median wall time of ``repeats`` calls; the best is kept in ``_BEST[name]``."""
-    times = []
+    """Median wall time of ``repeats`` calls; the best is kept in ``_BEST[name]`` and the
+    median CPU time of this process in ``_CPU[name]``."""
+    times, cpu = [], []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         fn()
         times.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
     if name:
         _BEST[name] = min(times)
+        _CPU[name] = statistics.median(cpu)
     return statistics.median(times)
 
 
@@ -78,20 +89,42 @@ def run(repeats: int = 5, direct_beats: int = 2) -> dict:
     direct = simulate(wf, solver=solver, method="direct", direct_beats=direct_beats)
     direct_s = time.perf_counter() - t0
 
-    A, b, _, _ = solver._assemble(0.37)  # the dense system of one solve
+    A, b = solver.system(0.37)  # the dense system of one solve
     n = A.shape[0]
     with threadpool_limits(1):
-        lu_s = _median_time(lambda: la.lu_factor(A, check_finite=False), max(50, 10 * repeats))
+        lu_s = _median_time(lambda: la.lu_factor(A, check_finite=False), max(50, 10 * repeats), "lu")
+    # a LUT point: simulate + the CASA track (spermtrack.lut.point, when spermtrack is installed)
+    try:
+        from spermtrack.lut.build import DEFAULT_TRACK
+        from spermtrack.lut.point import simulate_point
+
+        task = {"model": "xyz", "k": TWO_PI, "asymmetry": 0.2, "out_of_plane": 0.5,
+                "length_convention": "arclength"}
+        lut_settings = {"casa": True, "track": dict(DEFAULT_TRACK), "n_phases": M}
+        simulate_point(task, lut_settings)
+        lut_point_s = _median_time(lambda: simulate_point(task, lut_settings), repeats, "lut_point")
+    except ImportError:  # sim installed alone
+        lut_point_s = float("nan")
+        _CPU["lut_point"] = float("nan")
     return {
         "waveform": repr(wf),
         "n_unknowns": int(n),
         "n_phases": M,
         "solve_ms": 1e3 * solve_s,
         "solve_ms_best": 1e3 * _BEST["solve"],
+        "solve_cpu_ms": 1e3 * _CPU["solve"],
         "beat_s": beat_s,
         "solver_setup_s": setup_s,
         "point_s": point_s,
         "point_s_best": _BEST["point"],
+        "point_cpu_s": _CPU["point"],
+        "lut_point_s": lut_point_s,
+        "lut_point_cpu_s": _CPU["lut_point"],
+        # the floor: what the M solves of a point would cost as dense LU factorisations alone
+        "floor_point_s": lu_s * M,
+        "floor_point_cpu_s": _CPU["lu"] * M,
+        # the 1,100-point default LUT on 2 cores from the CPU time of one LUT point
+        "default_lut_2cores_s": 1100 * _CPU["lut_point"] / 2,
         "one_beat_1000_beats_s": one_1000,
         "direct_beats_run": direct_beats,
         "direct_solves": int(direct.motion.n_fun_evals),
@@ -104,7 +137,8 @@ def run(repeats: int = 5, direct_beats: int = 2) -> dict:
         "peak_gflops_all": _matmul_gflops(threads=None),
         "cpu_count": os.cpu_count(),
         "blas": [{k: d.get(k) for k in ("internal_api", "version", "num_threads")} for d in threadpool_info()],
-        "note": "wall-clock on this machine; on a shared machine figures are inflated by contention",
+        "note": "wall-clock on this machine; on a shared machine figures are inflated by contention "
+                "(the *_cpu_* figures are this process's CPU time)",
     }
 
 
@@ -113,7 +147,19 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--json", action="store_true", help="print the figures as JSON")
     p.add_argument("--repeats", type=int, default=5, help="repetitions per timing (median)")
     p.add_argument("--direct-beats", type=int, default=2, help="beats of the direct reference run")
+    p.add_argument("--convergence", action="store_true",
+                   help="print the convergence study (sim.convergence) of the benchmark waveform instead")
     args = p.parse_args(argv)
+    if args.convergence:
+        from .convergence import convergence_study, format_study
+
+        rows = convergence_study(XYZWaveform(k=TWO_PI, B=0.2, alpha=0.5))
+        if args.json:
+            print(json.dumps([{k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in r.items()
+                               if k not in ("U", "Omega")} for r in rows], indent=1))
+        else:
+            print(format_study(rows))
+        return 0
     res = run(args.repeats, args.direct_beats)
     if args.json:
         print(json.dumps(res, indent=1))
@@ -123,8 +169,11 @@ def main(argv: list[str] | None = None) -> int:
                            f"({res['n_unknowns']} unknowns; LU {res['lu_ms']:.2f} ms)"),
         ("one beat (M solves)", f"{res['beat_s']:.3f} s (M = {res['n_phases']})"),
         ("solver set-up", f"{res['solver_setup_s']:.3f} s"),
-        ("full parameter point", f"{res['point_s']:.3f} s median, {res['point_s_best']:.3f} s best "
-                                 "(target <= 0.25 s on 2 cores)"),
+        ("full parameter point", f"{res['point_s']:.3f} s median, {res['point_s_best']:.3f} s best, "
+                                 f"{res['point_cpu_s']:.3f} s CPU"),
+        ("LUT point (+ CASA)", f"{res['lut_point_s']:.3f} s, {res['lut_point_cpu_s']:.3f} s CPU; floor "
+                               f"(M LU factorisations) {res['floor_point_cpu_s']:.3f} s CPU"),
+        ("default LUT, 2 cores", f"{res['default_lut_2cores_s']:.0f} s (1,100 points, from the CPU time)"),
         ("1000 beats, one-beat", f"{res['one_beat_1000_beats_s']:.3f} s (incl. 50k-sample trajectory)"),
         ("1000 beats, direct", f"{res['direct_1000_beats_s']:.1f} s (extrapolated from "
                                f"{res['direct_beats_run']} beats, {res['direct_solves']} solves)"),

@@ -26,6 +26,8 @@ from .geometry import (MAX_QUAD_SPACING_EPS, CoarseQuadratureWarning, Discretisa
 from .stokeslet import nn_block
 from .waveforms import Waveform
 
+TWO_PI = 2 * np.pi
+
 __all__ = ["BodyVelocity", "MobilitySolver", "rigid_resistance", "resistance_matrix",
            "refinement_study"]
 
@@ -204,6 +206,10 @@ class MobilitySolver:
                                     self.n_head + _owners(self.s_force, self.s_quad)])
             self._fixed_owner = owner
             self._fixed = self._split(owner)
+            if np.any(self._fixed[1].index < len(self.head_quad)):  # pragma: no cover
+                raise AssertionError("per-part search gave a head quadrature point to the flagellum")
+            hi = self._fixed[0].index
+            self._head_sorted = (self.head_quad[hi], self.head_weights[hi])
         self._check_distinct_force_points()
         self._blas = _BlasOneThread()
         self._heads: dict[bytes, _HeadBlock] = {}
@@ -253,13 +259,12 @@ class MobilitySolver:
         :attr:`s_force` / :attr:`s_quad` — positions include the junction.
         """
         Nf, Qf = self.disc.flag_force, self.disc.flag_quad
-        pos = self.waveform.centreline(self._s_all, t) + self.junction
+        area = self.disc.weights == "area"
+        # the quadrature-cell edges are only needed for chord-length weights
+        pos = self.waveform.centreline(self._s_all if area else self._s_all[:Nf + Qf], t) + self.junction
         vel = self.waveform.velocity(self.s_force, t)
         xf, Xq = pos[:Nf], pos[Nf:Nf + Qf]
-        if self.disc.weights == "area":
-            w = np.linalg.norm(np.diff(pos[Nf + Qf:], axis=0), axis=1)
-        else:
-            w = np.ones(Qf)
+        w = np.linalg.norm(np.diff(pos[Nf + Qf:], axis=0), axis=1) if area else np.ones(Qf)
         return {"force_points": xf, "force_velocity": vel, "quad_points": Xq, "quad_weights": w}
 
     def _owner(self, fl: dict) -> np.ndarray:
@@ -272,21 +277,26 @@ class MobilitySolver:
     def _blocks(self, t: float):
         """The phase-dependent blocks, the constant head block and the rest of the geometry."""
         fl = self.flagellum(t)
+        eps = self.disc.eps
         if self._global:
             oh, of = self._split(self._owner(fl))
-        else:
+            Xq = np.vstack([self.head_quad, fl["quad_points"]])
+            wq = np.concatenate([self.head_weights, fl["quad_weights"]])
+            Xf, wf = Xq[of.index], wq[of.index]
+            Xh, wh = Xq[oh.index], wq[oh.index]
+        else:  # fixed owners: the head's sorted quadrature points never change
             oh, of = self._fixed
-        Xq = np.vstack([self.head_quad, fl["quad_points"]])
-        wq = np.concatenate([self.head_weights, fl["quad_weights"]])
-        eps = self.disc.eps
+            Xh, wh = self._head_sorted
+            fi = of.index - len(self.head_quad)
+            Xf, wf = fl["quad_points"][fi], fl["quad_weights"][fi]
         head = self._heads.get(oh.key)
         if head is None:
             if len(self._heads) > 16:
                 self._heads.clear()
+            Xq = np.vstack([self.head_quad, fl["quad_points"]])
+            wq = np.concatenate([self.head_weights, fl["quad_weights"]])
             head = self._heads[oh.key] = _HeadBlock(self.head_points, Xq, wq, oh, eps)
         xf = fl["force_points"]
-        Xf, wf = Xq[of.index], wq[of.index]
-        Xh, wh = Xq[oh.index], wq[oh.index]
         blocks = {
             "hf": nn_block(self.head_points, Xf, wf, of.starts, eps),  # head rows, flagellum cols
             "fh": nn_block(xf, Xh, wh, oh.starts, eps),
@@ -360,11 +370,31 @@ class MobilitySolver:
         phases = np.atleast_1d(np.asarray(phases, dtype=float))
         U = np.empty((phases.size, 3))
         Om = np.empty((phases.size, 3))
+        R = self._half_beat_symmetry()
+        done: dict[int, int] = {}  # phase (mod 2π, in units of 1e-9 rad) -> row already solved
         with self._blas:
             for m, t in enumerate(phases):
-                bv = self.solve(t)
-                U[m], Om[m] = bv.U, bv.Omega
+                key = int(round((t % TWO_PI) * 1e9))
+                back = done.get(int(round(((t - np.pi) % TWO_PI) * 1e9))) if R is not None else None
+                if back is not None:  # half a beat later: the rotated solution, no solve
+                    U[m], Om[m] = R @ U[back], R @ Om[back]
+                else:
+                    bv = self.solve(t)
+                    U[m], Om[m] = bv.U, bv.Omega
+                done.setdefault(key, m)
         return U, Om
+
+    def _half_beat_symmetry(self) -> np.ndarray | None:
+        """The waveform's half-beat rotation when the discretised head shares it (None: none)."""
+        fn = getattr(self.waveform, "half_beat_symmetry", None)
+        R = fn() if callable(fn) else None
+        if R is None or self.head.orientation is not None:
+            return None
+        # the rotation must map the head's force and quadrature points onto themselves
+        for pts in (self.head_points, self.head_quad):
+            if cKDTree(pts).query(pts @ np.asarray(R).T)[0].max() > 1e-12 * np.abs(pts).max():
+                return None
+        return np.asarray(R, float)
 
     def __repr__(self) -> str:
         return f"MobilitySolver({self.waveform!r}, {self.head!r}, {self.disc!r})"

@@ -73,23 +73,32 @@ def nn_block(x: np.ndarray, X: np.ndarray, w: np.ndarray, starts: np.ndarray,
         Σ_{q owned by j} G_ε(x_i, X_q)_ab w_q.  Equivalent to
         ``stokeslet_matrix(x, X) @ kron(diag(w) ν, I3)``, without forming ν.
     """
-    # Reduce the isotropic part and the six distinct r_a r_b terms before expanding to 3×3:
-    # about half the work and memory of reducing the full tensors.
-    r = x[:, None, :] - X[None, :, :]
-    d = np.einsum("nqi,nqi->nq", r, r) + eps * eps
-    inv = w[None, :] / (8 * np.pi * d * np.sqrt(d))
-    iso = np.add.reduceat((d + eps * eps) * inv, starts, axis=1)  # (n, N)
-    pairs = np.empty(r.shape[:2] + (6,))
-    for c, (a, b) in enumerate(_PAIRS):
-        np.multiply(r[..., a] * r[..., b], inv, out=pairs[..., c])
-    red = np.add.reduceat(pairs, starts, axis=1)  # (n, N, 6)
-    n, N = iso.shape
+    # Work on contiguous (n, Q) arrays, one per component, and reduce each over the owner groups
+    # along the last axis: the isotropic part and the six distinct r_a r_b terms.
+    d = [x[:, a, None] - X[None, :, a] for a in range(3)]
+    e2 = eps * eps
+    dist = d[0] * d[0]
+    dist += d[1] * d[1]
+    dist += d[2] * d[2]
+    dist += e2
+    inv = np.sqrt(dist)
+    inv *= dist
+    inv *= 8 * np.pi
+    np.divide(w[None, :], inv, out=inv)
+    dist += e2
+    dist *= inv
+    n, N = x.shape[0], len(starts)
     out = np.empty((n, 3, N, 3))
-    for c, (a, b) in enumerate(_PAIRS):
-        out[:, a, :, b] = red[..., c]
-        out[:, b, :, a] = red[..., c]
+    iso = np.add.reduceat(dist, starts, axis=1)  # (n, N)
     for a in range(3):
-        out[:, a, :, a] += iso
+        da = d[a] * inv
+        for b in range(a, 3):
+            red = np.add.reduceat(da * d[b], starts, axis=1)
+            out[:, a, :, b] = red
+            if b != a:
+                out[:, b, :, a] = red
+            else:
+                out[:, a, :, a] += iso
     return out.reshape(3 * n, 3 * N)
 
 

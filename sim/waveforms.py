@@ -122,6 +122,11 @@ class XYZWaveform:
         return (f"XYZWaveform(k={self.k:.6g}, B={self.B:.6g}, alpha={self.alpha:.6g}, "
                 f"amplitude={self.amplitude:.6g}, length_convention={self.length_convention!r})")
 
+    def half_beat_symmetry(self) -> np.ndarray | None:
+        """Rotation R with shape(t + π) = R shape(t), if any: for B = 0 the rotation by π about
+        ξ3 (the body velocities then obey U(t + π) = R U(t), Ω(t + π) = R Ω(t)); else None."""
+        return np.diag([-1.0, -1.0, 1.0]) if self.B == 0.0 else None
+
     # --- the curve as a function of the axial coordinate ζ -----------------------------------
     def _r(self, z, t):
         phi = self.k * z - t

@@ -306,3 +306,22 @@ def test_user_waveform_example_runs(capsys):
     assert "swimming speed" in out
     err = float(out.split("max error")[1].split()[0])
     assert err < 1e-8
+
+
+def test_half_beat_symmetry_halves_the_solves_and_matches_solving():
+    # B = 0: the shape half a beat later is the rotation by pi about xi3, so velocities() solves
+    # only the first half of an even phase set; the rest must equal real solves
+    wf = sim.XYZWaveform(B=0, alpha=0.6)
+    solver = sim.MobilitySolver(wf)
+    ph = np.linspace(0, 2 * np.pi, 8, endpoint=False)
+    calls = []
+    orig = solver.solve
+    solver.solve = lambda t: calls.append(t) or orig(t)
+    U, Om = solver.velocities(ph)
+    assert len(calls) == 4
+    for m in (4, 5, 7):
+        bv = orig(ph[m])
+        assert np.allclose(U[m], bv.U, rtol=0, atol=1e-12 * np.abs(U).max())
+        assert np.allclose(Om[m], bv.Omega, rtol=0, atol=1e-12 * np.abs(Om).max())
+    # an asymmetric beat has no such symmetry: every phase is solved
+    assert sim.XYZWaveform(B=0.1, alpha=0.6).half_beat_symmetry() is None
