@@ -5,12 +5,12 @@ Physics only; imports nothing from ``spermtrack``.
 """
 
 from .waveforms import KappaWaveform, Waveform, XYZWaveform
-from .geometry import CoarseQuadratureWarning, Discretisation, Head
+from .geometry import HEAD_PRESETS, CoarseQuadratureWarning, Discretisation, Head, species_key
 from .mobility import (BodyVelocity, MobilitySolver, refinement_study, resistance_matrix,
                        rigid_resistance)
 from .exact import ellipsoid_resistance
 
-__all__ = ["Waveform", "XYZWaveform", "KappaWaveform", "Head", "Discretisation", "CoarseQuadratureWarning",
+__all__ = ["Waveform", "XYZWaveform", "KappaWaveform", "Head", "Discretisation", "CoarseQuadratureWarning", "HEAD_PRESETS", "species_key",
            "MobilitySolver", "BodyVelocity", "resistance_matrix", "rigid_resistance", "refinement_study",
            "ellipsoid_resistance"]
 

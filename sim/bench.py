@@ -153,12 +153,12 @@ def main(argv: list[str] | None = None) -> int:
     if args.convergence:
         from .convergence import convergence_study, format_study
 
-        rows = convergence_study(XYZWaveform(k=TWO_PI, B=0.2, alpha=0.5))
+        study = convergence_study(XYZWaveform(k=TWO_PI, B=0.2, alpha=0.5))
         if args.json:
             print(json.dumps([{k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in r.items()
-                               if k not in ("U", "Omega")} for r in rows], indent=1))
+                               if k not in ("U", "Omega")} for r in study], indent=1))
         else:
-            print(format_study(rows))
+            print(format_study(study))
         return 0
     res = run(args.repeats, args.direct_beats)
     if args.json:

@@ -140,7 +140,8 @@ class Head:
             raise ValueError(f"no head preset {name!r}; presets: {', '.join(HEAD_PRESETS)} "
                              "(or Head.from_um(a1, a2, a3, flagellum_length_um))")
         p = HEAD_PRESETS[key]
-        return cls.from_um(*p["semi_axes_um"], flagellum_length_um=p["flagellum_length_um"], species=key)
+        a1, a2, a3 = p["semi_axes_um"]
+        return cls.from_um(a1, a2, a3, flagellum_length_um=p["flagellum_length_um"], species=key)
 
     @classmethod
     def from_um(cls, a1_um: float, a2_um: float, a3_um: float, flagellum_length_um: float,
@@ -208,7 +209,7 @@ class Head:
         return float(4 * np.pi * self.a1 * self.a2 * self.a3 * _carlson_rg(x, y, z))
 
     def params(self) -> dict:
-        out = {"a1": self.a1, "a2": self.a2, "a3": self.a3}
+        out: dict = {"a1": self.a1, "a2": self.a2, "a3": self.a3}
         out["orientation_quat_xyzw"] = (None if self.orientation is None
                                         else self.orientation.as_quat().tolist())
         out["species"] = self.species

@@ -488,8 +488,8 @@ def refinement_study(waveform: Waveform, phases, head: Head | None = None,
 
     return {"factors": list(factors), "n_force": [d.n_force for d, _, _ in runs],
             "U_mean": np.array([U.mean(0) for _, U, _ in runs]),
-            "Omega_mean": np.array([O.mean(0) for _, _, O in runs]),
+            "Omega_mean": np.array([Om.mean(0) for _, _, Om in runs]),
             "dU_mean": np.array([rel_mean(U, U_ref) for _, U, _ in runs]),
-            "dOmega_mean": np.array([rel_mean(O, O_ref) for _, _, O in runs]),
+            "dOmega_mean": np.array([rel_mean(Om, O_ref) for _, _, Om in runs]),
             "dU_max": np.array([rel_max(U, U_ref) for _, U, _ in runs]),
-            "dOmega_max": np.array([rel_max(O, O_ref) for _, _, O in runs])}
+            "dOmega_max": np.array([rel_max(Om, O_ref) for _, _, Om in runs])}

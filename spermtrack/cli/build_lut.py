@@ -35,7 +35,7 @@ def _head_and_layout(preset: str | None, layout: str | None, head: dict | None, 
         h = sim.Head.preset(preset)
         head = {"a1": h.a1, "a2": h.a2, "a3": h.a3, "species": h.species, **(head or {})}
         if length_um == 45.0:  # the option's default: use the preset's flagellum for the CASA track
-            length_um = sim.HEAD_PRESETS[h.species]["flagellum_length_um"]
+            length_um = sim.HEAD_PRESETS[sim.species_key(preset)]["flagellum_length_um"]
     if layout not in (None, "default"):
         import sim
 

@@ -58,7 +58,7 @@ def head_and_discretisation(head_preset: str | None, head_um: str | None, length
             raise ValueError(f"--head-um {head_um!r}: expected three semi-axes a1,a2,a3 in um")
         L = length_um or (sim.HEAD_PRESETS[sim.species_key(head_preset)]["flagellum_length_um"]
                           if head_preset else 45.0)
-        head = sim.Head.from_um(*a, flagellum_length_um=L, species=head.species if head else None)
+        head = sim.Head.from_um(a[0], a[1], a[2], flagellum_length_um=L, species=head.species if head else None)
     layouts = {None: None, "default": None, "nearest": sim.Discretisation.nearest,
                "legacy": sim.Discretisation.legacy}
     if layout not in layouts:

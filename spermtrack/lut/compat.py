@@ -69,8 +69,8 @@ def track_head(meta: dict) -> dict:
     ``simulation.head``: either ``a1, a2, a3`` in flagellum lengths or ``semi_axes_um`` with
     ``flagellum_length_um``.
     """
-    sim_meta = meta.get("simulation") if isinstance(meta.get("simulation"), dict) else {}
-    head = meta.get("head") if isinstance(meta.get("head"), dict) else (sim_meta.get("head") or {})
+    sim_meta: dict = meta["simulation"] if isinstance(meta.get("simulation"), dict) else {}
+    head: dict = meta["head"] if isinstance(meta.get("head"), dict) else (sim_meta.get("head") or {})
     species = _key(meta.get("species") or head.get("species"))
     ratios = None
     if all(k in head for k in ("a1", "a2", "a3")):
