@@ -171,3 +171,44 @@ def test_halving_eps_at_default_points_warns_and_reports_coarse():
     with pytest.warns(sim.CoarseQuadratureWarning, match="eps"):
         res = sim.simulate(sim.XYZWaveform(B=0.2, alpha=0.5), disc=half, n_phases=8)
     assert res.metadata()["quadrature"]["status"] == "coarse"
+
+
+def test_convergence_study_rows_and_reference():
+    from sim.convergence import convergence_study, format_study
+
+    disc = sim.Discretisation(head_force_n=2, head_quad_n=6, flag_force=16, flag_quad=40, eps=0.5 / 45)
+    rows = convergence_study(sim.XYZWaveform(B=0.2, alpha=0.5), disc=disc, factors=(1.0, 1.5), reference=2.0,
+                             n_phases=6)
+    assert [r["label"] for r in rows] == ["x1", "x1.5", "x2 (reference)", "x1, eps x0.5"]
+    # head_force_n 2 -> 4 (x1.5, kept even) -> 4 (x2): 6 n^2 head points plus the flagellum
+    assert [r["n_force"] for r in rows[:3]] == [40, 120, 128]
+    ref = rows[2]
+    assert ref["dU_mean"] == 0.0 and ref["dspeed"] == 0.0 and ref["dpsi_deg"] == 0.0
+    # the eps row is compared with the base: its change is the base's speed difference
+    eps_row = rows[3]
+    assert eps_row["compared_to"] == "x1" and eps_row["eps"] == pytest.approx(0.25 / 45)
+    assert eps_row["dspeed"] == pytest.approx(eps_row["speed"] / rows[0]["speed"] - 1)
+    assert rows[0]["dU_mean"] > 0 and np.isfinite(rows[0]["solve_ms"])
+    text = format_study(rows)
+    assert "x2 (reference)" in text and len(text.splitlines()) == 5
+
+
+def test_simulate_cli_head_and_layout_options():
+    import json
+
+    from typer.testing import CliRunner
+
+    from spermtrack.cli import app
+
+    run = CliRunner().invoke
+    base = ["simulate", "--B", "0.2", "--alpha", "0.5", "--n-phases", "8", "--format", "json"]
+    r0 = run(app, base)
+    r1 = run(app, base + ["--head-preset", "sea_urchin"])
+    r2 = run(app, base + ["--layout", "legacy"])
+    assert r0.exit_code == r1.exit_code == r2.exit_code == 0, (r0.output, r1.output, r2.output)
+    s0, s1, s2 = (json.loads(r.stdout)[0] for r in (r0, r1, r2))
+    assert s1["roll_per_beat_deg"] < s0["roll_per_beat_deg"] - 5  # the slender head rolls faster
+    assert s2["psi3_deg"] != s0["psi3_deg"] and abs(s2["psi3_deg"] - s0["psi3_deg"]) < 0.1
+    bad = run(app, base + ["--head-um", "1,2"])
+    assert bad.exit_code != 0 and "three semi-axes" in bad.output
+    assert run(app, base + ["--layout", "fancy"]).exit_code != 0
