@@ -325,3 +325,18 @@ def test_half_beat_symmetry_halves_the_solves_and_matches_solving():
         assert np.allclose(Om[m], bv.Omega, rtol=0, atol=1e-12 * np.abs(Om).max())
     # an asymmetric beat has no such symmetry: every phase is solved
     assert sim.XYZWaveform(B=0.1, alpha=0.6).half_beat_symmetry() is None
+
+
+@pytest.mark.parametrize("layout", ["default", "nearest", "legacy"])
+def test_head_resistance_of_every_layout(layout):
+    # the scalene human head at eps = 0.25/45: every layout's nearest-neighbour resistance sits a
+    # few per cent above the exact ellipsoid (the regularisation thickens the body), as NEAREST's
+    head = Head()
+    disc = {"default": Discretisation(), "nearest": Discretisation.nearest(),
+            "legacy": Discretisation.legacy()}[layout]
+    drag, rot = ellipsoid_resistance(head.a1, head.a2, head.a3)
+    R = sim.resistance_matrix(head, disc)
+    e_tr, e_rot = np.diag(R)[:3] / drag - 1, np.diag(R)[3:] / rot - 1
+    assert np.all((0.02 < e_tr) & (e_tr < 0.07)), e_tr
+    assert np.all((0.08 < e_rot) & (e_rot < 0.2)), e_rot
+    assert np.allclose(R, R.T, atol=1e-6 * np.abs(R).max())  # reciprocal
