@@ -261,8 +261,10 @@ class MobilitySolver:
         Nf, Qf = self.disc.flag_force, self.disc.flag_quad
         area = self.disc.weights == "area"
         # the quadrature-cell edges are only needed for chord-length weights
-        pos = self.waveform.centreline(self._s_all if area else self._s_all[:Nf + Qf], t) + self.junction
-        vel = self.waveform.velocity(self.s_force, t)
+        s_pos = self._s_all if area else self._s_all[:Nf + Qf]
+        pos = self.waveform.centreline(s_pos, t) + self.junction
+        # the velocity at the same parameters lets a waveform reuse its arclength inversion
+        vel = self.waveform.velocity(s_pos, t)[:Nf]
         xf, Xq = pos[:Nf], pos[Nf:Nf + Qf]
         w = np.linalg.norm(np.diff(pos[Nf + Qf:], axis=0), axis=1) if area else np.ones(Qf)
         return {"force_points": xf, "force_velocity": vel, "quad_points": Xq, "quad_weights": w}
