@@ -299,10 +299,13 @@ class MobilitySolver:
             wq = np.concatenate([self.head_weights, fl["quad_weights"]])
             head = self._heads[oh.key] = _HeadBlock(self.head_points, Xq, wq, oh, eps)
         xf = fl["force_points"]
+        nh = 3 * self.n_head
+        # head and flagellum rows against the flagellum's quadrature points in one block
+        to_flag = nn_block(np.vstack([self.head_points, xf]), Xf, wf, of.starts, eps)
         blocks = {
-            "hf": nn_block(self.head_points, Xf, wf, of.starts, eps),  # head rows, flagellum cols
+            "hf": to_flag[:nh],  # head rows, flagellum columns
             "fh": nn_block(xf, Xh, wh, oh.starts, eps),
-            "ff": nn_block(xf, Xf, wf, of.starts, eps),
+            "ff": to_flag[nh:],
             "Rf": _rigid_columns(xf),
             "Cf": _constraint_rows(of.reduce(wf), of.reduce(wf[:, None] * Xf)),
         }
