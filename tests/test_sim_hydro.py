@@ -103,8 +103,11 @@ def test_default_discretisation_sizes_and_weights():
     assert np.allclose(np.sum((X / h.semi_axes) ** 2, axis=1), 1.0)
     assert w.sum() == pytest.approx(h.area(), rel=2e-3)       # midpoint rule, O(n⁻²)
     assert h.surface(40)[1].sum() == pytest.approx(h.area(), rel=2e-4)
-    fl = solver.flagellum(0.7)
+    # area weights (the legacy layout): the flagellum quadrature weights are chord lengths
+    fl = sim.MobilitySolver(sim.XYZWaveform(), disc=Discretisation.legacy()).flagellum(0.7)
     assert fl["quad_weights"].sum() == pytest.approx(1.0, abs=1e-4)  # unit arclength
+    # the default layout carries no weights (every quadrature point counts once)
+    assert np.all(solver.flagellum(0.7)["quad_weights"] == 1.0) and np.all(solver.head_weights == 1.0)
     assert np.allclose(h.junction, [0, 0, h.a3])
     fine = Discretisation().refined(2)
     assert (fine.head_force_n, fine.head_quad_n, fine.flag_force, fine.flag_quad) == (8, 20, 80, 200)
@@ -303,3 +306,37 @@ def test_user_waveform_example_runs(capsys):
     assert "swimming speed" in out
     err = float(out.split("max error")[1].split()[0])
     assert err < 1e-8
+
+
+def test_half_beat_symmetry_halves_the_solves_and_matches_solving():
+    # B = 0: the shape half a beat later is the rotation by pi about xi3, so velocities() solves
+    # only the first half of an even phase set; the rest must equal real solves
+    wf = sim.XYZWaveform(B=0, alpha=0.6)
+    solver = sim.MobilitySolver(wf)
+    ph = np.linspace(0, 2 * np.pi, 8, endpoint=False)
+    calls = []
+    orig = solver.solve
+    solver.solve = lambda t: calls.append(t) or orig(t)
+    U, Om = solver.velocities(ph)
+    assert len(calls) == 4
+    for m in (4, 5, 7):
+        bv = orig(ph[m])
+        assert np.allclose(U[m], bv.U, rtol=0, atol=1e-12 * np.abs(U).max())
+        assert np.allclose(Om[m], bv.Omega, rtol=0, atol=1e-12 * np.abs(Om).max())
+    # an asymmetric beat has no such symmetry: every phase is solved
+    assert sim.XYZWaveform(B=0.1, alpha=0.6).half_beat_symmetry() is None
+
+
+@pytest.mark.parametrize("layout", ["default", "nearest", "legacy"])
+def test_head_resistance_of_every_layout(layout):
+    # the scalene human head at eps = 0.25/45: every layout's nearest-neighbour resistance sits a
+    # few per cent above the exact ellipsoid (the regularisation thickens the body), as NEAREST's
+    head = Head()
+    disc = {"default": Discretisation(), "nearest": Discretisation.nearest(),
+            "legacy": Discretisation.legacy()}[layout]
+    drag, rot = ellipsoid_resistance(head.a1, head.a2, head.a3)
+    R = sim.resistance_matrix(head, disc)
+    e_tr, e_rot = np.diag(R)[:3] / drag - 1, np.diag(R)[3:] / rot - 1
+    assert np.all((0.02 < e_tr) & (e_tr < 0.07)), e_tr
+    assert np.all((0.08 < e_rot) & (e_rot < 0.2)), e_rot
+    assert np.allclose(R, R.T, atol=1e-6 * np.abs(R).max())  # reciprocal
