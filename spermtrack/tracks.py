@@ -13,10 +13,30 @@ from typing import Iterator
 import numpy as np
 import pandas as pd
 
+from .limits import positive_finite
 from .orientation import OrientationKind, orientation_kind, track_axes, track_rotations
 from .problems import Problem
 
 POSITION_COLUMNS = ["x", "y", "z"]
+#: metadata numbers that must be finite and > 0 when given (``None``: unknown)
+POSITIVE_META = ("fps", "beat_frequency_hz", "flagellum_length_um")
+
+
+def meta_errors(meta: dict) -> dict[str, str]:
+    """Metadata keys whose values cannot be used, with the reason (empty when all are usable).
+
+    Checks the numbers of :data:`POSITIVE_META` (finite, > 0, not a string or bool) and that
+    ``units`` is an object.
+    """
+    errors = {}
+    for key in POSITIVE_META:
+        try:
+            positive_finite(meta.get(key), key)
+        except ValueError as exc:
+            errors[key] = str(exc)
+    if "units" in meta and not isinstance(meta["units"], dict):
+        errors["units"] = f"units must be an object like {{'length': 'um', 'time': 's'}}, got {meta['units']!r}"
+    return errors
 
 
 @dataclass
@@ -59,6 +79,11 @@ class Tracks:
             df = df.assign(track_id=df["track_id"].astype(str))
         df = df.sort_values(["track_id", "t"], kind="stable").reset_index(drop=True)
         self.data = df
+        if not isinstance(self.meta, dict):
+            raise TypeError(f"track metadata must be a dict, got {type(self.meta).__name__}")
+        bad = meta_errors(self.meta)
+        if bad:
+            raise ValueError("track metadata: " + "; ".join(bad.values()))
         self.meta = dict(self.meta)
         self.meta.setdefault("units", {"length": "um", "time": "s"})
 

@@ -8,6 +8,7 @@ from typing import Sequence
 import numpy as np
 import pandas as pd
 
+from .._isolation import failure_status, map_isolated
 from ..problems import format_rows
 from ..tracks import Tracks
 from .classes import CasaThresholds, is_hyperactivated, motility_grade
@@ -197,7 +198,10 @@ def casa(tracks: Tracks | pd.DataFrame, fps: float | None = None, window_s: floa
         view_axis = tuple(float(v) for v in np.asarray(view_axis, float).reshape(-1))
     project(np.zeros((1, 3)), view_axis)  # bad view_axis: fail once, before any track
     is_3d = tracks.is_3d
-    rows = [_one_track(str(tid), g, is_3d, fps, float(window_s), view_axis, mode, scales, th) for tid, g in tracks]
+    rows = map_isolated(lambda item: _one_track(str(item[0]), item[1], is_3d, fps, float(window_s), view_axis, mode,
+                                                scales, th), list(tracks),
+                        lambda item, exc: {"track_id": str(item[0]), "casa_status": failure_status(exc), "fps": fps,
+                                           "window_s": float(window_s)})
     df = pd.DataFrame(rows, columns=COLUMNS)
     for c in ["hyperactivated_3d", "hyperactivated_2d", "class_disagree"]:
         df[c] = df[c].astype("boolean")

@@ -84,6 +84,7 @@ import numpy as np
 import pandas as pd
 from scipy.spatial.transform import Rotation
 
+from .._isolation import failure_status
 from ..orientation import (E1_COLUMNS, E3_COLUMNS, QUAT_COLUMNS, rotations_from_directors, rotations_from_quaternions,
                            track_rotations)
 from ..tracks import Tracks
@@ -390,7 +391,7 @@ class _TrackArrays:
                 rot = None
             rec = track_features(self.t[a:b], self.pos[a:b], beat_frequency, rot)
         except Exception as exc:  # one failing track never stops the others
-            rec = {"n_samples": int(b - a), **_nan_features(f"failed: {exc}")}
+            rec = {"n_samples": int(b - a), **_nan_features(failure_status(exc))}
         return {"track_id": self.ids[k], **rec}
 
 
@@ -406,7 +407,7 @@ def _rows_features(g: pd.DataFrame, beat_frequency) -> dict:
             rec["feature_status"] = f"{rec['feature_status']}; {(~good).sum()} rows with missing t/x/y/z left out"
         return rec
     except Exception as exc:  # one failing track never stops the others
-        return {"n_samples": len(g), **_nan_features(f"failed: {exc}")}
+        return {"n_samples": len(g), **_nan_features(failure_status(exc))}
 
 
 #: Most tracks per task of the worker pool.

@@ -15,7 +15,9 @@ import pandas as pd
 
 from ..problems import Problem
 from ..schema import track_columns, track_fields, validate_meta
-from ..tracks import Tracks
+from ..limits import check_regular_file, positive_finite, read_json
+from ..tracks import Tracks, meta_errors
+from .delimited import read_table
 
 CENTRELINE_COLUMNS = ["track_id", "t", "s", "x", "y", "z"]
 
@@ -40,34 +42,47 @@ def centreline_path(path: str | Path) -> Path:
 def read_sidecar(path: str | Path, problems: list[Problem] | None = None) -> dict:
     """The sidecar of ``path`` (``{}`` when there is none).
 
-    Schema violations are appended to ``problems`` (kind ``sidecar_schema``) when a list is
-    given, else raised as ``ValueError``; a sidecar that is not JSON always raises.
+    Values that break ``meta.schema.json`` or cannot be used (``fps``, ``beat_frequency_hz``,
+    ``flagellum_length_um`` not finite and > 0; ``units`` not an object) are left out and
+    appended to ``problems`` (kind ``sidecar_schema``) when a list is given, else raised as
+    ``ValueError``. A sidecar that is not a JSON object, is larger than 16 MiB, nests deeper than
+    64 levels or is not a regular file always raises ``ValueError``.
     """
     side = sidecar_path(path)
-    if not side.exists():
+    if not side.exists() and not side.is_symlink():
         return {}
-    try:
-        with open(side, encoding="utf-8") as fh:
-            meta = json.load(fh)
-    except json.JSONDecodeError as exc:
-        raise ValueError(f"{side}: not valid JSON ({exc})") from None
-    errors = validate_meta(meta)
+    meta = read_json(side, "sidecar")
+    if not isinstance(meta, dict):
+        raise ValueError(f"{side}: a sidecar must be a JSON object ({{...}}), got a JSON {type(meta).__name__}")
+    errors: dict[str, list[str]] = {}
+    for e in validate_meta(meta):
+        key, _, _ = e.partition("/")
+        errors.setdefault(key.partition(":")[0], []).append(e)
+    for key, msg in meta_errors(meta).items():
+        errors.setdefault(key, []).append(msg)
     if errors and problems is None:
-        raise ValueError(f"{side}: sidecar does not follow data_schema/meta.schema.json: " + "; ".join(errors))
-    for e in errors:
-        problems.append(Problem("sidecar_schema", f"sidecar does not follow meta.schema.json: {e}", file=str(side)))
+        raise ValueError(f"{side}: sidecar does not follow data_schema/meta.schema.json: "
+                         + "; ".join(m for ms in errors.values() for m in ms))
+    for key, msgs in errors.items():
+        problems.append(Problem("sidecar_schema", f"sidecar value {key!r} not used: " + "; ".join(dict.fromkeys(msgs)),
+                                file=str(side), column=key))
+        meta.pop(key, None)
     return meta
 
 
-def read_canonical_frame(path: Path, **read_csv_kw) -> pd.DataFrame:
-    """Raw canonical table: canonical columns read as strings are coerced later (reported)."""
+def read_canonical_frame(path: Path, problems: list[Problem] | None = None) -> pd.DataFrame:
+    """Raw canonical table; canonical columns read as strings are coerced later (reported).
+
+    CSV: UTF-8 or Latin-1, ``,`` ``;`` or tab delimited (decimal comma with ``;``/tab), track
+    ids exactly as written; unreadable lines are reported in ``problems`` and left out.
+    """
     if path.suffix.lower() in (".parquet", ".pq"):
-        return pd.read_parquet(path)
+        try:
+            return pd.read_parquet(path)
+        except Exception as exc:  # pyarrow raises ArrowInvalid/OSError for corrupt files
+            raise ValueError(f"{path}: not a readable Parquet file ({type(exc).__name__}: {exc})") from None
     # read numbers as float where possible; a bad cell makes the column object -> coerced + reported
-    try:
-        return pd.read_csv(path, dtype=canonical_dtypes(), **read_csv_kw)
-    except ValueError:
-        return pd.read_csv(path, dtype={"track_id": str}, **read_csv_kw)
+    return read_table(path, dtype=canonical_dtypes(), text_columns=("track_id",), problems=problems)
 
 
 def read_canonical(path: str | Path, *, head_axis_forward: bool = False, fps: float | None = None) -> Tracks:
@@ -90,13 +105,14 @@ def read_canonical(path: str | Path, *, head_axis_forward: bool = False, fps: fl
 
     path = Path(path)
     problems: list[Problem] = []
-    df = read_canonical_frame(path)
+    check_regular_file(path, "track")
+    df = read_canonical_frame(path, problems)
     meta = read_sidecar(path, problems)
     meta.setdefault("source_file", str(path))
     if fps is not None:
-        meta["fps"] = float(fps)
+        meta["fps"] = positive_finite(fps, "fps", f"{path}: ")
     canon = set(track_columns())
-    extra = [c for c in df.columns if c not in canon]
+    extra = [c for c in df.columns if c not in canon and c != "_row"]
     tracks = finalize_tracks(df, meta, problems, file=str(path), source_format="canonical",
                              canonical_units=True, head_axis_forward=head_axis_forward, keep_columns=extra)
     cl = meta.get("centreline_file")

@@ -18,6 +18,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
+from ..limits import MAX_ABS_VALUE, positive_finite
 from ..orientation import E1_COLUMNS, E3_COLUMNS, QUAT_COLUMNS
 from ..problems import Problem
 from ..schema import required_columns, track_columns
@@ -47,6 +48,69 @@ def report_rows(problems: list[Problem], df: pd.DataFrame, mask, kind: str, mess
     for key in pd.unique(keys):
         problems.append(Problem.for_rows(kind, message, rows[keys == key], severity=severity, file=file,
                                          track_id=key or None, column=column))
+
+
+def _id_text(v) -> str | None:
+    """A track id cell as text, exactly as written; None when the cell is empty."""
+    if v is None or (isinstance(v, float) and np.isnan(v)) or v is pd.NA or v is pd.NaT:
+        return None
+    text = v if isinstance(v, str) else str(v)
+    return text if text.strip() else None
+
+
+def _clean_track_ids(df: pd.DataFrame, problems: list[Problem], file: str | None) -> pd.DataFrame:
+    """Track ids as text exactly as written; empty ones removed (reported); look-alikes reported.
+
+    Only an empty (or all-blank) cell is a missing id: ``NA``, ``null``, ``None``, ``nan`` are
+    ids. Ids that differ only in surrounding blanks or in how a number is written (``a`` and
+    ``" a"``, ``1`` and ``1.0``) stay distinct tracks, with an ``ambiguous_track_id`` warning,
+    checked here, before the rows are grouped into tracks.
+    """
+    codes, uniques = pd.factorize(df["track_id"], use_na_sentinel=True)
+    texts = [_id_text(v) for v in uniques]
+    usable = np.array([t is not None for t in texts] + [False], bool)  # last entry: the NA sentinel (-1)
+    no_tid = ~usable[np.where(codes < 0, len(texts), codes)]
+    report_rows(problems, df.assign(track_id=None), no_tid, "missing_track_id",
+                "row has no track identifier: not used", file=file, column="track_id")
+    # distinct cells can give one text (e.g. 1 and "1" in an object column): grouped by text, as written
+    names = np.array(texts + [None], dtype=object)
+    df = df[~no_tid].copy()
+    df["track_id"] = pd.Series(names[codes[~no_tid]], index=df.index, dtype="str")
+    looks: dict[str, list[str]] = {}
+    for t in dict.fromkeys(t for t in texts if t is not None):
+        looks.setdefault(_id_key(t), []).append(t)
+    for same in (v for v in looks.values() if len(v) > 1):
+        problems.append(Problem("ambiguous_track_id", f"track ids {same!r} differ only in blanks or in how a number "
+                                "is written: kept as distinct tracks (ids are used exactly as written)",
+                                severity="warning", file=file, column="track_id"))
+    return df
+
+
+def _id_key(text: str) -> str:
+    s = text.strip()
+    try:
+        f = float(s)
+    except ValueError:
+        return s
+    return repr(f) if np.isfinite(f) else s
+
+
+def _refuse_unusable_numbers(df: pd.DataFrame, problems: list[Problem], file: str | None) -> None:
+    """Infinite cells and magnitudes beyond :data:`~spermtrack.limits.MAX_ABS_VALUE`: reported, set to NaN."""
+    for col in [c for c in NUMERIC if c in df.columns]:
+        v = df[col].to_numpy(float)
+        inf = np.isinf(v)
+        report_rows(problems, df, inf, "non_finite", f"infinite value in column {col!r}: treated as empty",
+                    file=file, column=col)
+        big = np.zeros(len(v), bool)
+        bound = MAX_ABS_VALUE.get(col)
+        if bound is not None:
+            with np.errstate(invalid="ignore"):
+                big = ~inf & (np.abs(v) > bound)
+            report_rows(problems, df, big, "out_of_limits", f"|{col}| larger than {bound:g} (um or s; beyond it "
+                        "the analyses overflow): treated as empty", file=file, column=col)
+        if inf.any() or big.any():
+            df[col] = np.where(inf | big, np.nan, v)
 
 
 def finalize_tracks(df: pd.DataFrame, meta: dict, problems: list[Problem] | None = None, *,
@@ -98,7 +162,10 @@ def finalize_tracks(df: pd.DataFrame, meta: dict, problems: list[Problem] | None
         present = [c for c in group if c in df.columns]
         if present and len(present) < len(group):
             raise ValueError(f"{where}orientation columns {present} given without {sorted(set(group) - set(present))}")
-    fps = meta.get("fps") if fps is None else fps
+    fps = positive_finite(meta.get("fps") if fps is None else fps, "fps (frame rate)", where)
+    pixel_size_um = positive_finite(pixel_size_um, "pixel_size_um", where)
+    if len(df) == 0:
+        problems.append(Problem("no_rows", "the table has no data rows (header only?)", file=file))
     if "t" not in df.columns:
         if "frame" not in df.columns:
             raise ValueError(f"{where}no time column: map t=COLUMN or frame=COLUMN (with fps)")
@@ -125,16 +192,9 @@ def finalize_tracks(df: pd.DataFrame, meta: dict, problems: list[Problem] | None
             df[col] = df[col] * lf
     if tf != 1.0:
         df["t"] = df["t"] * tf
+    _refuse_unusable_numbers(df, problems, file)
     # rows without a required value cannot be used: removed and reported
-    # track ids as clean strings, computed once per distinct id (files have few ids, many rows)
-    codes, uniques = pd.factorize(df["track_id"], use_na_sentinel=True)
-    clean = pd.Index(uniques).astype(str).str.strip()
-    unusable = np.asarray(clean.isin(["", "nan", "None", "<NA>"]), bool)
-    no_tid = (codes < 0) | unusable[np.maximum(codes, 0)]
-    report_rows(problems, df.assign(track_id=None), no_tid, "missing_track_id",
-                "row has no track identifier: not used", file=file, column="track_id")
-    df = df[~no_tid].copy()
-    df["track_id"] = pd.Series(np.asarray(clean, dtype=object)[codes[~no_tid]], index=df.index, dtype="str")
+    df = _clean_track_ids(df, problems, file)
     missing = np.zeros(len(df), bool)
     for col in [c for c in required_columns() if c != "track_id"]:
         m = df[col].isna().to_numpy()
@@ -147,6 +207,10 @@ def finalize_tracks(df: pd.DataFrame, meta: dict, problems: list[Problem] | None
         problems.append(Problem("rows_reordered", "rows were not sorted by track and time; sorted on import",
                                 severity="info", file=file))
         df = df.loc[order]
+    tid, t = df["track_id"].to_numpy(), df["t"].to_numpy(float)
+    dup = np.r_[False, (tid[1:] == tid[:-1]) & (t[1:] == t[:-1])]
+    report_rows(problems, df, dup, "duplicate_time", "time repeats within the track (rows kept as written; "
+                "analyses need increasing times)", file=file, column="t")
     # orientation
     df = repair_quaternions(df, problems, file)
     df = repair_directors(df, problems, file, e2=df[E2_TMP].to_numpy(float, copy=True) if e2 is not None else None)

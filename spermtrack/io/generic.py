@@ -13,7 +13,6 @@ Time comes from ``t`` or, without a time column, from ``frame / fps``.
 """
 from __future__ import annotations
 
-import io as _io
 from pathlib import Path
 
 import numpy as np
@@ -22,6 +21,7 @@ import pandas as pd
 from ..problems import Problem
 from ..schema import track_columns
 from ..tracks import Tracks
+from .delimited import decode, read_table
 from .finalize import finalize_tracks
 from .units import LENGTH_UM, PIXEL_NAMES, length_factor, normalise_unit, split_header_unit
 
@@ -90,36 +90,16 @@ def _unit_key(unit: str) -> str | float:
     return "px" if u in PIXEL_NAMES else LENGTH_UM.get(u, u)
 
 
-def _sniff(text: str, suffix: str) -> tuple[str, str]:
-    """Delimiter and decimal mark from the first lines."""
-    lines = [ln for ln in text.splitlines()[:20] if ln.strip()]
-    head = lines[0] if lines else ""
-    if suffix in (".tsv", ".tab") or "\t" in head:
-        sep = "\t"
-    elif head.count(";") > head.count(","):
-        sep = ";"
-    else:
-        sep = ","
-    body = "\n".join(lines[1:])
-    decimal = "," if sep != "," and any(ch.isdigit() for ch in body) and \
-        pd.Series(body.replace(sep, " ").split()).str.fullmatch(r"-?\d+,\d+").any() else "."
-    return sep, decimal
-
-
 def read_text(path: Path) -> str:
     """File text: UTF-8, falling back to Latin-1 (many instrument exports)."""
-    raw = path.read_bytes()
-    try:
-        return raw.decode("utf-8-sig")
-    except UnicodeDecodeError:
-        return raw.decode("latin-1")
+    return decode(path.read_bytes())[0]
 
 
 def from_dataframe(df: pd.DataFrame, *, map: str | dict | None = None, fps: float | None = None,
                    units: str | None = None, time_units: str | None = None, pixel_size_um: float | None = None,
                    track_id: str | None = None, head_axis_forward: bool = False, meta: dict | None = None,
                    file: str | None = None, source_format: str = "generic",
-                   problems: list[Problem] | None = None) -> Tracks:
+                   problems: list[Problem] | None = None, source_rows: np.ndarray | None = None) -> Tracks:
     """Canonical :class:`Tracks` from any DataFrame with a column mapping (for notebooks).
 
     Parameters
@@ -140,6 +120,8 @@ def from_dataframe(df: pd.DataFrame, *, map: str | dict | None = None, fps: floa
         Track name for a table without a track column (one track); default the file stem or ``"0"``.
     head_axis_forward : bool
         Orientation columns give the head axis pointing forward: flip (recorded in the sidecar).
+    source_rows : array, optional
+        Source data-row number of each row of ``df`` (for problem reports); default ``0..n-1``.
 
     Returns
     -------
@@ -151,7 +133,7 @@ def from_dataframe(df: pd.DataFrame, *, map: str | dict | None = None, fps: floa
     chosen, header_units = resolve_columns([str(c) for c in df.columns], parse_map(map), where)
     df = df.rename(columns=str)
     raw = pd.DataFrame({canon: df[src].to_numpy() for canon, src in chosen.items()})
-    raw["_row"] = np.arange(len(df))
+    raw["_row"] = np.arange(len(df)) if source_rows is None else np.asarray(source_rows)
     if "track_id" not in raw.columns:
         name = track_id or (Path(file).stem if file else "0")
         raw["track_id"] = name
@@ -201,14 +183,13 @@ def read_generic(path: str | Path, *, sep: str | None = None, decimal: str | Non
     above the column names. Other options as :func:`from_dataframe`.
     """
     path = Path(path)
-    text = read_text(path)
-    s, d = _sniff("\n".join(text.splitlines()[header_rows:]), path.suffix.lower())
-    try:
-        df = pd.read_csv(_io.StringIO(text), sep=sep or s, decimal=decimal or d, skiprows=header_rows,
-                         dtype=str, keep_default_na=False, na_values=[""], skipinitialspace=True)
-    except pd.errors.ParserError as exc:
-        raise ValueError(f"{path}: cannot parse as a delimited table ({exc})") from None
-    for c in df.columns:  # numbers stay strings until finalize (bad cells are reported there)
-        if (decimal or d) == ",":
-            df[c] = df[c].str.replace(",", ".", regex=False) if pd.api.types.is_string_dtype(df[c]) else df[c]
-    return from_dataframe(df, file=str(path), **options)
+    problems = list(options.pop("problems", None) or [])
+    df = read_table(path, sep=sep, decimal=decimal, skiprows=header_rows, dtype=str, text_columns=None,
+                    problems=problems)
+    rows = df.pop("_row").to_numpy() if "_row" in df.columns else None
+    if df.attrs.get("decimal") == ",":  # decimal commas in every column but the track ids (kept as written)
+        chosen, _ = resolve_columns([str(c) for c in df.columns], parse_map(options.get("map")), f"{path}: ")
+        for c in df.columns:
+            if str(c) != chosen.get("track_id") and pd.api.types.is_string_dtype(df[c]):
+                df[c] = df[c].str.replace(",", ".", regex=False)
+    return from_dataframe(df, file=str(path), problems=problems, source_rows=rows, **options)

@@ -15,6 +15,8 @@ from threadpoolctl import threadpool_limits
 
 from ..orientation import (E1_COLUMNS, E3_COLUMNS, QUAT_COLUMNS, orientation_kind, rotations_from_directors,
                            rotations_from_quaternions)
+from .._isolation import batch_isolated, failure_status
+from ..limits import positive_finite
 from ..tracks import Tracks
 from . import batch as _batch_steps
 from . import beat as _beat
@@ -219,6 +221,20 @@ def _n_jobs(n_jobs: int | None, n_work: int) -> int:
 
 
 def _run_chunk(chunk: np.ndarray) -> list[dict]:
+    """Analyse one batch of equal-length tracks; a track that raises gets the error as its status."""
+    return batch_isolated(_run_batch, chunk, _failed_row)
+
+
+def _failed_row(i: int, exc: Exception) -> dict:
+    sh = _SHARED
+    orient = sh["orient"]
+    kind = "none" if orient is None else ("e3" if orient[0] == "e3" else "full")
+    r = _empty_row(sh["ids"][i], kind, int(np.diff(np.r_[sh["starts"], len(sh["t"])])[i]))
+    r["status"] = failure_status(exc)
+    return r
+
+
+def _run_batch(chunk: np.ndarray) -> list[dict]:
     """Analyse one batch of equal-length tracks (indices into the shared input arrays)."""
     sh = _SHARED
     N = int(np.diff(np.r_[sh["starts"], len(sh["t"])])[chunk[0]])
@@ -242,7 +258,7 @@ def _beat_per_track(ids, beat_frequency, tracks: Tracks) -> np.ndarray:
         if known is not None:
             f[:] = float(known)
     elif np.isscalar(beat_frequency):
-        f[:] = float(beat_frequency)
+        f[:] = positive_finite(beat_frequency, "beat_frequency")
     else:
         m = dict(beat_frequency)
         f = np.array([float(m.get(i, np.nan)) for i in ids])

@@ -1,0 +1,148 @@
+"""Delimited text tables for the importers: encoding, delimiter and decimal mark, bad lines.
+
+* Encoding: UTF-8 (with or without BOM), falling back to Latin-1 (many instrument exports);
+  the fallback is reported (``encoding``, info).
+* Delimiter (``,`` ``;`` tab) and decimal mark (``.`` or ``,`` with ``;``/tab) are detected from
+  the first lines when not given.
+* A line the CSV parser cannot read (an unterminated quote, more fields than the header) does
+  not refuse the whole file: the table is read line by line, the bad lines are reported per
+  line (``unparseable_row``, with the 0-based data-row number) and the others are kept.
+  Their source row numbers travel in a ``_row`` column.
+"""
+from __future__ import annotations
+
+import csv
+import io as _io
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from ..problems import Problem
+
+try:  # pandas' own list of cells read as missing by default
+    from pandas._libs.parsers import STR_NA_VALUES as _PANDAS_NA
+except ImportError:  # pragma: no cover - depends on the pandas version
+    _PANDAS_NA = {"", "#N/A", "#N/A N/A", "#NA", "-1.#IND", "-1.#QNAN", "-NaN", "-nan", "1.#IND", "1.#QNAN",
+                  "<NA>", "N/A", "NA", "NULL", "NaN", "None", "n/a", "nan", "null"}
+#: cells read as missing in number columns; in text columns (track ids) only the empty cell is missing
+NUMBER_NA = sorted(_PANDAS_NA)
+
+
+def decode(raw: bytes) -> tuple[str, str]:
+    """``(text, encoding)``: UTF-8 (BOM removed), else Latin-1 (never fails)."""
+    try:
+        return raw.decode("utf-8-sig"), "utf-8"
+    except UnicodeDecodeError:
+        return raw.decode("latin-1"), "latin-1"
+
+
+def sniff(text: str, suffix: str = "") -> tuple[str, str]:
+    """Delimiter and decimal mark from the first lines of ``text``."""
+    lines = [ln for ln in text.splitlines()[:20] if ln.strip()]
+    head = lines[0] if lines else ""
+    if suffix in (".tsv", ".tab") or "\t" in head:
+        sep = "\t"
+    elif head.count(";") > head.count(","):
+        sep = ";"
+    else:
+        sep = ","
+    body = "\n".join(lines[1:])
+    decimal = "," if sep != "," and any(ch.isdigit() for ch in body) and \
+        pd.Series(body.replace(sep, " ").split()).str.fullmatch(r"-?\d+,\d+").any() else "."
+    return sep, decimal
+
+
+def _line_by_line(text: str, sep: str, skiprows: int, file: str | None, problems: list[Problem]) -> pd.DataFrame:
+    """All-text table from lines parsed one at a time; unreadable lines reported and left out."""
+    lines = [ln for ln in text.splitlines()[skiprows:] if ln.strip()]
+    if not lines:
+        return pd.DataFrame()
+    header = [h.strip() for h in next(csv.reader([lines[0]], delimiter=sep))]
+    rows, kept, bad_quote, bad_width = [], [], [], []
+    for i, line in enumerate(lines[1:]):
+        try:
+            fields = next(csv.reader([line], delimiter=sep, strict=True))
+        except (csv.Error, StopIteration):
+            bad_quote.append(i)
+            continue
+        if len(fields) > len(header):
+            bad_width.append(i)
+            continue
+        rows.append(fields + [""] * (len(header) - len(fields)))
+        kept.append(i)
+    if bad_quote:
+        problems.append(Problem.for_rows("unparseable_row", "line cannot be parsed (unterminated quote?): not used",
+                                         bad_quote, file=file))
+    if bad_width:
+        problems.append(Problem.for_rows("unparseable_row", f"line has more fields than the {len(header)} header "
+                                         "columns: not used", bad_width, file=file))
+    df = pd.DataFrame(rows, columns=header, dtype=object).replace("", np.nan)
+    df["_row"] = np.asarray(kept, dtype=np.int64)
+    return df
+
+
+def read_table(path: str | Path, *, sep: str | None = None, decimal: str | None = None, skiprows: int = 0,
+               dtype=None, text_columns: tuple[str, ...] | None = (), problems: list[Problem] | None = None,
+               file: str | None = None) -> pd.DataFrame:
+    """Read a delimited table; see the module docstring.
+
+    Parameters
+    ----------
+    dtype : dict or type, optional
+        As :func:`pandas.read_csv`; when the cells do not fit (e.g. text in a number column)
+        the table is read again with only ``text_columns`` as text (the importer's coercion
+        reports the bad cells).
+    text_columns : tuple of str or None
+        Columns kept exactly as written: only an empty cell is missing (``NA``, ``null``,
+        ``None``, ``nan`` are values). Other columns read pandas' usual missing-value words
+        (``NA``, ``nan``, ``null`` ...) as missing. ``None``: every column is text.
+    problems : list of Problem, optional
+        Receives the encoding and bad-line reports.
+
+    Returns
+    -------
+    DataFrame
+        With a ``_row`` column (0-based data-row numbers) when lines were left out.
+    """
+    path = Path(path)
+    file = file or str(path)
+    problems = problems if problems is not None else []
+    text, encoding = decode(path.read_bytes())
+    if encoding != "utf-8":
+        problems.append(Problem("encoding", "file is not UTF-8: read as Latin-1", severity="info", file=file))
+    s, d = sniff("\n".join(text.splitlines()[skiprows:skiprows + 21]), path.suffix.lower())
+    sep, decimal = sep or s, decimal or d
+    try:
+        raw_names = [str(c) for c in pd.read_csv(_io.StringIO(text), sep=sep, skiprows=skiprows, nrows=0).columns]
+    except (pd.errors.ParserError, pd.errors.EmptyDataError):
+        raw_names = []
+    # cells are kept as written (no skipping of blanks after the delimiter); header names are stripped
+    name = {c: c.strip() for c in raw_names}
+    raw_of = {v: k for k, v in name.items()}
+    text_columns = tuple(name.values()) if text_columns is None else text_columns
+    na = {c: ([""] if name[c] in text_columns else NUMBER_NA) for c in raw_names} or [""]
+    if isinstance(dtype, dict):
+        dtype = {raw_of[k]: v for k, v in dtype.items() if k in raw_of}
+    kw = dict(sep=sep, decimal=decimal, skiprows=skiprows, keep_default_na=False, na_values=na)
+    try:
+        try:
+            df = pd.read_csv(_io.StringIO(text), dtype=dtype, **kw)
+        except ValueError as exc:
+            if isinstance(exc, pd.errors.ParserError) or dtype is None:
+                raise
+            df = pd.read_csv(_io.StringIO(text), dtype={raw_of[c]: str for c in text_columns if c in raw_of}, **kw)
+        df = df.rename(columns=lambda c: str(c).strip())
+    except pd.errors.EmptyDataError:
+        df = pd.DataFrame()
+    except pd.errors.ParserError:
+        df = _line_by_line(text, sep, skiprows, file, problems)
+        for c in df.columns:
+            if c not in text_columns and c != "_row":
+                df[c] = df[c].where(~df[c].isin(NUMBER_NA), np.nan)
+    if decimal == ",":
+        for c in df.columns:
+            if c not in text_columns and c != "_row" and not pd.api.types.is_numeric_dtype(df[c]):
+                df[c] = df[c].str.replace(",", ".", regex=False)
+    df.attrs.update(sep=sep, decimal=decimal)
+    return df
