@@ -172,6 +172,8 @@ def finalize_tracks(df: pd.DataFrame, meta: dict, problems: list[Problem] | None
         if fps is None:
             raise ValueError(f"{where}time comes from the frame column: give the frame rate (fps=..., CLI --fps)")
         df["t"] = pd.to_numeric(df["frame"], errors="coerce")
+        bad = df["t"].isna().to_numpy() & df["frame"].notna().to_numpy()
+        report_rows(problems, df, bad, "not_a_number", "non-numeric value in column 'frame'", file=file, column="frame")
         time_unit = "frame"
     # non-numeric cells -> NaN, reported (empty cells are NaN already)
     for col in [c for c in NUMERIC if c in df.columns]:

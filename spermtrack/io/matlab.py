@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from ..limits import MAX_MAT_BYTES, check_regular_file
 from ..orientation import E1_COLUMNS, E3_COLUMNS, QUAT_COLUMNS
 from ..problems import Problem
 from ..tracks import Tracks
@@ -36,6 +37,49 @@ MAT_NAMES = {
     "binormal": ["binormal", "b_vec", "bvec", "e2", "xi2"],
     "quaternion": ["quaternion", "quat", "q"],
 }
+
+
+def mat_decompressed_bytes(path: Path, stop_after: int | None = None) -> int:
+    """Bytes a MATLAB v5/v7 file holds once its compressed variables are expanded.
+
+    Streams each compressed element through zlib in 1 MiB pieces (bounded memory), stopping
+    early once ``stop_after`` is exceeded. v4 files (no compression) count their file size.
+    """
+    import struct
+    import zlib
+
+    size = path.stat().st_size
+    with open(path, "rb") as fh:
+        header = fh.read(128)
+        if len(header) < 128 or header[126:128] not in (b"IM", b"MI"):
+            return size  # v4 or not a v5 file: nothing compressed (loadmat decides what it is)
+        order = "<" if header[126:128] == b"IM" else ">"
+        total = 128
+        while True:
+            tag = fh.read(8)
+            if len(tag) < 8:
+                return total
+            dtype, nbytes = struct.unpack(order + "II", tag)
+            if dtype != 15:  # miMATRIX and friends: stored as they are
+                total += 8 + nbytes
+                fh.seek(nbytes + (-nbytes % 8), 1)
+            else:  # miCOMPRESSED
+                dec, left = zlib.decompressobj(), nbytes
+                while left > 0:
+                    piece = fh.read(min(left, 1 << 16))
+                    if not piece:
+                        break
+                    left -= len(piece)
+                    data = dec.decompress(piece, 1 << 20)
+                    total += len(data)
+                    while dec.unconsumed_tail:
+                        total += len(dec.decompress(dec.unconsumed_tail, 1 << 20))
+                        if stop_after is not None and total > stop_after:
+                            return total
+                    if stop_after is not None and total > stop_after:
+                        return total
+            if stop_after is not None and total > stop_after:
+                return total
 
 
 def _is_v73(path: Path) -> bool:
@@ -66,7 +110,7 @@ def _matrix(a, name: str, n: int, k: int, where: str) -> np.ndarray:
 
 def read_mat(path: str | Path, *, map: dict | None = None, fps: float | None = None, units: str = "um",
              time_units: str = "s", pixel_size_um: float | None = None, track_id: str | None = None,
-             head_axis_forward: bool = False) -> Tracks:
+             head_axis_forward: bool = False, max_bytes: int = MAX_MAT_BYTES) -> Tracks:
     """Read head tracks (and orientation) from a MATLAB file.
 
     Parameters
@@ -78,14 +122,24 @@ def read_mat(path: str | Path, *, map: dict | None = None, fps: float | None = N
         Frames per second (needed with ``frame``).
     units, time_units : str
         Units of positions (um, nm, mm, px) and of ``t`` (s, ms, frame).
+    max_bytes : int
+        Refuse a file whose variables expand to more than this many bytes (default 1 GiB): a
+        small compressed file can expand to gigabytes. Checked by streaming, before loading.
     """
     from scipy.io import loadmat
 
-    path = Path(path)
+    path = check_regular_file(path, "MATLAB")
     where = f"{path}: "
     if _is_v73(path):
         raise ValueError(f"{where}MATLAB v7.3 (HDF5) files are not supported; in MATLAB re-save with "
                          "save(FILE, '-v7') or export the variables to CSV")
+    try:
+        expanded = mat_decompressed_bytes(path, stop_after=max_bytes)
+    except Exception as exc:  # zlib.error, struct.error: a corrupt file
+        raise ValueError(f"{where}cannot read MATLAB file ({type(exc).__name__}: {exc})") from None
+    if expanded > max_bytes:
+        raise ValueError(f"{where}the variables expand to more than {max_bytes} bytes (limit max_bytes; the file is "
+                         f"{path.stat().st_size} bytes compressed): refused")
     try:
         mat = loadmat(path, squeeze_me=False)
     except Exception as exc:  # scipy raises many kinds on corrupt files; all mean "unreadable"

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from ..limits import check_regular_file
 from ..schema import required_columns
 from ..tracks import Tracks
 from .generic import read_generic
@@ -38,9 +39,10 @@ def detect_format(path: str | Path) -> str:
     Raises
     ------
     ValueError
-        When nothing matches (the message lists the formats and how to choose one).
+        When nothing matches (the message lists the formats and how to choose one), or the
+        path is not a regular file (a FIFO would block forever).
     """
-    path = Path(path)
+    path = check_regular_file(path, "track")
     suffix = path.suffix.lower()
     if suffix in (".parquet", ".pq"):
         return "canonical"
@@ -84,11 +86,7 @@ def read_tracks(path: str | Path, format: str = "auto", **options) -> Tracks:
         Positions in um, time in s (or the canonical file's own units); problems found on
         import (rows not used, repairs) in ``.problems``.
     """
-    path = Path(path)
-    if not path.exists():
-        raise FileNotFoundError(f"{path}: no such file")
-    if path.is_dir():
-        raise IsADirectoryError(f"{path}: is a directory, not a track file")
+    path = check_regular_file(path, "track")
     fmt = detect_format(path) if format == "auto" else format
     if fmt == "canonical":
         from .canonical import read_canonical

@@ -12,9 +12,13 @@ from __future__ import annotations
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
+import defusedxml.ElementTree as DET
+from defusedxml import DefusedXmlException
+
 import numpy as np
 import pandas as pd
 
+from ..limits import check_regular_file, positive_finite
 from ..problems import Problem
 from ..tracks import Tracks
 from .finalize import finalize_tracks
@@ -40,28 +44,36 @@ def read_trackmate_xml(path: str | Path, *, fps: float | None = None, units: str
     """
     path = Path(path)
     where = f"{path}: "
-    try:
-        root = ET.parse(path).getroot()
+    check_regular_file(path, "track")
+    try:  # defusedxml: no DOCTYPE, no entity expansion, no external resources
+        root = DET.parse(path, forbid_dtd=True).getroot()
     except ET.ParseError as exc:
         raise ValueError(f"{where}not valid XML ({exc})") from None
+    except DefusedXmlException as exc:
+        raise ValueError(f"{where}refused: the XML declares a DOCTYPE or entities, which TrackMate files never "
+                         f"do ({type(exc).__name__})") from None
     model = root.find("Model")
     if root.tag != "TrackMate" or model is None:
         raise ValueError(f"{where}not a TrackMate XML file (no <TrackMate><Model>)")
     space_unit = normalise_unit(model.get("spatialunits")) or "um"
     time_unit = normalise_unit(model.get("timeunits")) or "s"
     image = root.find("Settings/ImageData")
+    problems: list[Problem] = []
     interval = None
     if image is not None:
         for attr in ("timeinterval", "frameinterval"):
             if image.get(attr):
-                interval = float(image.get(attr))
+                try:
+                    interval = positive_finite(float(image.get(attr)), f"<ImageData {attr}=>", where)
+                except ValueError:
+                    problems.append(Problem("bad_frame_interval", f"<ImageData {attr}={image.get(attr)!r}> is not a "
+                                            "positive number: not used (give fps)", severity="warning", file=str(path)))
     spot_elems = model.findall("AllSpots/SpotsInFrame/Spot")
     spots = pd.DataFrame([{k: s.get(k) for k in ["ID", *SPOT_KEYS]} for s in spot_elems])
     if spots.empty:
         raise ValueError(f"{where}no spots in the file")
     spots["_row"] = np.arange(len(spots))
     spots = spots.set_index("ID", drop=False)
-    problems: list[Problem] = []
     filtered = {t.get("TRACK_ID") for t in model.findall("FilteredTracks/TrackID")}
     has_filter = model.find("FilteredTracks") is not None
     owner: dict[str, str] = {}
@@ -83,7 +95,7 @@ def read_trackmate_xml(path: str | Path, *, fps: float | None = None, units: str
         out_deg = pd.Series([e.get("SPOT_SOURCE_ID") for e in track.findall("Edge")]).value_counts()
         in_deg = pd.Series([e.get("SPOT_TARGET_ID") for e in track.findall("Edge")]).value_counts()
         if len(out_deg) and (out_deg.max() > 1 or in_deg.max() > 1):
-            frames = pd.to_numeric(spots.loc[ids, "FRAME"]).value_counts() if ids else pd.Series(dtype=int)
+            frames = pd.to_numeric(spots.loc[ids, "FRAME"], errors="coerce").value_counts() if ids else pd.Series(dtype=int)
             if len(frames) and frames.max() > 1:
                 problems.append(Problem("track_branches", "track splits or merges: several spots share a frame "
                                         "(see duplicate_time)", severity="warning", file=str(path), track_id=tid))

@@ -23,9 +23,11 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from ..limits import MAX_ABS_VALUE, check_regular_file
 from ..problems import Problem, format_rows
 from ..schema import column_groups, tolerances, track_fields
 from ..tracks import Tracks
+from .delimited import NUMBER_NA, sniff
 
 MAX_ROWS_KEPT = 10_000  # per (kind, track, column): beyond this only the count grows
 
@@ -117,6 +119,14 @@ def _check_chunk(df: pd.DataFrame, offset: int, numeric: list[str], state: _Stat
             col.add("not_a_number", "error", f"non-numeric value in {c!r}", tids[bad], rows[bad], c)
             s = num
         v = s.to_numpy(float)
+        inf = np.isinf(v)
+        col.add("non_finite", "error", f"infinite value in {c!r} (treated as empty on import)", tids[inf], rows[inf], c)
+        bound = MAX_ABS_VALUE.get(c)
+        if bound is not None:
+            with np.errstate(invalid="ignore"):
+                big = ~inf & (np.abs(v) > bound)
+            col.add("out_of_limits", "error", f"|{c}| larger than {bound:g} (treated as empty on import)",
+                    tids[big], rows[big], c)
         vals[c] = v
         nan = np.isnan(v)
         required = fields[c].get("constraints", {}).get("required")
@@ -241,7 +251,7 @@ def validate_table(df: pd.DataFrame, meta: dict | None = None, *, file: str | No
     return problems + col.problems()
 
 
-def _iter_chunks(path: Path, chunksize: int):
+def _iter_chunks(path: Path, chunksize: int, encoding: str = "utf-8"):
     if path.suffix.lower() in (".parquet", ".pq"):
         import pyarrow.parquet as pq
 
@@ -250,35 +260,58 @@ def _iter_chunks(path: Path, chunksize: int):
         for batch in pf.iter_batches(batch_size=chunksize):
             yield batch.to_pandas()
         return
-    header = pd.read_csv(path, nrows=0).columns
-    yield list(header)
-    dtypes = {c: (str if c == "track_id" else None) for c in header}
-    yield from pd.read_csv(path, chunksize=chunksize, dtype={k: v for k, v in dtypes.items() if v},
-                           engine="c", low_memory=False)
+    with open(path, "rb") as fh:
+        head = fh.read(65536).decode(encoding, errors="replace")
+    sep, decimal = sniff(head, path.suffix.lower())
+    kw = dict(sep=sep, decimal=decimal, encoding=encoding, keep_default_na=False)
+    raw = [str(c) for c in pd.read_csv(path, nrows=0, **kw).columns]
+    yield [c.strip() for c in raw]
+    na = {c: ([""] if c.strip() == "track_id" else NUMBER_NA) for c in raw}
+    dtypes = {c: str for c in raw if c.strip() == "track_id"}
+    for chunk in pd.read_csv(path, chunksize=chunksize, dtype=dtypes, na_values=na, engine="c", low_memory=False,
+                             **kw):
+        yield chunk.rename(columns=lambda c: str(c).strip())
 
 
 def validate_file(path: str | Path, *, chunksize: int = 100_000, gap_factor: float = 1.5) -> list[Problem]:
-    """Validate a canonical CSV/Parquet file chunk by chunk (memory bounded by ``chunksize`` rows)."""
-    from .canonical import read_sidecar
+    """Validate a canonical CSV/Parquet file chunk by chunk (memory bounded by ``chunksize`` rows).
 
-    path = Path(path)
+    CSV files may be UTF-8 or Latin-1 and ``,`` ``;`` or tab delimited. A file with lines the
+    CSV parser cannot read (an unterminated quote) is imported instead, so the report names
+    each bad line as the importer does.
+    """
+    from .canonical import read_canonical, read_sidecar
+
+    path = check_regular_file(path, "track")
     problems: list[Problem] = []
     meta = read_sidecar(path, problems)
-    chunks = _iter_chunks(path, chunksize)
+    for encoding in ("utf-8", "latin-1"):
+        try:
+            found = _validate_chunks(path, chunksize, gap_factor, meta, encoding)
+        except UnicodeDecodeError:
+            continue
+        except pd.errors.ParserError:
+            return validate(read_canonical(path), gap_factor=gap_factor)
+        if encoding != "utf-8":
+            found.insert(0, Problem("encoding", "file is not UTF-8: read as Latin-1", severity="info", file=str(path)))
+        return problems + found
+    raise AssertionError("unreachable: Latin-1 decodes every byte")
+
+
+def _validate_chunks(path: Path, chunksize: int, gap_factor: float, meta: dict, encoding: str) -> list[Problem]:
+    chunks = _iter_chunks(path, chunksize, encoding)
     try:
         columns = next(chunks)
-    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
+    except pd.errors.EmptyDataError as exc:
         raise ValueError(f"{path}: cannot read as a CSV table ({exc})") from None
-    head_problems, numeric = _schema_columns(columns, str(path))
-    problems += head_problems
+    problems, numeric = _schema_columns(columns, str(path))
     col, state = _Collector(str(path)), _State()
     offset = 0
-    try:
-        for chunk in chunks:
-            _check_chunk(chunk, offset, numeric, state, col, meta.get("fps"), gap_factor)
-            offset += len(chunk)
-    except pd.errors.ParserError as exc:
-        problems.append(Problem("unreadable_rows", f"CSV parse error after data row {offset}: {exc}", file=str(path)))
+    for chunk in chunks:
+        _check_chunk(chunk, offset, numeric, state, col, meta.get("fps"), gap_factor)
+        offset += len(chunk)
+    if offset == 0:
+        problems.append(Problem("no_rows", "the table has no data rows (header only?)", file=str(path)))
     _finish(state, col)
     return problems + col.problems()
 
@@ -309,8 +342,7 @@ def validate(tracks_or_path: Tracks | str | Path, *, format: str = "auto", chunk
     path = Path(tracks_or_path)
     from .read import detect_format, read_tracks
 
-    if not path.exists():
-        raise FileNotFoundError(f"{path}: no such file")
+    check_regular_file(path, "track")
     fmt = detect_format(path) if format == "auto" else format
     if fmt == "canonical" and not options:
         return validate_file(path, chunksize=chunksize, gap_factor=gap_factor)
