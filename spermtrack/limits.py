@@ -72,19 +72,17 @@ def json_depth(text: str) -> int:
     return int(np.cumsum(step).max(initial=0))
 
 
-def _no_constant(name: str):
-    raise ValueError(f"non-standard JSON number {name!r} (NaN and Infinity are not JSON; use null)")
-
-
 def loads_json(text: str | bytes, where: str) -> object:
     """Parse JSON text within :data:`MAX_JSON_BYTES` and :data:`MAX_JSON_DEPTH`.
 
-    ``NaN``/``Infinity`` tokens are refused. ``where`` (a file name) starts every message.
+    The non-standard tokens ``NaN`` and ``Infinity`` (written by older tools) are read as
+    floats; the checks of each value reject them where a finite number is needed. ``where``
+    (a file name) starts every message.
 
     Raises
     ------
     ValueError
-        Too large, too deep, not JSON, or non-standard numbers.
+        Too large, too deep, or not JSON.
     """
     if isinstance(text, bytes):
         if len(text) > MAX_JSON_BYTES:
@@ -99,11 +97,11 @@ def loads_json(text: str | bytes, where: str) -> object:
     if depth > MAX_JSON_DEPTH:
         raise ValueError(f"{where}: JSON nested {depth} levels deep; the limit is {MAX_JSON_DEPTH}")
     try:
-        return json.loads(text, parse_constant=_no_constant)
+        return json.loads(text)
     except json.JSONDecodeError as exc:
         raise ValueError(f"{where}: not valid JSON ({exc})") from None
-    except ValueError as exc:
-        raise ValueError(f"{where}: {exc}") from None
+    except RecursionError:  # pragma: no cover - the depth check comes first
+        raise ValueError(f"{where}: JSON nested too deeply") from None
 
 
 def read_json(path: str | Path, what: str = "JSON") -> object:

@@ -1,20 +1,24 @@
 """Build a lookup table: one simulation per grid point, in parallel (SPEC s6).
 
 Local builds use a process pool (one BLAS thread per worker: the per-point linear
-systems are small, and parallelism over points beats threaded BLAS). Given a Dask
+systems are small, and parallelism over points beats threaded BLAS); the workers exit when
+the parent process dies (no orphans). Given a Dask
 scheduler address (or a ``distributed.Client``), the same tasks run on that cluster.
 Each finished point is appended to a journal ``<output>.partial.jsonl`` as it arrives,
-so an interrupted build resumes from what it already computed; the Parquet file is
+each line carrying its own sha256, so an interrupted build resumes from what it already
+computed (a line whose hash does not match, e.g. an edited value, is computed again); the Parquet file is
 written once every point is done, and the journal is then removed. A point whose
 simulation raises is recorded with its error (``status = "failed"``), not fatal.
 """
 from __future__ import annotations
 
+import hashlib
 import importlib
 import json
 import math
 import os
 import time
+import warnings
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Callable, Sequence
@@ -23,10 +27,13 @@ import numpy as np
 import pandas as pd
 
 from .._version import __version__
+from ..problems import format_rows
 from .grid import Grid, as_grids
 from .store import LUT, LUTError, required_columns, write_lut
 
 DEFAULT_POINT_FUNCTION = "spermtrack.lut.point:simulate_point"
+#: key of each journal line's own sha256 (over the line's other keys, canonical JSON)
+LINE_HASH = "_line_sha256"
 
 #: dimensional track made from each simulation for the CASA columns (SPEC s6, s7)
 DEFAULT_TRACK = {
@@ -105,16 +112,37 @@ def _read_journal(path: Path, fingerprint: dict) -> dict[tuple, dict]:
     if json.loads(json.dumps(fingerprint)) != header.get("fingerprint"):
         raise LUTError(f"{path}: an interrupted build with a different grid, settings or point function left "
                        "this journal; delete it (or pass resume=False / --no-resume) to start afresh")
-    for line in lines[1:]:
+    refused = []
+    for n, line in enumerate(lines[1:], start=2):
         if not line.strip():
             continue
         try:
             rec = json.loads(line)
         except json.JSONDecodeError:
             continue  # a line cut short by the interruption: recompute that point
+        if not isinstance(rec, dict) or rec.pop(LINE_HASH, None) != _line_hash(rec):
+            refused.append(n)  # edited, or written without a hash: recompute that point
+            continue
+        try:
+            key = _key(rec)
+        except (KeyError, TypeError, ValueError):
+            refused.append(n)
+            continue
         if rec.get("status") == "ok":  # failed points are tried again on resume
-            done[_key(rec)] = rec
+            done[key] = rec
+    if refused:
+        warnings.warn(f"{path}: {len(refused)} journal line(s) fail their hash check (edited?), lines "
+                      f"{format_rows(refused)}: those points are computed again", stacklevel=3)
     return done
+
+
+def _line_hash(rec: dict) -> str:
+    """sha256 of one journal record (without its hash), as canonical JSON."""
+    return hashlib.sha256(json.dumps(rec, sort_keys=True).encode()).hexdigest()
+
+
+def _journal_line(rec: dict) -> str:
+    return json.dumps({**rec, LINE_HASH: _line_hash(rec)}) + "\n"
 
 
 def _open_journal(path: Path, fingerprint: dict, fresh: bool):
@@ -145,8 +173,11 @@ def _iter_local(todo: list[dict], settings: dict, fname: str, workers: int):
     from concurrent.futures import ProcessPoolExecutor, as_completed
     from concurrent.futures.process import BrokenProcessPool
 
-    # spawn: no fork of a parent that may hold BLAS/rich threads
-    with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as ex:
+    from .._workers import watch_parent
+
+    # spawn: no fork of a parent that may hold BLAS/rich threads; workers exit when the parent dies
+    with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"), initializer=watch_parent,
+                             initargs=(os.getpid(),)) as ex:
         futures = {ex.submit(run_point, p, settings, fname): p for p in todo}
         try:
             for fut in as_completed(futures):
@@ -265,7 +296,8 @@ def build(grid: Grid | Sequence[Grid], output: str | Path | None = None, workers
     done: dict[tuple, dict] = {}
     jpath = journal_path(output) if output is not None else None
     if jpath is not None and resume and jpath.exists():
-        done = _read_journal(jpath, fingerprint)
+        keys = {_key(p) for p in points}
+        done = {k: v for k, v in _read_journal(jpath, fingerprint).items() if k in keys}
     todo = [p for p in points if _key(p) not in done]
     if max_new_points is not None:
         todo = todo[:max_new_points]
@@ -281,7 +313,7 @@ def build(grid: Grid | Sequence[Grid], output: str | Path | None = None, workers
             for rec in results:
                 done[_key(rec)] = rec
                 if journal is not None:
-                    journal.write(json.dumps(rec) + "\n")
+                    journal.write(_journal_line(rec))
                     journal.flush()
                 advance(rec)
     finally:

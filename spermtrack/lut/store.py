@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from ..limits import check_regular_file, loads_json
 from ..schema import load_schema
 from .grid import Grid
 
@@ -245,6 +246,10 @@ def load(path: str | Path | None = None, verify: bool = True) -> LUT:
                                     "build one with `spermtrack build-lut` and pass --lut")
         raise FileNotFoundError(f"{p}: no such LUT file")
     try:
+        check_regular_file(p, "LUT")
+    except (IsADirectoryError, ValueError) as exc:
+        raise LUTError(str(exc)) from None
+    try:
         table = pq.read_table(p, page_checksum_verification=True)
     except Exception as exc:  # pyarrow raises ArrowInvalid/OSError for truncated files
         raise LUTError(f"{p}: not a readable Parquet file (truncated or corrupted?): {exc}") from None
@@ -252,9 +257,11 @@ def load(path: str | Path | None = None, verify: bool = True) -> LUT:
     if raw is None:
         raise LUTError(f"{p}: not a spermtrack LUT (no '{metadata_key().decode()}' metadata in the Parquet file)")
     try:
-        meta = json.loads(raw)
-    except ValueError as exc:  # JSONDecodeError, UnicodeDecodeError
-        raise LUTError(f"{p}: LUT metadata is not valid JSON (corrupted?): {exc}") from None
+        meta = loads_json(raw, "LUT metadata")
+    except ValueError as exc:  # not JSON, not UTF-8, too large or too deeply nested
+        raise LUTError(f"{p}: LUT metadata cannot be used (corrupted?): {exc}") from None
+    if not isinstance(meta, dict):
+        raise LUTError(f"{p}: LUT metadata must be a JSON object, got a JSON {type(meta).__name__}")
     version = str(meta.get("schema_version"))
     if version not in KNOWN_SCHEMA_VERSIONS:
         raise LUTError(f"{p}: LUT schema version {version!r} is not supported by this spermtrack "
@@ -273,4 +280,46 @@ def load(path: str | Path | None = None, verify: bool = True) -> LUT:
         if stored != actual:
             raise LUTError(f"{p}: content hash mismatch: the table was modified or truncated after it was built "
                            f"(stored {stored}, computed {actual}); rebuild it with `spermtrack build-lut`")
+    check_structure(data, meta, p)
     return LUT(data, meta, p)
+
+
+def check_structure(data: pd.DataFrame, meta: dict, where: str | Path = "LUT") -> None:
+    """Refuse a table whose families do not describe its rows (even when its hash is valid).
+
+    Every entry of ``meta["families"]`` must be a grid description :meth:`Grid.from_dict`
+    accepts, family names must be unique, and each family must have exactly one row per grid
+    point, with ``i_asym``/``i_oop`` inside the grid.
+
+    Raises
+    ------
+    LUTError
+        Naming the file and the first inconsistency.
+    """
+    families = meta.get("families")
+    if not isinstance(families, list) or not families:
+        raise LUTError(f"{where}: LUT metadata 'families' must be a non-empty list of grid descriptions")
+    names = []
+    for i, f in enumerate(families):
+        try:
+            if not isinstance(f, dict):
+                raise TypeError(f"a JSON {type(f).__name__}, not an object")
+            grid = Grid.from_dict(f)
+        except (KeyError, TypeError, ValueError) as exc:
+            raise LUTError(f"{where}: LUT metadata families[{i}] is not a grid description "
+                           f"({type(exc).__name__}: {exc})") from None
+        name = f.get("family", grid.family)
+        if name != grid.family:
+            raise LUTError(f"{where}: LUT metadata families[{i}] is named {name!r} but describes {grid.family!r}")
+        rows = data[data["family"] == name]
+        ia, io = rows["i_asym"].to_numpy(), rows["i_oop"].to_numpy()
+        inside = (ia >= 0) & (ia < grid.asymmetry.size) & (io >= 0) & (io < grid.out_of_plane.size)
+        if len(rows) != len(grid) or not inside.all() or len(set(zip(ia.tolist(), io.tolist()))) != len(rows):
+            raise LUTError(f"{where}: family {name!r} has {len(rows)} rows for a {len(grid)}-point grid "
+                           "(or indices outside it): the table does not match its metadata")
+        names.append(name)
+    if len(set(names)) != len(names):
+        raise LUTError(f"{where}: LUT metadata lists a family twice: {names}")
+    extra = sorted(set(map(str, data["family"].unique())) - set(names))
+    if extra:
+        raise LUTError(f"{where}: rows of families {extra} that the metadata does not describe")
