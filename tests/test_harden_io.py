@@ -345,3 +345,18 @@ def test_a_fifo_as_input_is_refused_not_read(tmp_path):
     os.mkfifo(tmp_path / "t.csv.meta.json")
     with pytest.raises(ValueError, match="FIFO"):
         read_tracks(reg)
+
+
+# ---------------------------------------------------------------- found by the fuzz suite
+def test_validate_with_several_empty_track_ids(tmp_path):
+    p = tmp_path / "e.csv"
+    p.write_text("track_id,t,x,y\n,0,1,2\n,1,1,2\na,0,1,2\n")
+    miss = [q for q in validate(p) if q.kind == "missing_value" and q.column == "track_id"]
+    assert len(miss) == 1 and miss[0].rows == "0-1" and miss[0].track_id is None
+
+
+def test_an_id_with_a_carriage_return_survives_a_csv_round_trip(tmp_path):
+    df = pd.concat([helix_frame(4, track_id="0\r"), helix_frame(4, track_id="0")])
+    write_tracks(Tracks(df, {"fps": 50.0}), tmp_path / "cr.csv")
+    tr = read_tracks(tmp_path / "cr.csv")
+    assert sorted(tr.track_ids) == ["0", "0\r"] and len(tr.data) == 8

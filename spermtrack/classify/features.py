@@ -432,8 +432,11 @@ def _map_chunks(table: _TrackArrays, beat_frequency: list, n_jobs: int | None) -
     try:
         if jobs > 1:
             import multiprocessing as mp
+            import os
 
-            with mp.get_context("fork").Pool(jobs) as pool:
+            from .._workers import watch_parent
+
+            with mp.get_context("fork").Pool(jobs, initializer=watch_parent, initargs=(os.getpid(),)) as pool:
                 done = pool.imap(_run_chunk, chunks, chunksize=1)
                 return [row for rows in done for row in rows]
         return [row for chunk in chunks for row in _run_chunk(chunk)]

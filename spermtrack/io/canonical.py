@@ -7,6 +7,7 @@ flagellum centreline (SpermQ-MF), ``tracks.csv.centreline.parquet`` named in the
 """
 from __future__ import annotations
 
+import csv
 import json
 from pathlib import Path
 
@@ -171,7 +172,9 @@ def write_tracks(tracks: Tracks, path: str | Path) -> Path:
     if path.suffix.lower() in (".parquet", ".pq"):
         df.to_parquet(path, index=False)
     else:
-        df.to_csv(path, index=False, float_format="%.17g")
+        # a carriage return in an id is not quoted by pandas' minimal quoting: quote every text cell then
+        cr = df["track_id"].astype(str).str.contains("\r", regex=False).any() if len(df) else False
+        df.to_csv(path, index=False, float_format="%.17g", quoting=csv.QUOTE_NONNUMERIC if cr else csv.QUOTE_MINIMAL)
     meta = dict(tracks.meta)
     centreline = getattr(tracks, "centreline", None)
     if centreline is not None:

@@ -53,31 +53,50 @@ def sniff(text: str, suffix: str = "") -> tuple[str, str]:
     return sep, decimal
 
 
-def _line_by_line(text: str, sep: str, skiprows: int, file: str | None, problems: list[Problem]) -> pd.DataFrame:
-    """All-text table from lines parsed one at a time; unreadable lines reported and left out."""
-    lines = [ln for ln in text.splitlines()[skiprows:] if ln.strip()]
+def header_names(path: str | Path, skiprows: int = 0) -> list[str]:
+    """Column names of a delimited file (first line after ``skiprows``), stripped; reads at most 64 KiB."""
+    with open(path, "rb") as fh:
+        head, _ = decode(fh.read(65536))
+    lines = [ln for ln in head.splitlines()[skiprows:] if ln.strip()]
     if not lines:
-        return pd.DataFrame()
-    header = [h.strip() for h in next(csv.reader([lines[0]], delimiter=sep))]
+        return []
+    sep, _ = sniff("\n".join(lines[:21]), Path(path).suffix.lower())
+    return [h.strip() for h in next(csv.reader([lines[0]], delimiter=sep))]
+
+
+def lines_table(text: str, sep: str, *, names: list[str] | None = None, skiprows: int = 0,
+                file: str | None = None, problems: list[Problem] | None = None, row_offset: int = 0) -> pd.DataFrame:
+    """All-text table from lines parsed one at a time; unreadable lines reported and left out.
+
+    The first line (after ``skiprows``) holds the column names unless ``names`` are given.
+    Bad lines are reported as data rows ``i - row_offset`` (``i`` counting the non-blank lines
+    after the header). Empty cells are NaN; the ``_row`` column holds ``i - row_offset``.
+    """
+    lines = [ln for ln in text.splitlines()[skiprows:] if ln.strip()]
+    if names is None:
+        if not lines:
+            return pd.DataFrame()
+        names = [h.strip() for h in next(csv.reader([lines[0]], delimiter=sep))]
+        lines = lines[1:]
     rows, kept, bad_quote, bad_width = [], [], [], []
-    for i, line in enumerate(lines[1:]):
+    for i, line in enumerate(lines):
         try:
             fields = next(csv.reader([line], delimiter=sep, strict=True))
         except (csv.Error, StopIteration):
-            bad_quote.append(i)
+            bad_quote.append(i - row_offset)
             continue
-        if len(fields) > len(header):
-            bad_width.append(i)
+        if len(fields) > len(names):
+            bad_width.append(i - row_offset)
             continue
-        rows.append(fields + [""] * (len(header) - len(fields)))
-        kept.append(i)
-    if bad_quote:
+        rows.append(fields + [""] * (len(names) - len(fields)))
+        kept.append(i - row_offset)
+    if problems is not None and bad_quote:
         problems.append(Problem.for_rows("unparseable_row", "line cannot be parsed (unterminated quote?): not used",
                                          bad_quote, file=file))
-    if bad_width:
-        problems.append(Problem.for_rows("unparseable_row", f"line has more fields than the {len(header)} header "
+    if problems is not None and bad_width:
+        problems.append(Problem.for_rows("unparseable_row", f"line has more fields than the {len(names)} header "
                                          "columns: not used", bad_width, file=file))
-    df = pd.DataFrame(rows, columns=header, dtype=object).replace("", np.nan)
+    df = pd.DataFrame(rows, columns=names, dtype=object).replace("", np.nan)
     df["_row"] = np.asarray(kept, dtype=np.int64)
     return df
 
@@ -136,7 +155,7 @@ def read_table(path: str | Path, *, sep: str | None = None, decimal: str | None 
     except pd.errors.EmptyDataError:
         df = pd.DataFrame()
     except pd.errors.ParserError:
-        df = _line_by_line(text, sep, skiprows, file, problems)
+        df = lines_table(text, sep, skiprows=skiprows, file=file, problems=problems)
         for c in df.columns:
             if c not in text_columns and c != "_row":
                 df[c] = df[c].where(~df[c].isin(NUMBER_NA), np.nan)

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from .._isolation import failure_status
 from ..limits import check_regular_file
 from ..schema import required_columns
 from ..tracks import Tracks
@@ -78,13 +79,21 @@ def read_tracks(path: str | Path, format: str = "auto", **options) -> Tracks:
         Importer options, e.g. ``map={"x": "PosX"}`` (or ``"x=PosX,y=PosY"``), ``fps``, ``units``
         (``um``, ``nm``, ``mm``, ``px``), ``pixel_size_um``, ``time_units``, ``head_axis_forward``;
         see the importer functions in :mod:`spermtrack.io`. Options an importer does not take
-        raise ``TypeError``.
+        raise ``ValueError``.
 
     Returns
     -------
     Tracks
         Positions in um, time in s (or the canonical file's own units); problems found on
         import (rows not used, repairs) in ``.problems``.
+
+    Raises
+    ------
+    FileNotFoundError, IsADirectoryError
+        No such file; a directory.
+    ValueError
+        A file that cannot be read as tracks (not a regular file, wrong format, over a
+        documented limit, ...); the message starts with the file name.
     """
     path = check_regular_file(path, "track")
     fmt = detect_format(path) if format == "auto" else format
@@ -95,17 +104,42 @@ def read_tracks(path: str | Path, format: str = "auto", **options) -> Tracks:
         if extra:
             if format == "auto":
                 # map=, units= ... make no sense for a canonical table: read it as a generic one
-                return read_generic(path, **options)
+                return _guarded(read_generic, path, "generic", options)
             raise ValueError(f"{path}: option(s) {sorted(extra)} not accepted by the canonical reader "
                              "(use format='generic' to remap or convert units)")
-        return read_canonical(path, **options)
+        return _guarded(read_canonical, path, fmt, options)
     readers = {"generic": read_generic, "trackmate-csv": read_trackmate_csv, "trackmate-xml": read_trackmate_xml,
                "trackpy": read_trackpy, "mat": read_mat, "spermq-mf": read_spermq}
     if fmt not in readers:
         raise ValueError(f"unknown format {fmt!r}; known: {', '.join(FORMATS)}")
+    return _guarded(readers[fmt], path, fmt, options)
+
+
+#: start of the message of an importer failure that no check anticipated (a defect to report)
+UNEXPECTED = "unexpected"
+
+
+def _guarded(reader, path: Path, fmt: str, options: dict) -> Tracks:
+    """``reader(path, **options)``; any failure is a ``ValueError`` that names the file.
+
+    Clear errors (``ValueError`` naming the file, ``OSError``) pass as they are. Anything else
+    (a parser error nobody anticipated) becomes ``ValueError("<file>: cannot be read as <fmt>:
+    unexpected <Type>: <message>")``, so one bad file never ends in a traceback.
+    """
     try:
-        return readers[fmt](path, **options)
+        return reader(path, **options)
     except TypeError as exc:
         if "unexpected keyword" in str(exc):
             raise ValueError(f"{path}: option not accepted by the {fmt} importer ({exc})") from None
+        raise ValueError(f"{path}: cannot be read as {fmt}: {UNEXPECTED} {failure_status(exc, 'error')}") from exc
+    except OSError:
         raise
+    except ValueError as exc:
+        if str(path) in str(exc):
+            raise
+        raise ValueError(f"{path}: {exc}") from exc
+    except (MemoryError, RecursionError) as exc:
+        raise ValueError(f"{path}: cannot be read as {fmt}: {type(exc).__name__} (file too large or too "
+                         "deeply nested)") from exc
+    except Exception as exc:  # noqa: BLE001 -- the per-file boundary: a clear error, never a traceback
+        raise ValueError(f"{path}: cannot be read as {fmt}: {UNEXPECTED} {failure_status(exc, 'error')}") from exc

@@ -9,6 +9,7 @@ Spots with an empty ``TRACK_ID`` (not linked into a track) are reported and not 
 """
 from __future__ import annotations
 
+import csv
 import io as _io
 from pathlib import Path
 
@@ -18,6 +19,7 @@ import pandas as pd
 from ..problems import Problem
 from ..tracks import Tracks
 from .finalize import finalize_tracks, report_rows
+from .delimited import lines_table
 from .generic import read_text
 from .units import FRAME_NAMES, TIME_S, is_length_unit, length_factor, normalise_unit
 
@@ -54,17 +56,27 @@ def read_trackmate_csv(path: str | Path, *, fps: float | None = None, units: str
     lines = text.splitlines()
     if not lines or not looks_like_trackmate_csv(lines[0]):
         raise ValueError(f"{where}not a TrackMate spots CSV (first line lacks TRACK_ID and POSITION_X)")
-    keys = next(iter(pd.read_csv(_io.StringIO(lines[0]), header=None, dtype=str).itertuples(index=False)))
-    keys = [str(k).strip() for k in keys]
+    keys = [str(k).strip() for k in next(csv.reader([lines[0]]))]
     missing = [k for k in ("TRACK_ID", "POSITION_X", "POSITION_Y") if k not in keys]
     if missing:
         raise ValueError(f"{where}TrackMate columns missing: {missing}")
     probe = "FRAME" if "FRAME" in keys else "POSITION_X"
-    table = pd.read_csv(_io.StringIO(text), header=None, skiprows=1, dtype=str, keep_default_na=False,
-                        names=keys, skip_blank_lines=True)
+    problems: list[Problem] = []
+    try:
+        table = pd.read_csv(_io.StringIO(text), header=None, skiprows=1, dtype=str, keep_default_na=False,
+                            names=keys, skip_blank_lines=True)
+        parsed = True
+    except pd.errors.ParserError:  # one bad line (unterminated quote, extra fields): reported per line
+        table = lines_table(text, ",", names=keys, skiprows=1).fillna("")
+        parsed = False
     n_header = 0
     while n_header < min(3, len(table)) and not _is_number(str(table[probe].iloc[n_header]).strip()):
         n_header += 1
+    rows = None
+    if not parsed:  # again, now that the header rows are known: rows numbered from the first data row
+        table = lines_table(text, ",", names=keys, skiprows=1, file=str(path), problems=problems,
+                            row_offset=n_header).fillna("")
+        rows = table.pop("_row").to_numpy()[n_header:]
     header = table.iloc[:n_header]
     data = table.iloc[n_header:].reset_index(drop=True)
     units_row = None
@@ -73,12 +85,11 @@ def read_trackmate_csv(path: str | Path, *, fps: float | None = None, units: str
             units_row = row
     length_unit = normalise_unit(units_row["POSITION_X"]) if units_row is not None else None
     time_unit = normalise_unit(units_row["POSITION_T"]) if units_row is not None and "POSITION_T" in keys else None
-    problems: list[Problem] = []
     if units_row is None and units is None:
         problems.append(Problem("units_assumed", f"no units row ({n_header + 1} header rows): positions taken as um",
                                 severity="info", file=str(path)))
     raw = pd.DataFrame({KEYS[k]: data[k].replace("", np.nan) for k in keys if k in KEYS})
-    raw["_row"] = np.arange(len(raw))
+    raw["_row"] = np.arange(len(raw)) if rows is None else rows
     if units_row is not None and units is None:
         pos_units = {KEYS[k]: normalise_unit(units_row[k]) for k in ("POSITION_X", "POSITION_Y", "POSITION_Z") if k in keys}
         if len(set(pos_units.values())) > 1:

@@ -5,7 +5,9 @@ from pathlib import Path
 
 import pandas as pd
 
+from ..limits import check_regular_file
 from ..tracks import Tracks
+from .delimited import header_names
 from .generic import from_dataframe, read_generic
 
 TRACKPY_MAP = {"track_id": "particle", "frame": "frame", "x": "x", "y": "y"}
@@ -43,7 +45,7 @@ def from_trackpy(df: pd.DataFrame, fps: float, *, units: str = "um", pixel_size_
 def read_trackpy(path: str | Path, *, fps: float | None = None, units: str = "um",
                  pixel_size_um: float | None = None, **options) -> Tracks:
     """Read a trackpy-style CSV (``x, y[, z], frame, particle``); ``fps`` is required."""
-    path = Path(path)
-    head = pd.read_csv(path, nrows=0).columns
+    path = check_regular_file(path, "track")
+    head = header_names(path)
     return read_generic(path, map=_map(head), fps=fps, units=units, pixel_size_um=pixel_size_um,
                         source_format="trackpy", **options)

@@ -43,10 +43,12 @@ class _Collector:
             column: str | None = None) -> None:
         if len(rows) == 0:
             return
-        order = np.argsort(tids, kind="stable")
-        tids, rows = tids[order], rows[order]
-        uniq, start = np.unique(tids, return_index=True)
-        for tid, part in zip(uniq, np.split(rows, start[1:])):
+        codes, uniq = pd.factorize(pd.Series(tids, dtype=object), use_na_sentinel=True)
+        order = np.argsort(codes, kind="stable")
+        codes, rows = codes[order], rows[order]
+        start = np.flatnonzero(np.r_[True, codes[1:] != codes[:-1]])
+        for c, part in zip(codes[start], np.split(rows, start[1:])):
+            tid = None if c < 0 else uniq[c]
             key = (kind, severity, None if tid is None else str(tid), column)
             entry = self.found.setdefault(key, {"severity": severity, "message": message, "rows": [], "n": 0, "kept": 0})
             entry["n"] += len(part)

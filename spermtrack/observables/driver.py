@@ -161,9 +161,12 @@ def estimate(tracks: Tracks, beat_frequency: float | dict | pd.Series | None = N
         n_jobs = _n_jobs(opts.n_jobs, len(work))
         if n_jobs > 1:
             import multiprocessing as mp
+            import os
+
+            from .._workers import watch_parent
 
             # fork: the workers share the input arrays copy-on-write; only results travel back
-            with mp.get_context("fork").Pool(n_jobs) as pool:
+            with mp.get_context("fork").Pool(n_jobs, initializer=watch_parent, initargs=(os.getpid(),)) as pool:
                 done = pool.imap(_run_chunk, work, chunksize=1)
                 for chunk, res in zip(work, done):
                     for i, r in zip(chunk, res):
