@@ -70,6 +70,8 @@ def analyze(tracks: Tracks, beat_frequency: float | dict | None = None, n_boot: 
         stage("path modes")
     modes = classify(tracks, beat_frequency=beat_frequency, n_jobs=n_jobs)
     units.update(modes.attrs.get("units", {}))
+    for part in (obs, modes, casa_table):  # ids are text in every part, also when there are no tracks
+        part["track_id"] = part["track_id"].astype(str)
     table = (obs.merge(modes, on="track_id", how="left", validate="one_to_one")
              .merge(casa_table, on="track_id", how="left", validate="one_to_one"))
     table.attrs["units"] = units

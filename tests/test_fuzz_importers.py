@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import strategies as st
 
 from spermtrack import Tracks
@@ -33,7 +33,8 @@ from spermtrack.limits import MAX_ABS_VALUE
 #: errors an importer may raise for a bad file (everything else is a defect)
 CLEAR = (ValueError, FileNotFoundError, IsADirectoryError)
 
-FAST = settings(max_examples=12, deadline=None, suppress_health_check=list(HealthCheck), database=None)
+FAST = settings(max_examples=12, deadline=None, suppress_health_check=list(HealthCheck), database=None,
+                phases=[Phase.explicit, Phase.reuse, Phase.generate])  # no shrinking in the default run
 LONG = settings(max_examples=400, deadline=None, suppress_health_check=list(HealthCheck), database=None)
 
 
