@@ -12,7 +12,6 @@
 from __future__ import annotations
 
 import csv
-import io as _io
 from pathlib import Path
 
 import numpy as np
@@ -101,6 +100,52 @@ def lines_table(text: str, sep: str, *, names: list[str] | None = None, skiprows
     return df
 
 
+def _decode_head(raw: bytes) -> tuple[str, str]:
+    """The first bytes of a file as text, and the encoding to read the whole file with."""
+    try:
+        return raw.decode("utf-8-sig"), "utf-8-sig"
+    except UnicodeDecodeError as exc:
+        if exc.start >= len(raw) - 3:  # a character cut at the end of the sample
+            return raw[:exc.start].decode("utf-8-sig"), "utf-8-sig"
+        return raw.decode("latin-1"), "latin-1"
+
+
+def _read_csv(path: Path, encoding: str, sep: str, decimal: str, skiprows: int, dtype, text_columns,
+              file: str, problems: list[Problem]) -> pd.DataFrame:
+    """The pandas reads of :func:`read_table` (fast C parser; line by line after a parse error)."""
+    opts = dict(sep=sep, skiprows=skiprows, encoding=encoding)
+    try:
+        raw_names = [str(c) for c in pd.read_csv(path, nrows=0, **opts).columns]
+    except (pd.errors.ParserError, pd.errors.EmptyDataError):
+        raw_names = []
+    # cells are kept as written (no skipping of blanks after the delimiter); header names are stripped
+    name = {c: c.strip() for c in raw_names}
+    raw_of = {v: k for k, v in name.items()}
+    text_columns = tuple(name.values()) if text_columns is None else text_columns
+    na = {c: ([""] if name[c] in text_columns else NUMBER_NA) for c in raw_names} or [""]
+    if isinstance(dtype, dict):
+        dtype = {raw_of[k]: v for k, v in dtype.items() if k in raw_of}
+    kw = dict(decimal=decimal, keep_default_na=False, na_values=na, **opts)
+    try:
+        try:
+            df = pd.read_csv(path, dtype=dtype, **kw)
+        except ValueError as exc:
+            if isinstance(exc, (pd.errors.ParserError, UnicodeDecodeError)) or dtype is None:
+                raise
+            df = pd.read_csv(path, dtype={raw_of[c]: str for c in text_columns if c in raw_of}, **kw)
+        df = df.rename(columns=lambda c: str(c).strip())
+    except pd.errors.EmptyDataError:
+        df = pd.DataFrame()
+    except pd.errors.ParserError:
+        text = path.read_bytes().decode(encoding)
+        df = lines_table(text, sep, skiprows=skiprows, file=file, problems=problems)
+        for c in df.columns:
+            if c not in text_columns and c != "_row":
+                df[c] = df[c].where(~df[c].isin(NUMBER_NA), np.nan)
+    df.attrs["text_columns"] = text_columns
+    return df
+
+
 def read_table(path: str | Path, *, sep: str | None = None, decimal: str | None = None, skiprows: int = 0,
                dtype=None, text_columns: tuple[str, ...] | None = (), problems: list[Problem] | None = None,
                file: str | None = None) -> pd.DataFrame:
@@ -127,38 +172,20 @@ def read_table(path: str | Path, *, sep: str | None = None, decimal: str | None 
     path = Path(path)
     file = file or str(path)
     problems = problems if problems is not None else []
-    text, encoding = decode(path.read_bytes())
-    if encoding != "utf-8":
-        problems.append(Problem("encoding", "file is not UTF-8: read as Latin-1", severity="info", file=file))
-    s, d = sniff("\n".join(text.splitlines()[skiprows:skiprows + 21]), path.suffix.lower())
+    with open(path, "rb") as fh:
+        head, encoding = _decode_head(fh.read(65536))
+    s, d = sniff("\n".join(head.splitlines()[skiprows:skiprows + 21]), path.suffix.lower())
     sep, decimal = sep or s, decimal or d
-    try:
-        raw_names = [str(c) for c in pd.read_csv(_io.StringIO(text), sep=sep, skiprows=skiprows, nrows=0).columns]
-    except (pd.errors.ParserError, pd.errors.EmptyDataError):
-        raw_names = []
-    # cells are kept as written (no skipping of blanks after the delimiter); header names are stripped
-    name = {c: c.strip() for c in raw_names}
-    raw_of = {v: k for k, v in name.items()}
-    text_columns = tuple(name.values()) if text_columns is None else text_columns
-    na = {c: ([""] if name[c] in text_columns else NUMBER_NA) for c in raw_names} or [""]
-    if isinstance(dtype, dict):
-        dtype = {raw_of[k]: v for k, v in dtype.items() if k in raw_of}
-    kw = dict(sep=sep, decimal=decimal, skiprows=skiprows, keep_default_na=False, na_values=na)
-    try:
+    for attempt in (encoding, "latin-1"):
         try:
-            df = pd.read_csv(_io.StringIO(text), dtype=dtype, **kw)
-        except ValueError as exc:
-            if isinstance(exc, pd.errors.ParserError) or dtype is None:
-                raise
-            df = pd.read_csv(_io.StringIO(text), dtype={raw_of[c]: str for c in text_columns if c in raw_of}, **kw)
-        df = df.rename(columns=lambda c: str(c).strip())
-    except pd.errors.EmptyDataError:
-        df = pd.DataFrame()
-    except pd.errors.ParserError:
-        df = lines_table(text, sep, skiprows=skiprows, file=file, problems=problems)
-        for c in df.columns:
-            if c not in text_columns and c != "_row":
-                df[c] = df[c].where(~df[c].isin(NUMBER_NA), np.nan)
+            df = _read_csv(path, attempt, sep, decimal, skiprows, dtype, text_columns, file, problems)
+        except UnicodeDecodeError:  # not UTF-8 after the first 64 KiB
+            continue
+        encoding = attempt
+        break
+    if encoding == "latin-1":
+        problems.append(Problem("encoding", "file is not UTF-8: read as Latin-1", severity="info", file=file))
+    text_columns = df.attrs.pop("text_columns")
     if decimal == ",":
         for c in df.columns:
             if c not in text_columns and c != "_row" and not pd.api.types.is_numeric_dtype(df[c]):

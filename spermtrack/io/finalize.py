@@ -70,12 +70,14 @@ def _clean_track_ids(df: pd.DataFrame, problems: list[Problem], file: str | None
     texts = [_id_text(v) for v in uniques]
     usable = np.array([t is not None for t in texts] + [False], bool)  # last entry: the NA sentinel (-1)
     no_tid = ~usable[np.where(codes < 0, len(texts), codes)]
-    report_rows(problems, df.assign(track_id=None), no_tid, "missing_track_id",
-                "row has no track identifier: not used", file=file, column="track_id")
-    # distinct cells can give one text (e.g. 1 and "1" in an object column): grouped by text, as written
-    names = np.array(texts + [None], dtype=object)
-    df = df[~no_tid].copy()
-    df["track_id"] = pd.Series(names[codes[~no_tid]], index=df.index, dtype="str")
+    if no_tid.any():
+        report_rows(problems, df.assign(track_id=None), no_tid, "missing_track_id",
+                    "row has no track identifier: not used", file=file, column="track_id")
+        df = df[~no_tid].copy()
+    if not (pd.api.types.is_string_dtype(df["track_id"]) and not pd.api.types.is_object_dtype(df["track_id"])):
+        # distinct cells can give one text (e.g. 1 and "1" in an object column): grouped by text, as written
+        names = np.array(texts + [None], dtype=object)
+        df["track_id"] = pd.Series(names[codes[~no_tid]], index=df.index, dtype="str")
     looks: dict[str, list[str]] = {}
     for t in dict.fromkeys(t for t in texts if t is not None):
         looks.setdefault(_id_key(t), []).append(t)
