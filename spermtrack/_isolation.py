@@ -17,7 +17,7 @@ Only :class:`Exception` is caught: ``KeyboardInterrupt`` and ``SystemExit`` stil
 """
 from __future__ import annotations
 
-from typing import Callable, Sequence, TypeVar
+from typing import Any, Callable, Sequence, TypeVar
 
 T = TypeVar("T")
 R = TypeVar("R")
@@ -46,8 +46,7 @@ def map_isolated(fn: Callable[[T], R], items: Sequence[T], on_error: Callable[[T
     return out
 
 
-def batch_isolated(fn: Callable[[Sequence[T]], Sequence[R]], items: Sequence[T],
-                   on_error: Callable[[T, Exception], R]) -> list[R]:
+def batch_isolated(fn: Callable[[Any], Sequence[R]], items: Any, on_error: Callable[[Any, Exception], R]) -> list[R]:
     """``fn(items)`` (one result per item); if it raises, each item alone, failures via ``on_error``.
 
     ``items`` must support slicing (list, tuple, NumPy array, range); ``fn`` must return one

@@ -65,6 +65,7 @@ def read_sidecar(path: str | Path, problems: list[Problem] | None = None) -> dic
         raise ValueError(f"{side}: sidecar does not follow data_schema/meta.schema.json: "
                          + "; ".join(m for ms in errors.values() for m in ms))
     for key, msgs in errors.items():
+        assert problems is not None  # (raised above otherwise)
         problems.append(Problem("sidecar_schema", f"sidecar value {key!r} not used: " + "; ".join(dict.fromkeys(msgs)),
                                 file=str(side), column=key))
         meta.pop(key, None)

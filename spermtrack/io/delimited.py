@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import csv
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -113,7 +114,7 @@ def _decode_head(raw: bytes) -> tuple[str, str]:
 def _read_csv(path: Path, encoding: str, sep: str, decimal: str, skiprows: int, dtype, text_columns,
               file: str, problems: list[Problem]) -> pd.DataFrame:
     """The pandas reads of :func:`read_table` (fast C parser; line by line after a parse error)."""
-    opts = dict(sep=sep, skiprows=skiprows, encoding=encoding)
+    opts: dict[str, Any] = dict(sep=sep, skiprows=skiprows, encoding=encoding)
     try:
         raw_names = [str(c) for c in pd.read_csv(path, nrows=0, **opts).columns]
     except (pd.errors.ParserError, pd.errors.EmptyDataError):
@@ -125,7 +126,7 @@ def _read_csv(path: Path, encoding: str, sep: str, decimal: str, skiprows: int, 
     na = {c: ([""] if name[c] in text_columns else NUMBER_NA) for c in raw_names} or [""]
     if isinstance(dtype, dict):
         dtype = {raw_of[k]: v for k, v in dtype.items() if k in raw_of}
-    kw = dict(decimal=decimal, keep_default_na=False, na_values=na, **opts)
+    kw: dict[str, Any] = dict(decimal=decimal, keep_default_na=False, na_values=na, **opts)
     try:
         try:
             df = pd.read_csv(path, dtype=dtype, **kw)

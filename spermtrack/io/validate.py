@@ -19,6 +19,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -48,8 +49,7 @@ class _Collector:
         codes, rows = codes[order], rows[order]
         start = np.flatnonzero(np.r_[True, codes[1:] != codes[:-1]])
         for c, part in zip(codes[start], np.split(rows, start[1:])):
-            tid = None if c < 0 else uniq[c]
-            key = (kind, severity, None if tid is None else str(tid), column)
+            key = (kind, severity, None if c < 0 else str(uniq[c]), column)
             entry = self.found.setdefault(key, {"severity": severity, "message": message, "rows": [], "n": 0, "kept": 0})
             entry["n"] += len(part)
             if entry["kept"] < MAX_ROWS_KEPT:
@@ -265,7 +265,7 @@ def _iter_chunks(path: Path, chunksize: int, encoding: str = "utf-8"):
     with open(path, "rb") as fh:
         head = fh.read(65536).decode(encoding, errors="replace")
     sep, decimal = sniff(head, path.suffix.lower())
-    kw = dict(sep=sep, decimal=decimal, encoding=encoding, keep_default_na=False)
+    kw: dict[str, Any] = dict(sep=sep, decimal=decimal, encoding=encoding, keep_default_na=False)
     raw = [str(c) for c in pd.read_csv(path, nrows=0, **kw).columns]
     yield [c.strip() for c in raw]
     na = {c: ([""] if c.strip() == "track_id" else NUMBER_NA) for c in raw}

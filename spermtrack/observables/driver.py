@@ -230,6 +230,7 @@ def _run_chunk(chunk: np.ndarray) -> list[dict]:
 
 def _failed_row(i: int, exc: Exception) -> dict:
     sh = _SHARED
+    assert sh is not None
     orient = sh["orient"]
     kind = "none" if orient is None else ("e3" if orient[0] == "e3" else "full")
     r = _empty_row(sh["ids"][i], kind, int(np.diff(np.r_[sh["starts"], len(sh["t"])])[i]))
