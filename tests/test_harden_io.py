@@ -360,3 +360,12 @@ def test_an_id_with_a_carriage_return_survives_a_csv_round_trip(tmp_path):
     write_tracks(Tracks(df, {"fps": 50.0}), tmp_path / "cr.csv")
     tr = read_tracks(tmp_path / "cr.csv")
     assert sorted(tr.track_ids) == ["0", "0\r"] and len(tr.data) == 8
+
+
+def test_analyze_a_file_with_a_header_and_no_rows(tmp_path):
+    from spermtrack.analysis import analyze
+
+    p = tmp_path / "h.csv"
+    p.write_text("track_id,t,x,y,z\n")
+    out = analyze(read_tracks(p), n_boot=5)
+    assert len(out) == 0 and "track_id" in out.columns
