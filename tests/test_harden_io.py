@@ -369,3 +369,12 @@ def test_analyze_a_file_with_a_header_and_no_rows(tmp_path):
     p.write_text("track_id,t,x,y,z\n")
     out = analyze(read_tracks(p), n_boot=5)
     assert len(out) == 0 and "track_id" in out.columns
+
+
+def test_import_options_on_a_canonical_file_keep_its_sidecar(tmp_path):
+    """``read_tracks(canonical, units=...)`` re-reads it as a generic table: the sidecar still counts."""
+    path = four_tracks(tmp_path, meta={"beat_frequency_hz": 12.0, "species": "human"})
+    tr = read_tracks(path, units="mm")
+    assert tr.fps == 50.0 and tr.beat_frequency == 12.0 and tr.meta["species"] == "human"
+    assert tr.meta["source_format"] == "generic" and tr.meta["units"] == {"length": "um", "time": "s"}
+    np.testing.assert_allclose(tr.data["x"].to_numpy(), read_tracks(path).data["x"].to_numpy() * 1000)

@@ -121,7 +121,7 @@ def read_canonical(path: str | Path, *, head_axis_forward: bool = False, fps: fl
     if cl:
         cl_path = path.with_name(cl)
         if cl_path.exists():
-            tracks.centreline = pd.read_parquet(cl_path)
+            tracks.centreline = pd.read_parquet(check_regular_file(cl_path, "centreline"))
         else:
             tracks.problems.append(Problem("missing_centreline", f"sidecar names centreline file {cl!r}, "
                                            "which does not exist", severity="warning", file=str(path)))

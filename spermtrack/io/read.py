@@ -103,8 +103,14 @@ def read_tracks(path: str | Path, format: str = "auto", **options) -> Tracks:
         extra = set(options) - {"head_axis_forward", "fps"}
         if extra:
             if format == "auto":
-                # map=, units= ... make no sense for a canonical table: read it as a generic one
-                return _guarded(read_generic, path, "generic", options)
+                # map=, units= ... make no sense for a canonical table: read it as a generic one,
+                # keeping what its sidecar says (fps, beat frequency, ...; unusable values reported)
+                from .canonical import read_sidecar
+
+                problems: list = []
+                meta = read_sidecar(path, problems)
+                meta.pop("units", None)
+                return _guarded(read_generic, path, "generic", {"meta": meta, "problems": problems, **options})
             raise ValueError(f"{path}: option(s) {sorted(extra)} not accepted by the canonical reader "
                              "(use format='generic' to remap or convert units)")
         return _guarded(read_canonical, path, fmt, options)
