@@ -5,11 +5,16 @@ An importer builds a DataFrame with canonical column names (``track_id``, ``t`` 
 holding each row's 0-based data-row number in the source file. :func:`finalize_tracks` then
 
 1. converts lengths to um and time to s (``length_unit``, ``pixel_size_um``, ``time_unit``,
-   ``fps``; time from ``frame / fps`` when there is no time column);
-2. turns non-numeric cells into NaN and reports them;
-3. removes rows that lack a required value (track, time, x, y) and reports them per track;
-4. repairs orientation (:mod:`spermtrack.io.repair`) and, with ``head_axis_forward``, flips it;
-5. sorts by track and time (reported as info when the source was not sorted).
+   ``fps``, each refused unless finite and > 0; time from ``frame / fps`` when there is no
+   time column);
+2. turns non-numeric cells into NaN and reports them; infinite cells and magnitudes beyond
+   :data:`spermtrack.limits.MAX_ABS_VALUE` likewise (``non_finite``, ``out_of_limits``);
+3. keeps track ids exactly as written (only empty cells are missing) and reports look-alike
+   ids (``ambiguous_track_id``);
+4. removes rows that lack a required value (track, time, x, y) and reports them per track;
+5. sorts by track and time (reported as info when the source was not sorted) and reports
+   repeated times (``duplicate_time``, rows kept);
+6. repairs orientation (:mod:`spermtrack.io.repair`) and, with ``head_axis_forward``, flips it.
 
 Nothing is dropped silently: every removed or changed row is in ``Tracks.problems``.
 """
