@@ -145,8 +145,11 @@ def test_cli_random_tables_keep_every_valid_track_long(tmp_path_factory, command
 
 
 # ---------------------------------------------------------------- random ids (markup, control characters)
-@NEEDS_CLI
-@pytest.mark.parametrize("command", list(COMMANDS))
+# validate (--format csv) and convert print ids without markup already; the others render rich tables
+ID_COMMANDS = [c if c in ("validate", "convert") else pytest.param(c, marks=NEEDS_CLI) for c in COMMANDS]
+
+
+@pytest.mark.parametrize("command", ID_COMMANDS)
 @FAST
 @given(df=helix_tables(ids))
 def test_cli_random_ids(tmp_path_factory, command, df):
@@ -154,8 +157,7 @@ def test_cli_random_ids(tmp_path_factory, command, df):
 
 
 @pytest.mark.slow
-@NEEDS_CLI
-@pytest.mark.parametrize("command", list(COMMANDS))
+@pytest.mark.parametrize("command", ID_COMMANDS)
 @LONG
 @given(df=helix_tables(ids))
 def test_cli_random_ids_long(tmp_path_factory, command, df):
