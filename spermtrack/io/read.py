@@ -125,8 +125,8 @@ def read_tracks(path: str | Path, format: str = "auto", **options) -> Tracks:
 UNEXPECTED = "unexpected"
 
 
-def _guarded(reader, path: Path, fmt: str, options: dict) -> Tracks:
-    """``reader(path, **options)``; any failure is a ``ValueError`` that names the file.
+def _guarded(reader, path: Path, fmt: str, options: dict):
+    """``reader(path, **options)`` (an importer, or the validator); any failure is a ``ValueError`` naming the file.
 
     Clear errors (``ValueError`` naming the file, ``OSError``) pass as they are. Anything else
     (a parser error nobody anticipated) becomes ``ValueError("<file>: cannot be read as <fmt>:

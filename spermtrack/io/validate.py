@@ -347,5 +347,7 @@ def validate(tracks_or_path: Tracks | str | Path, *, format: str = "auto", chunk
     check_regular_file(path, "track")
     fmt = detect_format(path) if format == "auto" else format
     if fmt == "canonical" and not options:
-        return validate_file(path, chunksize=chunksize, gap_factor=gap_factor)
+        from .read import _guarded
+
+        return _guarded(validate_file, path, fmt, {"chunksize": chunksize, "gap_factor": gap_factor})
     return validate(read_tracks(path, format=format, **options), gap_factor=gap_factor)
