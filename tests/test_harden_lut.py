@@ -164,3 +164,26 @@ def test_killing_the_build_parent_ends_its_workers(tmp_path):
                 os.kill(k, signal.SIGKILL)
         if proc.poll() is None:
             proc.kill()
+
+
+# ---------------------------------------------------------------- item 2: inference isolates a failing fit
+def test_infer_gives_a_failing_track_its_status_and_fits_the_others(monkeypatch):
+    import importlib
+
+    infer_mod = importlib.import_module("spermtrack.lut.infer")  # (spermtrack.lut.infer is also the function)
+
+    obs = pd.DataFrame({"track_id": ["a", "b"], "status": "ok", "psi1_deg": [30.0, 31.0], "psi2_deg": [20.0, 21.0],
+                        "psi3_deg": [80.0, 81.0], "psi1_deg_se": 1.0, "psi2_deg_se": 1.0, "psi3_deg_se": 1.0,
+                        "dT_rot_beats": np.nan, "beat_frequency_source": "none"})
+    real = infer_mod._infer_one
+
+    def flaky(row, fm, *a):
+        if row["track_id"] == "b":
+            raise np.linalg.LinAlgError("Singular matrix")
+        return real(row, fm, *a)
+
+    monkeypatch.setattr(infer_mod, "_infer_one", flaky)
+    out = infer_mod.infer(obs)
+    b = out[out.track_id == "b"]
+    assert len(b) == len(lut.load().families) and (b.lut_status == "failed: LinAlgError: Singular matrix").all()
+    assert not out[out.track_id == "a"].lut_status.str.startswith("failed").any()

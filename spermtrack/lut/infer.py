@@ -43,6 +43,7 @@ import pandas as pd
 from scipy import special, stats
 from scipy.interpolate import NearestNDInterpolator, RectBivariateSpline
 
+from .._isolation import failure_status, map_isolated
 from .store import LUT, load
 
 PSI = ["psi1_deg", "psi2_deg", "psi3_deg"]
@@ -268,8 +269,11 @@ def infer(observables: pd.DataFrame, lut: LUT | str | None = None, models=None, 
     for row in observables.to_dict(orient="records"):
         track_rows = []
         for fam, fm in fms.items():
-            track_rows.append(_infer_one(row, fm, xi1_sign, use_dT_rot, model_sigma_deg, dT_rot_rel_sigma,
-                                         default_psi_se_deg, level, lr_crit, symmetric_margin, gof_threshold))
+            track_rows += map_isolated(  # one failing (track, family) fit is that row's lut_status
+                lambda fm: _infer_one(row, fm, xi1_sign, use_dT_rot, model_sigma_deg, dT_rot_rel_sigma,
+                                      default_psi_se_deg, level, lr_crit, symmetric_margin, gof_threshold),
+                [fm], lambda fm, exc: {**dict.fromkeys(RESULT_COLUMNS, np.nan), "track_id": row.get("track_id"),
+                                       "model": fm.family, "lut_status": failure_status(exc), "verdict": "undecided"})
         chis = np.array([r["chi2_min"] for r in track_rows], float)
         best = int(np.nanargmin(chis)) if np.isfinite(chis).any() else -1
         for i, r in enumerate(track_rows):
