@@ -378,3 +378,15 @@ def test_import_options_on_a_canonical_file_keep_its_sidecar(tmp_path):
     assert tr.fps == 50.0 and tr.beat_frequency == 12.0 and tr.meta["species"] == "human"
     assert tr.meta["source_format"] == "generic" and tr.meta["units"] == {"length": "um", "time": "s"}
     np.testing.assert_allclose(tr.data["x"].to_numpy(), read_tracks(path).data["x"].to_numpy() * 1000)
+
+
+def test_write_tracks_is_atomic(tmp_path, monkeypatch):
+    """A write that fails half-way leaves the previous table and sidecar as they were, and no temp files."""
+    path = four_tracks(tmp_path)
+    before = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
+    tr = read_tracks(path).subset(["cell0"])
+    tr.meta["bad"] = object()  # not JSON-serialisable
+
+    with pytest.raises(TypeError):
+        write_tracks(tr, path)
+    assert {p.name: p.read_bytes() for p in tmp_path.iterdir()} == before

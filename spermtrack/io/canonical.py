@@ -7,8 +7,10 @@ flagellum centreline (SpermQ-MF), ``tracks.csv.centreline.parquet`` named in the
 """
 from __future__ import annotations
 
+import contextlib
 import csv
 import json
+import os
 from pathlib import Path
 
 import numpy as np
@@ -164,26 +166,44 @@ def write_tracks(tracks: Tracks, path: str | Path) -> Path:
     Floats are written with full precision (CSV round trip without loss). When the tracks
     carry a centreline (``tracks.centreline``), it goes to ``<path>.centreline.parquet`` and
     the sidecar's ``centreline_file`` names it. Non-finite numbers in the metadata are
-    written as ``null`` (strict JSON).
+    written as ``null`` (strict JSON). The sidecar is serialised first (unserialisable metadata
+    fails before anything is written); each file is written to a temporary file next to it and
+    renamed once complete, so an interrupted write never leaves a truncated table or sidecar.
     """
     path = Path(path)
     canon = [c for c in track_columns() if c in tracks.data.columns]
     extra = [c for c in tracks.data.columns if c not in canon]
     df = tracks.data[canon + extra]
-    if path.suffix.lower() in (".parquet", ".pq"):
-        df.to_parquet(path, index=False)
-    else:
-        # a carriage return in an id is not quoted by pandas' minimal quoting: quote every text cell then
-        cr = df["track_id"].astype(str).str.contains("\r", regex=False).any() if len(df) else False
-        df.to_csv(path, index=False, float_format="%.17g", quoting=csv.QUOTE_NONNUMERIC if cr else csv.QUOTE_MINIMAL)
     meta = dict(tracks.meta)
     centreline = getattr(tracks, "centreline", None)
+    meta.pop("centreline_file", None)
     if centreline is not None:
-        cl = centreline_path(path)
-        centreline.to_parquet(cl, index=False)
-        meta["centreline_file"] = cl.name
-    else:
-        meta.pop("centreline_file", None)
-    with open(sidecar_path(path), "w", encoding="utf-8") as fh:
-        json.dump(strict_json(meta), fh, indent=2, default=_json_default, allow_nan=False)
+        meta["centreline_file"] = centreline_path(path).name
+    # serialised first: metadata that cannot be written fails before any file is touched
+    side_text = json.dumps(strict_json(meta), indent=2, default=_json_default, allow_nan=False)
+    with _atomic(path) as tmp:
+        if path.suffix.lower() in (".parquet", ".pq"):
+            df.to_parquet(tmp, index=False)
+        else:
+            # a carriage return in an id is not quoted by pandas' minimal quoting: quote every text cell then
+            cr = df["track_id"].astype(str).str.contains("\r", regex=False).any() if len(df) else False
+            df.to_csv(tmp, index=False, float_format="%.17g",
+                      quoting=csv.QUOTE_NONNUMERIC if cr else csv.QUOTE_MINIMAL)
+    if centreline is not None:
+        with _atomic(centreline_path(path)) as tmp:
+            centreline.to_parquet(tmp, index=False)
+    with _atomic(sidecar_path(path)) as tmp:
+        tmp.write_text(side_text, encoding="utf-8")
     return path
+
+
+@contextlib.contextmanager
+def _atomic(target: Path):
+    """A temporary path next to ``target``, renamed onto it when the block succeeds (removed otherwise)."""
+    tmp = target.with_name(f".{target.name}.{os.getpid()}.tmp")
+    try:
+        yield tmp
+        os.replace(tmp, target)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
