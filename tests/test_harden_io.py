@@ -390,3 +390,13 @@ def test_write_tracks_is_atomic(tmp_path, monkeypatch):
     with pytest.raises(TypeError):
         write_tracks(tr, path)
     assert {p.name: p.read_bytes() for p in tmp_path.iterdir()} == before
+
+
+def test_an_unusable_per_track_beat_frequency_is_that_tracks_status():
+    from spermtrack.observables import estimate
+
+    out = estimate(helix_tracks(3, 120, 50.0), n_boot=10, beat_frequency={"cell0": 10.0, "cell1": 0.0,
+                                                                         "cell2": float("inf")})
+    st = dict(zip(out.track_id, out.status))
+    assert st["cell0"] == "ok"
+    assert all("not a finite number > 0" in st[k] and "Error" not in st[k] for k in ("cell1", "cell2"))

@@ -350,6 +350,9 @@ def _batch(ids, t, P, axes, f_known, time_unit, opts: Options) -> list[dict]:
 
     # beat frequency: given/meta, else the spectral peak of the lateral oscillation
     f = f_known.astype(float).copy()
+    for b in np.flatnonzero(~np.isnan(f) & ~(np.isfinite(f) & (f > 0)) & ~fatal):  # given, but unusable
+        fatal[b] = True
+        reasons[b].append(f"beat frequency {f[b]:g} is not a finite number > 0: give a positive beat_frequency")
     source = np.where(np.isfinite(f), "meta", "none").astype(object)
     need = ~np.isfinite(f) & ~fatal
     if need.any():
