@@ -7,7 +7,10 @@ flagellum centreline (SpermQ-MF), ``tracks.csv.centreline.parquet`` named in the
 """
 from __future__ import annotations
 
+import contextlib
+import csv
 import json
+import os
 from pathlib import Path
 
 import numpy as np
@@ -15,7 +18,9 @@ import pandas as pd
 
 from ..problems import Problem
 from ..schema import track_columns, track_fields, validate_meta
-from ..tracks import Tracks
+from ..limits import check_regular_file, positive_finite, read_json
+from ..tracks import Tracks, meta_errors
+from .delimited import read_table
 
 CENTRELINE_COLUMNS = ["track_id", "t", "s", "x", "y", "z"]
 
@@ -40,34 +45,48 @@ def centreline_path(path: str | Path) -> Path:
 def read_sidecar(path: str | Path, problems: list[Problem] | None = None) -> dict:
     """The sidecar of ``path`` (``{}`` when there is none).
 
-    Schema violations are appended to ``problems`` (kind ``sidecar_schema``) when a list is
-    given, else raised as ``ValueError``; a sidecar that is not JSON always raises.
+    Values that break ``meta.schema.json`` or cannot be used (``fps``, ``beat_frequency_hz``,
+    ``flagellum_length_um`` not finite and > 0; ``units`` not an object) are left out and
+    appended to ``problems`` (kind ``sidecar_schema``) when a list is given, else raised as
+    ``ValueError``. A sidecar that is not a JSON object, is larger than 16 MiB, nests deeper than
+    64 levels or is not a regular file always raises ``ValueError``.
     """
     side = sidecar_path(path)
-    if not side.exists():
+    if not side.exists() and not side.is_symlink():
         return {}
-    try:
-        with open(side, encoding="utf-8") as fh:
-            meta = json.load(fh)
-    except json.JSONDecodeError as exc:
-        raise ValueError(f"{side}: not valid JSON ({exc})") from None
-    errors = validate_meta(meta)
+    meta = read_json(side, "sidecar")
+    if not isinstance(meta, dict):
+        raise ValueError(f"{side}: a sidecar must be a JSON object ({{...}}), got a JSON {type(meta).__name__}")
+    errors: dict[str, list[str]] = {}
+    for e in validate_meta(meta):
+        key, _, _ = e.partition("/")
+        errors.setdefault(key.partition(":")[0], []).append(e)
+    for key, msg in meta_errors(meta).items():
+        errors.setdefault(key, []).append(msg)
     if errors and problems is None:
-        raise ValueError(f"{side}: sidecar does not follow data_schema/meta.schema.json: " + "; ".join(errors))
-    for e in errors:
-        problems.append(Problem("sidecar_schema", f"sidecar does not follow meta.schema.json: {e}", file=str(side)))
+        raise ValueError(f"{side}: sidecar does not follow data_schema/meta.schema.json: "
+                         + "; ".join(m for ms in errors.values() for m in ms))
+    for key, msgs in errors.items():
+        assert problems is not None  # (raised above otherwise)
+        problems.append(Problem("sidecar_schema", f"sidecar value {key!r} not used: " + "; ".join(dict.fromkeys(msgs)),
+                                file=str(side), column=key))
+        meta.pop(key, None)
     return meta
 
 
-def read_canonical_frame(path: Path, **read_csv_kw) -> pd.DataFrame:
-    """Raw canonical table: canonical columns read as strings are coerced later (reported)."""
+def read_canonical_frame(path: Path, problems: list[Problem] | None = None) -> pd.DataFrame:
+    """Raw canonical table; canonical columns read as strings are coerced later (reported).
+
+    CSV: UTF-8 or Latin-1, ``,`` ``;`` or tab delimited (decimal comma with ``;``/tab), track
+    ids exactly as written; unreadable lines are reported in ``problems`` and left out.
+    """
     if path.suffix.lower() in (".parquet", ".pq"):
-        return pd.read_parquet(path)
+        try:
+            return pd.read_parquet(path)
+        except Exception as exc:  # pyarrow raises ArrowInvalid/OSError for corrupt files
+            raise ValueError(f"{path}: not a readable Parquet file ({type(exc).__name__}: {exc})") from None
     # read numbers as float where possible; a bad cell makes the column object -> coerced + reported
-    try:
-        return pd.read_csv(path, dtype=canonical_dtypes(), **read_csv_kw)
-    except ValueError:
-        return pd.read_csv(path, dtype={"track_id": str}, **read_csv_kw)
+    return read_table(path, dtype=canonical_dtypes(), text_columns=("track_id",), problems=problems)
 
 
 def read_canonical(path: str | Path, *, head_axis_forward: bool = False, fps: float | None = None) -> Tracks:
@@ -90,20 +109,21 @@ def read_canonical(path: str | Path, *, head_axis_forward: bool = False, fps: fl
 
     path = Path(path)
     problems: list[Problem] = []
-    df = read_canonical_frame(path)
+    check_regular_file(path, "track")
+    df = read_canonical_frame(path, problems)
     meta = read_sidecar(path, problems)
     meta.setdefault("source_file", str(path))
     if fps is not None:
-        meta["fps"] = float(fps)
+        meta["fps"] = positive_finite(fps, "fps", f"{path}: ")
     canon = set(track_columns())
-    extra = [c for c in df.columns if c not in canon]
+    extra = [c for c in df.columns if c not in canon and c != "_row"]
     tracks = finalize_tracks(df, meta, problems, file=str(path), source_format="canonical",
                              canonical_units=True, head_axis_forward=head_axis_forward, keep_columns=extra)
     cl = meta.get("centreline_file")
     if cl:
         cl_path = path.with_name(cl)
         if cl_path.exists():
-            tracks.centreline = pd.read_parquet(cl_path)
+            tracks.centreline = pd.read_parquet(check_regular_file(cl_path, "centreline"))
         else:
             tracks.problems.append(Problem("missing_centreline", f"sidecar names centreline file {cl!r}, "
                                            "which does not exist", severity="warning", file=str(path)))
@@ -146,24 +166,44 @@ def write_tracks(tracks: Tracks, path: str | Path) -> Path:
     Floats are written with full precision (CSV round trip without loss). When the tracks
     carry a centreline (``tracks.centreline``), it goes to ``<path>.centreline.parquet`` and
     the sidecar's ``centreline_file`` names it. Non-finite numbers in the metadata are
-    written as ``null`` (strict JSON).
+    written as ``null`` (strict JSON). The sidecar is serialised first (unserialisable metadata
+    fails before anything is written); each file is written to a temporary file next to it and
+    renamed once complete, so an interrupted write never leaves a truncated table or sidecar.
     """
     path = Path(path)
     canon = [c for c in track_columns() if c in tracks.data.columns]
     extra = [c for c in tracks.data.columns if c not in canon]
     df = tracks.data[canon + extra]
-    if path.suffix.lower() in (".parquet", ".pq"):
-        df.to_parquet(path, index=False)
-    else:
-        df.to_csv(path, index=False, float_format="%.17g")
     meta = dict(tracks.meta)
     centreline = getattr(tracks, "centreline", None)
+    meta.pop("centreline_file", None)
     if centreline is not None:
-        cl = centreline_path(path)
-        centreline.to_parquet(cl, index=False)
-        meta["centreline_file"] = cl.name
-    else:
-        meta.pop("centreline_file", None)
-    with open(sidecar_path(path), "w", encoding="utf-8") as fh:
-        json.dump(strict_json(meta), fh, indent=2, default=_json_default, allow_nan=False)
+        meta["centreline_file"] = centreline_path(path).name
+    # serialised first: metadata that cannot be written fails before any file is touched
+    side_text = json.dumps(strict_json(meta), indent=2, default=_json_default, allow_nan=False)
+    with _atomic(path) as tmp:
+        if path.suffix.lower() in (".parquet", ".pq"):
+            df.to_parquet(tmp, index=False)
+        else:
+            # a carriage return in an id is not quoted by pandas' minimal quoting: quote every text cell then
+            cr = df["track_id"].astype(str).str.contains("\r", regex=False).any() if len(df) else False
+            df.to_csv(tmp, index=False, float_format="%.17g",
+                      quoting=csv.QUOTE_NONNUMERIC if cr else csv.QUOTE_MINIMAL)
+    if centreline is not None:
+        with _atomic(centreline_path(path)) as tmp:
+            centreline.to_parquet(tmp, index=False)
+    with _atomic(sidecar_path(path)) as tmp:
+        tmp.write_text(side_text, encoding="utf-8")
     return path
+
+
+@contextlib.contextmanager
+def _atomic(target: Path):
+    """A temporary path next to ``target``, renamed onto it when the block succeeds (removed otherwise)."""
+    tmp = target.with_name(f".{target.name}.{os.getpid()}.tmp")
+    try:
+        yield tmp
+        os.replace(tmp, target)
+    finally:
+        if tmp.exists():
+            tmp.unlink()

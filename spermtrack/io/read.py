@@ -8,6 +8,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from .._isolation import failure_status
+from ..limits import check_regular_file
 from ..schema import required_columns
 from ..tracks import Tracks
 from .generic import read_generic
@@ -38,9 +40,10 @@ def detect_format(path: str | Path) -> str:
     Raises
     ------
     ValueError
-        When nothing matches (the message lists the formats and how to choose one).
+        When nothing matches (the message lists the formats and how to choose one), or the
+        path is not a regular file (a FIFO would block forever).
     """
-    path = Path(path)
+    path = check_regular_file(path, "track")
     suffix = path.suffix.lower()
     if suffix in (".parquet", ".pq"):
         return "canonical"
@@ -80,13 +83,21 @@ def read_tracks(path: str | Path, format: str = "auto", conditioning=None, **opt
         Importer options, e.g. ``map={"x": "PosX"}`` (or ``"x=PosX,y=PosY"``), ``fps``, ``units``
         (``um``, ``nm``, ``mm``, ``px``), ``pixel_size_um``, ``time_units``, ``head_axis_forward``;
         see the importer functions in :mod:`spermtrack.io`. Options an importer does not take
-        raise ``TypeError``.
+        raise ``ValueError``.
 
     Returns
     -------
     Tracks
         Positions in um, time in s (or the canonical file's own units); problems found on
         import (rows not used, repairs) in ``.problems``.
+
+    Raises
+    ------
+    FileNotFoundError, IsADirectoryError
+        No such file; a directory.
+    ValueError
+        A file that cannot be read as tracks (not a regular file, wrong format, over a
+        documented limit, ...); the message starts with the file name.
     """
     settings = _conditioning_settings(conditioning)
     tracks = _read(Path(path), format, **options)
@@ -106,10 +117,7 @@ def _conditioning_settings(conditioning):
 
 
 def _read(path: Path, format: str, **options) -> Tracks:
-    if not path.exists():
-        raise FileNotFoundError(f"{path}: no such file")
-    if path.is_dir():
-        raise IsADirectoryError(f"{path}: is a directory, not a track file")
+    path = check_regular_file(path, "track")
     fmt = detect_format(path) if format == "auto" else format
     if fmt == "canonical":
         from .canonical import read_canonical
@@ -117,18 +125,49 @@ def _read(path: Path, format: str, **options) -> Tracks:
         extra = set(options) - {"head_axis_forward", "fps"}
         if extra:
             if format == "auto":
-                # map=, units= ... make no sense for a canonical table: read it as a generic one
-                return read_generic(path, **options)
+                # map=, units= ... make no sense for a canonical table: read it as a generic one,
+                # keeping what its sidecar says (fps, beat frequency, ...; unusable values reported)
+                from .canonical import read_sidecar
+
+                problems: list = []
+                meta = read_sidecar(path, problems)
+                meta.pop("units", None)
+                return _guarded(read_generic, path, "generic", {"meta": meta, "problems": problems, **options})
             raise ValueError(f"{path}: option(s) {sorted(extra)} not accepted by the canonical reader "
                              "(use format='generic' to remap or convert units)")
-        return read_canonical(path, **options)
+        return _guarded(read_canonical, path, fmt, options)
     readers = {"generic": read_generic, "trackmate-csv": read_trackmate_csv, "trackmate-xml": read_trackmate_xml,
                "trackpy": read_trackpy, "mat": read_mat, "spermq-mf": read_spermq}
     if fmt not in readers:
         raise ValueError(f"unknown format {fmt!r}; known: {', '.join(FORMATS)}")
+    return _guarded(readers[fmt], path, fmt, options)
+
+
+#: start of the message of an importer failure that no check anticipated (a defect to report)
+UNEXPECTED = "unexpected"
+
+
+def _guarded(reader, path: Path, fmt: str, options: dict):
+    """``reader(path, **options)`` (an importer, or the validator); any failure is a ``ValueError`` naming the file.
+
+    Clear errors (``ValueError`` naming the file, ``OSError``) pass as they are. Anything else
+    (a parser error nobody anticipated) becomes ``ValueError("<file>: cannot be read as <fmt>:
+    unexpected <Type>: <message>")``, so one bad file never ends in a traceback.
+    """
     try:
-        return readers[fmt](path, **options)
+        return reader(path, **options)
     except TypeError as exc:
         if "unexpected keyword" in str(exc):
             raise ValueError(f"{path}: option not accepted by the {fmt} importer ({exc})") from None
+        raise ValueError(f"{path}: cannot be read as {fmt}: {UNEXPECTED} {failure_status(exc, 'error')}") from exc
+    except OSError:
         raise
+    except ValueError as exc:
+        if str(path) in str(exc):
+            raise
+        raise ValueError(f"{path}: {exc}") from exc
+    except (MemoryError, RecursionError) as exc:
+        raise ValueError(f"{path}: cannot be read as {fmt}: {type(exc).__name__} (file too large or too "
+                         "deeply nested)") from exc
+    except Exception as exc:  # noqa: BLE001 -- the per-file boundary: a clear error, never a traceback
+        raise ValueError(f"{path}: cannot be read as {fmt}: {UNEXPECTED} {failure_status(exc, 'error')}") from exc

@@ -15,6 +15,8 @@ from threadpoolctl import threadpool_limits
 
 from ..orientation import (E1_COLUMNS, E3_COLUMNS, QUAT_COLUMNS, orientation_kind, rotations_from_directors,
                            rotations_from_quaternions)
+from .._isolation import batch_isolated, failure_status
+from ..limits import positive_finite
 from ..tracks import Tracks
 from . import batch as _batch_steps
 from . import beat as _beat
@@ -159,9 +161,12 @@ def estimate(tracks: Tracks, beat_frequency: float | dict | pd.Series | None = N
         n_jobs = _n_jobs(opts.n_jobs, len(work))
         if n_jobs > 1:
             import multiprocessing as mp
+            import os
+
+            from .._workers import watch_parent
 
             # fork: the workers share the input arrays copy-on-write; only results travel back
-            with mp.get_context("fork").Pool(n_jobs) as pool:
+            with mp.get_context("fork").Pool(n_jobs, initializer=watch_parent, initargs=(os.getpid(),)) as pool:
                 done = pool.imap(_run_chunk, work, chunksize=1)
                 for chunk, res in zip(work, done):
                     for i, r in zip(chunk, res):
@@ -219,6 +224,21 @@ def _n_jobs(n_jobs: int | None, n_work: int) -> int:
 
 
 def _run_chunk(chunk: np.ndarray) -> list[dict]:
+    """Analyse one batch of equal-length tracks; a track that raises gets the error as its status."""
+    return batch_isolated(_run_batch, chunk, _failed_row)
+
+
+def _failed_row(i: int, exc: Exception) -> dict:
+    sh = _SHARED
+    assert sh is not None
+    orient = sh["orient"]
+    kind = "none" if orient is None else ("e3" if orient[0] == "e3" else "full")
+    r = _empty_row(sh["ids"][i], kind, int(np.diff(np.r_[sh["starts"], len(sh["t"])])[i]))
+    r["status"] = failure_status(exc)
+    return r
+
+
+def _run_batch(chunk: np.ndarray) -> list[dict]:
     """Analyse one batch of equal-length tracks (indices into the shared input arrays)."""
     sh = _SHARED
     N = int(np.diff(np.r_[sh["starts"], len(sh["t"])])[chunk[0]])
@@ -242,7 +262,7 @@ def _beat_per_track(ids, beat_frequency, tracks: Tracks) -> np.ndarray:
         if known is not None:
             f[:] = float(known)
     elif np.isscalar(beat_frequency):
-        f[:] = float(beat_frequency)
+        f[:] = positive_finite(beat_frequency, "beat_frequency")
     else:
         m = dict(beat_frequency)
         f = np.array([float(m.get(i, np.nan)) for i in ids])
@@ -330,6 +350,9 @@ def _batch(ids, t, P, axes, f_known, time_unit, opts: Options) -> list[dict]:
 
     # beat frequency: given/meta, else the spectral peak of the lateral oscillation
     f = f_known.astype(float).copy()
+    for b in np.flatnonzero(~np.isnan(f) & ~(np.isfinite(f) & (f > 0)) & ~fatal):  # given, but unusable
+        fatal[b] = True
+        reasons[b].append(f"beat frequency {f[b]:g} is not a finite number > 0: give a positive beat_frequency")
     source = np.where(np.isfinite(f), "meta", "none").astype(object)
     need = ~np.isfinite(f) & ~fatal
     if need.any():
