@@ -1,4 +1,4 @@
-"""sim: regularized-Stokeslet simulator of a swimming sperm (SPEC s3).
+"""sim: regularized-Stokeslet simulator of a swimming sperm.
 
 Dimensionless: flagellum length 1, viscosity 1, beat phase t (2*pi per beat).
 Physics only; imports nothing from ``spermtrack``.

@@ -1,6 +1,6 @@
 """Simulator benchmark: ``python -m sim.bench [--json] [--repeats N] [--direct-beats B]``.
 
-At the default resolution (SPEC s3.2: 136 force / 700 quadrature points, M = DEFAULT_N_PHASES)
+At the default resolution (136 force / 700 quadrature points, M = DEFAULT_N_PHASES)
 for the xyz-model (k = 2 pi, B = 0.2, alpha = 0.5) it reports
 
 * ``solve_ms``: one mobility solve (assembly + dense LU solve), median (``_best``: fastest);

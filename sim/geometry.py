@@ -1,4 +1,4 @@
-"""Head geometry and the nearest-neighbour discretisation (SPEC §3.2).
+"""Head geometry and the nearest-neighbour discretisation (Gallagher & Smith 2018).
 
 Dimensionless lengths (flagellum length 1).  The head is an ellipsoid centred at the body-frame
 origin x0 = 0; the flagellum is attached where the +ξ3 axis leaves the head surface.

@@ -1,4 +1,4 @@
-"""Long-time kinematics from one beat (SPEC s3.4).
+"""Long-time kinematics from one beat (g(t + 2πn) = Gⁿ g(t)).
 
 The body-frame velocities ``U_b(t)``, ``Omega_b(t)`` of a swimmer with a 2*pi-periodic beat are
 themselves 2*pi-periodic, so the rigid motion ``g(t) = (R(t), x(t))`` (body -> lab, from the
@@ -34,7 +34,7 @@ TWO_PI = 2.0 * np.pi
 #: Tolerances of the one-beat integration (relative, absolute).
 RTOL, ATOL = 1e-12, 1e-14
 
-#: Below this roll per beat (rad) the swimmer is treated as not rotating (SPEC s3.4).
+#: Below this roll per beat (rad) the swimmer is treated as not rotating (planar beat: periods and pitch are inf).
 NO_ROTATION_RAD = 1e-9
 
 VelocityFunction = Callable[[float], tuple[np.ndarray, np.ndarray]]

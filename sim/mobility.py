@@ -1,4 +1,4 @@
-"""Body-frame mobility problem of a swimming sperm (SPEC §3.3).
+"""Body-frame mobility problem of a swimming sperm: no-slip on the body, force- and torque-free.
 
 Unknowns: force densities f_j at the N force points (3N), the body-frame velocity U (3) and angular
 velocity Ω (3) of the head centre x0 = 0.  Equations (body frame, viscosity 1):

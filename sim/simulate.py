@@ -2,8 +2,8 @@
 
 ``simulate(waveform)`` returns a :class:`Simulation` holding one densely integrated beat and the
 screw decomposition of its rigid motion; trajectories of any length, the lab-frame flagellum,
-canonical track tables and the exact observables of SPEC s4 all follow from it without further
-hydrodynamic cost (SPEC s3.4).
+canonical track tables and the exact orientation and path observables all follow from it without further
+hydrodynamic cost.
 
 Definitions of the exact observables (dimensionless: lengths in flagellum lengths L, periods in
 beats; ``g(t)`` starts from the identity, so lab = initial body frame):
@@ -76,7 +76,7 @@ def _axis_distance(x: np.ndarray, point: np.ndarray, axis: np.ndarray) -> np.nda
 
 def exact_observables(motion: Motion, screw: Screw, mean_velocities: tuple[np.ndarray, np.ndarray],
                       n_panels: int = 256) -> tuple[dict, Screw]:
-    """Exact SPEC s4 observables of the screw motion (see the module docstring).
+    """Exact orientation and path observables of the screw motion (see the module docstring).
 
     Returns the observables dict (keys of docs/CONTRACTS.md) and the screw with its axis
     oriented so that psi3 < 90 deg.
@@ -320,12 +320,12 @@ class Simulation:
 
 def simulate(waveform, head=None, disc=None, n_phases: int | None = None, method: str = "one-beat",
              direct_beats: int = 3, solver=None) -> Simulation:
-    """Simulate one free swimmer with the regularized-Stokeslet mobility solver (SPEC s3).
+    """Simulate one free swimmer with the regularized-Stokeslet mobility solver.
 
     Parameters
     ----------
     waveform : waveform protocol object (e.g. ``sim.XYZWaveform``, ``sim.KappaWaveform``)
-    head, disc : ``sim.Head``, ``sim.Discretisation`` or None (defaults of SPEC s3.2)
+    head, disc : ``sim.Head``, ``sim.Discretisation`` or None (defaults: human head, 136 force / 700 quadrature points)
     n_phases : int, optional
         Phase samples per beat ``M`` (default :data:`DEFAULT_N_PHASES`, set by the M-doubling
         convergence test).

@@ -1,4 +1,4 @@
-"""Canonical track tables from a simulation: sampling, units, measurement noise (SPEC s2, s3).
+"""Canonical track tables from a simulation: sampling, units, measurement noise.
 
 The table has the canonical columns ``track_id, t, x, y, z, qw, qx, qy, qz`` (orientation body
 -> lab, scalar first, sign-continuous along the track) and a sidecar dict for

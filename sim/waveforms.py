@@ -1,4 +1,4 @@
-"""Body-frame flagellar waveforms (SPEC §3.1).
+"""Body-frame flagellar waveforms: the xyz-model, the κ-model and the user protocol.
 
 Everything is dimensionless: flagellum length 1, beat phase ``t`` in radians (one beat = 2π).
 
@@ -68,7 +68,7 @@ def _gauss_legendre(n: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 class XYZWaveform:
-    """The xyz-model travelling wave (SPEC §3.1).
+    """The xyz-model travelling wave (Ren & Bloomfield-Gadêlha).
 
     ξ1 = A(ζ)[cos(kζ − t) + B], ξ2 = −α A(ζ) sin(kζ − t), ξ3 − a3 = ζ, A(ζ) = amplitude·ζ.
 
@@ -231,7 +231,7 @@ class XYZWaveform:
 
 
 class KappaWaveform:
-    """The κ-model: curvature-driven wave integrated with the Frenet–Serret equations (SPEC §3.1).
+    """The κ-model: curvature-driven wave integrated with the Frenet–Serret equations.
 
     κ(s, t) = κ0 + A_κ cos(k s − t), constant torsion τ, s ∈ [0, 1] arclength.
     ξ' = T, T' = κN, N' = −κT + τB, B' = −τN from the junction with T(0) = +e3, N(0) = e1,

@@ -4,11 +4,11 @@ Public entry points (see README):
 
 * :func:`spermtrack.io.read_tracks`, :func:`spermtrack.io.write_tracks`,
   :func:`spermtrack.io.validate` -- the canonical track table (:class:`Tracks`).
-* :mod:`spermtrack.observables` -- precession axis, tilt angles psi, periods, helix (SPEC s4).
-* :mod:`spermtrack.classify` -- path modes SR, CR, HR, TR, SS, HL (SPEC s5).
-* :mod:`spermtrack.casa` -- 2D and 3D CASA parameters (SPEC s7).
-* :mod:`spermtrack.lut` -- lookup tables from the simulator and asymmetry inference (SPEC s6).
-* :mod:`spermtrack.viz` -- rerun recordings, movies, figures (SPEC s8).
+* :mod:`spermtrack.observables` -- precession axis, tilt angles psi, periods, helix.
+* :mod:`spermtrack.classify` -- path modes SR, CR, HR, TR, SS, HL.
+* :mod:`spermtrack.casa` -- 2D and 3D CASA parameters.
+* :mod:`spermtrack.lut` -- lookup tables from the simulator and asymmetry inference.
+* :mod:`spermtrack.viz` -- rerun recordings, movies, figures.
 """
 from ._version import __version__
 from .problems import Problem

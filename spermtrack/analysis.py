@@ -1,4 +1,4 @@
-"""One table per track with everything the toolkit measures (SPEC s9, ``spermtrack analyze``).
+"""One table per track with everything the toolkit measures (``spermtrack analyze``).
 
 The orientation and path observables of :mod:`spermtrack.observables`, the path mode of
 :mod:`spermtrack.classify` and the 3D/2D CASA parameters of :mod:`spermtrack.casa`, joined on

@@ -1,6 +1,6 @@
 """Orientation columns <-> :class:`scipy.spatial.transform.Rotation`.
 
-Convention (SPEC s2): the rotation maps body to lab; its matrix columns are the
+Convention: the rotation maps body to lab; its matrix columns are the
 directors ``[xi1 xi2 xi3]`` in lab coordinates; ``xi3`` points from the head towards
 the flagellum; ``xi2 = xi3 x xi1``. Quaternions are scalar first ``(qw, qx, qy, qz)``.
 Every conversion goes through ``Rotation``; nothing here hand-rolls quaternion algebra.

@@ -1,4 +1,4 @@
-"""The canonical track table (SPEC s2) and its metadata, as one thin object.
+"""The canonical track table (µm, s, body→lab orientation) and its metadata, as one thin object.
 
 A :class:`Tracks` is a tidy :class:`pandas.DataFrame` (one row per track per
 sample, columns declared in ``data_schema/tracks.schema.json``) plus the sidecar

@@ -1,4 +1,4 @@
-"""Analytic screw motions with exactly known SPEC s4 observables, for the observables tests.
+"""Analytic screw motions with exactly known orientation and path observables, for the observables tests.
 
 A steady swimmer: head frame ``R(phi) = Rot(n, theta phi) R_tilt W(phi)`` and head path
 ``x(phi) = Rot(n, theta phi) (c0 + w(phi)) + n v phi`` (phi = time in beats; W and w

@@ -1,7 +1,7 @@
 """Benchmarks (slow; speed claims go here, not in unit tests): LUT build and inference throughput.
 
 Run: python -m pytest -q -m slow tests/test_lut_benchmark.py --benchmark-enable
-Targets (SPEC/issue 5): a 300-point LUT builds in <= 2 min on 2 cores; inference on 1,000 tracks <= 10 s.
+Targets: a 300-point LUT builds in <= 2 min on 2 cores; inference on 1,000 tracks <= 10 s.
 """
 import numpy as np
 import pandas as pd

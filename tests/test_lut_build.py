@@ -14,7 +14,7 @@ import pytest
 from spermtrack import lut
 from spermtrack.lut.build import journal_path
 from spermtrack.lut.store import POINT_COLUMNS, LUTError
-from tests._lut_helpers import standin_exact
+from _lut_helpers import standin_exact
 
 STANDIN = "tests._lut_helpers:standin_point"
 ROOT = Path(__file__).resolve().parents[1]

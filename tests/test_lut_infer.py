@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from spermtrack import lut
-from tests._lut_helpers import synthetic_observables
+from _lut_helpers import synthetic_observables
 
 STANDIN = "tests._lut_helpers:standin_point"
 

@@ -1,4 +1,4 @@
-"""Observables on analytic screw motions with exactly known psi, periods and helix (SPEC s4)."""
+"""Observables on analytic screw motions with exactly known psi, periods and helix."""
 import numpy as np
 import pandas as pd
 import pytest

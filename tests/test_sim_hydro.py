@@ -1,4 +1,4 @@
-"""Regularized Stokeslets, nearest-neighbour discretisation and the mobility problem (SPEC §3.2–3.3)."""
+"""Regularized Stokeslets, nearest-neighbour discretisation and the mobility problem."""
 import numpy as np
 import pytest
 import scipy.sparse as sp

@@ -46,7 +46,7 @@ def test_symmetric_beat_gives_psi12_90(alpha):
     assert ex["psi2_deg"] == pytest.approx(90.0, abs=1e-6)
     assert 0 < ex["psi3_deg"] < 90
     if alpha < 1:
-        # SPEC s4: at B = 0 the average path runs along the central axis (the half-beat symmetry
+        # at B = 0 the average path runs along the central axis (the half-beat symmetry
         # puts the head on opposite sides of it). At alpha = 1 the cell spins about its long axis
         # and the head centre revolves slowly off the axis instead (see README).
         assert ex["average_path_radius"] < 1e-6 * ex["helix_radius"]

@@ -1,4 +1,4 @@
-"""Waveforms (SPEC §3.1): shapes, arclength, material velocities, symmetries."""
+"""Waveforms : shapes, arclength, material velocities, symmetries."""
 import numpy as np
 import pytest
 from scipy.integrate import quad
@@ -122,7 +122,7 @@ def test_kappa_torsion_is_nonplanar_and_junction_fixed():
 
 def test_kappa_is_small_amplitude():
     # planar tangent angle θ(s, t) = ∫κ ds = κ0 s + [sin(ks − t) + sin t]/k: the beat part peaks
-    # at 2/k rad (18.2° for k = 2π, SPEC's "up to ~18°"), the bias adds κ0 at the tip
+    # at 2/k rad (18.2° for k = 2π, the model's "up to ~18°"), the bias adds κ0 at the tip
     s = np.linspace(0, 1, 501)
     for kappa0 in (0.0, 0.6):
         wf = KappaWaveform(kappa0=kappa0, tau=0.0)

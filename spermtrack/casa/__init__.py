@@ -1,4 +1,4 @@
-"""CASA in 3D and 2D (SPEC s7): VCL, VSL, VAP, LIN, STR, WOB, ALH, BCF, their 2D-3D deviation,
+"""CASA in 3D and 2D: VCL, VSL, VAP, LIN, STR, WOB, ALH, BCF, their 2D-3D deviation,
 WHO grade and hyperactivation from each, and where the two disagree.
 
 >>> from spermtrack.casa import casa

@@ -1,4 +1,4 @@
-"""Motility classes from CASA values (SPEC s7): WHO grade and hyperactivation.
+"""Motility classes from CASA values: WHO grade and hyperactivation.
 
 Both take values in µm and seconds; :func:`spermtrack.casa.casa` dimensionalises
 simulated tracks (flagellum lengths per beat) before calling them.
@@ -14,7 +14,7 @@ GRADES = ("rapid", "slow", "non-progressive")
 
 @dataclass(frozen=True)
 class CasaThresholds:
-    """Class thresholds (defaults: SPEC s7; WHO grades, human hyperactivation at 60 Hz).
+    """Class thresholds (defaults: WHO grades, human hyperactivation at 60 Hz).
 
     Attributes
     ----------

@@ -1,4 +1,4 @@
-"""CASA parameters of one path (SPEC s7): the same code on 3D positions and on 2D projections.
+"""CASA parameters of one path: the same code on 3D positions and on 2D projections.
 
 ``casa_parameters(positions, fps, window_s, mode)`` returns VCL, VSL, VAP, LIN, STR, WOB,
 ALH_mean, ALH_max and BCF for an ``(n, 2)`` or ``(n, 3)`` array of uniformly sampled positions.
@@ -68,7 +68,7 @@ PARAMETERS = ["VCL", "VSL", "VAP", "LIN", "STR", "WOB", "ALH_mean", "ALH_max", "
 #: openCASA's default averaging window, frames.
 OPENCASA_WINDOW_FRAMES = 4
 
-#: Default window when the beat frequency is unknown, seconds (SPEC s7).
+#: Default window when the beat frequency is unknown, seconds (a common CASA setting).
 DEFAULT_WINDOW_S = 1.0 / 6.0
 
 def window_frames(window_s: float | None, fps: float, mode: Mode = "default") -> int:

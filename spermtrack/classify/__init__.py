@@ -1,4 +1,4 @@
-"""Path modes of 3D sperm tracks: SR, CR, HR, TR, SS, HL (SPEC s5).
+"""Path modes of 3D sperm tracks: SR, CR, HR, TR, SS, HL (Daloglu et al. 2018).
 
 * :func:`path_features` -- documented geometric features of each track (:mod:`.features`);
 * :func:`rule_mode` -- the written definition of the modes, a decision list (:mod:`.rules`);

@@ -1,7 +1,7 @@
 """Beat-scale geometry of one track: beat time, screw fit, co-rotating frame, running mean.
 
 Local helpers of the path-mode features. The central axis here is the axis of the best
-rigid motion that maps the path onto itself shifted by one beat (the screw of SPEC s3.4:
+rigid motion that maps the path onto itself shifted by one beat (the one-beat screw of the simulator's kinematics:
 ``x(t + 1 beat) = G x(t)`` holds exactly for simulated tracks and approximately for lab
 tracks). Unlike a straight line fitted to the average path, it also exists for circular
 (CR) and tightly wound helical (HR) paths.

@@ -16,7 +16,7 @@ FEATURE_PREFIX = "path_"
 
 def classify(tracks: Tracks, classifier: PathModeClassifier | None = None, beat_frequency: float | dict | None = None,
              min_confidence: float | None = None, n_jobs: int | None = 1) -> pd.DataFrame:
-    """Path mode of every track (SPEC s5), one row per track.
+    """Path mode (SR, CR, HR, TR, SS, HL) of every track, one row per track.
 
     Parameters
     ----------

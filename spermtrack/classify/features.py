@@ -1,4 +1,4 @@
-"""Geometric features of a swimming path, for the path-mode rules and classifier (SPEC s5).
+"""Geometric features of a swimming path, for the path-mode rules and classifier.
 
 Every feature is computed per track from the head positions (orientation, when present,
 adds one informational column). Time is measured in beats, lengths relative to the

@@ -57,7 +57,7 @@ class Point:
 
 def grid_points(n_asymmetry: int = 6, n_out_of_plane: int = 12, ks=(np.pi, 2 * np.pi, 3 * np.pi),
                 kappa: bool = True, offset: bool = False) -> list[Point]:
-    """The library grid (LUT ranges of SPEC s6, plus the planar beats alpha = 0, tau = 0).
+    """The library grid (ranges of the default LUT, plus the planar beats alpha = 0, tau = 0).
 
     ``offset=True`` gives the staggered grid (mid-points in B/kappa0 and in log alpha/tau) used
     as a held-out test set.
@@ -193,7 +193,7 @@ def augmented_tracks(simulation, aug: Augmentation, rng: np.random.Generator, pr
 
 
 def simulate_point(point: Point):
-    """``sim.simulate`` of one point via :mod:`spermtrack.lut`, one BLAS thread (SPEC s3.3) (or the analytic swimmer)."""
+    """``sim.simulate`` of one point via :mod:`spermtrack.lut`, one BLAS thread (small systems are fastest so) (or the analytic swimmer)."""
     if isinstance(point, AnalyticPoint):
         from .synthetic import AnalyticSwimmer
 

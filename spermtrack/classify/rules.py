@@ -1,4 +1,4 @@
-"""Rule-based definitions of the six path modes (SPEC s5): a decision list on the features.
+"""Rule-based definitions of the six path modes (Daloglu et al. 2018): a decision list on the features.
 
 No public code defines the modes numerically; this module does. The first rule that
 matches decides (features from :func:`spermtrack.classify.path_features`):

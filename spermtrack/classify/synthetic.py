@@ -1,6 +1,6 @@
 """Analytic screw-periodic tracks, one family per path mode (tests, docs, atlas).
 
-Every swimmer's head path has the form (SPEC s3.4)
+Every swimmer's head path has the form (a steady swimmer repeats its motion one beat later, moved by a screw)
 ``x(tau) = R_z(theta tau) [c + w(tau)] + h tau e_z``: a beat-periodic wiggle ``w`` about an
 average-path point ``c``, carried round the z axis by ``theta`` per beat while advancing
 ``h`` per beat. :func:`screw_track` builds such a path; :data:`MODE_EXAMPLES` gives one

@@ -1,4 +1,4 @@
-"""The typer application and the output contract shared by every subcommand (SPEC s9).
+"""The typer application and the output contract shared by every subcommand.
 
 Results go to stdout (rich table by default, ``--format csv|json``) or to ``-o FILE``
 (.csv, .parquet, .json); progress and messages go to stderr. Exit status: 0 success,

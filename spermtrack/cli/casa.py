@@ -1,4 +1,4 @@
-"""``spermtrack casa FILE``: 3D and 2D CASA, their deviations and class agreement (SPEC s7)."""
+"""``spermtrack casa FILE``: 3D and 2D CASA, their deviations and class agreement."""
 from __future__ import annotations
 
 import warnings

@@ -82,7 +82,7 @@ def vertical(df: pd.DataFrame) -> pd.DataFrame:
 
 @app.command()
 def simulate(
-    model: Model = typer.Option(Model.xyz, "--model", help="Waveform model: xyz or kappa (SPEC s3.1)."),
+    model: Model = typer.Option(Model.xyz, "--model", help="Waveform model: xyz or kappa."),
     k: str = typer.Option("2pi", "--k", help="xyz wavenumber: pi, 2pi, 3pi or a number [1/L]."),
     B: float = typer.Option(0.0, "--B", help="xyz one-sided shift asymmetry B (0 = symmetric)."),
     alpha: float = typer.Option(0.5, "--alpha", help="xyz out-of-plane amplitude (0 planar, 1 circular)."),

@@ -1,4 +1,4 @@
-"""``spermtrack view FILE -o OUT.rrd``: a rerun recording of tracks (SPEC s8, s9)."""
+"""``spermtrack view FILE -o OUT.rrd``: a rerun recording of tracks."""
 from __future__ import annotations
 
 from pathlib import Path

@@ -5,7 +5,7 @@ line 1 ``time<TAB>arc length (micron)``; line 2 a blank cell then the arc positi
 then one line per frame: the frame index, then the coordinate (um) at each arc position
 (cells may be empty = missing); then, after a blank line, a free-text footer (ignored).
 
-From the centreline ``c(s, frame)`` the importer derives a head track (SPEC s2 frame):
+From the centreline ``c(s, frame)`` the importer derives a head track (xi3 head to flagellum, xi1 in the beat plane):
 
 * position: the arc-0 point (SpermQ-MF's first trace point is the head centre), moved by
   ``head_offset_um`` along -xi3 (towards the head tip) when given; optionally smoothed in time

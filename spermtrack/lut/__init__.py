@@ -1,4 +1,4 @@
-"""Lookup tables from the simulator and waveform-asymmetry inference (SPEC s6).
+"""Lookup tables from the simulator and waveform-asymmetry inference (from the head's tilt angles psi).
 
 >>> from spermtrack import lut
 >>> grid = lut.Grid(model="xyz", k=2*np.pi, B=np.linspace(0, .5, 11), alpha=np.geomspace(1e-3, 1, 25))

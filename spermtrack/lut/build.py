@@ -1,4 +1,4 @@
-"""Build a lookup table: one simulation per grid point, in parallel (SPEC s6).
+"""Build a lookup table: one simulation per grid point, in parallel.
 
 Local builds use a process pool (one BLAS thread per worker: the per-point linear
 systems are small, and parallelism over points beats threaded BLAS). Given a Dask
@@ -28,14 +28,14 @@ from .store import LUT, LUTError, required_columns, write_lut
 
 DEFAULT_POINT_FUNCTION = "spermtrack.lut.point:simulate_point"
 
-#: dimensional track made from each simulation for the CASA columns (SPEC s6, s7)
+#: dimensional track made from each simulation for the CASA columns
 DEFAULT_TRACK = {
-    "flagellum_length_um": 45.0,   # human sperm (SPEC s3.2 head for a 45 um flagellum)
+    "flagellum_length_um": 45.0,   # human sperm (the simulator's head is sized for a 45 um flagellum)
     "beat_frequency_hz": 20.0,
     "fps": 200.0,
     "duration_s": 4.0,
     "view_axis": "z",              # 2D CASA on the lab xy plane (a microscope's view)
-    "window_s": None,              # None: one beat period (SPEC s7 default)
+    "window_s": None,              # None: one beat period (the CASA default)
     "central_axis": [1.0, 0.0, 0.0],  # precession axis laid along lab x, in the focal plane
 }
 

@@ -1,4 +1,4 @@
-"""Parameter grids of a lookup table (SPEC s6).
+"""Parameter grids of a lookup table (asymmetry x log-spaced out-of-plane amplitude).
 
 A :class:`Grid` is one model *family* -- the xyz-model at one wavenumber k, or the
 kappa-model -- and the two axes it is tabulated over: the asymmetry (B or kappa0) and
@@ -15,8 +15,8 @@ import numpy as np
 #: asymmetry and out-of-plane parameter names of each model
 MODEL_PARAMETERS = {"xyz": ("B", "alpha"), "kappa": ("kappa0", "tau")}
 
-#: SPEC s6 ranges (default LUT)
-SPEC_RANGES = {"B": (0.0, 0.5), "alpha": (1e-3, 1.0), "kappa0": (0.0, 0.6), "tau": (1e-3, 20.0)}
+#: parameter ranges of the default LUT (those of Ren & Bloomfield-Gadêlha)
+DEFAULT_RANGES = {"B": (0.0, 0.5), "alpha": (1e-3, 1.0), "kappa0": (0.0, 0.6), "tau": (1e-3, 20.0)}
 
 
 def k_label(k: float) -> str:
@@ -83,16 +83,16 @@ class Grid:
     Parameters
     ----------
     model : {"xyz", "kappa"}
-        Waveform model (SPEC s3.1).
+        Waveform model (xyz or kappa).
     k : float
         Wavenumber (1/L) of the xyz-model (pi, 2pi or 3pi in the paper); the kappa-model
-        uses 2pi (SPEC) and the value is recorded.
+        uses 2pi (the paper's main case) and the value is recorded.
     B, alpha : array_like
         xyz-model asymmetry (dimensionless) and out-of-plane amplitude (dimensionless).
     kappa0, tau : array_like
         kappa-model curvature bias (1/L) and torsion (1/L).
     length_convention : {"arclength", "zeta"}
-        xyz-model cut of the flagellum (SPEC s3.1); recorded in the table.
+        xyz-model cut of the flagellum (unit arclength or zeta in [0, 1]); recorded in the table.
 
     Examples
     --------
@@ -121,9 +121,9 @@ class Grid:
                 raise ValueError(f"{n} is not a parameter of the {self.model}-model (it has {a_name}, {o_name})")
         a = getattr(self, a_name)
         o = getattr(self, o_name)
-        lo, hi = SPEC_RANGES[a_name]
+        lo, hi = DEFAULT_RANGES[a_name]
         self.asymmetry = _axis(a if a is not None else np.linspace(lo, hi, 11), a_name)
-        lo, hi = SPEC_RANGES[o_name]
+        lo, hi = DEFAULT_RANGES[o_name]
         self.out_of_plane = _axis(o if o is not None else np.geomspace(lo, hi, 25), o_name)
         if np.any(self.asymmetry < 0):
             raise ValueError(f"{a_name}: the table covers asymmetry >= 0 (negative values are the mirror image)")
@@ -186,9 +186,9 @@ def as_grids(grid: "Grid | Sequence[Grid]") -> list[Grid]:
 
 
 def default_grids(n_asymmetry: int = 11, n_out_of_plane: int = 25) -> list[Grid]:
-    """The families of the bundled default LUT: xyz k = pi, 2pi, 3pi and the kappa-model (SPEC s6 ranges)."""
-    B = np.linspace(*SPEC_RANGES["B"], n_asymmetry)
-    alpha = np.geomspace(*SPEC_RANGES["alpha"], n_out_of_plane)
-    kappa0 = np.linspace(*SPEC_RANGES["kappa0"], n_asymmetry)
-    tau = np.geomspace(*SPEC_RANGES["tau"], n_out_of_plane)
+    """The families of the bundled default LUT: xyz k = pi, 2pi, 3pi and the kappa-model (the paper's ranges)."""
+    B = np.linspace(*DEFAULT_RANGES["B"], n_asymmetry)
+    alpha = np.geomspace(*DEFAULT_RANGES["alpha"], n_out_of_plane)
+    kappa0 = np.linspace(*DEFAULT_RANGES["kappa0"], n_asymmetry)
+    tau = np.geomspace(*DEFAULT_RANGES["tau"], n_out_of_plane)
     return [Grid("xyz", k=m * math.pi, B=B, alpha=alpha) for m in (1, 2, 3)] + [Grid("kappa", kappa0=kappa0, tau=tau)]

@@ -1,4 +1,4 @@
-"""Waveform-asymmetry inference from measured head-orientation observables (SPEC s6).
+"""Waveform-asymmetry inference from measured head-orientation observables (tilt angles psi, rotation period).
 
 Model
 -----

@@ -1,4 +1,4 @@
-"""Orientation and path observables of tracks (SPEC s4), with uncertainties and per-track status.
+"""Orientation and path observables of tracks, with uncertainties and per-track status.
 
 >>> from spermtrack.observables import estimate
 >>> obs = estimate(tracks)            # one row per track; units in obs.attrs["units"]

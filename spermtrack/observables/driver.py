@@ -1,4 +1,4 @@
-"""Per-track driver: every SPEC s4 observable with bootstrap uncertainty and a status.
+"""Per-track driver: every orientation and path observable with bootstrap uncertainty and a status.
 
 Tracks of equal length are stacked into batches ``(B, N, ...)`` and every step is an
 array operation over the batch (no Python loop over samples); a track that cannot be
@@ -71,7 +71,7 @@ def column_units(length: str = "um", time: str = "s") -> dict[str, str]:
 # --------------------------------------------------------------------------------------
 def estimate(tracks: Tracks, beat_frequency: float | dict | pd.Series | None = None, n_boot: int = 200,
              ci: float = 0.9, seed: int = 0, progress=None, **options) -> pd.DataFrame:
-    """Estimate the SPEC s4 observables of every track, with bootstrap uncertainties.
+    """Estimate the orientation and path observables of every track, with bootstrap uncertainties.
 
     Parameters
     ----------

@@ -1,6 +1,6 @@
 """Central axis, progressive speed, helix radius, pitch and wiggle of the head path.
 
-Method (SPEC s4). A steady swimmer's head path repeats itself one beat later moved by a
+Method. A steady swimmer's head path repeats itself one beat later moved by a
 fixed rigid motion G (a screw: rotation about the central axis plus advance along it;
 cf. Crenshaw's helical-swimming theorem): ``x(t + m T) = G^m x(t)``. G is fitted to the
 path by matching every sample with the sample ``m`` whole beats later (Kabsch least

@@ -1,6 +1,6 @@
 """Precession axis n, roll per beat and tilt angles psi from the head axes.
 
-Method (SPEC s4). For a swimmer whose beat-averaged motion is a screw (every steady
+Method. For a swimmer whose beat-averaged motion is a screw (every steady
 beat), the head frame obeys ``R(t + m T) = Rot(n, m theta) R(t)`` for whole beats ``m``:
 one beat later every head axis has turned by the same rotation about the precession
 axis. So every lagged difference ``d_i(t) = xi_i(t + m T) - xi_i(t)`` is perpendicular

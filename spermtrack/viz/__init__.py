@@ -1,4 +1,4 @@
-"""Seeing it: rerun recordings, MP4 movies and atlas figures (SPEC s8).
+"""Seeing it: rerun recordings, MP4 movies and atlas figures.
 
 Nothing else in spermtrack imports rerun, OpenCV video or matplotlib. This package
 imports them lazily (on first use of a function), so ``import spermtrack.viz`` and

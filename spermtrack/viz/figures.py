@@ -23,7 +23,7 @@ from typing import Sequence
 import numpy as np
 import pandas as pd
 
-#: mode colours (SPEC s5 order)
+#: mode colours (order SR, CR, HR, TR, SS, HL)
 MODE_COLOURS = {"SR": "#4daf4a", "CR": "#377eb8", "HR": "#984ea3", "TR": "#ff7f00", "SS": "#e41a1c",
                 "HL": "#a65628", "unclassified": "#bbbbbb"}
 CASA_DEVIATION_PARAMETERS = ("VCL", "VSL", "VAP", "LIN", "STR", "WOB", "ALH_mean", "BCF")

@@ -1,4 +1,4 @@
-"""Rerun recordings (``.rrd``) of tracks and simulations (SPEC s8).
+"""Rerun recordings (``.rrd``) of tracks and simulations.
 
 Everything is sent with rerun's columnar API (:func:`rerun.send_columns`): one call per
 entity and track, whatever the number of samples, so a 100 000-sample track logs in well
@@ -308,7 +308,7 @@ def _log_one(lg: _Logger, tid: str, rows: pd.DataFrame, tracks: Tracks, obs_row,
             reason = obs_row.get("status", "") if hasattr(obs_row, "get") else ""
             notes.append(f"no precession axis to draw ({reason or 'nx, ny, nz not finite'})")
         if nvec is not None:
-            # SPEC s4: n oriented so that psi3 < 90 deg (only for display; the table is not changed)
+            # n oriented so that psi3 < 90 deg (only for display; the table is not changed)
             if np.nanmean(a[:, -1] @ nvec) < 0:
                 nvec = -nvec
             lg.static(f"/sphere/{ep}/precession_axis", rr.Arrows3D(origins=[-1.3 * nvec], vectors=[2.6 * nvec],
