@@ -25,12 +25,15 @@ CELLS = [
     dict(track_id="cell06", model="kappa", asymmetry=0.33, out_of_plane=3.3),
     dict(track_id="cell07", model="kappa", asymmetry=0.0, out_of_plane=6.5),               # symmetric
 ]
+#: decimals written: positions to 0.1 nm and orientation to 1e-6 (far below the simulated noise)
+DECIMALS = {"x": 4, "y": 4, "z": 4, "qw": 6, "qx": 6, "qy": 6, "qz": 6}
 SETTINGS = dict(fps=50.0, duration_s=10.0, length_um=45.0, beat_hz=10.0, noise_pos_um=0.3, noise_orient_deg=3.0,
                 seed=2026)
 
 
 def main() -> Path:
     tracks = simulate_cells(CELLS, **SETTINGS)
+    tracks.data = tracks.data.round({c: d for c, d in DECIMALS.items() if c in tracks.data})
     tracks.meta["provenance"] = {"command": "python examples/make_example_tracks.py",
                                  "generator": "spermtrack.lut.synthetic.simulate_cells", "settings": SETTINGS}
     out = Path(__file__).with_name("example_tracks.csv")

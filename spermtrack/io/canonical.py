@@ -143,7 +143,7 @@ def write_tracks(tracks: Tracks, path: str | Path) -> Path:
     """Write the canonical table (``.csv`` or ``.parquet`` by suffix) and ``<path>.meta.json``.
 
     Columns are written in schema order; non-canonical columns are kept after them.
-    Floats are written with full precision (CSV round trip without loss). When the tracks
+    Floats are written as the shortest text that reads back to the same number (no loss). When the tracks
     carry a centreline (``tracks.centreline``), it goes to ``<path>.centreline.parquet`` and
     the sidecar's ``centreline_file`` names it. Non-finite numbers in the metadata are
     written as ``null`` (strict JSON).
@@ -155,7 +155,7 @@ def write_tracks(tracks: Tracks, path: str | Path) -> Path:
     if path.suffix.lower() in (".parquet", ".pq"):
         df.to_parquet(path, index=False)
     else:
-        df.to_csv(path, index=False, float_format="%.17g")
+        df.to_csv(path, index=False)  # shortest repr that round-trips: lossless, no 17-digit noise
     meta = dict(tracks.meta)
     centreline = getattr(tracks, "centreline", None)
     if centreline is not None:
