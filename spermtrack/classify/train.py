@@ -2,10 +2,11 @@
 
 Reproducible: the same arguments give the same table (seeded augmentations)::
 
-    python -m spermtrack.classify.train --workers 2
+    python -m spermtrack.classify.train --workers 2 -o mode_training_features.csv
     python -m spermtrack.classify.train --evaluate-only --report out/mode_eval.md
 
-writes ``spermtrack/data/mode_training_features.csv`` (about 6 minutes on 2 cores: 462
+writes ``mode_training_features.csv`` (``--replace-bundled``: the package's own
+``spermtrack/data/mode_training_features.csv``; about 6 minutes on 2 cores: 462
 simulations, each reused for ``--n-aug`` augmented tracks, and 400 analytic swimmers) and, with ``--evaluate``, the
 held-out confusion matrices (clean and sigma = 0.2 um at 50 fps) as Markdown.
 """
@@ -51,7 +52,11 @@ def report_markdown(cms: dict) -> str:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m spermtrack.classify.train", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("-o", "--output", type=Path, default=None, help="training table (default: the bundled file)")
+    ap.add_argument("-o", "--output", type=Path, default=None,
+                    help="training table to write (default: ./mode_training_features.csv; read by --evaluate-only, "
+                         "default there: the bundled table)")
+    ap.add_argument("--replace-bundled", action="store_true",
+                    help="write the package's bundled training table instead (what the classifier fits on)")
     ap.add_argument("--n-asymmetry", type=int, default=6, help="B / kappa0 grid points (default 6)")
     ap.add_argument("--n-out-of-plane", type=int, default=12, help="alpha / tau log grid points (default 12, plus 0)")
     ap.add_argument("--n-random", type=int, default=150, help="random points on top of the grid (default 150)")
@@ -66,7 +71,14 @@ def main(argv=None) -> int:
     ap.add_argument("--eval-table", type=Path, default=None, help="save the evaluation features (CSV)")
     args = ap.parse_args(argv)
 
-    out = args.output or training_table_path()
+    if args.replace_bundled and args.output is not None:
+        ap.error("give -o/--output or --replace-bundled, not both")
+    if args.output is not None:
+        out = args.output
+    elif args.replace_bundled or args.evaluate_only:
+        out = training_table_path()
+    else:
+        out = Path(training_table_path().name)
     if not args.evaluate_only:
         pts = (grid_points(args.n_asymmetry, args.n_out_of_plane) + random_points(args.n_random, seed=args.seed)
                + analytic_points(args.n_analytic, seed=args.seed + 1))
