@@ -178,7 +178,7 @@ class XYZWaveform:
         return np.concatenate([[0.0], np.cumsum(h * (f(nodes, t) @ w))])
 
     def arclength(self, zeta: np.ndarray, t: float) -> np.ndarray:
-        """Arclength σ(ζ, t) from the junction to axial coordinate ``zeta`` ∈ [0, 1] [L]."""
+        """Arclength σ(ζ, t) from the junction to axial coordinate ``zeta`` ∈ [0, 1], in units of L."""
         zeta = np.asarray(zeta, dtype=float)
         return self._integral(self._speed, zeta.ravel(), t).reshape(zeta.shape)
 

@@ -31,7 +31,9 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-PAGES = sorted([ROOT / "README.md", *(ROOT / "docs").rglob("*.md")])
+#: developer-only pages, not part of the site (mkdocs.yml ``exclude_docs``): their blocks are API sketches
+DEVELOPER_PAGES = {ROOT / "docs" / "CONTRACTS.md"}
+PAGES = sorted([ROOT / "README.md", *(p for p in (ROOT / "docs").rglob("*.md") if p not in DEVELOPER_PAGES)])
 RUN_LANGUAGES = {"bash", "python"}
 NOT_RUN = re.compile(r"^\s*<!--\s*not-run:\s*(?P<reason>.*?)\s*-->\s*$")
 FENCE = re.compile(r"^(?P<indent>\s*)(?P<ticks>`{3,})(?P<lang>[\w+-]*)\s*$")

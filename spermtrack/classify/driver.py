@@ -42,9 +42,9 @@ def classify(tracks: Tracks, classifier: PathModeClassifier | None = None, beat_
     * ``mode``: SR, CR, HR, TR, SS, HL or ``"unclassified"``;
     * ``mode_confidence``: the winning class probability (NaN without features);
     * ``mode_status``: ``"ok"`` (possibly with a note, e.g. ``"ok; 3 rows with missing t/x/y/z
-      left out"``), or why the track is unclassified (too short, too coarse, 2D, weak evidence);
+        left out"``), or why the track is unclassified (too short, too coarse, 2D, weak evidence);
     * ``mode_rule``: the rule-based label of the same features (the definition; on noisy or short
-      tracks the classifier is the better estimate);
+        tracks the classifier is the better estimate);
     * ``p_SR .. p_HL``: class probabilities;
     * the features (:mod:`spermtrack.classify.features`) prefixed ``path_``.
     """
