@@ -131,7 +131,7 @@ class Head:
         return float(4 * np.pi * self.a1 * self.a2 * self.a3 * _carlson_rg(x, y, z))
 
     def params(self) -> dict:
-        out = {"a1": self.a1, "a2": self.a2, "a3": self.a3}
+        out: dict[str, float | list[float] | None] = {"a1": self.a1, "a2": self.a2, "a3": self.a3}
         out["orientation_quat_xyzw"] = (None if self.orientation is None
                                         else self.orientation.as_quat().tolist())
         return out

@@ -126,7 +126,7 @@ def _rhs(velocity: VelocityFunction):
 class Motion:
     """Densely integrated rigid motion ``g(t)`` on ``[0, t_end]`` from the identity at t = 0."""
 
-    solution: object  # scipy OdeSolution
+    solution: Callable[[np.ndarray], np.ndarray]  # scipy OdeSolution
     t_end: float
     n_fun_evals: int
 

@@ -169,7 +169,7 @@ def _refine_max(motion: Motion, point: np.ndarray, axis: np.ndarray, t_grid: np.
 def _jsonable(obj) -> dict:
     if obj is None:
         return {}
-    if dataclasses.is_dataclass(obj):
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
         d = dataclasses.asdict(obj)
     elif hasattr(obj, "params"):
         d = obj.params()
@@ -303,7 +303,7 @@ class Simulation:
             "exact": dict(self.exact),
         }
 
-    def track_table(self, beats: float | None = None, samples_per_beat: int | None = None, *,
+    def track_table(self, beats: float | None = None, samples_per_beat: float | None = None, *,
                     fps: float | None = None, duration_s: float | None = None,
                     length_um: float | None = None, beat_hz: float | None = None,
                     track_id: str = "sim", R0: Rotation | None = None, x0=None,

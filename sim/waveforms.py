@@ -112,7 +112,7 @@ class XYZWaveform:
         # wavelength wide integrate |r_ζ| (smooth, oscillating with k) to ~machine precision.
         self._panels = max(16, int(np.ceil(4 * abs(self.k))))
         self._gl = _gauss_legendre(10)
-        self._last_zeta = None
+        self._last_zeta: tuple[tuple[bytes, float], np.ndarray] | None = None
 
     def params(self) -> dict:
         return {"model": self.name, "k": self.k, "B": self.B, "alpha": self.alpha,

@@ -94,7 +94,7 @@ class Tracks:
     def __iter__(self) -> Iterator[tuple[str, pd.DataFrame]]:
         """Iterate ``(track_id, rows)`` in track order."""
         for tid, g in self.data.groupby("track_id", sort=False):
-            yield tid, g
+            yield str(tid), g
 
     def track(self, track_id: str) -> pd.DataFrame:
         return self.data[self.data["track_id"] == str(track_id)]

@@ -59,7 +59,7 @@ class CasaThresholds:
         """``None`` -> defaults; a dict -> thresholds with those fields replaced (unknown keys are an error)."""
         if value is None:
             return cls()
-        if isinstance(value, cls):
+        if isinstance(value, CasaThresholds):
             return value
         known = {f.name for f in fields(cls)}
         unknown = set(value) - known

@@ -58,10 +58,10 @@ def default_window_s(tracks: Tracks, fps: float, mode: Mode = "default") -> floa
 
 def _class_scales(tracks: Tracks) -> tuple[float, float] | str:
     """(µm per length unit, seconds per time unit), or the reason they are unknown."""
-    um = 1.0
+    um: float | None = 1.0
     if tracks.length_unit != "um":
         um = tracks.meta.get("flagellum_length_um")
-    s = 1.0
+    s: float | None = 1.0
     if tracks.time_unit != "s":
         f = tracks.meta.get("beat_frequency_hz")
         s = 1.0 / f if f else None

@@ -42,7 +42,7 @@ Definitions (N samples, T = (N - 1) / fps):
 from __future__ import annotations
 
 import math
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -237,7 +237,7 @@ def casa_parameters(positions, fps: float, window_s: float | None = None, mode: 
         raise ValueError(f"mode must be 'default' or 'opencasa', got {mode!r}")
     p = _check(positions, fps)
     w = window_frames(window_s, fps, mode)
-    out = dict.fromkeys(PARAMETERS, math.nan)
+    out: dict[str, Any] = dict.fromkeys(PARAMETERS, math.nan)
     notes: list[str] = []
     steps = np.linalg.norm(np.diff(p, axis=0), axis=1)
     duration = (len(p) - 1) / fps

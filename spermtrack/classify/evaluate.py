@@ -78,7 +78,7 @@ def confusion(table: pd.DataFrame, clf: PathModeClassifier) -> dict[str, pd.Data
     Returns ``{condition: DataFrame}``; ``DataFrame.attrs["accuracy"]`` is the fraction of
     tracks (with a rule label) on which the classifier agrees ("unclassified" counts as wrong).
     """
-    out = {}
+    out: dict[str, pd.DataFrame] = {}
     cols = MODES + [UNCLASSIFIED]
     for name, g in table.groupby("condition", sort=False):
         g = g[g["label"].isin(MODES)]
@@ -87,5 +87,5 @@ def confusion(table: pd.DataFrame, clf: PathModeClassifier) -> dict[str, pd.Data
         cm.index.name, cm.columns.name = "rule", "classifier"
         cm.attrs["accuracy"] = float(np.mean(pred == g["label"].to_numpy())) if len(g) else np.nan
         cm.attrs["n"] = int(len(g))
-        out[name] = cm
+        out[str(name)] = cm
     return out

@@ -79,6 +79,7 @@ features). Positions need z (3D).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -158,7 +159,7 @@ def features_ok(features: pd.DataFrame) -> np.ndarray:
 
 
 def _nan_features(reason: str) -> dict:
-    out = {c: np.nan for c in MODEL_FEATURES + INFO_FEATURES}
+    out: dict[str, Any] = {c: np.nan for c in MODEL_FEATURES + INFO_FEATURES}
     out["feature_status"] = reason
     return out
 
@@ -218,7 +219,7 @@ def track_features(t: np.ndarray, p: np.ndarray, beat_frequency: float | None,
     p = np.asarray(p, float)
     n = len(t)
     source = "meta" if beat_frequency else "estimated"
-    out = {"n_samples": n, "beat_frequency_source": source}
+    out: dict[str, Any] = {"n_samples": n, "beat_frequency_source": source}
     if n < 8:
         return {**out, "n_beats": np.nan, "samples_per_beat": np.nan, "beat_frequency_hz": np.nan,
                 **_nan_features(f"too short: {n} samples")}
@@ -382,9 +383,9 @@ class _TrackArrays:
         if not self.clean[k]:
             return {"track_id": self.ids[k], **_rows_features(self.data.iloc[a:b], beat_frequency)}
         try:
-            if self.kind[k] == "quaternion":
+            if self.kind[k] == "quaternion" and self.quat is not None:
                 rot = rotations_from_quaternions(self.quat[a:b])
-            elif self.kind[k] == "directors":
+            elif self.kind[k] == "directors" and self.e3 is not None and self.e1 is not None:
                 rot = rotations_from_directors(self.e3[a:b], self.e1[a:b])
             else:
                 rot = None
@@ -443,6 +444,7 @@ def _map_chunks(table: _TrackArrays, beat_frequency: list, n_jobs: int | None) -
 def _run_chunk(chunk: range) -> list[dict]:
     from threadpoolctl import threadpool_limits
 
+    assert _SHARED is not None, "worker state not initialised"
     table, fb = _SHARED
     with threadpool_limits(1):  # one BLAS thread per worker: small matrices, many processes
         return [table.features(k, fb[k]) for k in chunk]

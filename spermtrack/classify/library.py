@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass
-from typing import Callable, Iterable
+from typing import Any, Callable, Iterable
 
 import numpy as np
 import pandas as pd
@@ -213,7 +213,7 @@ def point_rows(point: Point, aug: Augmentation, seed: int) -> list[dict]:
     label, feats = label_point(res)
     base = {"point": point.name, **{k: v for k, v in asdict(point).items() if k != "wiggle"}, "label": label,
             **{f"exact_{k}": (float(v) if v is not None else np.nan) for k, v in exact.items()}}
-    rows = [{**base, "augmented": False, "length_um": np.nan, "fps": np.nan, "beat_hz": np.nan,
+    rows: list[dict[Any, Any]] = [{**base, "augmented": False, "length_um": np.nan, "fps": np.nan, "beat_hz": np.nan,
              "beats": float(feats["n_beats"].iloc[0]), "noise_um": 0.0, **feats.iloc[0].to_dict()}]
     rng = np.random.default_rng(seed)
     n = aug.n * (aug.planar_factor if point.out_of_plane == 0 else 1)
@@ -229,7 +229,7 @@ def _point_rows_star(args):
     return point_rows(*args)
 
 
-def build_library(points: Iterable[Point], aug: Augmentation = Augmentation(), workers: int = 1, seed: int = 0,
+def build_library(points: Iterable[Point | AnalyticPoint], aug: Augmentation = Augmentation(), workers: int = 1, seed: int = 0,
                   progress: Callable[[int, int], None] | None = None) -> pd.DataFrame:
     """Training table over ``points`` (one row per labelling track and per augmented copy).
 

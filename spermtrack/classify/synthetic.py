@@ -8,6 +8,8 @@ parameter set per mode (lengths in flagellum lengths, like the simulator's outpu
 """
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import pandas as pd
 from scipy.spatial.transform import Rotation
@@ -59,7 +61,7 @@ def screw_track(roll_deg_per_beat: float, advance: float, radius: float, wiggle=
 
 
 #: One parameter set per mode: (roll deg/beat, advance L/beat, average-path radius L, wiggle).
-MODE_EXAMPLES = {
+MODE_EXAMPLES: dict[str, dict[str, Any]] = {
     "SR": dict(roll_deg_per_beat=0.0, advance=0.10, radius=0.0, wiggle=(0.05, 0.0, 0.0)),
     "CR": dict(roll_deg_per_beat=8.0, advance=0.0, radius=0.6, wiggle=(0.05, 0.0, 0.0)),
     "HR": dict(roll_deg_per_beat=8.0, advance=0.05, radius=0.6, wiggle=(0.05, 0.0, 0.01)),
@@ -90,7 +92,7 @@ class AnalyticSwimmer:
     """
 
     def __init__(self, roll_deg_per_beat: float, advance: float, radius: float, wiggle=(0.05, 0.0, 0.0)):
-        self.params = dict(roll_deg_per_beat=float(roll_deg_per_beat), advance=float(advance), radius=float(radius),
+        self.params: dict[str, Any] = dict(roll_deg_per_beat=float(roll_deg_per_beat), advance=float(advance), radius=float(radius),
                            wiggle=tuple(float(w) for w in wiggle))
         roll = abs(self.params["roll_deg_per_beat"])
         self.exact = {"roll_per_beat_deg": roll, "dT_rot_beats": 360.0 / roll if roll > 0 else np.inf}

@@ -98,8 +98,8 @@ def main(argv=None) -> int:
     if args.evaluate or args.evaluate_only:
         table = pd.read_csv(out, comment="#")
         clf = PathModeClassifier().fit(table, table["label"])
-        pts = grid_points(args.n_asymmetry, args.n_out_of_plane, offset=True)
-        ev = evaluation_table(pts, workers=args.workers)
+        held_out = grid_points(args.n_asymmetry, args.n_out_of_plane, offset=True)
+        ev = evaluation_table(held_out, workers=args.workers)
         if args.eval_table:
             ev.to_csv(args.eval_table, index=False)
         text = report_markdown(confusion(ev, clf))

@@ -14,7 +14,7 @@ from ._app import EXIT_OK, EXIT_PROBLEMS, OutputFormat, app, emit, err_console, 
 def _kv(items: list[str] | None, what: str) -> dict | None:
     if not items:
         return None
-    out = {}
+    out: dict[str, int | float | str] = {}
     for it in items:
         key, sep, val = it.partition("=")
         if not sep:
@@ -74,7 +74,7 @@ def build_lut(
                 raise ValueError(f"--model must be xyz, kappa or 'xyz,kappa', got {m!r}")
     except ValueError as exc:
         raise fail(str(exc))
-    scheduler = scheduler or os.environ.get("DASK_SCHEDULER_ADDRESS") or None
+    scheduler = scheduler or os.environ.get("DASK_SCHEDULER_ADDRESS") or ""
     settings = {"n_phases": n_phases, "discretisation": _kv(disc, "disc"), "head": _kv(head, "head"),
                 "casa": None if casa else False,
                 "track": {"flagellum_length_um": length_um, "beat_frequency_hz": beat_hz, "fps": track_fps,
@@ -84,11 +84,13 @@ def build_lut(
     err_console.print(f"building {n} points ({', '.join(g.family for g in grids)}) on {where} -> {output}")
     command = "spermtrack " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv else None
     try:
-        table = build(grids, output=output, workers=workers, scheduler=scheduler, settings=settings,
+        table = build(grids, output=output, workers=workers, scheduler=scheduler or None, settings=settings,
                       point_function=point_function or DEFAULT_POINT_FUNCTION, resume=resume, progress=progress,
                       command=command)
     except (LUTError, ImportError, OSError) as exc:
         raise fail(str(exc))
+    if table is None:
+        raise fail("no table was built")
     d = table.data
     summary = (d.assign(failed=d["status"] != "ok").groupby("family", sort=False)
                .agg(points=("status", "size"), failed=("failed", "sum"), mean_s=("elapsed_s", "mean")).reset_index())

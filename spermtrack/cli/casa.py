@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import warnings
 from pathlib import Path
+from typing import Literal, cast
 
 import typer
 
@@ -65,7 +66,7 @@ def casa(
     try:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
-            table = run_casa(tracks, fps=fps, window_s=window_s, view_axis=axis, mode=mode,
+            table = run_casa(tracks, fps=fps, window_s=window_s, view_axis=axis, mode=cast(Literal["default", "opencasa"], mode),
                              thresholds={"progressive_velocity": progressive.upper()})
     except ValueError as exc:
         raise fail(f"{file}: {exc}")

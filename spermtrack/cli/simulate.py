@@ -130,7 +130,7 @@ def simulate(
         raise fail(f"{output}: the track table is written as .csv or .parquet")
     try:
         if model is Model.xyz:
-            waveform = sim.XYZWaveform(k=parse_wavenumber(k), B=B, alpha=alpha,
+            waveform: sim.XYZWaveform | sim.KappaWaveform = sim.XYZWaveform(k=parse_wavenumber(k), B=B, alpha=alpha,
                                        length_convention=length_convention.value)
         else:
             waveform = sim.KappaWaveform(kappa0=kappa0, tau=tau)

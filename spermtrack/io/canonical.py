@@ -55,6 +55,7 @@ def read_sidecar(path: str | Path, problems: list[Problem] | None = None) -> dic
     if errors and problems is None:
         raise ValueError(f"{side}: sidecar does not follow data_schema/meta.schema.json: " + "; ".join(errors))
     for e in errors:
+        assert problems is not None  # errors without a problems list raised above
         problems.append(Problem("sidecar_schema", f"sidecar does not follow meta.schema.json: {e}", file=str(side)))
     return meta
 

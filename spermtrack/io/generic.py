@@ -84,9 +84,11 @@ def resolve_columns(columns: list[str], mapping: dict[str, str], where: str = ""
     return chosen, units
 
 
-def _unit_key(unit: str) -> str | float:
+def _unit_key(unit: str) -> str | float | None:
     """Comparable form of a length unit: um per unit, or "px"."""
     u = normalise_unit(unit)
+    if u is None:
+        return None
     return "px" if u in PIXEL_NAMES else LENGTH_UM.get(u, u)
 
 

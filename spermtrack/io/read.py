@@ -7,6 +7,7 @@ a column map), ``trackmate-csv``, ``trackmate-xml``, ``trackpy``, ``mat``, ``spe
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Callable
 
 from ..schema import required_columns
 from ..tracks import Tracks
@@ -101,7 +102,7 @@ def read_tracks(path: str | Path, format: str = "auto", **options) -> Tracks:
             raise ValueError(f"{path}: option(s) {sorted(extra)} not accepted by the canonical reader "
                              "(use format='generic' to remap or convert units)")
         return read_canonical(path, **options)
-    readers = {"generic": read_generic, "trackmate-csv": read_trackmate_csv, "trackmate-xml": read_trackmate_xml,
+    readers: dict[str, Callable[..., Tracks]] = {"generic": read_generic, "trackmate-csv": read_trackmate_csv, "trackmate-xml": read_trackmate_xml,
                "trackpy": read_trackpy, "mat": read_mat, "spermq-mf": read_spermq}
     if fmt not in readers:
         raise ValueError(f"unknown format {fmt!r}; known: {', '.join(FORMATS)}")

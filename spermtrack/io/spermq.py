@@ -26,6 +26,7 @@ from __future__ import annotations
 import re
 import warnings
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -141,7 +142,7 @@ def estimate_beat_frequency(lateral: np.ndarray, fps: float) -> float:
 
 def head_frame_from_centreline(arc: np.ndarray, c: np.ndarray, fps: float, *, beat_frequency_hz: float | None = None,
                                proximal_length_um: float = 5.0, beat_plane_length_um: float = 20.0
-                               ) -> dict[str, np.ndarray | float]:
+                               ) -> dict[str, Any]:
     """Head point, xi3 and xi1 per frame from a centreline ``c`` (F, P, 3) sampled at ``arc`` (P,) um.
 
     Returns a dict with ``head`` (F, 3), ``e3`` (F, 3), ``e1`` (F, 3) (NaN where undetermined),
@@ -149,7 +150,7 @@ def head_frame_from_centreline(arc: np.ndarray, c: np.ndarray, fps: float, *, be
     """
     s = arc - arc[0]
     valid = np.isfinite(c).all(axis=2)
-    head = np.where(valid[:, :1, None], c[:, :1, :], np.nan)[:, 0, :]
+    head: np.ndarray = np.where(valid[:, :1, None], c[:, :1, :], np.nan)[:, 0, :]
     prox = (s <= proximal_length_um + 1e-9)[None, :] & valid
     e3 = _slope(s[None, :], c, prox.astype(float))
     e3[prox.sum(axis=1) < 3] = np.nan

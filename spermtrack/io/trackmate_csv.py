@@ -54,8 +54,8 @@ def read_trackmate_csv(path: str | Path, *, fps: float | None = None, units: str
     lines = text.splitlines()
     if not lines or not looks_like_trackmate_csv(lines[0]):
         raise ValueError(f"{where}not a TrackMate spots CSV (first line lacks TRACK_ID and POSITION_X)")
-    keys = next(iter(pd.read_csv(_io.StringIO(lines[0]), header=None, dtype=str).itertuples(index=False)))
-    keys = [str(k).strip() for k in keys]
+    first = pd.read_csv(_io.StringIO(lines[0]), header=None, dtype=str).iloc[0]
+    keys = [str(k).strip() for k in first]
     missing = [k for k in ("TRACK_ID", "POSITION_X", "POSITION_Y") if k not in keys]
     if missing:
         raise ValueError(f"{where}TrackMate columns missing: {missing}")

@@ -53,8 +53,8 @@ def read_trackmate_xml(path: str | Path, *, fps: float | None = None, units: str
     interval = None
     if image is not None:
         for attr in ("timeinterval", "frameinterval"):
-            if image.get(attr):
-                interval = float(image.get(attr))
+            if value := image.get(attr):
+                interval = float(value)
     spot_elems = model.findall("AllSpots/SpotsInFrame/Spot")
     spots = pd.DataFrame([{k: s.get(k) for k in ["ID", *SPOT_KEYS]} for s in spot_elems])
     if spots.empty:
@@ -66,13 +66,13 @@ def read_trackmate_xml(path: str | Path, *, fps: float | None = None, units: str
     has_filter = model.find("FilteredTracks") is not None
     owner: dict[str, str] = {}
     for track in model.findall("AllTracks/Track"):
-        tid = track.get("TRACK_ID") or track.get("name")
-        ids = {e.get(k) for e in track.findall("Edge") for k in ("SPOT_SOURCE_ID", "SPOT_TARGET_ID")}
-        unknown = sorted(i for i in ids if i not in spots.index)
+        tid = track.get("TRACK_ID") or track.get("name") or ""
+        edge_ids = {e.get(k, "") for e in track.findall("Edge") for k in ("SPOT_SOURCE_ID", "SPOT_TARGET_ID")}
+        unknown = sorted(i for i in edge_ids if i not in spots.index)
         if unknown:
             problems.append(Problem("unknown_spot", f"edges refer to spot IDs not in AllSpots: {unknown[:10]}",
                                     file=str(path), track_id=tid))
-        ids = [i for i in ids if i in spots.index]
+        ids = [i for i in edge_ids if i in spots.index]
         if has_filter and tid not in filtered and not include_filtered:
             problems.append(Problem.for_rows("filtered_track", "track removed by TrackMate's track filters: not "
                                              "used (include_filtered=True to keep it)", spots.loc[ids, "_row"],
@@ -104,7 +104,7 @@ def read_trackmate_xml(path: str | Path, *, fps: float | None = None, units: str
         t_unit = time_unit
     if raw.get("z") is not None and raw["z"].isna().all():
         raw = raw.drop(columns=["z"])
-    meta = {"source_units": {"length": space_unit, "time": time_unit}}
+    meta: dict[str, object] = {"source_units": {"length": space_unit, "time": time_unit}}
     if image is not None and image.get("filename"):
         meta["provenance"] = {"image": image.get("filename"), "trackmate_version": root.get("version")}
     return finalize_tracks(raw, meta, problems, file=str(path), source_format="trackmate-xml",

@@ -198,8 +198,8 @@ def _check_chunk(df: pd.DataFrame, offset: int, numeric: list[str], state: _Stat
         expected = np.full(len(dt), 1.0 / fps)
     else:
         med = pd.Series(np.where(pos, dt, np.nan)).groupby(codes_s).median()
-        for c, m in med.items():
-            state.step.setdefault(uniq[c], m)
+        for code, step in zip(med.index.to_numpy(), med.to_numpy()):
+            state.step.setdefault(uniq[code], step)
         expected = np.array([state.step.get(u, np.nan) for u in uniq])[codes_s]
     with np.errstate(invalid="ignore"):
         gap = pos & (dt > gap_factor * expected)

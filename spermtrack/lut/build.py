@@ -52,9 +52,11 @@ def _function_name(fn: Callable | str) -> str:
 
 def _resolve(name: str) -> Callable:
     mod, _, attr = name.partition(":")
-    obj = importlib.import_module(mod)
+    obj: object = importlib.import_module(mod)
     for part in attr.split("."):
         obj = getattr(obj, part)
+    if not callable(obj):
+        raise TypeError(f"{name!r} is not a function")
     return obj
 
 
@@ -290,7 +292,7 @@ def build(grid: Grid | Sequence[Grid], output: str | Path | None = None, workers
     if len(done) < len(points):
         return None
     data = _assemble(grids, done)
-    provenance = next((r["_provenance"] for r in done.values() if r.get("_provenance")), {})
+    provenance: dict = next((r["_provenance"] for r in done.values() if r.get("_provenance")), {})
     meta = {
         "families": [g.to_dict() for g in grids],
         "head": provenance.get("head", settings.get("head") or {}),

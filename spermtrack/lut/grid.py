@@ -103,10 +103,10 @@ class Grid:
 
     model: str = "xyz"
     k: float = 2 * math.pi
-    B: Sequence[float] | None = None
-    alpha: Sequence[float] | None = None
-    kappa0: Sequence[float] | None = None
-    tau: Sequence[float] | None = None
+    B: Sequence[float] | np.ndarray | None = None
+    alpha: Sequence[float] | np.ndarray | None = None
+    kappa0: Sequence[float] | np.ndarray | None = None
+    tau: Sequence[float] | np.ndarray | None = None
     length_convention: str = "arclength"
     asymmetry: np.ndarray = field(init=False, repr=False)
     out_of_plane: np.ndarray = field(init=False, repr=False)

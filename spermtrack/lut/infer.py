@@ -37,6 +37,7 @@ relevant asymmetry).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -300,7 +301,7 @@ def select_families(lut: LUT, models) -> list[str]:
 
 def _infer_one(row, fm: FamilyModel, xi1_sign, use_dT_rot, psi_floor, rate_floor, default_se, level, lr_crit,
                symmetric_margin, gof_threshold) -> dict:
-    out = {c: np.nan for c in RESULT_COLUMNS}
+    out: dict[str, Any] = {c: np.nan for c in RESULT_COLUMNS}
     out.update({"track_id": row.get("track_id"), "model": fm.family, "asymmetry_param": fm.a_name,
                 "out_of_plane_param": fm.o_name, "verdict": "undecided", "evidence": "", "observables_used": ""})
     for c in PSI:
@@ -382,9 +383,9 @@ def summary_table(res: pd.DataFrame) -> pd.DataFrame:
         return "" if not np.isfinite(v) else f"{name}={v:.2g} [{lo:.2g},{hi:.2g}]"
 
     rows = []
-    for r in res.itertuples(index=False):
-        psi = [r.psi1_deg, r.psi2_deg, r.psi3_deg]
-        rows.append({"track": r.track_id, "model": r.model + ("*" if r.best_model else ""), "verdict": r.verdict,
+    psis = res[["psi1_deg", "psi2_deg", "psi3_deg"]].to_numpy(dtype=float)
+    for r, psi in zip(res.itertuples(index=False), psis):
+        rows.append({"track": r.track_id, "model": str(r.model) + ("*" if r.best_model else ""), "verdict": r.verdict,
                      "asymmetry": iv(r.asymmetry_param, r.asymmetry, r.asymmetry_lo, r.asymmetry_hi),
                      "out of plane": iv(r.out_of_plane_param, r.out_of_plane, r.out_of_plane_lo, r.out_of_plane_hi),
                      "p(sym)": r.p_symmetric,

@@ -145,8 +145,8 @@ def orientation(g: SimpleNamespace):
             mu = np.einsum("bkai,bi->bka", fs, n_prog) / np.maximum(fcount, 1)[..., None]
             resid = comp[..., 2] - mu[bi[:, None], np.where(win, fbins, 0)]
             resid[~win] = 0.0
-            g = _prec.axis_influence(dlag, L, evecs, evals, resid * sgn[:, None, None])  # noise along n itself
-            G_blk = block_sums(g, edges)
+            infl = _prec.axis_influence(dlag, L, evecs, evals, resid * sgn[:, None, None])  # noise along n itself
+            G_blk = block_sums(infl, edges)
             n_r = n[:, None, :] + contract(Wb - 1.0, G_blk)
             n_r /= np.linalg.norm(n_r, axis=-1, keepdims=True)
             n_r = n_r * np.sign(np.einsum("bri,bi->br", n_r, n_psi))[..., None]

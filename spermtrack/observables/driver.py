@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -135,7 +136,7 @@ def estimate(tracks: Tracks, beat_frequency: float | dict | pd.Series | None = N
     pos_all = data[cols].to_numpy(float)
     if pos_all.shape[1] == 2:
         pos_all = np.column_stack([pos_all, np.zeros(n_rows)])
-    orient_all = None
+    orient_all: tuple[str, np.ndarray] | tuple[str, np.ndarray, np.ndarray] | None = None
     if kind == "quaternion":
         orient_all = ("q", data[QUAT_COLUMNS].to_numpy(float))
     elif kind == "directors":
@@ -194,7 +195,7 @@ def estimate_track(rows: pd.DataFrame, fps: float | None = None, beat_frequency:
     rows = rows.copy()
     if "track_id" not in rows.columns:
         rows["track_id"] = "track"
-    meta = {"units": units or {"length": "um", "time": "s"}}
+    meta: dict[str, Any] = {"units": units or {"length": "um", "time": "s"}}
     if fps is not None:
         meta["fps"] = fps
     tr = Tracks(rows, meta)
@@ -221,6 +222,7 @@ def _n_jobs(n_jobs: int | None, n_work: int) -> int:
 def _run_chunk(chunk: np.ndarray) -> list[dict]:
     """Analyse one batch of equal-length tracks (indices into the shared input arrays)."""
     sh = _SHARED
+    assert sh is not None, "worker state not initialised"
     N = int(np.diff(np.r_[sh["starts"], len(sh["t"])])[chunk[0]])
     rows = sh["starts"][chunk][:, None] + np.arange(N)[None, :]
     with threadpool_limits(1), warnings.catch_warnings():
@@ -241,7 +243,7 @@ def _beat_per_track(ids, beat_frequency, tracks: Tracks) -> np.ndarray:
         known = tracks.beat_frequency
         if known is not None:
             f[:] = float(known)
-    elif np.isscalar(beat_frequency):
+    elif isinstance(beat_frequency, (int, float, np.number)):
         f[:] = float(beat_frequency)
     else:
         m = dict(beat_frequency)
@@ -282,7 +284,7 @@ def _ranges(idx: np.ndarray) -> str:
 
 
 def _empty_row(track_id: str, orientation: str, N: int) -> dict:
-    r = {c: np.nan for c in COLUMNS}
+    r: dict[str, Any] = {c: np.nan for c in COLUMNS}
     r.update(track_id=track_id, status="", orientation=orientation, n_samples=N, beat_frequency_source="none")
     return r
 
@@ -349,7 +351,7 @@ def _batch(ids, t, P, axes, f_known, time_unit, opts: Options) -> list[dict]:
         if not full:
             sig = sig / np.maximum(sig.std(axis=1, keepdims=True), 1e-300)
         f_est, prom = _beat.spectral_peak_frequency(sig, fps[sub], subharmonic=None if full else 0.1)
-        for k, b in enumerate(sub):
+        for k, b in enumerate(sub.tolist()):
             if np.isfinite(f_est[k]) and prom[k] > 5 and osc[k] > 1e-6:
                 f[b], source[b] = f_est[k], "estimated"
             else:
@@ -374,7 +376,7 @@ def _batch(ids, t, P, axes, f_known, time_unit, opts: Options) -> list[dict]:
     if len(keep):
         res = _analyse([ids[b] for b in keep], t[keep], P[keep], None if axes is None else axes[keep],
                        f[keep], fps[keep], spb[keep], time_unit, opts)
-        for k, b in enumerate(keep):
+        for k, b in enumerate(keep.tolist()):
             rows[b].update(res["values"][k])
             reasons[b].extend(res["reasons"][k])
     for b in range(B):

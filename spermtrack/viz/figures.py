@@ -137,13 +137,13 @@ def plot_psi_vs_alpha(lut, family: str = "xyz-k2pi", asymmetries: Sequence[float
 
 def _map(ax, fig, d: pd.DataFrame, column: str, scale: float = 1.0, cmap: str = "viridis", centre: float | None = None,
          label: str = "", log_colour: bool = False):
-    from matplotlib.colors import LogNorm, TwoSlopeNorm
+    from matplotlib.colors import LogNorm, Normalize, TwoSlopeNorm
 
     asym, oop = axis_names(d)
     a, o, z = grid_values(d, column)
     z = z * scale
     z = np.where(np.isfinite(z), z, np.nan)
-    norm = None
+    norm: Normalize | None = None
     finite = z[np.isfinite(z)]
     if centre is not None and finite.size:
         lim = max(float(np.nanmax(np.abs(finite - centre))), 1e-12)

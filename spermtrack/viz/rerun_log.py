@@ -103,7 +103,7 @@ def default_blueprint(timeline: str = "time", body_frame: bool = False, summary:
     """
     import rerun.blueprint as rrb
 
-    spatial = [rrb.Spatial3DView(origin="/world", name="lab frame")]
+    spatial: list[rrb.Spatial3DView | rrb.Horizontal] = [rrb.Spatial3DView(origin="/world", name="lab frame")]
     if body_frame:
         spatial.append(rrb.Horizontal(
             rrb.Spatial3DView(origin="/comoving", name="comoving frame (moves with the head, lab axes)"),
@@ -114,7 +114,7 @@ def default_blueprint(timeline: str = "time", body_frame: bool = False, summary:
         rrb.TimeSeriesView(origin="/plots/speed", name="speed and CASA VCL / VAP / VSL"),
         rrb.TimeSeriesView(origin="/plots/casa", name="CASA LIN / STR / WOB"),
     ]
-    main = rrb.Horizontal(rrb.Vertical(*spatial), rrb.Vertical(*right, row_shares=[2, 1, 1, 1]),
+    main: rrb.Horizontal | rrb.Tabs = rrb.Horizontal(rrb.Vertical(*spatial), rrb.Vertical(*right, row_shares=[2, 1, 1, 1]),
                           column_shares=[3, 2], name="spermtrack")
     if summary:
         main = rrb.Tabs(main, rrb.TextDocumentView(origin="/summary", name="summary"))
@@ -140,10 +140,10 @@ def _finite(row: pd.Series | None, key: str) -> float | None:
 
 def precession_axis(obs_row: pd.Series | None) -> np.ndarray | None:
     """Unit precession axis ``(nx, ny, nz)`` from an observables row, or None when not estimated."""
-    n = [_finite(obs_row, c) for c in ("nx", "ny", "nz")]
-    if any(v is None for v in n):
+    comps = [_finite(obs_row, c) for c in ("nx", "ny", "nz")]
+    if any(v is None for v in comps):
         return None
-    n = np.asarray(n)
+    n = np.asarray(comps, dtype=float)
     norm = np.linalg.norm(n)
     return n / norm if norm > 0 else None
 
@@ -290,7 +290,7 @@ def _log_one(lg: _Logger, tid: str, rows: pd.DataFrame, tracks: Tracks, obs_row,
         n_oriented = int(ok.sum())
         if n_oriented < n:
             notes.append(f"{n - n_oriented} drawn row(s) without orientation")
-    if n_oriented:
+    if n_oriented and axes is not None:
         k = axes.shape[1]  # 3 (full orientation) or 1 (xi3 only)
         a, pa_, ta, sa = axes[ok], pos[ok], t[ok], sample[ok]
         idx_o = lg.index(ta, sa)
@@ -398,6 +398,8 @@ def _orientation_axes(rows: pd.DataFrame) -> np.ndarray | None:
     ok = rows[cols].notna().all(axis=1).to_numpy()
     out = np.full((len(rows), 3, 3), np.nan)
     rot = track_rotations(rows[ok])
+    if rot is None:
+        return None
     out[ok] = np.swapaxes(rot.as_matrix(), 1, 2)  # rows of out[i] are the columns xi1, xi2, xi3
     return out
 

@@ -31,6 +31,7 @@ def _column_rows(col) -> list:
     if pa.types.is_list(col.type) or pa.types.is_large_list(col.type):
         offs = np.asarray(col.offsets)
         inner = col.flatten()
+        inner_rows: list | np.ndarray | None
         if pa.types.is_list(inner.type) or pa.types.is_large_list(inner.type):
             inner_rows = _column_rows(inner)
         else:

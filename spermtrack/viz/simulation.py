@@ -58,7 +58,8 @@ def simulation_head_semi_axes(simulation, scale: float = 1.0) -> tuple[float, fl
     head = getattr(simulation, "head", None)
     if head is None or not all(hasattr(head, a) for a in ("a1", "a2", "a3")):
         return None
-    return tuple(scale * float(getattr(head, a)) for a in ("a1", "a2", "a3"))
+    a1, a2, a3 = (scale * float(getattr(head, a)) for a in ("a1", "a2", "a3"))
+    return a1, a2, a3
 
 
 def exact_observables(tracks: Tracks) -> pd.DataFrame | None:
@@ -72,7 +73,7 @@ def exact_observables(tracks: Tracks) -> pd.DataFrame | None:
     exact = sim_meta.get("exact_track_units") or sim_meta.get("exact")
     if not exact or len(tracks) != 1:
         return None
-    row = {"track_id": tracks.track_ids[0], "status": "exact (simulation)"}
+    row: dict[str, object] = {"track_id": tracks.track_ids[0], "status": "exact (simulation)"}
     row.update({k: v for k, v in exact.items() if np.isscalar(v) and not isinstance(v, str)})
     axis = exact.get("precession_axis")
     if axis is not None and np.size(axis) == 3:
