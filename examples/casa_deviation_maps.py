@@ -37,10 +37,10 @@ from threadpoolctl import threadpool_limits
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from a checkout
 
-import sim  # noqa: E402
-from spermtrack import Tracks  # noqa: E402
-from spermtrack.casa import PARAMETERS, casa  # noqa: E402
-from spermtrack.casa.geometry import centred_average  # noqa: E402
+import sim
+from spermtrack import Tracks
+from spermtrack.casa import PARAMETERS, casa
+from spermtrack.casa.geometry import centred_average
 
 
 def _transverse(vectors: np.ndarray, a: np.ndarray) -> np.ndarray:

@@ -26,16 +26,16 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
-from matplotlib.colors import ListedColormap  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+from matplotlib.colors import ListedColormap
 
-from spermtrack import Tracks  # noqa: E402
-from spermtrack.classify import MODE_NAMES, MODES, path_features  # noqa: E402
-from spermtrack.classify import _geometry as geo  # noqa: E402
-from spermtrack.classify.library import Point, grid_points, label_point, simulate_point  # noqa: E402
-from spermtrack.classify.model import load_training_table  # noqa: E402
+from spermtrack import Tracks
+from spermtrack.classify import MODE_NAMES, MODES, path_features
+from spermtrack.classify import _geometry as geo
+from spermtrack.classify.library import Point, grid_points, label_point, simulate_point
+from spermtrack.classify.model import load_training_table
 
 COLOURS = {"SR": "#4c72b0", "CR": "#55a868", "HR": "#c44e52", "TR": "#8172b2", "SS": "#ccb974", "HL": "#64b5cd",
            "unclassified": "#bbbbbb"}

@@ -6,7 +6,7 @@ The JSON files live in the repository's ``data_schema/`` folder and are installe
 from __future__ import annotations
 
 import json
-from functools import lru_cache
+from functools import cache
 from importlib import resources
 from pathlib import Path
 
@@ -22,7 +22,7 @@ def schema_dir() -> Path:
     raise FileNotFoundError("spermtrack data_schema/ not found (broken installation?)")
 
 
-@lru_cache(maxsize=None)
+@cache
 def load_schema(name: str) -> dict:
     """Load ``data_schema/<name>.schema.json`` (e.g. ``"tracks"``, ``"meta"``)."""
     with open(schema_dir() / f"{name}.schema.json", encoding="utf-8") as fh:

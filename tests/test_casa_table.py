@@ -6,7 +6,6 @@ import pandas as pd
 import pytest
 from typer.testing import CliRunner
 
-from spermtrack import Tracks
 from spermtrack.casa import COLUMNS, CasaThresholds, casa, is_hyperactivated, motility_grade
 from spermtrack.cli import app
 from spermtrack.io import write_tracks

@@ -157,7 +157,7 @@ def test_sidecar_is_strict_json_with_infinite_values(tmp_path):
 
     df = pd.DataFrame({"track_id": "a", "t": [0.0, 1.0], "x": [0.0, 1.0], "y": [0.0, 0.0]})
     meta = {"simulation": {"exact": {"dT_rot_beats": np.inf, "pitch": float("nan"), "rotates": False}}}
-    path = write_tracks(Tracks(df, meta), tmp_path / "a.csv")
+    write_tracks(Tracks(df, meta), tmp_path / "a.csv")
     text = (tmp_path / "a.csv.meta.json").read_text()
     assert "Infinity" not in text and "NaN" not in text
     assert json.loads(text)["simulation"]["exact"] == {"dT_rot_beats": None, "pitch": None, "rotates": False}

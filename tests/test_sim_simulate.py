@@ -94,7 +94,8 @@ def test_roll_past_180_near_circular_beat():
     t = np.linspace(0, 20 * TWO_PI, 20 * 400)
     _, R = s.trajectory(t)
     xi1 = R.as_matrix()[:, :, 0]
-    e_a = np.cross(n, [1.0, 0, 0]); e_a /= np.linalg.norm(e_a)
+    e_a = np.cross(n, [1.0, 0, 0])
+    e_a /= np.linalg.norm(e_a)
     e_b = np.cross(n, e_a)
     az = np.unwrap(np.arctan2(xi1 @ e_b, xi1 @ e_a))
     assert np.degrees(az[-1] - az[0]) / 20 == pytest.approx(roll, abs=18)

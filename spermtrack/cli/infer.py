@@ -50,7 +50,7 @@ def infer_asymmetry(
                                                                   head_axis_forward, beat_hz))
     for p in tracks.problems:
         err_console.print(str(p), highlight=False)
-    err_console.print(f"{file}: {len(tracks)} tracks; LUT {table.path.name if table.path else "(in memory)"} ({', '.join(table.families)})")
+    err_console.print(f"{file}: {len(tracks)} tracks; LUT {table.path.name if table.path else '(in memory)'} ({', '.join(table.families)})")
     obs = estimate(tracks, beat_frequency=beat_hz, n_boot=n_boot, ci=ci)
     try:
         res = infer(obs, table, models=model, ci=ci, xi1_sign="known" if xi1_known else "unknown")

@@ -15,7 +15,7 @@ import json
 import math
 import os
 import time
-from datetime import datetime, timezone
+from datetime import datetime, UTC
 from pathlib import Path
 from typing import Callable, Sequence
 
@@ -75,7 +75,7 @@ def run_point(point: dict, settings: dict, point_function: str = DEFAULT_POINT_F
             values = _resolve(point_function)(point, settings)
         out.update(values)
         out["status"], out["error"] = "ok", ""
-    except Exception as exc:  # noqa: BLE001 -- recorded per point, by design
+    except Exception as exc:  # recorded per point, by design
         out["status"], out["error"] = "failed", f"{type(exc).__name__}: {exc}"
     out["elapsed_s"] = time.perf_counter() - t0
     return out
@@ -134,7 +134,7 @@ def _open_journal(path: Path, fingerprint: dict, fresh: bool):
 
 
 def _now() -> str:
-    return datetime.now(timezone.utc).isoformat(timespec="seconds")
+    return datetime.now(UTC).isoformat(timespec="seconds")
 
 
 # ---------------------------------------------------------------------------- executors

@@ -268,7 +268,7 @@ def infer(observables: pd.DataFrame, lut: LUT | str | None = None, models=None, 
     rows = []
     for row in observables.to_dict(orient="records"):
         track_rows = []
-        for fam, fm in fms.items():
+        for fm in fms.values():
             track_rows.append(_infer_one(row, fm, xi1_sign, use_dT_rot, model_sigma_deg, dT_rot_rel_sigma,
                                          default_psi_se_deg, level, lr_crit, symmetric_margin, gof_threshold))
         chis = np.array([r["chi2_min"] for r in track_rows], float)
