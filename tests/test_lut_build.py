@@ -16,7 +16,7 @@ from spermtrack.lut.build import journal_path
 from spermtrack.lut.store import POINT_COLUMNS, LUTError
 from _lut_helpers import standin_exact
 
-STANDIN = "tests._lut_helpers:standin_point"
+STANDIN = "_lut_helpers:standin_point"
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -112,7 +112,7 @@ def test_separate_dask_scheduler_and_worker(reference, tmp_path):
         pytest.skip("the dask command is not installed")
     port = _free_port()
     addr = f"tcp://127.0.0.1:{port}"
-    env = {**os.environ, "PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", "")}
+    env = {**os.environ, "PYTHONPATH": str(ROOT / "tests") + os.pathsep + os.environ.get("PYTHONPATH", "")}
     log = open(tmp_path / "dask.log", "w")
     procs = [subprocess.Popen([dask_exe, "scheduler", "--host", "127.0.0.1", "--port", str(port),
                                "--no-dashboard"], stdout=log, stderr=log, env=env, cwd=tmp_path)]
@@ -148,13 +148,13 @@ def test_killed_build_resumes_to_the_same_table(reference, tmp_path):
     settings = {"sleep_s": 0.1, "call_log": str(log)}
     code = ("import sys, numpy as np\n"
             "from spermtrack import lut\n"
-            "from tests.test_lut_build import grids\n"
+            "from test_lut_build import grids\n"
             "if __name__ == '__main__':\n"
             f"    lut.build(grids(), output=sys.argv[1], workers=1, progress=False, settings={settings!r},\n"
-            "              point_function='tests._lut_helpers:slow_standin_point')\n")
+            "              point_function='_lut_helpers:slow_standin_point')\n")
     script = tmp_path / "run_build.py"
     script.write_text(code)
-    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    env = {**os.environ, "PYTHONPATH": str(ROOT / "tests") + os.pathsep + os.environ.get("PYTHONPATH", "")}
     proc = subprocess.Popen([sys.executable, str(script), str(out)], env=env, cwd=ROOT)
     j = journal_path(out)
     deadline = time.time() + 60
@@ -166,7 +166,7 @@ def test_killed_build_resumes_to_the_same_table(reference, tmp_path):
     n_done = len(j.read_text().splitlines()) - 1
     assert 5 <= n_done < 24
     t = lut.build(grids(), output=out, workers=1, progress=False, settings=settings,
-                  point_function="tests._lut_helpers:slow_standin_point")
+                  point_function="_lut_helpers:slow_standin_point")
     calls = log.read_text().splitlines()
     # every point evaluated once, except at most the one in flight when the process was killed
     assert 24 <= len(calls) <= 25 and len(set(calls)) == 24

@@ -7,7 +7,7 @@ from typer.testing import CliRunner
 from spermtrack import lut
 from spermtrack.cli import app
 
-STANDIN = "tests._lut_helpers:standin_point"
+STANDIN = "_lut_helpers:standin_point"
 runner = CliRunner()
 
 

@@ -5,7 +5,7 @@ import pytest
 from spermtrack import lut
 from _lut_helpers import synthetic_observables
 
-STANDIN = "tests._lut_helpers:standin_point"
+STANDIN = "_lut_helpers:standin_point"
 
 
 @pytest.fixture(scope="module")

@@ -9,7 +9,7 @@ import pytest
 from spermtrack import lut
 from spermtrack.lut.store import LUTError, lut_schema, metadata_key, required_columns
 
-STANDIN = "tests._lut_helpers:standin_point"
+STANDIN = "_lut_helpers:standin_point"
 
 
 @pytest.fixture(scope="module")

@@ -225,7 +225,8 @@ def write_swimmer_movie(path: str | Path, centrelines: np.ndarray, head_position
     trail_colours = (colormaps["viridis"](u)[:, [2, 1, 0]] * 255).astype(np.uint8)  # RGB -> BGR
 
     path = Path(path)
-    writer = cv2.VideoWriter(str(path), cv2.VideoWriter.fourcc(*"mp4v"), float(fps), (w, h))
+    fourcc = cv2.VideoWriter_fourcc(*"mp4v")  # type: ignore[attr-defined]  # in OpenCV, missing from its stubs
+    writer = cv2.VideoWriter(str(path), fourcc, float(fps), (w, h))
     if not writer.isOpened():
         raise OSError(f"{path}: OpenCV could not open an mp4v video writer")
     try:
