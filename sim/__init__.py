@@ -14,7 +14,7 @@ __all__ = ["Waveform", "XYZWaveform", "KappaWaveform", "Head", "Discretisation",
            "MobilitySolver", "BodyVelocity", "resistance_matrix", "rigid_resistance", "refinement_study",
            "ellipsoid_resistance"]
 
-# long-time kinematics, simulate() and track tables (branch kin)
+# long-time kinematics, simulate() and track tables
 from .kinematics import Motion, PeriodicVelocities, Screw, integrate_motion
 from .simulate import DEFAULT_N_PHASES, Simulation, exact_observables, simulate
 from .tracks import track_table

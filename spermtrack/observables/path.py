@@ -136,13 +136,6 @@ def screw(R: np.ndarray, t: np.ndarray, straight_deg: float = 0.05):
     return axis, angle, advance, point, straight
 
 
-def distance_from_axis(x: np.ndarray, point: np.ndarray, axis: np.ndarray) -> np.ndarray:
-    """Distance of points (B, N, 3) from lines (point (B, 3), unit axis (B, 3)) -> (B, N)."""
-    r = x - point[:, None, :]
-    along = np.matmul(r, axis[:, :, None])
-    return np.sqrt(np.maximum((r * r).sum(-1) - along[..., 0] ** 2, 0.0))
-
-
 def swim_curvature(average_path_radius, pitch, straight, planar_tol: float = 0.05):
     """kappa_swim [1/length]: ``1 / average_path_radius`` for planar circular swimming, 0 for straight.
 
