@@ -1,4 +1,6 @@
 """spermtrack.analysis.analyze: observables + CASA (+ mode) joined per track."""
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -9,7 +11,7 @@ from spermtrack.io import read_tracks
 
 @pytest.fixture(scope="module")
 def example():
-    return read_tracks("examples/example_tracks.csv")
+    return read_tracks(Path(__file__).resolve().parents[1] / "examples" / "example_tracks.csv")
 
 
 def test_analyze_joins_every_part_one_row_per_track(example):

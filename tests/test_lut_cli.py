@@ -1,5 +1,6 @@
 """`spermtrack build-lut` and `spermtrack infer-asymmetry` (thin CLI over spermtrack.lut)."""
 import json
+from pathlib import Path
 
 import numpy as np
 from typer.testing import CliRunner
@@ -8,6 +9,7 @@ from spermtrack import lut
 from spermtrack.cli import app
 
 STANDIN = "_lut_helpers:standin_point"
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples" / "example_tracks.csv"
 runner = CliRunner()
 
 
@@ -56,8 +58,9 @@ def test_infer_asymmetry_refuses_a_tampered_lut(tmp_path):
     assert runner.invoke(app, _build_args(out)).exit_code == 0
     raw = out.read_bytes()
     out.write_bytes(raw[: len(raw) - 100])
-    r = runner.invoke(app, ["infer-asymmetry", "examples/helix_tracks.csv", "--lut", str(out)])
+    r = runner.invoke(app, ["infer-asymmetry", str(EXAMPLES), "--lut", str(out)])
     assert r.exit_code == 2
+    assert "t.parquet: not a readable parquet file" in r.output.lower()  # the LUT is refused, not the tracks
     assert "t.parquet" in r.output
 
 
@@ -70,7 +73,7 @@ def test_best_keeps_tracks_that_no_family_fits(tmp_path):
     from spermtrack.cli import app
     from spermtrack.io import read_tracks, write_tracks
 
-    tr = read_tracks("examples/example_tracks.csv")
+    tr = read_tracks(EXAMPLES)
     sub = tr.subset(tr.track_ids[:2])
     short = sub.data[sub.data["track_id"] == sub.track_ids[1]].iloc[:10]  # too short to estimate psi
     df = pd.concat([sub.data[sub.data["track_id"] == sub.track_ids[0]], short])
