@@ -84,4 +84,5 @@ nav:
       - spermtrack.lut: api/lut.md
       - spermtrack.viz: api/viz.md
       - sim: api/sim.md
+  - Development: development.md
   - Changelog: changelog.md
