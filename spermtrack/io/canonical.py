@@ -18,6 +18,8 @@ from ..schema import track_columns, track_fields, validate_meta
 from ..tracks import Tracks
 
 CENTRELINE_COLUMNS = ["track_id", "t", "s", "x", "y", "z"]
+#: exact float parsing of the shortest-repr text we write (pandas >= 3 parses exactly by default)
+EXACT_FLOATS: dict = {"float_precision": "round_trip"} if int(pd.__version__.split(".")[0]) < 3 else {}
 
 
 def canonical_dtypes() -> dict:
@@ -66,9 +68,9 @@ def read_canonical_frame(path: Path, **read_csv_kw) -> pd.DataFrame:
         return pd.read_parquet(path)
     # read numbers as float where possible; a bad cell makes the column object -> coerced + reported
     try:
-        return pd.read_csv(path, dtype=canonical_dtypes(), **read_csv_kw)
+        return pd.read_csv(path, dtype=canonical_dtypes(), **EXACT_FLOATS, **read_csv_kw)
     except ValueError:
-        return pd.read_csv(path, dtype={"track_id": str}, **read_csv_kw)
+        return pd.read_csv(path, dtype={"track_id": str}, **EXACT_FLOATS, **read_csv_kw)
 
 
 def read_canonical(path: str | Path, *, head_axis_forward: bool = False, fps: float | None = None) -> Tracks:
