@@ -19,7 +19,7 @@ def pytest_sessionstart(session):
 
         for module in (spermtrack, sim):
             where = Path(module.__file__).resolve()
-            if where.is_relative_to(ROOT):
+            if where.is_relative_to(ROOT / module.__name__):
                 raise pytest.UsageError(f"{module.__name__} was imported from the source tree ({where}), "
                                         "not from the installed wheel: run `python -P -m pytest`")
 
