@@ -41,7 +41,7 @@ def map_isolated(fn: Callable[[T], R], items: Sequence[T], on_error: Callable[[T
     for item in items:
         try:
             out.append(fn(item))
-        except Exception as exc:  # noqa: BLE001 -- one track's failure is that track's status, by design
+        except Exception as exc:
             out.append(on_error(item, exc))
     return out
 
@@ -55,7 +55,7 @@ def batch_isolated(fn: Callable[[Any], Sequence[R]], items: Any, on_error: Calla
     """
     try:
         out = list(fn(items))
-    except Exception as exc:  # noqa: BLE001 -- alone: the item's own failure; batched: retried one by one
+    except Exception as exc:
         if len(items) == 1:
             return [on_error(items[0], exc)]
         return [r for i in range(len(items)) for r in batch_isolated(fn, items[i:i + 1], on_error)]

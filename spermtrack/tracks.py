@@ -1,4 +1,4 @@
-"""The canonical track table (SPEC s2) and its metadata, as one thin object.
+"""The canonical track table (µm, s, body→lab orientation) and its metadata, as one thin object.
 
 A :class:`Tracks` is a tidy :class:`pandas.DataFrame` (one row per track per
 sample, columns declared in ``data_schema/tracks.schema.json``) plus the sidecar
@@ -119,7 +119,7 @@ class Tracks:
     def __iter__(self) -> Iterator[tuple[str, pd.DataFrame]]:
         """Iterate ``(track_id, rows)`` in track order."""
         for tid, g in self.data.groupby("track_id", sort=False):
-            yield tid, g
+            yield str(tid), g
 
     def track(self, track_id: str) -> pd.DataFrame:
         return self.data[self.data["track_id"] == str(track_id)]

@@ -1,4 +1,4 @@
-"""CASA parameters of one path (SPEC s7): the same code on 3D positions and on 2D projections.
+"""CASA parameters of one path: the same code on 3D positions and on 2D projections.
 
 ``casa_parameters(positions, fps, window_s, mode)`` returns VCL, VSL, VAP, LIN, STR, WOB,
 ALH_mean, ALH_max and BCF for an ``(n, 2)`` or ``(n, 3)`` array of uniformly sampled positions.
@@ -46,7 +46,7 @@ Definitions (N samples, T = (N - 1) / fps):
 from __future__ import annotations
 
 import math
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -72,7 +72,7 @@ PARAMETERS = ["VCL", "VSL", "VAP", "LIN", "STR", "WOB", "ALH_mean", "ALH_max", "
 #: openCASA's default averaging window, frames.
 OPENCASA_WINDOW_FRAMES = 4
 
-#: Default window when the beat frequency is unknown, seconds (SPEC s7).
+#: Default window when the beat frequency is unknown, seconds (a common CASA setting).
 DEFAULT_WINDOW_S = 1.0 / 6.0
 
 def window_frames(window_s: float | None, fps: float, mode: Mode = "default") -> int:
@@ -242,7 +242,7 @@ def casa_parameters(positions, fps: float, window_s: float | None = None, mode: 
         raise ValueError(f"mode must be 'default' or 'opencasa', got {mode!r}")
     p = _check(positions, fps)
     w = window_frames(window_s, fps, mode)
-    out = dict.fromkeys(PARAMETERS, math.nan)
+    out: dict[str, Any] = dict.fromkeys(PARAMETERS, math.nan)
     notes: list[str] = []
     steps = np.linalg.norm(np.diff(p, axis=0), axis=1)
     duration = (len(p) - 1) / fps

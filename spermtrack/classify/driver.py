@@ -16,7 +16,7 @@ FEATURE_PREFIX = "path_"
 
 def classify(tracks: Tracks, classifier: PathModeClassifier | None = None, beat_frequency: float | dict | None = None,
              min_confidence: float | None = None, n_jobs: int | None = 1) -> pd.DataFrame:
-    """Path mode of every track (SPEC s5), one row per track.
+    """Path mode (SR, CR, HR, TR, SS, HL) of every track, one row per track.
 
     Parameters
     ----------
@@ -42,9 +42,9 @@ def classify(tracks: Tracks, classifier: PathModeClassifier | None = None, beat_
     * ``mode``: SR, CR, HR, TR, SS, HL or ``"unclassified"``;
     * ``mode_confidence``: the winning class probability (NaN without features);
     * ``mode_status``: ``"ok"`` (possibly with a note, e.g. ``"ok; 3 rows with missing t/x/y/z
-      left out"``), or why the track is unclassified (too short, too coarse, 2D, weak evidence);
+        left out"``), or why the track is unclassified (too short, too coarse, 2D, weak evidence);
     * ``mode_rule``: the rule-based label of the same features (the definition; on noisy or short
-      tracks the classifier is the better estimate);
+        tracks the classifier is the better estimate);
     * ``p_SR .. p_HL``: class probabilities;
     * the features (:mod:`spermtrack.classify.features`) prefixed ``path_``.
     """

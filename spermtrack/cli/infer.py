@@ -50,7 +50,7 @@ def infer_asymmetry(
                                                                   head_axis_forward, beat_hz))
     for p in tracks.problems:
         err_console.print(str(p), highlight=False)
-    err_console.print(f"{file}: {len(tracks)} tracks; LUT {table.path.name} ({', '.join(table.families)})")
+    err_console.print(f"{file}: {len(tracks)} tracks; LUT {table.path.name if table.path else '(in memory)'} ({', '.join(table.families)})")
     from ..lut.compat import head_mismatch
 
     for msg in head_mismatch(tracks.meta, table.meta):  # a LUT for another head gives biased answers

@@ -106,7 +106,7 @@ def vertical(df: pd.DataFrame) -> pd.DataFrame:
 
 @app.command()
 def simulate(
-    model: Model = typer.Option(Model.xyz, "--model", help="Waveform model: xyz or kappa (SPEC s3.1)."),
+    model: Model = typer.Option(Model.xyz, "--model", help="Waveform model: xyz or kappa."),
     k: str = typer.Option("2pi", "--k", help="xyz wavenumber: pi, 2pi, 3pi or a number [1/L]."),
     B: float = typer.Option(0.0, "--B", help="xyz one-sided shift asymmetry B (0 = symmetric)."),
     alpha: float = typer.Option(0.5, "--alpha", help="xyz out-of-plane amplitude (0 planar, 1 circular)."),
@@ -162,7 +162,7 @@ def simulate(
         raise fail(f"{output}: the track table is written as .csv or .parquet")
     try:
         if model is Model.xyz:
-            waveform = sim.XYZWaveform(k=parse_wavenumber(k), B=B, alpha=alpha,
+            waveform: sim.XYZWaveform | sim.KappaWaveform = sim.XYZWaveform(k=parse_wavenumber(k), B=B, alpha=alpha,
                                        length_convention=length_convention.value)
         else:
             waveform = sim.KappaWaveform(kappa0=kappa0, tau=tau)

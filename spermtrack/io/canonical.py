@@ -163,7 +163,7 @@ def write_tracks(tracks: Tracks, path: str | Path) -> Path:
     """Write the canonical table (``.csv`` or ``.parquet`` by suffix) and ``<path>.meta.json``.
 
     Columns are written in schema order; non-canonical columns are kept after them.
-    Floats are written with full precision (CSV round trip without loss). When the tracks
+    Floats are written as the shortest text that reads back to the same number (no loss). When the tracks
     carry a centreline (``tracks.centreline``), it goes to ``<path>.centreline.parquet`` and
     the sidecar's ``centreline_file`` names it. Non-finite numbers in the metadata are
     written as ``null`` (strict JSON). The sidecar is serialised first (unserialisable metadata
@@ -187,7 +187,8 @@ def write_tracks(tracks: Tracks, path: str | Path) -> Path:
         else:
             # a carriage return in an id is not quoted by pandas' minimal quoting: quote every text cell then
             cr = df["track_id"].astype(str).str.contains("\r", regex=False).any() if len(df) else False
-            df.to_csv(tmp, index=False, float_format="%.17g",
+            df.to_csv(tmp, index=False,  # shortest repr that round-trips: lossless
+                      
                       quoting=csv.QUOTE_NONNUMERIC if cr else csv.QUOTE_MINIMAL)
     if centreline is not None:
         with _atomic(centreline_path(path)) as tmp:

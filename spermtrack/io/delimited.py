@@ -127,6 +127,8 @@ def _read_csv(path: Path, encoding: str, sep: str, decimal: str, skiprows: int, 
     if isinstance(dtype, dict):
         dtype = {raw_of[k]: v for k, v in dtype.items() if k in raw_of}
     kw: dict[str, Any] = dict(decimal=decimal, keep_default_na=False, na_values=na, **opts)
+    if int(pd.__version__.split(".")[0]) < 3:  # exact parsing of shortest-repr floats (pandas >= 3 does it by default)
+        kw["float_precision"] = "round_trip"
     try:
         try:
             df = pd.read_csv(path, dtype=dtype, **kw)

@@ -7,6 +7,7 @@ a column map), ``trackmate-csv``, ``trackmate-xml``, ``trackpy``, ``mat``, ``spe
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Callable
 
 from .._isolation import failure_status
 from ..limits import check_regular_file
@@ -136,7 +137,7 @@ def _read(path: Path, format: str, **options) -> Tracks:
             raise ValueError(f"{path}: option(s) {sorted(extra)} not accepted by the canonical reader "
                              "(use format='generic' to remap or convert units)")
         return _guarded(read_canonical, path, fmt, options)
-    readers = {"generic": read_generic, "trackmate-csv": read_trackmate_csv, "trackmate-xml": read_trackmate_xml,
+    readers: dict[str, Callable[..., Tracks]] = {"generic": read_generic, "trackmate-csv": read_trackmate_csv, "trackmate-xml": read_trackmate_xml,
                "trackpy": read_trackpy, "mat": read_mat, "spermq-mf": read_spermq}
     if fmt not in readers:
         raise ValueError(f"unknown format {fmt!r}; known: {', '.join(FORMATS)}")
@@ -169,5 +170,5 @@ def _guarded(reader, path: Path, fmt: str, options: dict):
     except (MemoryError, RecursionError) as exc:
         raise ValueError(f"{path}: cannot be read as {fmt}: {type(exc).__name__} (file too large or too "
                          "deeply nested)") from exc
-    except Exception as exc:  # noqa: BLE001 -- the per-file boundary: a clear error, never a traceback
+    except Exception as exc:
         raise ValueError(f"{path}: cannot be read as {fmt}: {UNEXPECTED} {failure_status(exc, 'error')}") from exc

@@ -1,4 +1,4 @@
-"""Build a lookup table: one simulation per grid point, in parallel (SPEC s6).
+"""Build a lookup table: one simulation per grid point, in parallel.
 
 Local builds use a process pool (one BLAS thread per worker: the per-point linear
 systems are small, and parallelism over points beats threaded BLAS); the workers exit when
@@ -19,7 +19,7 @@ import math
 import os
 import time
 import warnings
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 from typing import Callable, Sequence
 
@@ -35,14 +35,14 @@ DEFAULT_POINT_FUNCTION = "spermtrack.lut.point:simulate_point"
 #: key of each journal line's own sha256 (over the line's other keys, canonical JSON)
 LINE_HASH = "_line_sha256"
 
-#: dimensional track made from each simulation for the CASA columns (SPEC s6, s7)
+#: dimensional track made from each simulation for the CASA columns
 DEFAULT_TRACK = {
-    "flagellum_length_um": 45.0,   # human sperm (SPEC s3.2 head for a 45 um flagellum)
+    "flagellum_length_um": 45.0,   # human sperm (the simulator's head is sized for a 45 um flagellum)
     "beat_frequency_hz": 20.0,
     "fps": 200.0,
     "duration_s": 4.0,
     "view_axis": "z",              # 2D CASA on the lab xy plane (a microscope's view)
-    "window_s": None,              # None: one beat period (SPEC s7 default)
+    "window_s": None,              # None: one beat period (the CASA default)
     "central_axis": [1.0, 0.0, 0.0],  # precession axis laid along lab x, in the focal plane
 }
 
@@ -59,9 +59,11 @@ def _function_name(fn: Callable | str) -> str:
 
 def _resolve(name: str) -> Callable:
     mod, _, attr = name.partition(":")
-    obj = importlib.import_module(mod)
+    obj: object = importlib.import_module(mod)
     for part in attr.split("."):
         obj = getattr(obj, part)
+    if not callable(obj):
+        raise TypeError(f"{name!r} is not a function")
     return obj
 
 
@@ -80,7 +82,7 @@ def run_point(point: dict, settings: dict, point_function: str = DEFAULT_POINT_F
             values = _resolve(point_function)(point, settings)
         out.update(values)
         out["status"], out["error"] = "ok", ""
-    except Exception as exc:  # noqa: BLE001 -- recorded per point, by design
+    except Exception as exc:  # recorded per point, by design
         out["status"], out["error"] = "failed", f"{type(exc).__name__}: {exc}"
     out["elapsed_s"] = time.perf_counter() - t0
     return out
@@ -160,7 +162,7 @@ def _open_journal(path: Path, fingerprint: dict, fresh: bool):
 
 
 def _now() -> str:
-    return datetime.now(timezone.utc).isoformat(timespec="seconds")
+    return datetime.now(UTC).isoformat(timespec="seconds")
 
 
 # ---------------------------------------------------------------------------- executors
@@ -322,7 +324,7 @@ def build(grid: Grid | Sequence[Grid], output: str | Path | None = None, workers
     if len(done) < len(points):
         return None
     data = _assemble(grids, done)
-    provenance = next((r["_provenance"] for r in done.values() if r.get("_provenance")), {})
+    provenance: dict = next((r["_provenance"] for r in done.values() if r.get("_provenance")), {})
     meta = {
         "families": [g.to_dict() for g in grids],
         "head": provenance.get("head", settings.get("head") or {}),

@@ -1,4 +1,4 @@
-"""Per-track driver: every SPEC s4 observable with bootstrap uncertainty and a status.
+"""Per-track driver: every orientation and path observable with bootstrap uncertainty and a status.
 
 Tracks of equal length are stacked into batches ``(B, N, ...)`` and every step is an
 array operation over the batch (no Python loop over samples); a track that cannot be
@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -73,7 +74,7 @@ def column_units(length: str = "um", time: str = "s") -> dict[str, str]:
 # --------------------------------------------------------------------------------------
 def estimate(tracks: Tracks, beat_frequency: float | dict | pd.Series | None = None, n_boot: int = 200,
              ci: float = 0.9, seed: int = 0, progress=None, **options) -> pd.DataFrame:
-    """Estimate the SPEC s4 observables of every track, with bootstrap uncertainties.
+    """Estimate the orientation and path observables of every track, with bootstrap uncertainties.
 
     Parameters
     ----------
@@ -137,7 +138,7 @@ def estimate(tracks: Tracks, beat_frequency: float | dict | pd.Series | None = N
     pos_all = data[cols].to_numpy(float)
     if pos_all.shape[1] == 2:
         pos_all = np.column_stack([pos_all, np.zeros(n_rows)])
-    orient_all = None
+    orient_all: tuple[str, np.ndarray] | tuple[str, np.ndarray, np.ndarray] | None = None
     if kind == "quaternion":
         orient_all = ("q", data[QUAT_COLUMNS].to_numpy(float))
     elif kind == "directors":
@@ -199,7 +200,7 @@ def estimate_track(rows: pd.DataFrame, fps: float | None = None, beat_frequency:
     rows = rows.copy()
     if "track_id" not in rows.columns:
         rows["track_id"] = "track"
-    meta = {"units": units or {"length": "um", "time": "s"}}
+    meta: dict[str, Any] = {"units": units or {"length": "um", "time": "s"}}
     if fps is not None:
         meta["fps"] = fps
     tr = Tracks(rows, meta)
@@ -241,6 +242,7 @@ def _failed_row(i: int, exc: Exception) -> dict:
 def _run_batch(chunk: np.ndarray) -> list[dict]:
     """Analyse one batch of equal-length tracks (indices into the shared input arrays)."""
     sh = _SHARED
+    assert sh is not None, "worker state not initialised"
     N = int(np.diff(np.r_[sh["starts"], len(sh["t"])])[chunk[0]])
     rows = sh["starts"][chunk][:, None] + np.arange(N)[None, :]
     with threadpool_limits(1), warnings.catch_warnings():
@@ -302,7 +304,7 @@ def _ranges(idx: np.ndarray) -> str:
 
 
 def _empty_row(track_id: str, orientation: str, N: int) -> dict:
-    r = {c: np.nan for c in COLUMNS}
+    r: dict[str, Any] = {c: np.nan for c in COLUMNS}
     r.update(track_id=track_id, status="", orientation=orientation, n_samples=N, beat_frequency_source="none")
     return r
 
@@ -350,7 +352,7 @@ def _batch(ids, t, P, axes, f_known, time_unit, opts: Options) -> list[dict]:
 
     # beat frequency: given/meta, else the spectral peak of the lateral oscillation
     f = f_known.astype(float).copy()
-    for b in np.flatnonzero(~np.isnan(f) & ~(np.isfinite(f) & (f > 0)) & ~fatal):  # given, but unusable
+    for b in np.flatnonzero(~np.isnan(f) & ~(np.isfinite(f) & (f > 0)) & ~fatal).tolist():  # given, but unusable
         fatal[b] = True
         reasons[b].append(f"beat frequency {f[b]:g} is not a finite number > 0: give a positive beat_frequency")
     source = np.where(np.isfinite(f), "meta", "none").astype(object)
@@ -372,7 +374,7 @@ def _batch(ids, t, P, axes, f_known, time_unit, opts: Options) -> list[dict]:
         if not full:
             sig = sig / np.maximum(sig.std(axis=1, keepdims=True), 1e-300)
         f_est, prom = _beat.spectral_peak_frequency(sig, fps[sub], subharmonic=None if full else 0.1)
-        for k, b in enumerate(sub):
+        for k, b in enumerate(sub.tolist()):
             if np.isfinite(f_est[k]) and prom[k] > 5 and osc[k] > 1e-6:
                 f[b], source[b] = f_est[k], "estimated"
             else:
@@ -397,7 +399,7 @@ def _batch(ids, t, P, axes, f_known, time_unit, opts: Options) -> list[dict]:
     if len(keep):
         res = _analyse([ids[b] for b in keep], t[keep], P[keep], None if axes is None else axes[keep],
                        f[keep], fps[keep], spb[keep], time_unit, opts)
-        for k, b in enumerate(keep):
+        for k, b in enumerate(keep.tolist()):
             rows[b].update(res["values"][k])
             reasons[b].extend(res["reasons"][k])
     for b in range(B):

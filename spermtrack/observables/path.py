@@ -1,6 +1,6 @@
 """Central axis, progressive speed, helix radius, pitch and wiggle of the head path.
 
-Method (SPEC s4). A steady swimmer's head path repeats itself one beat later moved by a
+Method. A steady swimmer's head path repeats itself one beat later moved by a
 fixed rigid motion G (a screw: rotation about the central axis plus advance along it;
 cf. Crenshaw's helical-swimming theorem): ``x(t + m T) = G^m x(t)``. G is fitted to the
 path by matching every sample with the sample ``m`` whole beats later (Kabsch least
@@ -135,13 +135,6 @@ def screw(R: np.ndarray, t: np.ndarray, straight_deg: float = 0.05):
         point = np.linalg.solve(np.where(straight[..., None, None], np.eye(3), M), t_perp[..., None])[..., 0]
     point = np.where(straight[..., None], np.nan, point)
     return axis, angle, advance, point, straight
-
-
-def distance_from_axis(x: np.ndarray, point: np.ndarray, axis: np.ndarray) -> np.ndarray:
-    """Distance of points (B, N, 3) from lines (point (B, 3), unit axis (B, 3)) -> (B, N)."""
-    r = x - point[:, None, :]
-    along = np.matmul(r, axis[:, :, None])
-    return np.sqrt(np.maximum((r * r).sum(-1) - along[..., 0] ** 2, 0.0))
 
 
 def swim_curvature(average_path_radius, pitch, straight, planar_tol: float = 0.05):
