@@ -8,11 +8,14 @@ import math
 import re
 from enum import Enum
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import pandas as pd
 import typer
 
 from ._app import EXIT_USAGE, OutputFormat, app, emit, err_console, fail
+
+if TYPE_CHECKING:  # pandas loads on first use: `--help` must not pay for it
+    import pandas as pd
 
 
 class Model(str, Enum):
@@ -45,6 +48,8 @@ def parse_wavenumber(text: str) -> float:
 
 def summary_frame(simulation, meta: dict, track_id: str) -> pd.DataFrame:
     """One-row table of the exact observables in the track's units (JSON-friendly scalars)."""
+    import pandas as pd
+
     ex = meta["simulation"]["exact_track_units"]
     row = {"track_id": track_id, "status": "ok", "model": meta["simulation"]["model"]}
     row.update({f"param_{k}": v for k, v in meta["simulation"]["params"].items()
@@ -75,6 +80,8 @@ def summary_frame(simulation, meta: dict, track_id: str) -> pd.DataFrame:
 
 def vertical(df: pd.DataFrame) -> pd.DataFrame:
     """The one-row summary as a (quantity, value, unit) table, for reading on a terminal."""
+    import pandas as pd
+
     units = df.attrs.get("units", {})
     return pd.DataFrame({"quantity": list(df.columns), "value": list(df.iloc[0]),
                          "unit": [units.get(c, "") for c in df.columns]})
