@@ -43,12 +43,18 @@ def test_sklearn_estimator_protocol_and_fit_predict(rng):
 def test_abstains_without_features_or_on_weak_evidence(rng):
     feats, labels = _analytic_library(rng, n=6)
     clf = PathModeClassifier(max_iter=30, min_samples_leaf=3).fit(feats, labels)
+    # a missing feature is routed by the trees as in scikit-learn's histogram boosting (the
+    # classify driver, not the estimator, reports tracks without features as unclassified)
     broken = feats.copy()
     broken.loc[0, "roll_deg_per_beat"] = np.nan
-    assert clf.predict(broken)[0] == "unclassified"
-    assert np.isnan(clf.predict_proba(broken)[0]).all()
+    p = clf.predict_proba(broken)
+    assert np.isfinite(p).all() and np.allclose(p.sum(axis=1), 1.0)
+    assert clf.predict(broken)[0] in clf.classes_
     picky = clone(clf).set_params(min_confidence=1.01).fit(feats, labels)
     assert (picky.predict(feats) == "unclassified").all()
+    cautious = clone(clf).set_params(min_confidence=0.9).fit(feats, labels)
+    conf = cautious.predict_proba(feats).max(axis=1)
+    assert ((cautious.predict(feats) == "unclassified") == (conf < 0.9)).all()
     with pytest.raises(ValueError, match="no usable training rows"):
         PathModeClassifier().fit(feats, np.full(len(feats), "unclassified"))
 

@@ -14,6 +14,16 @@ from .rules import MODES, UNCLASSIFIED, rule_mode
 FEATURE_PREFIX = "path_"
 
 
+def _mode_columns(clf: PathModeClassifier, proba: np.ndarray) -> np.ndarray:
+    """Probabilities in the column order of :data:`MODES` (0 for a mode the classifier never saw)."""
+    out = np.zeros((len(proba), len(MODES)))
+    for j, c in enumerate(clf.classes_):
+        if c not in MODES:
+            raise ValueError(f"classifier class {c!r} is not a path mode {MODES}")
+        out[:, MODES.index(c)] = proba[:, j]
+    return out
+
+
 def classify(tracks: Tracks, classifier: PathModeClassifier | None = None, beat_frequency: float | dict | None = None,
              min_confidence: float | None = None, n_jobs: int | None = 1) -> pd.DataFrame:
     """Path mode of every track (SPEC s5), one row per track.
@@ -50,14 +60,16 @@ def classify(tracks: Tracks, classifier: PathModeClassifier | None = None, beat_
     """
     clf = classifier if classifier is not None else default_classifier()
     feats = path_features(tracks, beat_frequency=beat_frequency, n_jobs=n_jobs)
-    proba = clf.predict_proba(feats)
+    ok = features_ok(feats)
+    proba = np.full((len(feats), len(MODES)), np.nan)
+    if ok.any():  # tracks without usable features are reported, not guessed
+        proba[ok] = _mode_columns(clf, clf.predict_proba(feats[ok]))
     conf = np.nanmax(np.where(np.isfinite(proba), proba, -np.inf), axis=1)
     conf = np.where(np.isfinite(conf), conf, np.nan)
     threshold = clf.min_confidence if min_confidence is None else min_confidence
     best = np.nanargmax(np.nan_to_num(proba, nan=-1.0), axis=1)
     mode = np.array([MODES[b] for b in best], dtype=object)
     status = feats["feature_status"].astype(str).to_numpy(dtype=object)
-    ok = features_ok(feats)
     weak = ok & ~(conf >= threshold)
     status = np.where(weak, [f"weak evidence: best mode {m} with probability {c:.2f} < {threshold:g}"
                              for m, c in zip(mode, conf)], status)

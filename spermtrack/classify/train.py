@@ -4,8 +4,11 @@ Reproducible: the same arguments give the same table (seeded augmentations)::
 
     python -m spermtrack.classify.train --workers 2
     python -m spermtrack.classify.train --evaluate-only --report out/mode_eval.md
+    python -m spermtrack.classify.train --model-only
 
-writes ``spermtrack/data/mode_training_features.csv`` (about 6 minutes on 2 cores: 462
+writes ``spermtrack/data/mode_training_features.csv`` and the classifier fitted on it,
+``spermtrack/data/mode_classifier.npz`` (``--model-only``: refit the model on the existing
+table, about 2 s; the model records the table's sha256 and is used only while they agree). The table takes about 6 minutes on 2 cores: 462
 simulations, each reused for ``--n-aug`` augmented tracks, and 400 analytic swimmers) and, with ``--evaluate``, the
 held-out confusion matrices (clean and sigma = 0.2 um at 50 fps) as Markdown.
 """
@@ -20,7 +23,8 @@ import pandas as pd
 
 from .evaluate import confusion, evaluation_table
 from .library import Augmentation, analytic_points, build_library, compact, grid_points, random_points
-from .model import PathModeClassifier, training_table_path
+from .forest import file_sha256
+from .model import PathModeClassifier, bundled_model_path, fit_training_table, training_table_path
 
 
 def _progress(label):
@@ -62,12 +66,14 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--evaluate", action="store_true", help="also evaluate on the held-out grid")
     ap.add_argument("--evaluate-only", action="store_true", help="evaluate the existing table only")
+    ap.add_argument("--model-only", action="store_true", help="refit and store the classifier on the existing table")
+    ap.add_argument("--model", type=Path, default=None, help="fitted model file (default: the bundled file)")
     ap.add_argument("--report", type=Path, default=None, help="write the evaluation (Markdown) here")
     ap.add_argument("--eval-table", type=Path, default=None, help="save the evaluation features (CSV)")
     args = ap.parse_args(argv)
 
     out = args.output or training_table_path()
-    if not args.evaluate_only:
+    if not args.evaluate_only and not args.model_only:
         pts = (grid_points(args.n_asymmetry, args.n_out_of_plane) + random_points(args.n_random, seed=args.seed)
                + analytic_points(args.n_analytic, seed=args.seed + 1))
         table = build_library(pts, Augmentation(n=args.n_aug), workers=args.workers, seed=args.seed,
@@ -83,6 +89,10 @@ def main(argv=None) -> int:
             compact(table).to_csv(fh, index=False, float_format="%.4g")
         print(f"wrote {len(table)} rows ({table['point'].nunique()} swimmers) to {out}", file=sys.stderr)
         print(table.groupby("label")["point"].nunique().to_string(), file=sys.stderr)
+    if not args.evaluate_only:
+        model = args.model or bundled_model_path()
+        fit_training_table(out).save(model, file_sha256(out))
+        print(f"wrote the fitted classifier to {model}", file=sys.stderr)
     if args.evaluate or args.evaluate_only:
         table = pd.read_csv(out, comment="#")
         clf = PathModeClassifier().fit(table, table["label"])
