@@ -11,6 +11,7 @@ import pandas as pd
 from ..problems import format_rows
 from ..tracks import Tracks
 from .classes import CasaThresholds, is_hyperactivated, motility_grade
+from .batch import STACK_TRACKS, stacked_parameters
 from .geometry import project
 from .parameters import DEFAULT_WINDOW_S, OPENCASA_WINDOW_FRAMES, PARAMETERS, Mode, casa_parameters, window_frames
 
@@ -124,12 +125,18 @@ def _one_track(tid: str, rows: pd.DataFrame, tracks_3d: bool, fps: float, window
                     notes.append(f"{tag}: {v['note']}")
         except ValueError as exc:
             problem = str(exc)
+    return _finish_row(row, values, notes, problem, scales, th)
+
+
+def _finish_row(row: dict, values: dict, notes: list[str], problem: str | None, scales,
+                th: CasaThresholds) -> dict:
+    """Deviations, classes and status of one track from its 3D and 2D values."""
     if problem is not None:
         notes.insert(0, problem)
     for p in PARAMETERS:
         v3, v2 = values["3d"][p], values["2d"][p]
         row[f"{p}_3d"], row[f"{p}_2d"] = v3, v2
-        row[f"{p}_dev"] = (v2 - v3) / v3 if (np.isfinite(v3) and np.isfinite(v2) and v3 != 0) else math.nan
+        row[f"{p}_dev"] = (v2 - v3) / v3 if (math.isfinite(v3) and math.isfinite(v2) and v3 != 0) else math.nan
     if problem is None and isinstance(scales, str):
         notes.append(scales)
     row["grade_3d"], row["hyperactivated_3d"] = _classes(values["3d"], scales, th)
@@ -139,6 +146,58 @@ def _one_track(tid: str, rows: pd.DataFrame, tracks_3d: bool, fps: float, window
                              if all(known) else None)
     row["casa_status"] = "; ".join(notes) if notes else "ok"
     return row
+
+
+def _stackable(tracks: Tracks, tracks_3d: bool, fps: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Row starts, row counts and positions of the tracks, and which tracks the stacked path can take.
+
+    Stackable: at least 3 samples, all positions finite, every time step 1/fps (within
+    :data:`SAMPLING_TOLERANCE`). The others go through :func:`_one_track`, which says why.
+    """
+    data = tracks.data
+    tid = data["track_id"].to_numpy()
+    n = len(tid)
+    starts = np.flatnonzero(np.r_[True, tid[1:] != tid[:-1]]) if n else np.zeros(0, dtype=int)
+    counts = np.diff(np.r_[starts, n])
+    pos = data[["x", "y", "z"] if tracks_3d else ["x", "y"]].to_numpy(float)
+    bad = ~np.all(np.isfinite(pos), axis=1)
+    t = data["t"].to_numpy(float)
+    off = np.r_[np.abs(np.diff(t) * fps - 1.0) > SAMPLING_TOLERANCE, False]  # step i -> i+1
+    off[starts[1:] - 1] = False  # no step across two tracks
+    ok = counts >= 3
+    if n:
+        ok &= ~np.logical_or.reduceat(bad | off, starts)
+    return starts, counts, pos, ok
+
+
+def _all_tracks(tracks: Tracks, tracks_3d: bool, fps: float, window_s: float, view_axis, mode: Mode,
+                scales, th: CasaThresholds) -> list[dict]:
+    """Rows of every track in order: stacked by length where possible (:mod:`.batch`), else one by one."""
+    ids = tracks.track_ids
+    if mode != "default" or not (tracks_3d or (isinstance(view_axis, str) and view_axis.lower() == "z")):
+        return [_one_track(str(tid), g, tracks_3d, fps, window_s, view_axis, mode, scales, th) for tid, g in tracks]
+    starts, counts, pos, ok = _stackable(tracks, tracks_3d, fps)
+    w = window_frames(window_s, fps, mode)
+    rows: list[dict | None] = [None] * len(starts)
+    for n in np.unique(counts[ok]):
+        members = np.flatnonzero(ok & (counts == n))
+        for c0 in range(0, len(members), STACK_TRACKS):
+            group = members[c0:c0 + STACK_TRACKS]
+            P = pos[starts[group][:, None] + np.arange(n)]
+            p2, notes2 = stacked_parameters(project(P, view_axis) if tracks_3d else P, fps, w)
+            p3, notes3 = stacked_parameters(P, fps, w) if tracks_3d else (None, [""] * len(group))
+            for j, i in enumerate(group):
+                values = {"3d": {p: float(p3[p][j]) for p in PARAMETERS} if p3 is not None
+                          else dict.fromkeys(PARAMETERS, math.nan),
+                          "2d": {p: float(p2[p][j]) for p in PARAMETERS}}
+                notes = [] if tracks_3d else ["no z: 3D values not computed"]
+                notes += [f"{tag}: {note}" for tag, note in (("3D", notes3[j]), ("2D", notes2[j])) if note]
+                rows[i] = _finish_row({"track_id": str(ids[i]), "fps": fps, "window_s": window_s}, values, notes,
+                                      None, scales, th)
+    for i in np.flatnonzero(~ok):
+        g = tracks.data.iloc[starts[i]:starts[i] + counts[i]]
+        rows[i] = _one_track(str(ids[i]), g, tracks_3d, fps, window_s, view_axis, mode, scales, th)
+    return [r for r in rows if r is not None]
 
 
 def casa(tracks: Tracks | pd.DataFrame, fps: float | None = None, window_s: float | None = None,
@@ -197,7 +256,7 @@ def casa(tracks: Tracks | pd.DataFrame, fps: float | None = None, window_s: floa
         view_axis = tuple(float(v) for v in np.asarray(view_axis, float).reshape(-1))
     project(np.zeros((1, 3)), view_axis)  # bad view_axis: fail once, before any track
     is_3d = tracks.is_3d
-    rows = [_one_track(str(tid), g, is_3d, fps, float(window_s), view_axis, mode, scales, th) for tid, g in tracks]
+    rows = _all_tracks(tracks, is_3d, fps, float(window_s), view_axis, mode, scales, th)
     df = pd.DataFrame(rows, columns=COLUMNS)
     for c in ["hyperactivated_3d", "hyperactivated_2d", "class_disagree"]:
         df[c] = df[c].astype("boolean")
