@@ -153,8 +153,7 @@ def estimate_beat_frequency(t: np.ndarray, p: np.ndarray, rotations=None) -> flo
 
 def features_ok(features: pd.DataFrame) -> np.ndarray:
     """Rows of a feature table whose features were computed (``feature_status`` "ok" or "ok; note")."""
-    st = features["feature_status"].astype(str)
-    return ((st == "ok") | st.str.startswith("ok;")).to_numpy()
+    return np.array([s == "ok" or s.startswith("ok;") for s in features["feature_status"].astype(str)], dtype=bool)
 
 
 def _nan_features(reason: str) -> dict:
@@ -306,11 +305,15 @@ def path_features(tracks: Tracks, beat_frequency: float | dict | None = None, n_
     by ``"; "`` and a note, e.g. rows left out) or the reason the
     features are NaN. ``attrs["units"]`` gives each column's unit.
     """
+    from ..parallel import map_partitions, n_workers
+
+    if n_workers(n_jobs, len(tracks)) > 1:  # whole tracks per worker process; same rows as one process
+        return map_partitions(path_features, tracks, n_jobs=n_jobs, beat_frequency=beat_frequency)
     per_track = beat_frequency if isinstance(beat_frequency, dict) else {}
     fb_all = beat_frequency if (beat_frequency is not None and not per_track) else tracks.beat_frequency
     table = _TrackArrays.of(tracks)
     fb = [per_track.get(tid, fb_all) for tid in table.ids]
-    rows = _map_chunks(table, fb, n_jobs)
+    rows = _all_features(table, fb)
     df = pd.DataFrame(rows).reindex(columns=FEATURE_COLUMNS)
     length = tracks.length_unit
     df.attrs["units"] = {"n_beats": "beat", "samples_per_beat": "1/beat", "beat_frequency_hz": "1/" + tracks.time_unit,
@@ -409,40 +412,9 @@ def _rows_features(g: pd.DataFrame, beat_frequency) -> dict:
         return {"n_samples": len(g), **_nan_features(f"failed: {exc}")}
 
 
-#: Most tracks per task of the worker pool.
-CHUNK_TRACKS = 64
-_SHARED: tuple | None = None  # (table, beat frequencies) for forked workers
+def _all_features(table: _TrackArrays, beat_frequency: list) -> list[dict]:
+    """Feature rows of every track, in order, with one BLAS thread (small matrices)."""
+    from ..parallel import one_thread
 
-
-def _map_chunks(table: _TrackArrays, beat_frequency: list, n_jobs: int | None) -> list[dict]:
-    """Feature rows of every track, in order; chunks over forked workers when ``n_jobs`` > 1.
-
-    The mechanism of :mod:`spermtrack.observables.driver`: the workers inherit the input
-    arrays copy-on-write (fork), only the feature rows travel back.
-    """
-    from ..observables.driver import _n_jobs
-
-    jobs = _n_jobs(n_jobs, len(table))
-    # several chunks per worker keep the workers evenly busy
-    size = max(1, min(CHUNK_TRACKS, -(-len(table) // (4 * jobs))))
-    chunks = [range(c, min(c + size, len(table))) for c in range(0, len(table), size)]
-    global _SHARED
-    _SHARED = (table, beat_frequency)
-    try:
-        if jobs > 1:
-            import multiprocessing as mp
-
-            with mp.get_context("fork").Pool(jobs) as pool:
-                done = pool.imap(_run_chunk, chunks, chunksize=1)
-                return [row for rows in done for row in rows]
-        return [row for chunk in chunks for row in _run_chunk(chunk)]
-    finally:
-        _SHARED = None
-
-
-def _run_chunk(chunk: range) -> list[dict]:
-    from threadpoolctl import threadpool_limits
-
-    table, fb = _SHARED
-    with threadpool_limits(1):  # one BLAS thread per worker: small matrices, many processes
-        return [table.features(k, fb[k]) for k in chunk]
+    with one_thread():
+        return [table.features(k, beat_frequency[k]) for k in range(len(table))]

@@ -278,8 +278,15 @@ def default_classifier(path: str | Path | None = None,
     table = Path(path) if path is not None else training_table_path()
     if not table.is_file():
         load_training_table(table)  # raises the documented FileNotFoundError
-    clf = _default(None if path is None else str(path), file_sha256(table))
+    st = table.stat()
+    clf = _default(None if path is None else str(path), _table_hash(str(table), st.st_mtime_ns, st.st_size))
     return _with_threshold(clf, float(min_confidence))
+
+
+@lru_cache(maxsize=16)
+def _table_hash(path: str, mtime_ns: int, size: int) -> str:
+    """sha256 of a training table, read again only when its modification time or size changes."""
+    return file_sha256(path)
 
 
 @lru_cache(maxsize=8)

@@ -1,0 +1,211 @@
+"""The one way spermtrack runs work in parallel: local worker processes, or a Dask cluster.
+
+* :func:`map_tasks` -- ``[fn(task) for task in tasks]`` in order, over ``n_jobs`` local worker
+  processes (``concurrent.futures`` with the *spawn* start method: no fork of a parent holding
+  BLAS or OpenMP threads) or over a Dask cluster when ``scheduler`` is given. Each task carries
+  its own data (a slice of the tracks), so a worker holds one partition, never the whole input,
+  and at most ``2 x workers`` tasks are in flight.
+* :func:`map_partitions` -- a per-track analysis (``casa``, ``classify``, ``estimate``, ...)
+  run on groups of whole tracks and concatenated in input order: the result equals the
+  one-process result because every track is computed on its own.
+* :func:`one_thread` -- BLAS/OpenMP limited to one thread (small matrices, many processes),
+  cheap enough to enter for every batch of tracks.
+* :func:`n_workers` -- what ``n_jobs`` means everywhere: ``1`` this process, ``0``/``None``
+  all cores available to the process, ``k`` at most ``k`` (never more than the work).
+
+``scheduler`` is ``None`` (local), ``"local"`` (a temporary Dask ``LocalCluster`` on this
+machine), a scheduler address such as ``"tcp://10.0.0.5:8786"`` (workers started with
+``dask worker ADDRESS``), or a ``distributed.Client``. Dask needs the ``dask`` extra
+(``pip install 'spermtrack[dask]'``).
+"""
+from __future__ import annotations
+
+import os
+from collections import deque
+from contextlib import contextmanager
+from typing import Any, Callable, Iterable, Iterator, TypeVar
+
+T = TypeVar("T")
+R = TypeVar("R")
+
+_CONTROLLER: Any = None
+#: Partitions per worker in :func:`map_partitions` (a Dask cluster counts as 2 workers at least).
+PARTITIONS_PER_WORKER = 4
+
+
+def n_workers(n_jobs: int | None, n_work: int | None = None) -> int:
+    """Worker processes for ``n_jobs`` (1: this process; 0 or None: all available cores), at most ``n_work``."""
+    if n_jobs is None or n_jobs <= 0:
+        n_jobs = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    n = int(n_jobs)
+    if n_work is not None:
+        n = min(n, int(n_work))
+    return max(1, n)
+
+
+@contextmanager
+def one_thread() -> Iterator[None]:
+    """Limit BLAS and OpenMP to one thread inside the block.
+
+    The thread-pool controller is built once per process (``threadpool_limits`` would rescan
+    the loaded libraries each time, about 7 ms).
+    """
+    global _CONTROLLER
+    if _CONTROLLER is None:
+        from threadpoolctl import ThreadpoolController
+
+        _CONTROLLER = ThreadpoolController()
+    with _CONTROLLER.limit(limits=1):
+        yield
+
+
+def _init_worker() -> None:
+    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ.setdefault(var, "1")
+
+
+def _dask_client(scheduler):
+    try:
+        from distributed import Client, LocalCluster
+    except ImportError:  # pragma: no cover - depends on the environment
+        raise ImportError("running on a Dask cluster needs the 'dask' extra: pip install 'spermtrack[dask]'") from None
+    if isinstance(scheduler, Client):
+        return scheduler, None
+    if isinstance(scheduler, str) and scheduler.strip().lower() == "local":
+        cluster = LocalCluster(n_workers=n_workers(0), threads_per_worker=1, processes=True,
+                               dashboard_address=None)
+        client = Client(cluster)
+        return client, lambda: (client.close(), cluster.close())
+    client = Client(scheduler)
+    return client, client.close
+
+
+def map_tasks(fn: Callable[[T], R], tasks: Iterable[T], n_jobs: int | None = 1, scheduler=None,
+              progress: Callable[[int, int], None] | None = None) -> list[R]:
+    """``[fn(t) for t in tasks]``, in order, locally or on a Dask cluster.
+
+    Parameters
+    ----------
+    fn : callable
+        A module-level function (it is imported by name in the workers).
+    tasks : iterable
+        Arguments of ``fn``, one per call; each should carry the data it needs.
+    n_jobs : int or None
+        Local worker processes (see :func:`n_workers`); ignored when ``scheduler`` is given.
+    scheduler : None, "local", str or distributed.Client
+        Where to run (module docstring).
+    progress : callable, optional
+        ``progress(done, total)`` after each finished task.
+
+    Returns
+    -------
+    list
+        The results in the order of ``tasks``. An exception in a task is raised here.
+    """
+    tasks = list(tasks)
+    total = len(tasks)
+    results: list[Any] = [None] * total
+    if scheduler is not None:
+        client, close = _dask_client(scheduler)
+        try:
+            from distributed import as_completed
+
+            futures = client.map(fn, tasks, pure=False)
+            index = {f.key: i for i, f in enumerate(futures)}
+            for done, fut in enumerate(as_completed(futures), 1):
+                results[index[fut.key]] = fut.result()
+                if progress is not None:
+                    progress(done, total)
+        finally:
+            if close is not None:
+                close()
+        return results
+    jobs = n_workers(n_jobs, total)
+    if jobs <= 1:
+        for i, task in enumerate(tasks):
+            results[i] = fn(task)
+            if progress is not None:
+                progress(i + 1, total)
+        return results
+    import multiprocessing as mp
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+
+    with ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn"), initializer=_init_worker) as ex:
+        pending: deque = deque(range(total))
+        running: dict = {}
+        done = 0
+        while pending or running:
+            while pending and len(running) < 2 * jobs:  # bounded: memory of a few tasks, not all
+                i = pending.popleft()
+                running[ex.submit(fn, tasks[i])] = i
+                tasks[i] = None  # type: ignore[call-overload]  # the worker has its copy
+            finished, _ = wait(running, return_when=FIRST_COMPLETED)
+            for fut in finished:
+                results[running.pop(fut)] = fut.result()
+                done += 1
+                if progress is not None:
+                    progress(done, total)
+    return results
+
+
+def partitions(tracks, n_groups: int) -> list:
+    """``tracks`` cut into at most ``n_groups`` :class:`~spermtrack.Tracks` of whole tracks, in order.
+
+    The cuts fall between tracks at about equal row counts; each part is a row slice of the
+    (track-sorted) table, so cutting costs one pass over the data.
+    """
+    import numpy as np
+    import pandas as pd
+
+    from .tracks import Tracks
+
+    tid = tracks.data["track_id"].to_numpy()
+    if not len(tid):
+        return []
+    starts = np.flatnonzero(np.r_[True, tid[1:] != tid[:-1]])
+    n_groups = max(1, min(int(n_groups), len(starts)))
+    cut = np.searchsorted(starts, np.linspace(0, len(tid), n_groups + 1)[1:-1], side="left")
+    bounds = np.unique(np.r_[0, starts[np.clip(cut, 0, len(starts) - 1)], len(tid)])
+    out = []
+    cl = tracks.centreline
+    for a, b in zip(bounds[:-1], bounds[1:]):
+        data = tracks.data.iloc[a:b]
+        ids = set(pd.unique(data["track_id"]))
+        part_cl = None if cl is None else cl[cl["track_id"].astype(str).isin(ids)]
+        out.append(Tracks(data, tracks.meta, [p for p in tracks.problems if p.track_id in ids or p.track_id is None],
+                          part_cl))
+    return out
+
+
+def _run_partition(task: tuple) -> Any:
+    fn, tracks, kwargs = task
+    return fn(tracks, **kwargs)
+
+
+def map_partitions(fn: Callable[..., Any], tracks, n_jobs: int | None = 1, scheduler=None,
+                   partition_rows: int = 2_000_000, **kwargs) -> Any:
+    """``fn(tracks, **kwargs)`` computed on groups of whole tracks and concatenated in input order.
+
+    For per-track analyses whose rows do not depend on the other tracks (``casa``,
+    ``classify``, ``estimate``, ``analyze``). The partitions hold about ``partition_rows`` rows
+    (at least :data:`PARTITIONS_PER_WORKER` per worker). With ``n_jobs=1`` and no ``scheduler`` this is ``fn(tracks)``.
+
+    Returns
+    -------
+    pandas.DataFrame
+        The concatenated result with the ``attrs`` of the first partition.
+    """
+    import pandas as pd
+
+    workers = n_workers(n_jobs) if scheduler is None else None
+    if scheduler is None and workers == 1:
+        return fn(tracks, **kwargs)
+    # a few partitions per worker keep them evenly busy; large inputs: partitions of bounded size
+    n_groups = max(-(-len(tracks.data) // max(1, partition_rows)), PARTITIONS_PER_WORKER * (workers or 2))
+    parts = map_tasks(_run_partition, [(fn, part, kwargs) for part in partitions(tracks, n_groups)],
+                      n_jobs=workers, scheduler=scheduler)
+    if not parts:
+        return fn(tracks, **kwargs)
+    out = pd.concat(parts, ignore_index=True)
+    out.attrs = dict(parts[0].attrs)
+    return out

@@ -1,0 +1,61 @@
+"""Benchmark (slow): short tracks through every analysis in time proportional to rows.
+
+Run: ``python -m pytest -q -m slow tests/test_scale_bench.py -s``. For each of ``casa``,
+``classify``, ``estimate`` (observables), ``infer`` (asymmetry from the observables) and
+``analyze``, 10², 10³ and 10⁴ tracks of 20 rows each (the population of
+``tests/test_observables_bench.py``: noisy, rotated copies of one swimmer with orientation) are
+timed in one process, and the CPU time per row is printed. From 10³ to 10⁴ tracks the time
+per row must stay within 30 %; at 10² tracks (2,000 rows) a fixed cost per call of a few
+milliseconds (building the result tables) is visible and must stay under 25 ms. The one-time loads (the bundled
+classifier and lookup table) happen before the timing. CPU time, best of a few repeats, because
+on a shared machine wall time measures the neighbours.
+"""
+import time
+
+import pytest
+
+from spermtrack import lut
+from spermtrack.analysis import analyze
+from spermtrack.casa import casa
+from spermtrack.classify import classify, default_classifier
+from spermtrack.observables import estimate
+
+from test_observables_bench import make_population
+
+SIZES = (100, 1_000, 10_000)
+ROWS = 20
+#: Largest allowed spread of the time per row between 10³ and 10⁴ tracks (issue 16: 30 %).
+SPREAD = 1.30
+#: Largest fixed cost per call (CPU seconds): what 10² tracks take beyond 2,000 rows at the
+#: per-row cost of 10⁴ tracks (a few tables built whatever the size).
+FIXED_COST_S = 0.025
+
+
+def _cpu_per_row(fn, rows: int, repeats: int) -> float:
+    best = float("inf")
+    for _ in range(repeats):
+        t0 = time.process_time()
+        fn()
+        best = min(best, time.process_time() - t0)
+    return best / rows
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("command", ["casa", "classify", "estimate", "infer", "analyze"])
+def test_time_per_row_is_constant_from_100_to_10000_short_tracks(command):
+    default_classifier()
+    table = lut.load()
+    per_row = {}
+    for n in SIZES:
+        tracks = make_population(n, n_frames=ROWS)
+        obs = estimate(tracks) if command == "infer" else None
+        fn = {"casa": lambda: casa(tracks), "classify": lambda: classify(tracks),
+              "estimate": lambda: estimate(tracks), "infer": lambda: lut.infer(obs, table),
+              "analyze": lambda: analyze(tracks)}[command]
+        per_row[n] = _cpu_per_row(fn, n * ROWS, repeats=max(1, 30_000 // (n * ROWS)))
+    fixed = (per_row[SIZES[0]] - per_row[SIZES[-1]]) * SIZES[0] * ROWS
+    text = ", ".join(f"{n} tracks {1e6 * t:.2f} us/row" for n, t in per_row.items()) + f"; fixed cost {1e3 * fixed:.1f} ms"
+    print(f"\n{command}: {text}")
+    linear = per_row[SIZES[1]], per_row[SIZES[2]]
+    assert max(linear) <= SPREAD * min(linear), text  # time proportional to rows, not growing with tracks
+    assert fixed <= FIXED_COST_S, text
