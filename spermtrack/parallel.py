@@ -207,5 +207,8 @@ def map_partitions(fn: Callable[..., Any], tracks, n_jobs: int | None = 1, sched
     if not parts:
         return fn(tracks, **kwargs)
     out = pd.concat(parts, ignore_index=True)
+    for c in out.columns:  # a column all-missing in one part: infer its type over all rows, as one call does
+        if len({str(p[c].dtype) for p in parts if c in p.columns}) > 1:
+            out[c] = pd.Series(out[c].astype(object).tolist(), index=out.index, name=c)
     out.attrs = dict(parts[0].attrs)
     return out

@@ -62,14 +62,9 @@ def _rows_star(args):
 def evaluation_table(points, workers: int = 1, seed: int = 1000) -> pd.DataFrame:
     """Evaluation features of every point (see module docstring)."""
     jobs = [(p, seed + i) for i, p in enumerate(points)]
-    if workers <= 1:
-        rows = [r for job in jobs for r in _rows_star(job)]
-    else:
-        from concurrent.futures import ProcessPoolExecutor
+    from ..parallel import map_tasks
 
-        with ProcessPoolExecutor(workers) as ex:
-            rows = [r for rs in ex.map(_rows_star, jobs) for r in rs]
-    return pd.DataFrame(rows)
+    return pd.DataFrame([r for rs in map_tasks(_rows_star, jobs, n_jobs=workers) for r in rs])
 
 
 def confusion(table: pd.DataFrame, clf: PathModeClassifier) -> dict[str, pd.DataFrame]:

@@ -250,20 +250,9 @@ def build_library(points: Iterable[Point], aug: Augmentation = Augmentation(), w
     """
     points = list(points)
     jobs = [(p, aug, seed + i) for i, p in enumerate(points)]
-    rows: list[dict] = []
-    if workers <= 1:
-        for i, job in enumerate(jobs):
-            rows += _point_rows_star(job)
-            if progress:
-                progress(i + 1, len(jobs))
-    else:
-        from concurrent.futures import ProcessPoolExecutor
+    from ..parallel import map_tasks
 
-        with ProcessPoolExecutor(workers) as ex:
-            for i, r in enumerate(ex.map(_point_rows_star, jobs)):
-                rows += r
-                if progress:
-                    progress(i + 1, len(jobs))
+    rows = [r for rs in map_tasks(_point_rows_star, jobs, n_jobs=workers, progress=progress) for r in rs]
     table = pd.DataFrame(rows)
     first = ["point", "model", "k", "asymmetry", "out_of_plane", "label", "augmented", "length_um", "fps",
              "beat_hz", "beats", "noise_um"]
