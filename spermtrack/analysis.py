@@ -1,22 +1,31 @@
-"""One table per track with everything the toolkit measures (SPEC s9, ``spermtrack analyze``).
+"""One table per track with everything the toolkit measures (``spermtrack analyze``).
 
 The orientation and path observables of :mod:`spermtrack.observables`, the path mode of
 :mod:`spermtrack.classify` and the 3D/2D CASA parameters of :mod:`spermtrack.casa`, joined on
 ``track_id``. Each part keeps its own status column (``status``, ``mode_status``,
 ``casa_status``), so one part failing for a track never hides the others.
+
+:func:`infer_asymmetry` is the observables followed by the lookup-table inference of
+:mod:`spermtrack.lut` (``spermtrack infer-asymmetry``). Both run in worker processes or on a
+Dask cluster (``n_jobs``, ``scheduler``; :mod:`spermtrack.parallel`), each worker doing every
+part for its own whole tracks, with the same result as one process.
 """
 from __future__ import annotations
 
-import pandas as pd
+from typing import TYPE_CHECKING
 
-from .casa import casa
-from .classify import classify
-from .observables import estimate
 from .tracks import Tracks
 
+if TYPE_CHECKING:  # pragma: no cover
+    import pandas as pd
 
-def _casa_columns(tracks: Tracks, fps: float | None, window_s: float | None) -> pd.DataFrame:
+
+def _casa_columns(tracks: Tracks, fps: float | None, window_s: float | None) -> "pd.DataFrame":
     """CASA columns; when no sampling rate can be found, every track says so in casa_status."""
+    import pandas as pd
+
+    from .casa import casa
+
     try:
         table = casa(tracks, fps=fps, window_s=window_s)
     except ValueError as exc:  # e.g. no sampling rate anywhere: reported, not fatal
@@ -25,8 +34,8 @@ def _casa_columns(tracks: Tracks, fps: float | None, window_s: float | None) -> 
 
 
 def analyze(tracks: Tracks, beat_frequency: float | dict | None = None, n_boot: int = 200, ci: float = 0.9,
-            seed: int = 0, n_jobs: int = 1, progress=None, fps: float | None = None,
-            casa_window_s: float | None = None, stage=None) -> pd.DataFrame:
+            seed: int = 0, n_jobs: int | None = 1, progress=None, fps: float | None = None,
+            casa_window_s: float | None = None, stage=None, scheduler=None) -> "pd.DataFrame":
     """All per-track observables of ``tracks``, one row per track (input order).
 
     Parameters
@@ -39,16 +48,21 @@ def analyze(tracks: Tracks, beat_frequency: float | dict | None = None, n_boot: 
     n_boot, ci, seed
         Bootstrap replicates, interval coverage and seed (see
         :func:`spermtrack.observables.estimate`).
-    n_jobs : int
-        Worker processes for the observables and the path modes (0: all available cores).
+    n_jobs : int or None
+        Worker processes (0 or None: all available cores; used from
+        :data:`spermtrack.parallel.MIN_PARALLEL_ROWS` rows). Each worker computes every part
+        for its tracks.
     progress : callable, optional
-        ``progress(done, total)`` after every batch of tracks.
+        ``progress(done, total)`` after every batch of tracks (every partition with workers).
     stage : callable, optional
-        ``stage(name)`` when the analysis moves on to the next part (``"CASA"``, ``"path modes"``).
+        ``stage(name)`` when the analysis moves on to the next part (``"CASA"``, ``"path modes"``;
+        in one process only).
     fps : float, optional
         Sampling rate for CASA [frames per time unit]; default from the sidecar.
     casa_window_s : float, optional
         CASA averaging window [s]; default one beat period if known, else 1/6 s.
+    scheduler : None, "local", str or distributed.Client
+        Run on a Dask cluster (:mod:`spermtrack.parallel`), partitioned by whole tracks.
 
     Returns
     -------
@@ -59,8 +73,21 @@ def analyze(tracks: Tracks, beat_frequency: float | dict | None = None, n_boot: 
         :func:`spermtrack.casa.casa` (``fps`` dropped,
         ``window_s`` renamed ``casa_window_s``); units in ``df.attrs["units"]``.
     """
-    obs = estimate(tracks, beat_frequency=beat_frequency, n_boot=n_boot, ci=ci, seed=seed, n_jobs=n_jobs,
-                   progress=progress)
+    from .casa.driver import resolve_fps
+    from .classify import classify
+    from .observables import estimate
+    from .parallel import map_partitions, parallel_worth_it
+
+    if parallel_worth_it(tracks, n_jobs, scheduler):
+        if fps is None:  # one sampling rate for every part (or the reason there is none)
+            try:
+                fps = resolve_fps(tracks)[0]
+            except ValueError:
+                pass
+        return map_partitions(analyze, tracks, n_jobs=n_jobs, scheduler=scheduler, progress=progress,
+                              beat_frequency=beat_frequency, n_boot=n_boot, ci=ci, seed=seed, fps=fps,
+                              casa_window_s=casa_window_s)
+    obs = estimate(tracks, beat_frequency=beat_frequency, n_boot=n_boot, ci=ci, seed=seed, progress=progress)
     units = dict(obs.attrs.get("units", {}))
     if stage:
         stage("CASA")
@@ -68,9 +95,57 @@ def analyze(tracks: Tracks, beat_frequency: float | dict | None = None, n_boot: 
     units.update(casa_table.attrs.get("units", {}))
     if stage:
         stage("path modes")
-    modes = classify(tracks, beat_frequency=beat_frequency, n_jobs=n_jobs)
+    modes = classify(tracks, beat_frequency=beat_frequency)
     units.update(modes.attrs.get("units", {}))
     table = (obs.merge(modes, on="track_id", how="left", validate="one_to_one")
              .merge(casa_table, on="track_id", how="left", validate="one_to_one"))
     table.attrs["units"] = units
     return table
+
+
+def _infer_part(task: tuple) -> tuple:
+    tracks, lut, estimate_options, infer_options = task
+    from .lut import infer
+    from .observables import estimate
+
+    obs = estimate(tracks, **estimate_options)
+    return obs, infer(obs, lut, **infer_options)
+
+
+def infer_asymmetry(tracks: Tracks, lut=None, beat_frequency: float | dict | None = None, n_boot: int = 200,
+                    ci: float = 0.9, seed: int = 0, n_jobs: int | None = 1, scheduler=None,
+                    **infer_options) -> "tuple[pd.DataFrame, pd.DataFrame]":
+    """Observables and waveform-asymmetry inference of every track.
+
+    Parameters
+    ----------
+    tracks : Tracks
+        Canonical track table with orientation.
+    lut : LUT or path, optional
+        Lookup table (default: the bundled one), see :func:`spermtrack.lut.infer`.
+    beat_frequency, n_boot, ci, seed
+        As :func:`spermtrack.observables.estimate`; ``ci`` is also the inference's coverage.
+    n_jobs, scheduler
+        Worker processes or a Dask cluster, as :func:`analyze`.
+    **infer_options
+        Passed to :func:`spermtrack.lut.infer` (``models``, ``xi1_sign``, ...).
+
+    Returns
+    -------
+    (observables, inference) : tuple of pandas.DataFrame
+        The :func:`~spermtrack.observables.estimate` table (one row per track) and the
+        :func:`~spermtrack.lut.infer` table (one row per track and model family).
+    """
+    from .lut import load
+    from .lut.store import LUT
+    from .parallel import PARTITIONS_PER_WORKER, concat_parts, map_tasks, n_workers, parallel_worth_it, partitions
+
+    table = lut if isinstance(lut, LUT) else load(lut)
+    est = {"beat_frequency": beat_frequency, "n_boot": n_boot, "ci": ci, "seed": seed}
+    inf = {"ci": ci, **infer_options}
+    if not parallel_worth_it(tracks, n_jobs, scheduler):
+        return _infer_part((tracks, table, est, inf))
+    groups = PARTITIONS_PER_WORKER * (n_workers(n_jobs) if scheduler is None else 2)
+    done = map_tasks(_infer_part, [(part, table, est, inf) for part in partitions(tracks, groups)],
+                     n_jobs=n_jobs, scheduler=scheduler)
+    return concat_parts([d[0] for d in done]), concat_parts([d[1] for d in done])

@@ -4,7 +4,8 @@
   processes (``concurrent.futures`` with the *spawn* start method: no fork of a parent holding
   BLAS or OpenMP threads) or over a Dask cluster when ``scheduler`` is given. Each task carries
   its own data (a slice of the tracks), so a worker holds one partition, never the whole input,
-  and at most ``2 x workers`` tasks are in flight.
+  and at most ``2 x workers`` tasks are in flight. The local processes are started on first
+  use and kept for the next call (:func:`shutdown_pool` stops them; they end with the process).
 * :func:`map_partitions` -- a per-track analysis (``casa``, ``classify``, ``estimate``, ...)
   run on groups of whole tracks and concatenated in input order: the result equals the
   one-process result because every track is computed on its own.
@@ -21,6 +22,7 @@ machine), a scheduler address such as ``"tcp://10.0.0.5:8786"`` (workers started
 from __future__ import annotations
 
 import os
+import sys
 from collections import deque
 from contextlib import contextmanager
 from typing import Any, Callable, Iterable, Iterator, TypeVar
@@ -29,6 +31,8 @@ T = TypeVar("T")
 R = TypeVar("R")
 
 _CONTROLLER: Any = None
+#: Fewest rows for which local worker processes are started (see :func:`parallel_worth_it`).
+MIN_PARALLEL_ROWS = 50_000
 #: Partitions per worker in :func:`map_partitions` (a Dask cluster counts as 2 workers at least).
 PARTITIONS_PER_WORKER = 4
 
@@ -127,13 +131,13 @@ def map_tasks(fn: Callable[[T], R], tasks: Iterable[T], n_jobs: int | None = 1, 
             if progress is not None:
                 progress(i + 1, total)
         return results
-    import multiprocessing as mp
-    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+    from concurrent.futures import FIRST_COMPLETED, wait
 
-    with ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn"), initializer=_init_worker) as ex:
-        pending: deque = deque(range(total))
-        running: dict = {}
-        done = 0
+    ex = _pool(jobs)
+    pending: deque = deque(range(total))
+    running: dict = {}
+    done = 0
+    try:
         while pending or running:
             while pending and len(running) < 2 * jobs:  # bounded: memory of a few tasks, not all
                 i = pending.popleft()
@@ -145,7 +149,44 @@ def map_tasks(fn: Callable[[T], R], tasks: Iterable[T], n_jobs: int | None = 1, 
                 done += 1
                 if progress is not None:
                     progress(done, total)
+    except BaseException:
+        for fut in running:
+            fut.cancel()
+        if not isinstance(sys.exc_info()[1], Exception) or _broken(ex):
+            shutdown_pool()  # interrupted or broken: no half-busy workers are kept
+        raise
     return results
+
+
+_POOL: tuple[int, Any] | None = None
+
+
+def _broken(ex) -> bool:
+    return bool(getattr(ex, "_broken", False))
+
+
+def _pool(jobs: int):
+    """This process's worker pool of ``jobs`` spawned processes, started once and reused."""
+    global _POOL
+    if _POOL is not None and (_POOL[0] != jobs or _broken(_POOL[1])):
+        shutdown_pool()
+    if _POOL is None:
+        import atexit
+        import multiprocessing as mp
+        from concurrent.futures import ProcessPoolExecutor
+
+        ex = ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn"), initializer=_init_worker)
+        _POOL = (jobs, ex)
+        atexit.register(shutdown_pool)
+    return _POOL[1]
+
+
+def shutdown_pool() -> None:
+    """Stop the local worker processes (they are otherwise kept for the next call until exit)."""
+    global _POOL
+    if _POOL is not None:
+        _POOL[1].shutdown(wait=True, cancel_futures=True)
+        _POOL = None
 
 
 def partitions(tracks, n_groups: int) -> list:
@@ -172,9 +213,22 @@ def partitions(tracks, n_groups: int) -> list:
         data = tracks.data.iloc[a:b]
         ids = set(pd.unique(data["track_id"]))
         part_cl = None if cl is None else cl[cl["track_id"].astype(str).isin(ids)]
-        out.append(Tracks(data, tracks.meta, [p for p in tracks.problems if p.track_id in ids or p.track_id is None],
-                          part_cl))
+        part = Tracks(data, tracks.meta, [p for p in tracks.problems if p.track_id in ids or p.track_id is None],
+                      part_cl)
+        part.data.index = data.index  # already in track order: keep the row numbers that messages cite
+        out.append(part)
     return out
+
+
+def parallel_worth_it(tracks, n_jobs: int | None, scheduler=None) -> bool:
+    """Whether :func:`map_partitions` should use workers: a scheduler, or ``n_jobs`` > 1 and enough rows.
+
+    Below :data:`MIN_PARALLEL_ROWS` rows, starting worker processes (about a second each: they
+    import the toolkit) costs more than it saves, so the work stays in this process.
+    """
+    if scheduler is not None:
+        return True
+    return n_workers(n_jobs, len(tracks)) > 1 and len(tracks.data) >= MIN_PARALLEL_ROWS
 
 
 def _run_partition(task: tuple) -> Any:
@@ -183,31 +237,51 @@ def _run_partition(task: tuple) -> Any:
 
 
 def map_partitions(fn: Callable[..., Any], tracks, n_jobs: int | None = 1, scheduler=None,
-                   partition_rows: int = 2_000_000, **kwargs) -> Any:
+                   partition_rows: int = 2_000_000, progress: Callable[[int, int], None] | None = None,
+                   **kwargs) -> Any:
     """``fn(tracks, **kwargs)`` computed on groups of whole tracks and concatenated in input order.
 
     For per-track analyses whose rows do not depend on the other tracks (``casa``,
     ``classify``, ``estimate``, ``analyze``). The partitions hold about ``partition_rows`` rows
-    (at least :data:`PARTITIONS_PER_WORKER` per worker). With ``n_jobs=1`` and no ``scheduler`` this is ``fn(tracks)``.
+    (at least :data:`PARTITIONS_PER_WORKER` per worker). Without a ``scheduler``, and with
+    ``n_jobs=1`` or fewer than :data:`MIN_PARALLEL_ROWS` rows, this is ``fn(tracks)``.
+    ``progress(n_tracks_done, n_tracks)`` is called after each partition.
 
     Returns
     -------
     pandas.DataFrame
         The concatenated result with the ``attrs`` of the first partition.
     """
-    import pandas as pd
-
     workers = n_workers(n_jobs) if scheduler is None else None
-    if scheduler is None and workers == 1:
-        return fn(tracks, **kwargs)
+    if not parallel_worth_it(tracks, n_jobs, scheduler):
+        return fn(tracks, **kwargs) if progress is None else fn(tracks, progress=progress, **kwargs)
     # a few partitions per worker keep them evenly busy; large inputs: partitions of bounded size
     n_groups = max(-(-len(tracks.data) // max(1, partition_rows)), PARTITIONS_PER_WORKER * (workers or 2))
-    parts = map_tasks(_run_partition, [(fn, part, kwargs) for part in partitions(tracks, n_groups)],
-                      n_jobs=workers, scheduler=scheduler)
+    pieces = partitions(tracks, n_groups)
+    sizes = [len(p) for p in pieces]
+
+    def tell(done: int, total: int) -> None:
+        if progress is not None:
+            progress(sum(sizes[:done]) if done < total else len(tracks), len(tracks))
+
+    parts = map_tasks(_run_partition, [(fn, part, kwargs) for part in pieces], n_jobs=workers,
+                      scheduler=scheduler, progress=tell)
     if not parts:
         return fn(tracks, **kwargs)
+    return concat_parts(parts)
+
+
+def concat_parts(parts: list):
+    """Result tables of consecutive partitions as one table, typed as one call over all rows would be.
+
+    A column that is all missing in one part (e.g. no estimated beat frequency there) gets a
+    different type from pandas; such columns are re-inferred over all rows. ``attrs`` come from
+    the first part.
+    """
+    import pandas as pd
+
     out = pd.concat(parts, ignore_index=True)
-    for c in out.columns:  # a column all-missing in one part: infer its type over all rows, as one call does
+    for c in out.columns:
         if len({str(p[c].dtype) for p in parts if c in p.columns}) > 1:
             out[c] = pd.Series(out[c].astype(object).tolist(), index=out.index, name=c)
     out.attrs = dict(parts[0].attrs)

@@ -202,7 +202,7 @@ def _all_tracks(tracks: Tracks, tracks_3d: bool, fps: float, window_s: float, vi
 
 def casa(tracks: Tracks | pd.DataFrame, fps: float | None = None, window_s: float | None = None,
          view_axis: str | Sequence[float] = "z", mode: Mode = "default",
-         thresholds: CasaThresholds | dict | None = None) -> pd.DataFrame:
+         thresholds: CasaThresholds | dict | None = None, n_jobs: int | None = 1, scheduler=None) -> pd.DataFrame:
     """3D and 2D CASA parameters of every track, their deviation and the motility classes.
 
     Parameters
@@ -223,6 +223,11 @@ def casa(tracks: Tracks | pd.DataFrame, fps: float | None = None, window_s: floa
         Parameter definitions (:mod:`spermtrack.casa.parameters`).
     thresholds : CasaThresholds or dict, optional
         Class thresholds (defaults in :class:`~spermtrack.casa.CasaThresholds`).
+    n_jobs : int or None
+        Worker processes (1: this process; 0 or None: all available cores; used from
+        :data:`spermtrack.parallel.MIN_PARALLEL_ROWS` rows); the result does not depend on it.
+    scheduler : None, "local", str or distributed.Client
+        Run on a Dask cluster instead (:mod:`spermtrack.parallel`), partitioned by whole tracks.
 
     Returns
     -------
@@ -255,6 +260,13 @@ def casa(tracks: Tracks | pd.DataFrame, fps: float | None = None, window_s: floa
     if not isinstance(view_axis, str):
         view_axis = tuple(float(v) for v in np.asarray(view_axis, float).reshape(-1))
     project(np.zeros((1, 3)), view_axis)  # bad view_axis: fail once, before any track
+    from ..parallel import map_partitions, parallel_worth_it
+
+    if parallel_worth_it(tracks, n_jobs, scheduler):  # fps and window fixed here: the same for every part
+        df = map_partitions(casa, tracks, n_jobs=n_jobs, scheduler=scheduler, fps=fps, window_s=window_s,
+                            view_axis=view_axis, mode=mode, thresholds=th)
+        df.attrs["fps_source"] = fps_source
+        return df
     is_3d = tracks.is_3d
     rows = _all_tracks(tracks, is_3d, fps, float(window_s), view_axis, mode, scales, th)
     df = pd.DataFrame(rows, columns=COLUMNS)

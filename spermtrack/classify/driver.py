@@ -25,7 +25,7 @@ def _mode_columns(clf: PathModeClassifier, proba: np.ndarray) -> np.ndarray:
 
 
 def classify(tracks: Tracks, classifier: PathModeClassifier | None = None, beat_frequency: float | dict | None = None,
-             min_confidence: float | None = None, n_jobs: int | None = 1) -> pd.DataFrame:
+             min_confidence: float | None = None, n_jobs: int | None = 1, scheduler=None) -> pd.DataFrame:
     """Path mode of every track (SPEC s5), one row per track.
 
     Parameters
@@ -41,8 +41,11 @@ def classify(tracks: Tracks, classifier: PathModeClassifier | None = None, beat_
     min_confidence : float, optional
         Override the classifier's abstain threshold.
     n_jobs : int or None
-        Worker processes for the features (1: this process; 0 or None: all available cores);
-        the result does not depend on it.
+        Worker processes (1: this process; 0 or None: all available cores; used from
+        :data:`spermtrack.parallel.MIN_PARALLEL_ROWS` rows); the result does not depend on it.
+    scheduler : None, "local", str or distributed.Client
+        Run on a Dask cluster instead (:mod:`spermtrack.parallel`), partitioned by whole tracks;
+        same result.
 
     Returns
     -------
@@ -58,8 +61,13 @@ def classify(tracks: Tracks, classifier: PathModeClassifier | None = None, beat_
     * ``p_SR .. p_HL``: class probabilities;
     * the features (:mod:`spermtrack.classify.features`) prefixed ``path_``.
     """
+    from ..parallel import map_partitions, parallel_worth_it
+
     clf = classifier if classifier is not None else default_classifier()
-    feats = path_features(tracks, beat_frequency=beat_frequency, n_jobs=n_jobs)
+    if parallel_worth_it(tracks, n_jobs, scheduler):
+        return map_partitions(classify, tracks, n_jobs=n_jobs, scheduler=scheduler, classifier=clf,
+                              beat_frequency=beat_frequency, min_confidence=min_confidence)
+    feats = path_features(tracks, beat_frequency=beat_frequency)
     ok = features_ok(feats)
     proba = np.full((len(feats), len(MODES)), np.nan)
     if ok.any():  # tracks without usable features are reported, not guessed

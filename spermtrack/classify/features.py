@@ -305,9 +305,9 @@ def path_features(tracks: Tracks, beat_frequency: float | dict | None = None, n_
     by ``"; "`` and a note, e.g. rows left out) or the reason the
     features are NaN. ``attrs["units"]`` gives each column's unit.
     """
-    from ..parallel import map_partitions, n_workers
+    from ..parallel import map_partitions, parallel_worth_it
 
-    if n_workers(n_jobs, len(tracks)) > 1:  # whole tracks per worker process; same rows as one process
+    if parallel_worth_it(tracks, n_jobs):  # whole tracks per worker process; same rows as one process
         return map_partitions(path_features, tracks, n_jobs=n_jobs, beat_frequency=beat_frequency)
     per_track = beat_frequency if isinstance(beat_frequency, dict) else {}
     fb_all = beat_frequency if (beat_frequency is not None and not per_track) else tracks.beat_frequency

@@ -11,7 +11,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
-from threadpoolctl import threadpool_limits
 
 from ..orientation import (E1_COLUMNS, E3_COLUMNS, QUAT_COLUMNS, orientation_kind, rotations_from_directors,
                            rotations_from_quaternions)
@@ -117,6 +116,11 @@ def estimate(tracks: Tracks, beat_frequency: float | dict | pd.Series | None = N
         * path columns: see :mod:`spermtrack.observables.path`.
     """
     opts = Options(n_boot=n_boot, ci=ci, seed=seed, **options)
+    from ..parallel import map_partitions, parallel_worth_it
+
+    if parallel_worth_it(tracks, opts.n_jobs):  # whole tracks per worker process: same rows as one process
+        return map_partitions(estimate, tracks, n_jobs=opts.n_jobs, progress=progress, beat_frequency=beat_frequency,
+                              n_boot=n_boot, ci=ci, seed=seed, **{**options, "n_jobs": 1})
     data = tracks.data
     lu, tu = tracks.length_unit, tracks.time_unit
     kind = orientation_kind(data)
@@ -156,26 +160,12 @@ def estimate(tracks: Tracks, beat_frequency: float | dict | pd.Series | None = N
     results: list[dict | None] = [None] * len(ids)
     n_done = 0
     try:
-        n_jobs = _n_jobs(opts.n_jobs, len(work))
-        if n_jobs > 1:
-            import multiprocessing as mp
-
-            # fork: the workers share the input arrays copy-on-write; only results travel back
-            with mp.get_context("fork").Pool(n_jobs) as pool:
-                done = pool.imap(_run_chunk, work, chunksize=1)
-                for chunk, res in zip(work, done):
-                    for i, r in zip(chunk, res):
-                        results[i] = r
-                    n_done += len(chunk)
-                    if progress is not None:
-                        progress(n_done, len(ids))
-        else:
-            for chunk in work:
-                for i, r in zip(chunk, _run_chunk(chunk)):
-                    results[i] = r
-                n_done += len(chunk)
-                if progress is not None:
-                    progress(n_done, len(ids))
+        for chunk in work:
+            for i, r in zip(chunk, _run_chunk(chunk)):
+                results[i] = r
+            n_done += len(chunk)
+            if progress is not None:
+                progress(n_done, len(ids))
     finally:
         _SHARED = None
     out = pd.DataFrame(results, columns=COLUMNS)
@@ -210,20 +200,14 @@ def estimate_track(rows: pd.DataFrame, fps: float | None = None, beat_frequency:
 _SHARED: dict | None = None
 
 
-def _n_jobs(n_jobs: int | None, n_work: int) -> int:
-    import os
-
-    if n_jobs is None or n_jobs <= 0:
-        n_jobs = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
-    return max(1, min(int(n_jobs), n_work))
-
-
 def _run_chunk(chunk: np.ndarray) -> list[dict]:
     """Analyse one batch of equal-length tracks (indices into the shared input arrays)."""
     sh = _SHARED
     N = int(np.diff(np.r_[sh["starts"], len(sh["t"])])[chunk[0]])
     rows = sh["starts"][chunk][:, None] + np.arange(N)[None, :]
-    with threadpool_limits(1), warnings.catch_warnings():
+    from ..parallel import one_thread
+
+    with one_thread(), warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         axes = _axes(sh["orient"], rows)
         rows_out = _batch([sh["ids"][i] for i in chunk], sh["t"][rows], sh["pos"][rows], axes, sh["f"][chunk],
