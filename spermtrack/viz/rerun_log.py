@@ -2,7 +2,7 @@
 
 Everything is sent with rerun's columnar API (:func:`rerun.send_columns`): one call per
 entity and track, whatever the number of samples, so a 100 000-sample track logs in well
-under a second. The recording goes to a file; no viewer or network is needed. Open it with
+under a second; a population of many tracks goes into two entities in one call each. The recording goes to a file; no viewer or network is needed. Open it with
 ``rerun FILE.rrd``.
 
 Entity layout (``TID`` is the escaped track id)
@@ -29,6 +29,14 @@ Entity layout (``TID`` is the escaped track id)
 ``/plots/casa/TID/LIN_3d ..``  CASA ratios LIN, STR, WOB (3D and 2D) as levels
 ``/world/TID/label``           static Points3D at the path start labelled with the path mode (``modes``)
 ``/summary/TID``               TextDocument: the mode, observables and CASA rows of the track
+``/world/population/heads``    Points3D over time (more than ``detail_tracks`` tracks): every
+                               track's head, one colour per track (per path mode with ``modes``)
+``/world/population/paths``    static LineStrips3D: every track's path, decimated
+
+With many tracks (more than ``detail_tracks``, default 100) every track goes into the two
+population entities (one ``send_columns`` and one static log for all of them) and an evenly
+spaced sample of ``detail_tracks`` tracks also gets the per-track entities; ``max_tracks``
+leaves tracks out altogether (reported as such).
 
 Timelines: ``time`` (seconds; for dimensionless tracks ``beats``, the time in beat cycles,
 shown by the viewer as a duration) and ``sample`` (row number within the track).
@@ -53,6 +61,12 @@ FLAGELLUM_COLOUR = np.array([240, 240, 240], dtype=np.uint8)
 HEAD_COLOUR = np.array([200, 160, 255], dtype=np.uint8)
 CASA_SPEEDS = ("VCL", "VAP", "VSL")
 CASA_RATIOS = ("LIN", "STR", "WOB")
+
+#: Tracks drawn with every per-track entity by default (:func:`log_tracks` ``detail_tracks``):
+#: about 0.8 MB each for 2,000 frames with orientation; the others go into the population overview.
+DETAIL_TRACKS = 100
+#: Points per track in the population overview's static paths.
+POPULATION_PATH_POINTS = 200
 
 #: Report columns of :func:`log_tracks`.
 REPORT_COLUMNS = ["track_id", "viz_status", "n_samples", "n_drawn", "n_oriented", "entities"]
@@ -121,11 +135,21 @@ def default_blueprint(timeline: str = "time", body_frame: bool = False, summary:
     return rrb.Blueprint(main, collapse_panels=False)
 
 
-def _row(table: pd.DataFrame | None, track_id: str) -> pd.Series | None:
-    if table is None or len(table) == 0 or "track_id" not in table.columns:
-        return None
-    hit = table[table["track_id"].astype(str) == str(track_id)]
-    return None if hit.empty else hit.iloc[0]
+class _Rows:
+    """First row per track id of a result table, looked up in O(1) (one pass over the table)."""
+
+    def __init__(self, table: pd.DataFrame | None):
+        self.table = None
+        self.where: dict[str, int] = {}
+        if table is not None and len(table) and "track_id" in table.columns:
+            self.table = table.copy(deep=False)
+            self.table.attrs = {}  # rows would otherwise each deep-copy the table's attrs
+            for i, tid in enumerate(table["track_id"].astype(str)):
+                self.where.setdefault(tid, i)
+
+    def get(self, track_id: str) -> pd.Series | None:
+        i = self.where.get(str(track_id))
+        return None if i is None or self.table is None else self.table.iloc[i]
 
 
 def _finite(row: pd.Series | None, key: str) -> float | None:
@@ -451,7 +475,8 @@ def log_tracks(tracks: Tracks, path: str | Path, observables: pd.DataFrame | Non
                track_ids: Sequence[str] | None = None,
                centreline: Mapping[str, np.ndarray] | None = None,
                head_semi_axes: Sequence[float] | None = None, arrow_length: float | None = None,
-               max_path_segments: int = 512, blueprint: bool = True,
+               max_path_segments: int = 64, blueprint: bool = True, max_tracks: int | None = None,
+               detail_tracks: int | None = DETAIL_TRACKS,
                application_id: str = "spermtrack", recording_name: str | None = None) -> pd.DataFrame:
     """Write a rerun recording (``.rrd``) of tracks, with their observables and CASA values.
 
@@ -485,6 +510,15 @@ def log_tracks(tracks: Tracks, path: str | Path, observables: pd.DataFrame | Non
         The static path is drawn as this many coloured pieces (colour = time).
     blueprint : bool
         Store the default layout (:func:`default_blueprint`) in the file.
+    max_tracks : int or None
+        Draw at most this many tracks: an evenly spaced sample in track order (deterministic).
+        The others get a report row saying they were left out. ``None`` or 0 (default): every track.
+    detail_tracks : int or None
+        With more tracks than this (default :data:`DETAIL_TRACKS`), every track is drawn in the
+        population overview (``/world/population/heads`` over time and ``/world/population/paths``,
+        two entities for all tracks, about 35 kB per 2,000-frame track) and only an evenly spaced
+        sample of ``detail_tracks`` tracks gets the per-track entities above (about 0.8 MB
+        each). ``None``: every track in detail.
 
     Returns
     -------
@@ -517,12 +551,22 @@ def log_tracks(tracks: Tracks, path: str | Path, observables: pd.DataFrame | Non
     lg.static("/world", rr.ViewCoordinates.RIGHT_HAND_Z_UP)
     report = []
     by_id = dict(iter(tracks))
+    drawn, left_out = sample_tracks(ids, max_tracks)
+    obs_rows, casa_rows, mode_rows = _Rows(observables), _Rows(casa), _Rows(modes)
+    detailed = drawn
+    if detail_tracks is not None and len(drawn) > detail_tracks:
+        detailed = sample_tracks(drawn, detail_tracks)[0] if detail_tracks > 0 else []
+        overview = _log_population(lg, tracks, drawn, mode_rows=mode_rows)
+        chosen = set(detailed)
+        report += [{"track_id": tid, "viz_status": overview[tid][0], "n_samples": len(by_id[tid]),
+                    "n_drawn": overview[tid][1], "n_oriented": 0, "entities": 2}
+                   for tid in drawn if tid not in chosen]
     try:
-        for tid in ids:
+        for tid in detailed:
             rows = by_id[tid]
             before = len(lg.entities)
             try:
-                res = _log_one(lg, tid, rows, tracks, _row(observables, tid), _row(casa, tid), _row(modes, tid),
+                res = _log_one(lg, tid, rows, tracks, obs_rows.get(tid), casa_rows.get(tid), mode_rows.get(tid),
                                arrow_length,
                                max_path_segments, centreline.get(tid), head_semi_axes)
             except Exception as exc:  # a failing track never stops the others; the reason is reported
@@ -531,7 +575,84 @@ def log_tracks(tracks: Tracks, path: str | Path, observables: pd.DataFrame | Non
     finally:
         rec.flush()
         rec.disconnect()
-    return pd.DataFrame(report, columns=REPORT_COLUMNS)
+    why = f"left out: the recording draws {len(drawn)} of {len(ids)} tracks (max_tracks={max_tracks})"
+    report += [{"track_id": tid, "viz_status": why, "n_samples": len(by_id[tid]), "n_drawn": 0, "n_oriented": 0,
+                "entities": 0} for tid in left_out]
+    out = pd.DataFrame(report, columns=REPORT_COLUMNS)
+    if len(out) > 1:  # report in track order
+        order = {tid: i for i, tid in enumerate(ids)}
+        out = out.sort_values("track_id", key=lambda c: c.map(order), kind="stable").reset_index(drop=True)
+    return out
+
+
+def _log_population(lg: _Logger, tracks: Tracks, ids: Sequence[str], max_path_points: int = POPULATION_PATH_POINTS,
+                    mode_rows: "_Rows | None" = None) -> dict[str, tuple[str, int]]:
+    """All ``ids`` in two entities, whatever their number: one ``send_columns`` and one static log.
+
+    ``/world/population/heads``: Points3D over time, every track's head at each instant (colour
+    per track; by path mode when ``mode_rows`` has one). ``/world/population/paths``: static
+    LineStrips3D, one strip per track, decimated to at most ``max_path_points`` points.
+    Returns ``(status, rows drawn)`` per track id.
+    """
+    rr = lg.rr
+    data = tracks.data
+    tid = data["track_id"]
+    starts = np.flatnonzero(tid.ne(tid.shift()).to_numpy(bool))  # rows of one track are together
+    names = [str(t) for t in tid.iloc[starts]]
+    counts = np.diff(np.r_[starts, len(tid)])
+    track_of_row = np.repeat(np.arange(len(starts)), counts)
+    where = {t: k for k, t in enumerate(names)}
+    chosen = np.array([where[str(t)] for t in ids], dtype=int)
+    pos = np.asarray(Tracks.positions(data), float)
+    if len(pos) and np.isnan(pos[:, 2]).all():
+        pos[:, 2] = 0.0
+    t = data["t"].to_numpy(float)
+    selected = np.zeros(len(starts), bool)
+    selected[chosen] = True
+    good = np.isfinite(pos).all(axis=1) & np.isfinite(t) & selected[track_of_row]
+    n_good = np.bincount(track_of_row[good], minlength=len(starts))
+    palette = (np.array(_colormap("tab20")(np.arange(20)))[:, :3] * 255).astype(np.uint8)
+    colour = palette[np.arange(len(starts)) % 20]
+    if mode_rows is not None:  # one colour per path mode, where known
+        for m, c in zip(("SR", "CR", "HR", "TR", "SS", "HL"), palette[::2]):
+            hits = [where[str(k)] for k in ids if (r := mode_rows.get(k)) is not None and r.get("mode") == m]
+            colour[hits] = c
+    if good.any():
+        order = np.flatnonzero(good)[np.argsort(t[good], kind="stable")]
+        times, per_time = np.unique(t[order], return_counts=True)
+        lg.columns("/world/population/heads", [rr.TimeColumn(lg.timeline, duration=times)],
+                   rr.Points3D.columns(positions=pos[order], colors=colour[track_of_row[order]]).partition(per_time))
+        strips, strip_colours = [], []
+        for k in chosen[n_good[chosen] > 0]:
+            rows = np.flatnonzero(good[starts[k]:starts[k] + counts[k]]) + starts[k]
+            strips.append(pos[rows[::max(1, -(-len(rows) // max_path_points))]])
+            strip_colours.append(colour[k])
+        lg.static("/world/population/paths", rr.LineStrips3D(strips, colors=np.array(strip_colours),
+                                                             radii=rr.Radius.ui_points(0.75)))
+    out = {}
+    for k, name in zip(chosen, ids):
+        bad = int(counts[k] - n_good[k])
+        if n_good[k] == 0:
+            out[name] = ("nothing to draw: no finite positions", 0)
+        else:
+            note = f"; {bad} rows with non-finite t or position not drawn" if bad else ""
+            out[name] = ("ok; overview only (/world/population)" + note, int(n_good[k]))
+    return out
+
+
+def _colormap(name: str):
+    from matplotlib import colormaps
+
+    return colormaps[name]
+
+
+def sample_tracks(ids: Sequence[str], max_tracks: int | None) -> tuple[list[str], list[str]]:
+    """``(drawn, left_out)``: at most ``max_tracks`` ids evenly spaced over ``ids`` (all when None or 0)."""
+    ids = list(ids)
+    if not max_tracks or len(ids) <= max_tracks:
+        return ids, []
+    keep = set(np.linspace(0, len(ids) - 1, int(max_tracks)).round().astype(int).tolist())
+    return [t for i, t in enumerate(ids) if i in keep], [t for i, t in enumerate(ids) if i not in keep]
 
 
 def log_simulation(simulation, path: str | Path, tracks: Tracks | None = None, *, beats: float = 3.0,
