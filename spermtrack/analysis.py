@@ -137,10 +137,12 @@ def infer_asymmetry(tracks: Tracks, lut=None, beat_frequency: float | dict | Non
         :func:`~spermtrack.lut.infer` table (one row per track and model family).
     """
     from .lut import load
+    from .lut.infer import select_families
     from .lut.store import LUT
     from .parallel import PARTITIONS_PER_WORKER, concat_parts, map_tasks, n_workers, parallel_worth_it, partitions
 
     table = lut if isinstance(lut, LUT) else load(lut)
+    select_families(table, infer_options.get("models"))  # an unknown model fails before any work
     est = {"beat_frequency": beat_frequency, "n_boot": n_boot, "ci": ci, "seed": seed}
     inf = {"ci": ci, **infer_options}
     if not parallel_worth_it(tracks, n_jobs, scheduler):

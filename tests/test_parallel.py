@@ -113,6 +113,17 @@ def test_separate_scheduler_and_two_workers_give_the_one_process_tables(tracks, 
         with Client(address, timeout=60) as client:
             client.wait_for_workers(2, timeout=120)
             _same(serial, _tables(tracks, scheduler=address))
+            from typer.testing import CliRunner
+
+            from spermtrack.cli import app
+            from spermtrack.io import write_tracks
+
+            src = write_tracks(tracks, tmp_path / "pop.parquet")
+            res = CliRunner().invoke(app, ["casa", str(src), "--scheduler", address, "-o", str(tmp_path / "c.csv")])
+            assert res.exit_code == 1, res.output  # the short and gapped tracks have a status
+            via_cli = pd.read_csv(tmp_path / "c.csv")
+            assert via_cli["track_id"].tolist() == serial["casa"]["track_id"].tolist()
+            np.testing.assert_allclose(via_cli["VCL_3d"], serial["casa"]["VCL_3d"], rtol=1e-12)
         pd.testing.assert_frame_equal(serial["casa"], casa(tracks, scheduler="local"))  # a LocalCluster for one call
     finally:
         for p in reversed(procs):

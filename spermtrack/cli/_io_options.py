@@ -15,6 +15,9 @@ TimeUnits = typer.Option(None, "--time-units", help="Unit of the source time col
 PixelSize = typer.Option(None, "--pixel-size-um", help="Micrometres per pixel when --units px.")
 HeadForward = typer.Option(False, "--head-axis-forward",
                            help="The source's head axis points forward (towards the head tip): flip it.")
+Scheduler = typer.Option(None, "--scheduler", help="Run on a Dask cluster: scheduler address (tcp://HOST:8786) "
+                         "or 'local' (a temporary LocalCluster); default: local worker processes (--jobs).")
+Jobs = typer.Option(0, "--jobs", "-j", min=0, help="Worker processes (0: all available cores).")
 BeatHz = typer.Option(None, "--beat-frequency", help="Beat frequency, Hz (SpermQ-MF: the one-beat window for xi1).")
 
 

@@ -32,6 +32,7 @@ def analyze(
     ci: float = typer.Option(0.9, "--ci", min=0.5, max=0.999, help="Coverage of the _lo/_hi intervals."),
     seed: int = typer.Option(0, "--seed", help="Bootstrap seed."),
     jobs: int = typer.Option(0, "--jobs", "-j", min=0, help="Worker processes (0: all available cores)."),
+    scheduler: str = o.Scheduler,
     out_format: OutputFormat = typer.Option(OutputFormat.table, "--format", help="Output: table, csv or json."),
     output: Path = typer.Option(None, "-o", "--output", help="Write results to .csv/.parquet/.json."),
 ) -> None:
@@ -53,7 +54,7 @@ def analyze(
                   TimeElapsedColumn(), console=err_console, transient=True) as bar:
         task = bar.add_task("observables", total=len(tracks))
         table = run_analyze(tracks, beat_frequency=beat_frequency, n_boot=n_boot, ci=ci, seed=seed, n_jobs=jobs,
-                            progress=lambda done, total: bar.update(task, completed=done),
+                            scheduler=scheduler, progress=lambda done, total: bar.update(task, completed=done),
                             stage=lambda name: bar.update(task, description=name, completed=0))
     n_bad = int((table["status"] != "ok").sum())
     err_console.print(f"{file}: {len(table)} tracks, {len(table) - n_bad} ok, {n_bad} with a status "

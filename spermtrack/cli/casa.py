@@ -6,6 +6,7 @@ from pathlib import Path
 
 import typer
 
+from . import _io_options as o
 from ._app import EXIT_OK, EXIT_PROBLEMS, OutputFormat, app, emit, err_console, fail, load_tracks
 
 
@@ -51,6 +52,8 @@ def casa(
     format: str = typer.Option("auto", "--input-format", help="Importer (auto by suffix/content)."),
     out_format: OutputFormat = typer.Option(OutputFormat.table, "--format", help="Output: table, csv or json."),
     output: Path = typer.Option(None, "-o", "--output", help="Write results to .csv/.parquet/.json."),
+    jobs: int = o.Jobs,
+    scheduler: str = o.Scheduler,
 ) -> None:
     """VCL VSL VAP LIN STR WOB ALH BCF in 3D and on a 2D projection, (2D-3D)/3D deviations, WHO grade
     and hyperactivation from each and where they disagree. Exit 0 ok, 1 some tracks had problems,
@@ -66,7 +69,8 @@ def casa(
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             table = run_casa(tracks, fps=fps, window_s=window_s, view_axis=axis, mode=mode,
-                             thresholds={"progressive_velocity": progressive.upper()})
+                             thresholds={"progressive_velocity": progressive.upper()}, n_jobs=jobs,
+                             scheduler=scheduler)
     except ValueError as exc:
         raise fail(f"{file}: {exc}")
     for w in caught:

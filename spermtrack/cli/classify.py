@@ -5,6 +5,7 @@ from pathlib import Path
 
 import typer
 
+from . import _io_options as o
 from ._app import EXIT_OK, EXIT_PROBLEMS, OutputFormat, app, emit, err_console, fail, load_tracks
 
 
@@ -23,6 +24,7 @@ def classify(
     training_table: Path = typer.Option(None, "--training-table", help="Fit the classifier on this feature table "
                                         "instead of the bundled one."),
     jobs: int = typer.Option(0, "--jobs", "-j", min=0, help="Worker processes (0: all available cores)."),
+    scheduler: str = o.Scheduler,
 ) -> None:
     """Path mode (SR CR HR TR SS HL or unclassified), confidence, class probabilities and features per track.
 
@@ -41,7 +43,8 @@ def classify(
         clf = default_classifier(training_table)
     except (FileNotFoundError, ValueError) as exc:
         raise fail(str(exc))
-    table = run(tracks, classifier=clf, beat_frequency=beat_frequency, min_confidence=min_confidence, n_jobs=jobs)
+    table = run(tracks, classifier=clf, beat_frequency=beat_frequency, min_confidence=min_confidence, n_jobs=jobs,
+                scheduler=scheduler)
     n_bad = int((table["mode"] == "unclassified").sum())
     err_console.print(f"{file}: {len(table)} tracks, {len(table) - n_bad} classified, {n_bad} unclassified")
     for tid, status in zip(table["track_id"], table["mode_status"]):

@@ -29,31 +29,31 @@ def infer_asymmetry(
     head_axis_forward: bool = o.HeadForward,
     out_format: OutputFormat = typer.Option(OutputFormat.table, "--format", help="Output: table, csv or json."),
     output: Path = typer.Option(None, "-o", "--output", help="Write results to .csv/.parquet/.json."),
+    jobs: int = o.Jobs,
+    scheduler: str = o.Scheduler,
 ) -> None:
     """Per track and model family: asymmetry (B or kappa0) and out-of-plane amplitude (alpha or tau) with
     intervals, a symmetric/asymmetric verdict with its evidence, and the psi used.
 
     Exit 0 when every track was analysed, 1 when some tracks (or the input) had problems, 2 on bad arguments.
     """
-    from ..lut import infer, load
+    from ..lut import load
     from ..lut.store import LUTError
 
     try:
         table = load(lut_path)
     except (LUTError, FileNotFoundError) as exc:
         raise fail(str(exc))
-    try:
-        from ..observables import estimate
-    except ImportError:
-        raise fail("spermtrack.observables is not available in this installation")
     tracks = load_tracks(file, format=format, **o.import_options(map, fps, units, time_units, pixel_size_um,
                                                                   head_axis_forward, beat_hz))
     for p in tracks.problems:
         err_console.print(str(p), highlight=False)
     err_console.print(f"{file}: {len(tracks)} tracks; LUT {table.path.name} ({', '.join(table.families)})")
-    obs = estimate(tracks, beat_frequency=beat_hz, n_boot=n_boot, ci=ci)
+    from ..analysis import infer_asymmetry
+
     try:
-        res = infer(obs, table, models=model, ci=ci, xi1_sign="known" if xi1_known else "unknown")
+        obs, res = infer_asymmetry(tracks, table, beat_frequency=beat_hz, n_boot=n_boot, ci=ci, n_jobs=jobs,
+                                   scheduler=scheduler, models=model, xi1_sign="known" if xi1_known else "unknown")
     except ValueError as exc:
         raise fail(str(exc))
     if best_only:

@@ -33,6 +33,10 @@ def view(
                                        help="Body-frame arrow length in the track's length unit (default 5 um / 0.1 L)."),
     out_format: OutputFormat = typer.Option(OutputFormat.table, "--format", help="Report: table, csv or json."),
     report: Path = typer.Option(None, "--report", help="Write the per-track report to .csv/.parquet/.json."),
+    max_tracks: int = typer.Option(None, "--max-tracks", min=0, help="Draw at most this many tracks, evenly "
+                                   "spaced (the report says which were left out; default: all)."),
+    detail_tracks: int = typer.Option(100, "--detail-tracks", min=0, help="With more tracks, all go into a "
+                                      "population overview and this many (evenly spaced) get every per-track view."),
 ) -> None:
     """Rerun recording: head paths (colour = time, labelled with the path mode), body-frame arrows,
     orientation orbits on a sphere with the precession axis, psi / speed / CASA time series, default layout.
@@ -75,7 +79,7 @@ def view(
 
     try:
         result = log_tracks(data, output, obs_table, casa_table, modes=mode_table, arrow_length=arrow_length,
-                            recording_name=file.name)
+                            recording_name=file.name, max_tracks=max_tracks, detail_tracks=detail_tracks)
     except OSError as exc:
         raise fail(f"{output}: cannot write the recording ({exc})")
     err_console.print(f"wrote {output} ({len(result)} tracks); open it with: rerun {output}")
