@@ -106,15 +106,15 @@ def map_tasks(fn: Callable[[T], R], tasks: Iterable[T], n_jobs: int | None = 1, 
     list
         The results in the order of ``tasks``. An exception in a task is raised here.
     """
-    tasks = list(tasks)
-    total = len(tasks)
+    todo: list[Any] = list(tasks)
+    total = len(todo)
     results: list[Any] = [None] * total
     if scheduler is not None:
         client, close = _dask_client(scheduler)
         try:
             from distributed import as_completed
 
-            futures = client.map(fn, tasks, pure=False)
+            futures = client.map(fn, todo, pure=False)
             index = {f.key: i for i, f in enumerate(futures)}
             for done, fut in enumerate(as_completed(futures), 1):
                 results[index[fut.key]] = fut.result()
@@ -126,7 +126,7 @@ def map_tasks(fn: Callable[[T], R], tasks: Iterable[T], n_jobs: int | None = 1, 
         return results
     jobs = n_workers(n_jobs, total)
     if jobs <= 1:
-        for i, task in enumerate(tasks):
+        for i, task in enumerate(todo):
             results[i] = fn(task)
             if progress is not None:
                 progress(i + 1, total)
@@ -141,8 +141,8 @@ def map_tasks(fn: Callable[[T], R], tasks: Iterable[T], n_jobs: int | None = 1, 
         while pending or running:
             while pending and len(running) < 2 * jobs:  # bounded: memory of a few tasks, not all
                 i = pending.popleft()
-                running[ex.submit(fn, tasks[i])] = i
-                tasks[i] = None  # type: ignore[call-overload]  # the worker has its copy
+                running[ex.submit(fn, todo[i])] = i
+                todo[i] = None  # the worker has its copy
             finished, _ = wait(running, return_when=FIRST_COMPLETED)
             for fut in finished:
                 results[running.pop(fut)] = fut.result()
