@@ -132,6 +132,7 @@ def map_tasks(fn: Callable[[T], R], tasks: Iterable[T], n_jobs: int | None = 1, 
                 progress(i + 1, total)
         return results
     from concurrent.futures import FIRST_COMPLETED, wait
+    from concurrent.futures.process import BrokenProcessPool
 
     ex = _pool(jobs)
     pending: deque = deque(range(total))
@@ -145,7 +146,14 @@ def map_tasks(fn: Callable[[T], R], tasks: Iterable[T], n_jobs: int | None = 1, 
                 todo[i] = None  # the worker has its copy
             finished, _ = wait(running, return_when=FIRST_COMPLETED)
             for fut in finished:
-                results[running.pop(fut)] = fut.result()
+                try:
+                    results[running.pop(fut)] = fut.result()
+                except BrokenProcessPool as exc:  # infrastructure, not a task: say what usually causes it
+                    raise RuntimeError(
+                        f"the local worker processes stopped ({exc}). Worker processes import the main script "
+                        "again: a script that uses n_jobs > 1 must run its work under "
+                        "`if __name__ == \"__main__\":` (or use n_jobs=1); out of memory is the other "
+                        "usual cause") from exc
                 done += 1
                 if progress is not None:
                     progress(done, total)
