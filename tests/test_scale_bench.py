@@ -59,3 +59,40 @@ def test_time_per_row_is_constant_from_100_to_10000_short_tracks(command):
     linear = per_row[SIZES[1]], per_row[SIZES[2]]
     assert max(linear) <= SPREAD * min(linear), text  # time proportional to rows, not growing with tracks
     assert fixed <= FIXED_COST_S, text
+
+
+@pytest.mark.slow
+def test_bench_analyze_end_to_end_with_stages(tmp_path):
+    """``analyze`` of ``SPERMTRACK_BENCH_TRACKS`` (default 10⁴) tracks x 2,000 frames, stage by stage.
+
+    Prints the wall and CPU time of reading the Parquet file, the observables, CASA, the path
+    modes and of the whole :func:`~spermtrack.analysis.analyze` in one process and with
+    ``SPERMTRACK_BENCH_JOBS`` workers (default all cores); the issue's goal is 60 s on 2 cores.
+    """
+    import os
+
+    from spermtrack.io import read_tracks, write_tracks
+
+    n = int(os.environ.get("SPERMTRACK_BENCH_TRACKS", "10000"))
+    jobs = int(os.environ.get("SPERMTRACK_BENCH_JOBS", "0"))
+    path = write_tracks(make_population(n, n_frames=2000), tmp_path / "population.parquet")
+    default_classifier()
+    lines = []
+
+    def timed(name, fn):
+        w0, c0 = time.perf_counter(), time.process_time()
+        out = fn()
+        lines.append(f"{name:<28} {time.perf_counter() - w0:7.1f} s wall {time.process_time() - c0:7.1f} s CPU")
+        return out
+
+    tracks = timed("read", lambda: read_tracks(path))
+    obs = timed("observables", lambda: estimate(tracks))
+    timed("CASA", lambda: casa(tracks))
+    timed("path modes", lambda: classify(tracks))
+    one = timed("analyze, one process", lambda: analyze(tracks))
+    many = timed(f"analyze, n_jobs={jobs}", lambda: analyze(tracks, n_jobs=jobs))
+    print(f"\n{n} tracks x 2000 frames (CPU: this process only; workers not counted)\n" + "\n".join(lines))
+    assert len(one) == n and (obs["status"] == "ok").all()
+    import pandas as pd
+
+    pd.testing.assert_frame_equal(one, many)
