@@ -24,7 +24,7 @@ import pandas as pd
 from .evaluate import confusion, evaluation_table
 from .library import Augmentation, analytic_points, build_library, compact, grid_points, random_points
 from .forest import file_sha256
-from .model import PathModeClassifier, bundled_model_path, fit_training_table, training_table_path
+from .model import MODEL_FILE, PathModeClassifier, bundled_model_path, fit_training_table, training_table_path
 
 
 def _progress(label):
@@ -67,7 +67,8 @@ def main(argv=None) -> int:
     ap.add_argument("--evaluate", action="store_true", help="also evaluate on the held-out grid")
     ap.add_argument("--evaluate-only", action="store_true", help="evaluate the existing table only")
     ap.add_argument("--model-only", action="store_true", help="refit and store the classifier on the existing table")
-    ap.add_argument("--model", type=Path, default=None, help="fitted model file (default: the bundled file)")
+    ap.add_argument("--model", type=Path, default=None,
+                    help="fitted model file (default: the bundled file, or mode_classifier.npz next to --output)")
     ap.add_argument("--report", type=Path, default=None, help="write the evaluation (Markdown) here")
     ap.add_argument("--eval-table", type=Path, default=None, help="save the evaluation features (CSV)")
     args = ap.parse_args(argv)
@@ -90,7 +91,8 @@ def main(argv=None) -> int:
         print(f"wrote {len(table)} rows ({table['point'].nunique()} swimmers) to {out}", file=sys.stderr)
         print(table.groupby("label")["point"].nunique().to_string(), file=sys.stderr)
     if not args.evaluate_only:
-        model = args.model or bundled_model_path()
+        # the model goes next to its table: the bundled one only when the table is the bundled one
+        model = args.model or (bundled_model_path() if args.output is None else out.with_name(MODEL_FILE))
         fit_training_table(out).save(model, file_sha256(out))
         print(f"wrote the fitted classifier to {model}", file=sys.stderr)
     if args.evaluate or args.evaluate_only:
