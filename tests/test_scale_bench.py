@@ -4,9 +4,10 @@ Run: ``python -m pytest -q -m slow tests/test_scale_bench.py -s``. For each of `
 ``classify``, ``estimate`` (observables), ``infer`` (asymmetry from the observables) and
 ``analyze``, 10², 10³ and 10⁴ tracks of 20 rows each (the population of
 ``tests/test_observables_bench.py``: noisy, rotated copies of one swimmer with orientation) are
-timed in one process, and the CPU time per row is printed. From 10³ to 10⁴ tracks the time
-per row must stay within 30 %; at 10² tracks (2,000 rows) a fixed cost per call of a few
-milliseconds (building the result tables) is visible and must stay under 25 ms. The one-time loads (the bundled
+timed in one process, and the CPU time per row is printed. The time must be a fixed cost per
+call (a few milliseconds: building the result tables), at most 25 ms, plus a cost per row that
+is the same within 30 % from 10² to 10³ and from 10³ to 10⁴ tracks (the marginal cost per row).
+At 10² tracks (2,000 rows) the fixed cost is a visible part of the time per row. The one-time loads (the bundled
 classifier and lookup table) happen before the timing. CPU time, best of a few repeats, because
 on a shared machine wall time measures the neighbours.
 """
@@ -24,10 +25,10 @@ from test_observables_bench import make_population
 
 SIZES = (100, 1_000, 10_000)
 ROWS = 20
-#: Largest allowed spread of the time per row between 10³ and 10⁴ tracks (issue 16: 30 %).
+#: Largest allowed spread of the marginal time per row over the sizes (issue 16: 30 %).
 SPREAD = 1.30
 #: Largest fixed cost per call (CPU seconds): what 10² tracks take beyond 2,000 rows at the
-#: per-row cost of 10⁴ tracks (a few tables built whatever the size).
+#: marginal per-row cost (a few tables built whatever the size).
 FIXED_COST_S = 0.025
 
 
@@ -53,11 +54,14 @@ def test_time_per_row_is_constant_from_100_to_10000_short_tracks(command):
               "estimate": lambda: estimate(tracks), "infer": lambda: lut.infer(obs, table),
               "analyze": lambda: analyze(tracks)}[command]
         per_row[n] = _cpu_per_row(fn, n * ROWS, repeats=max(1, 30_000 // (n * ROWS)))
-    fixed = (per_row[SIZES[0]] - per_row[SIZES[-1]]) * SIZES[0] * ROWS
-    text = ", ".join(f"{n} tracks {1e6 * t:.2f} us/row" for n, t in per_row.items()) + f"; fixed cost {1e3 * fixed:.1f} ms"
+    total = {n: per_row[n] * n * ROWS for n in SIZES}
+    # marginal cost per row between consecutive sizes: constant when time = fixed + rows x cost
+    marginal = [(total[b] - total[a]) / ((b - a) * ROWS) for a, b in zip(SIZES[:-1], SIZES[1:])]
+    fixed = total[SIZES[0]] - marginal[-1] * SIZES[0] * ROWS
+    text = (", ".join(f"{n} tracks {1e6 * t:.2f} us/row" for n, t in per_row.items())
+            + "; marginal " + ", ".join(f"{1e6 * m:.2f}" for m in marginal) + f" us/row; fixed cost {1e3 * fixed:.1f} ms")
     print(f"\n{command}: {text}")
-    linear = per_row[SIZES[1]], per_row[SIZES[2]]
-    assert max(linear) <= SPREAD * min(linear), text  # time proportional to rows, not growing with tracks
+    assert max(marginal) <= SPREAD * min(marginal), text  # time proportional to rows, not growing with tracks
     assert fixed <= FIXED_COST_S, text
 
 

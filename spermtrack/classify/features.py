@@ -385,7 +385,9 @@ class _TrackArrays:
         if not self.clean[k]:
             return {"track_id": self.ids[k], **_rows_features(self.data.iloc[a:b], beat_frequency)}
         try:
-            if self.kind[k] == "quaternion":
+            if not _uses_rotations(self.t[a:b], beat_frequency):
+                rot = None  # too short or no usable beat frequency: the features stop before using them
+            elif self.kind[k] == "quaternion":
                 rot = rotations_from_quaternions(self.quat[a:b])
             elif self.kind[k] == "directors":
                 rot = rotations_from_directors(self.e3[a:b], self.e1[a:b])
@@ -395,6 +397,17 @@ class _TrackArrays:
         except Exception as exc:  # one failing track never stops the others
             rec = {"n_samples": int(b - a), **_nan_features(f"failed: {exc}")}
         return {"track_id": self.ids[k], **rec}
+
+
+def _uses_rotations(t: np.ndarray, beat_frequency) -> bool:
+    """False where :func:`track_features` returns before looking at the orientation (too short, or
+    a given beat frequency that is unusable), so the rotations need not be built."""
+    if len(t) < 8:
+        return False
+    if not beat_frequency:
+        return True  # the beat frequency is estimated, from the orientation among others
+    f = float(beat_frequency)
+    return bool(np.isfinite(f) and f > 0 and (t[-1] - t[0]) * f >= MIN_BEATS)
 
 
 def _rows_features(g: pd.DataFrame, beat_frequency) -> dict:
