@@ -19,12 +19,11 @@ import sys
 import time
 from pathlib import Path
 
-import pandas as pd
 
 from .evaluate import confusion, evaluation_table
 from .library import Augmentation, analytic_points, build_library, compact, grid_points, random_points
 from .forest import file_sha256
-from .model import MODEL_FILE, PathModeClassifier, bundled_model_path, fit_training_table, training_table_path
+from .model import MODEL_FILE, bundled_model_path, default_classifier, fit_training_table, training_table_path
 
 
 def _progress(label):
@@ -96,8 +95,7 @@ def main(argv=None) -> int:
         fit_training_table(out).save(model, file_sha256(out))
         print(f"wrote the fitted classifier to {model}", file=sys.stderr)
     if args.evaluate or args.evaluate_only:
-        table = pd.read_csv(out, comment="#")
-        clf = PathModeClassifier().fit(table, table["label"])
+        clf = default_classifier(args.output)  # as the classify command uses it (stored model, 0.6 threshold)
         pts = grid_points(args.n_asymmetry, args.n_out_of_plane, offset=True)
         ev = evaluation_table(pts, workers=args.workers)
         if args.eval_table:
