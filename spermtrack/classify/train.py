@@ -19,7 +19,6 @@ import sys
 import time
 from pathlib import Path
 
-
 from .evaluate import confusion, evaluation_table
 from .library import Augmentation, analytic_points, build_library, compact, grid_points, random_points
 from .forest import file_sha256
