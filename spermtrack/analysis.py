@@ -139,7 +139,8 @@ def infer_asymmetry(tracks: Tracks, lut=None, beat_frequency: float | dict | Non
     from .lut import load
     from .lut.infer import select_families
     from .lut.store import LUT
-    from .parallel import PARTITIONS_PER_WORKER, concat_parts, map_tasks, n_workers, parallel_worth_it, partitions
+    from .parallel import (PARTITIONS_PER_WORKER, concat_parts, map_tasks, n_workers, parallel_worth_it, partition,
+                           partition_bounds)
 
     table = lut if isinstance(lut, LUT) else load(lut)
     select_families(table, infer_options.get("models"))  # an unknown model fails before any work
@@ -148,6 +149,7 @@ def infer_asymmetry(tracks: Tracks, lut=None, beat_frequency: float | dict | Non
     if not parallel_worth_it(tracks, n_jobs, scheduler):
         return _infer_part((tracks, table, est, inf))
     groups = PARTITIONS_PER_WORKER * (n_workers(n_jobs) if scheduler is None else 2)
-    done = map_tasks(_infer_part, [(part, table, est, inf) for part in partitions(tracks, groups)],
-                     n_jobs=n_jobs, scheduler=scheduler)
+    bounds = partition_bounds(tracks, groups)
+    done = map_tasks(_infer_part, ((partition(tracks, a, b), table, est, inf) for a, b in bounds),
+                     n_jobs=n_jobs, scheduler=scheduler, total=len(bounds))
     return concat_parts([d[0] for d in done]), concat_parts([d[1] for d in done])

@@ -85,7 +85,7 @@ def _dask_client(scheduler):
 
 
 def map_tasks(fn: Callable[[T], R], tasks: Iterable[T], n_jobs: int | None = 1, scheduler=None,
-              progress: Callable[[int, int], None] | None = None) -> list[R]:
+              progress: Callable[[int, int], None] | None = None, total: int | None = None) -> list[R]:
     """``[fn(t) for t in tasks]``, in order, locally or on a Dask cluster.
 
     Parameters
@@ -100,16 +100,21 @@ def map_tasks(fn: Callable[[T], R], tasks: Iterable[T], n_jobs: int | None = 1, 
         Where to run (module docstring).
     progress : callable, optional
         ``progress(done, total)`` after each finished task.
+    total : int, optional
+        Number of tasks, when ``tasks`` is a generator: the local pool then takes each task
+        from it only when a worker is free, so at most ``2 x workers`` tasks exist at a time.
 
     Returns
     -------
     list
         The results in the order of ``tasks``. An exception in a task is raised here.
     """
-    todo: list[Any] = list(tasks)
-    total = len(todo)
+    if total is None or scheduler is not None:
+        tasks = list(tasks)
+        total = len(tasks)
     results: list[Any] = [None] * total
     if scheduler is not None:
+        todo: list[Any] = list(tasks)
         client, close = _dask_client(scheduler)
         try:
             from distributed import as_completed
@@ -125,8 +130,9 @@ def map_tasks(fn: Callable[[T], R], tasks: Iterable[T], n_jobs: int | None = 1, 
                 close()
         return results
     jobs = n_workers(n_jobs, total)
+    source = iter(tasks)
     if jobs <= 1:
-        for i, task in enumerate(todo):
+        for i, task in enumerate(source):
             results[i] = fn(task)
             if progress is not None:
                 progress(i + 1, total)
@@ -141,9 +147,7 @@ def map_tasks(fn: Callable[[T], R], tasks: Iterable[T], n_jobs: int | None = 1, 
     try:
         while pending or running:
             while pending and len(running) < 2 * jobs:  # bounded: memory of a few tasks, not all
-                i = pending.popleft()
-                running[ex.submit(fn, todo[i])] = i
-                todo[i] = None  # the worker has its copy
+                running[ex.submit(fn, next(source))] = pending.popleft()
             finished, _ = wait(running, return_when=FIRST_COMPLETED)
             for fut in finished:
                 try:
@@ -197,35 +201,43 @@ def shutdown_pool() -> None:
         _POOL = None
 
 
-def partitions(tracks, n_groups: int) -> list:
-    """``tracks`` cut into at most ``n_groups`` :class:`~spermtrack.Tracks` of whole tracks, in order.
+def partition_bounds(tracks, n_groups: int) -> list[tuple[int, int]]:
+    """Row ranges ``(start, stop)`` of at most ``n_groups`` runs of whole tracks, in order.
 
-    The cuts fall between tracks at about equal row counts; each part is a row slice of the
-    (track-sorted) table, so cutting costs one pass over the data.
+    The cuts fall between tracks at about equal row counts (the table keeps each track's rows
+    together).
     """
     import numpy as np
+
+    tid = tracks.data["track_id"]
+    if not len(tid):
+        return []
+    starts = np.flatnonzero(tid.ne(tid.shift()).to_numpy(bool))
+    n_groups = max(1, min(int(n_groups), len(starts)))
+    cut = np.searchsorted(starts, np.linspace(0, len(tid), n_groups + 1)[1:-1], side="left")
+    bounds = np.unique(np.r_[0, starts[np.clip(cut, 0, len(starts) - 1)], len(tid)])
+    return [(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:])]
+
+
+def partition(tracks, start: int, stop: int):
+    """The :class:`~spermtrack.Tracks` of rows ``start:stop`` (whole tracks), keeping the row numbers."""
     import pandas as pd
 
     from .tracks import Tracks
 
-    tid = tracks.data["track_id"].to_numpy()
-    if not len(tid):
-        return []
-    starts = np.flatnonzero(np.r_[True, tid[1:] != tid[:-1]])
-    n_groups = max(1, min(int(n_groups), len(starts)))
-    cut = np.searchsorted(starts, np.linspace(0, len(tid), n_groups + 1)[1:-1], side="left")
-    bounds = np.unique(np.r_[0, starts[np.clip(cut, 0, len(starts) - 1)], len(tid)])
-    out = []
+    data = tracks.data.iloc[start:stop]
+    ids = set(pd.unique(data["track_id"]))
     cl = tracks.centreline
-    for a, b in zip(bounds[:-1], bounds[1:]):
-        data = tracks.data.iloc[a:b]
-        ids = set(pd.unique(data["track_id"]))
-        part_cl = None if cl is None else cl[cl["track_id"].astype(str).isin(ids)]
-        part = Tracks(data, tracks.meta, [p for p in tracks.problems if p.track_id in ids or p.track_id is None],
-                      part_cl)
-        part.data.index = data.index  # already in track order: keep the row numbers that messages cite
-        out.append(part)
-    return out
+    part_cl = None if cl is None else cl[cl["track_id"].astype(str).isin(ids)]
+    part = Tracks(data, tracks.meta, [p for p in tracks.problems if p.track_id in ids or p.track_id is None],
+                  part_cl)
+    part.data.index = data.index  # already in track order: keep the row numbers that messages cite
+    return part
+
+
+def partitions(tracks, n_groups: int) -> list:
+    """``tracks`` cut into at most ``n_groups`` :class:`~spermtrack.Tracks` of whole tracks, in order."""
+    return [partition(tracks, a, b) for a, b in partition_bounds(tracks, n_groups)]
 
 
 def parallel_worth_it(tracks, n_jobs: int | None, scheduler=None) -> bool:
@@ -265,15 +277,16 @@ def map_partitions(fn: Callable[..., Any], tracks, n_jobs: int | None = 1, sched
         return fn(tracks, **kwargs) if progress is None else fn(tracks, progress=progress, **kwargs)
     # a few partitions per worker keep them evenly busy; large inputs: partitions of bounded size
     n_groups = max(-(-len(tracks.data) // max(1, partition_rows)), PARTITIONS_PER_WORKER * (workers or 2))
-    pieces = partitions(tracks, n_groups)
-    sizes = [len(p) for p in pieces]
+    bounds = partition_bounds(tracks, n_groups)
+    n_tracks = len(tracks)
 
-    def tell(done: int, total: int) -> None:
+    def tell(done: int, total: int) -> None:  # tracks done, approximately (parts finish in any order)
         if progress is not None:
-            progress(sum(sizes[:done]) if done < total else len(tracks), len(tracks))
+            progress(n_tracks if done == total else n_tracks * done // total, n_tracks)
 
-    parts = map_tasks(_run_partition, [(fn, part, kwargs) for part in pieces], n_jobs=workers,
-                      scheduler=scheduler, progress=tell)
+    # parts are cut when a worker is free: at most 2 x workers copies exist at a time
+    parts = map_tasks(_run_partition, ((fn, partition(tracks, a, b), kwargs) for a, b in bounds), n_jobs=workers,
+                      scheduler=scheduler, progress=tell, total=len(bounds))
     if not parts:
         return fn(tracks, **kwargs)
     return concat_parts(parts)
