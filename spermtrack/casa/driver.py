@@ -12,6 +12,7 @@ from .._isolation import failure_status, map_isolated
 from ..problems import format_rows
 from ..tracks import Tracks
 from .classes import CasaThresholds, is_hyperactivated, motility_grade
+from .batch import STACK_TRACKS, stacked_parameters
 from .geometry import project
 from .parameters import DEFAULT_WINDOW_S, OPENCASA_WINDOW_FRAMES, PARAMETERS, Mode, casa_parameters, window_frames
 
@@ -128,12 +129,19 @@ def _one_track(tid: str, rows: pd.DataFrame, tracks_3d: bool, fps: float, window
                     notes.append(f"{tag}: {v['note']}")
         except ValueError as exc:
             problem = str(exc)
+    return _finish_row(row, values, notes, problem, scales, th, len(rows), species, motility, used)
+
+
+def _finish_row(row: dict, values: dict, notes: list[str], problem: str | None, scales,
+                th: CasaThresholds | None, n_frames: int, species: tuple[str, bool, str] = ("", True, ""),
+                motility: str | None = None, used: dict | None = None) -> dict:
+    """Deviations, classes and status of one track from its 3D and 2D values."""
     if problem is not None:
         notes.insert(0, problem)
     for p in PARAMETERS:
         v3, v2 = values["3d"][p], values["2d"][p]
         row[f"{p}_3d"], row[f"{p}_2d"] = v3, v2
-        row[f"{p}_dev"] = (v2 - v3) / v3 if (np.isfinite(v3) and np.isfinite(v2) and v3 != 0) else math.nan
+        row[f"{p}_dev"] = (v2 - v3) / v3 if (math.isfinite(v3) and math.isfinite(v2) and v3 != 0) else math.nan
     if problem is None and isinstance(scales, str):
         notes.append(scales)
     species_name, hyper_ok, species_status = species
@@ -145,7 +153,7 @@ def _one_track(tid: str, rows: pd.DataFrame, tracks_3d: bool, fps: float, window
     row["grade_3d"], row["hyperactivated_3d"] = _classes(values["3d"], scales, th, hyper_ok)
     row["grade_2d"], row["hyperactivated_2d"] = _classes(values["2d"], scales, th, hyper_ok)
     used = used or {}
-    row["casa_frames_used"] = len(rows) if problem is None else 0
+    row["casa_frames_used"] = n_frames if problem is None else 0
     row["casa_frames_filled"] = used.get("frames_filled", 0)
     row["casa_frames_rejected"] = used.get("frames_rejected", 0)
     row["motility"] = motility
@@ -157,9 +165,80 @@ def _one_track(tid: str, rows: pd.DataFrame, tracks_3d: bool, fps: float, window
     return row
 
 
+def _stackable(tracks: Tracks, tracks_3d: bool, fps: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Row starts, row counts and positions of the tracks, and which tracks the stacked path can take.
+
+    Stackable: at least 3 samples, all positions finite, every time step 1/fps (within
+    :data:`SAMPLING_TOLERANCE`). The others go through :func:`_one_track`, which says why.
+    """
+    data = tracks.data
+    tid = data["track_id"].to_numpy()
+    n = len(tid)
+    starts = np.flatnonzero(np.r_[True, tid[1:] != tid[:-1]]) if n else np.zeros(0, dtype=int)
+    counts = np.diff(np.r_[starts, n])
+    pos = data[["x", "y", "z"] if tracks_3d else ["x", "y"]].to_numpy(float)
+    bad = ~np.all(np.isfinite(pos), axis=1)
+    t = data["t"].to_numpy(float)
+    off = np.r_[np.abs(np.diff(t) * fps - 1.0) > SAMPLING_TOLERANCE, False]  # step i -> i+1
+    off[starts[1:] - 1] = False  # no step across two tracks
+    ok = counts >= 3
+    if n:
+        ok &= ~np.logical_or.reduceat(bad | off, starts)
+    return starts, counts, pos, ok
+
+
+def _all_tracks(tracks: Tracks, tracks_3d: bool, fps: float, window_s: float, view_axis, mode: Mode,
+                scales, th: CasaThresholds | None, species: tuple[str, bool, str], motility: dict) -> list[dict]:
+    """Rows of every track in order: stacked by length where possible (:mod:`.batch`), else one by one.
+
+    A track whose computation raises gets that error as its ``casa_status``; it never stops the others.
+    """
+    from ..conditioning import conditioning_counts
+
+    ids = tracks.track_ids
+
+    def one(tid: str, g: pd.DataFrame) -> dict:
+        return map_isolated(
+            lambda _: _one_track(tid, g, tracks_3d, fps, window_s, view_axis, mode, scales, th, species,
+                                 motility.get(tid), conditioning_counts(tracks, tid)), [tid],
+            lambda _, exc: {"track_id": tid, "casa_status": failure_status(exc), "fps": fps, "window_s": window_s})[0]
+
+    if mode != "default" or not (tracks_3d or (isinstance(view_axis, str) and view_axis.lower() == "z")):
+        return [one(str(tid), g) for tid, g in tracks]
+    starts, counts, pos, ok = _stackable(tracks, tracks_3d, fps)
+    w = window_frames(window_s, fps, mode)
+    rows: list[dict | None] = [None] * len(starts)
+    for n in np.unique(counts[ok]):
+        members = np.flatnonzero(ok & (counts == n))
+        for c0 in range(0, len(members), STACK_TRACKS):
+            group = members[c0:c0 + STACK_TRACKS]
+            P = pos[starts[group][:, None] + np.arange(n)]
+            try:
+                p2, notes2 = stacked_parameters(project(P, view_axis) if tracks_3d else P, fps, w)
+                p3, notes3 = stacked_parameters(P, fps, w) if tracks_3d else (None, [""] * len(group))
+            except Exception:  # the group goes track by track, where the failing one is named
+                ok[group] = False
+                continue
+            for j, i in enumerate(group):
+                values = {"3d": {p: float(p3[p][j]) for p in PARAMETERS} if p3 is not None
+                          else dict.fromkeys(PARAMETERS, math.nan),
+                          "2d": {p: float(p2[p][j]) for p in PARAMETERS}}
+                notes = [] if tracks_3d else ["no z: 3D values not computed"]
+                notes += [f"{tag}: {note}" for tag, note in (("3D", notes3[j]), ("2D", notes2[j])) if note]
+                tid = str(ids[i])
+                rows[i] = _finish_row({"track_id": tid, "fps": fps, "window_s": window_s}, values, notes,
+                                      None, scales, th, int(n), species, motility.get(tid),
+                                      conditioning_counts(tracks, tid))
+    for i in np.flatnonzero(~ok):
+        g = tracks.data.iloc[starts[i]:starts[i] + counts[i]]
+        rows[i] = one(str(ids[i]), g)
+    return [r for r in rows if r is not None]
+
+
 def casa(tracks: Tracks | pd.DataFrame, fps: float | None = None, window_s: float | None = None,
          view_axis: str | Sequence[float] = "z", mode: Mode = "default",
-         thresholds: CasaThresholds | dict | None = None, species=None) -> pd.DataFrame:
+         thresholds: CasaThresholds | dict | None = None, species=None, n_jobs: int | None = 1,
+         scheduler=None) -> pd.DataFrame:
     """3D and 2D CASA parameters of every track, their deviation and the motility classes.
 
     Parameters
@@ -185,6 +264,11 @@ def casa(tracks: Tracks | pd.DataFrame, fps: float | None = None, window_s: floa
         the sidecar's ``species``; none stated: human. A preset without a criterion (sea urchin:
         no grades, no hyperactivation) and a sidecar species without preset give classes None
         with the reason in ``casa_status``.
+    n_jobs : int or None
+        Worker processes (1: this process; 0 or None: all available cores; used from
+        :data:`spermtrack.parallel.MIN_PARALLEL_ROWS` rows); the result does not depend on it.
+    scheduler : None, "local", str or distributed.Client
+        Run on a Dask cluster instead (:mod:`spermtrack.parallel`), partitioned by whole tracks.
 
     Returns
     -------
@@ -212,7 +296,7 @@ def casa(tracks: Tracks | pd.DataFrame, fps: float | None = None, window_s: floa
         tracks = Tracks(pd.DataFrame(tracks))
     if mode not in ("default", "opencasa"):
         raise ValueError(f"mode must be 'default' or 'opencasa', got {mode!r}")
-    from ..conditioning import conditioning_counts, motility_state
+    from ..conditioning import motility_state
     from ..species import get_species
 
     preset = get_species(species if species is not None else tracks.meta)
@@ -226,16 +310,19 @@ def casa(tracks: Tracks | pd.DataFrame, fps: float | None = None, window_s: floa
     if not isinstance(view_axis, str):
         view_axis = tuple(float(v) for v in np.asarray(view_axis, float).reshape(-1))
     project(np.zeros((1, 3)), view_axis)  # bad view_axis: fail once, before any track
+    from ..parallel import map_partitions, parallel_worth_it
+
+    if parallel_worth_it(tracks, n_jobs, scheduler):  # fps and window fixed here: the same for every part
+        df = map_partitions(casa, tracks, n_jobs=n_jobs, scheduler=scheduler, fps=fps, window_s=window_s,
+                            view_axis=view_axis, mode=mode, thresholds=thresholds, species=preset)
+        df.attrs["fps_source"] = fps_source
+        return df
     is_3d = tracks.is_3d
     motility = tracks.meta.get("motility")
     if not isinstance(motility, dict):
         states = motility_state(tracks)
         motility = dict(zip(states["track_id"], states["motility"]))
-    rows = map_isolated(lambda item: _one_track(str(item[0]), item[1], is_3d, fps, float(window_s), view_axis, mode,
-                                                scales, th, species_info, motility.get(str(item[0])),
-                                                conditioning_counts(tracks, str(item[0]))), list(tracks),
-                        lambda item, exc: {"track_id": str(item[0]), "casa_status": failure_status(exc), "fps": fps,
-                                           "window_s": float(window_s)})
+    rows = _all_tracks(tracks, is_3d, fps, float(window_s), view_axis, mode, scales, th, species_info, motility)
     df = pd.DataFrame(rows, columns=COLUMNS)
     for c in ["hyperactivated_3d", "hyperactivated_2d", "class_disagree"]:
         df[c] = df[c].astype("boolean")

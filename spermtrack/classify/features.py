@@ -155,8 +155,7 @@ def estimate_beat_frequency(t: np.ndarray, p: np.ndarray, rotations=None) -> flo
 
 def features_ok(features: pd.DataFrame) -> np.ndarray:
     """Rows of a feature table whose features were computed (``feature_status`` "ok" or "ok; note")."""
-    st = features["feature_status"].astype(str)
-    return ((st == "ok") | st.str.startswith("ok;")).to_numpy()
+    return np.array([s == "ok" or s.startswith("ok;") for s in features["feature_status"].astype(str)], dtype=bool)
 
 
 def _nan_features(reason: str) -> dict:
@@ -308,11 +307,15 @@ def path_features(tracks: Tracks, beat_frequency: float | dict | None = None, n_
     by ``"; "`` and a note, e.g. rows left out) or the reason the
     features are NaN. ``attrs["units"]`` gives each column's unit.
     """
+    from ..parallel import map_partitions, parallel_worth_it
+
+    if parallel_worth_it(tracks, n_jobs):  # whole tracks per worker process; same rows as one process
+        return map_partitions(path_features, tracks, n_jobs=n_jobs, beat_frequency=beat_frequency)
     per_track = beat_frequency if isinstance(beat_frequency, dict) else {}
     fb_all = beat_frequency if (beat_frequency is not None and not per_track) else tracks.beat_frequency
     table = _TrackArrays.of(tracks)
     fb = [per_track.get(tid, fb_all) for tid in table.ids]
-    rows = _map_chunks(table, fb, n_jobs)
+    rows = _all_features(table, fb)
     df = pd.DataFrame(rows).reindex(columns=FEATURE_COLUMNS)
     length = tracks.length_unit
     df.attrs["units"] = {"n_beats": "beat", "samples_per_beat": "1/beat", "beat_frequency_hz": "1/" + tracks.time_unit,
@@ -384,7 +387,9 @@ class _TrackArrays:
         if not self.clean[k]:
             return {"track_id": self.ids[k], **_rows_features(self.data.iloc[a:b], beat_frequency)}
         try:
-            if self.kind[k] == "quaternion" and self.quat is not None:
+            if not _uses_rotations(self.t[a:b], beat_frequency):
+                rot = None  # too short or no usable beat frequency: the features stop before using them
+            elif self.kind[k] == "quaternion" and self.quat is not None:
                 rot = rotations_from_quaternions(self.quat[a:b])
             elif self.kind[k] == "directors" and self.e3 is not None and self.e1 is not None:
                 rot = rotations_from_directors(self.e3[a:b], self.e1[a:b])
@@ -394,6 +399,17 @@ class _TrackArrays:
         except Exception as exc:  # one failing track never stops the others
             rec = {"n_samples": int(b - a), **_nan_features(failure_status(exc))}
         return {"track_id": self.ids[k], **rec}
+
+
+def _uses_rotations(t: np.ndarray, beat_frequency) -> bool:
+    """False where :func:`track_features` returns before looking at the orientation (too short, or
+    a given beat frequency that is unusable), so the rotations need not be built."""
+    if len(t) < 8:
+        return False
+    if not beat_frequency:
+        return True  # the beat frequency is estimated, from the orientation among others
+    f = float(beat_frequency)
+    return bool(np.isfinite(f) and f > 0 and (t[-1] - t[0]) * f >= MIN_BEATS)
 
 
 def _rows_features(g: pd.DataFrame, beat_frequency) -> dict:
@@ -411,44 +427,9 @@ def _rows_features(g: pd.DataFrame, beat_frequency) -> dict:
         return {"n_samples": len(g), **_nan_features(failure_status(exc))}
 
 
-#: Most tracks per task of the worker pool.
-CHUNK_TRACKS = 64
-_SHARED: tuple | None = None  # (table, beat frequencies) for forked workers
+def _all_features(table: _TrackArrays, beat_frequency: list) -> list[dict]:
+    """Feature rows of every track, in order, with one BLAS thread (small matrices)."""
+    from ..parallel import one_thread
 
-
-def _map_chunks(table: _TrackArrays, beat_frequency: list, n_jobs: int | None) -> list[dict]:
-    """Feature rows of every track, in order; chunks over forked workers when ``n_jobs`` > 1.
-
-    The mechanism of :mod:`spermtrack.observables.driver`: the workers inherit the input
-    arrays copy-on-write (fork), only the feature rows travel back.
-    """
-    from ..observables.driver import _n_jobs
-
-    jobs = _n_jobs(n_jobs, len(table))
-    # several chunks per worker keep the workers evenly busy
-    size = max(1, min(CHUNK_TRACKS, -(-len(table) // (4 * jobs))))
-    chunks = [range(c, min(c + size, len(table))) for c in range(0, len(table), size)]
-    global _SHARED
-    _SHARED = (table, beat_frequency)
-    try:
-        if jobs > 1:
-            import multiprocessing as mp
-            import os
-
-            from .._workers import watch_parent
-
-            with mp.get_context("fork").Pool(jobs, initializer=watch_parent, initargs=(os.getpid(),)) as pool:
-                done = pool.imap(_run_chunk, chunks, chunksize=1)
-                return [row for rows in done for row in rows]
-        return [row for chunk in chunks for row in _run_chunk(chunk)]
-    finally:
-        _SHARED = None
-
-
-def _run_chunk(chunk: range) -> list[dict]:
-    from threadpoolctl import threadpool_limits
-
-    assert _SHARED is not None, "worker state not initialised"
-    table, fb = _SHARED
-    with threadpool_limits(1):  # one BLAS thread per worker: small matrices, many processes
-        return [table.features(k, fb[k]) for k in chunk]
+    with one_thread():
+        return [table.features(k, beat_frequency[k]) for k in range(len(table))]

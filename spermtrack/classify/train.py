@@ -4,9 +4,13 @@ Reproducible: the same arguments give the same table (seeded augmentations)::
 
     python -m spermtrack.classify.train --workers 2 -o mode_training_features.csv
     python -m spermtrack.classify.train --evaluate-only --report out/mode_eval.md
+    python -m spermtrack.classify.train --model-only
 
-writes ``mode_training_features.csv`` (``--replace-bundled``: the package's own
-``spermtrack/data/mode_training_features.csv``; about 6 minutes on 2 cores: 462
+writes ``mode_training_features.csv`` in the current folder (``-o`` elsewhere;
+``--replace-bundled``: the package's own ``spermtrack/data/mode_training_features.csv``) and the
+classifier fitted on it, ``mode_classifier.npz`` next to it (``--model-only``: refit the model on the
+existing table, about 2 s; the model records the table's sha256 and is used only while they agree).
+The table takes about 6 minutes on 2 cores: 462
 simulations, each reused for ``--n-aug`` augmented tracks, and 400 analytic swimmers) and, with ``--evaluate``, the
 held-out confusion matrices (clean and sigma = 0.2 um at 50 fps) as Markdown.
 """
@@ -17,11 +21,10 @@ import sys
 import time
 from pathlib import Path
 
-import pandas as pd
-
 from .evaluate import confusion, evaluation_table
 from .library import Augmentation, analytic_points, build_library, compact, grid_points, random_points
-from .model import PathModeClassifier, training_table_path
+from .forest import file_sha256
+from .model import MODEL_FILE, bundled_model_path, default_classifier, fit_training_table, training_table_path
 
 
 def _progress(label):
@@ -67,6 +70,9 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--evaluate", action="store_true", help="also evaluate on the held-out grid")
     ap.add_argument("--evaluate-only", action="store_true", help="evaluate the existing table only")
+    ap.add_argument("--model-only", action="store_true", help="refit and store the classifier on the existing table")
+    ap.add_argument("--model", type=Path, default=None,
+                    help="fitted model file (default: the bundled file, or mode_classifier.npz next to --output)")
     ap.add_argument("--report", type=Path, default=None, help="write the evaluation (Markdown) here")
     ap.add_argument("--eval-table", type=Path, default=None, help="save the evaluation features (CSV)")
     args = ap.parse_args(argv)
@@ -75,11 +81,11 @@ def main(argv=None) -> int:
         ap.error("give -o/--output or --replace-bundled, not both")
     if args.output is not None:
         out = args.output
-    elif args.replace_bundled or args.evaluate_only:
+    elif args.replace_bundled or args.evaluate_only or args.model_only:
         out = training_table_path()
     else:
         out = Path(training_table_path().name)
-    if not args.evaluate_only:
+    if not args.evaluate_only and not args.model_only:
         pts = (grid_points(args.n_asymmetry, args.n_out_of_plane) + random_points(args.n_random, seed=args.seed)
                + analytic_points(args.n_analytic, seed=args.seed + 1))
         table = build_library(pts, Augmentation(n=args.n_aug), workers=args.workers, seed=args.seed,
@@ -95,9 +101,13 @@ def main(argv=None) -> int:
             compact(table).to_csv(fh, index=False, float_format="%.4g")
         print(f"wrote {len(table)} rows ({table['point'].nunique()} swimmers) to {out}", file=sys.stderr)
         print(table.groupby("label")["point"].nunique().to_string(), file=sys.stderr)
+    if not args.evaluate_only:
+        # the model goes next to its table: the bundled one only when the table is the bundled one
+        model = args.model or (bundled_model_path() if out == training_table_path() else out.with_name(MODEL_FILE))
+        fit_training_table(out).save(model, file_sha256(out))
+        print(f"wrote the fitted classifier to {model}", file=sys.stderr)
     if args.evaluate or args.evaluate_only:
-        table = pd.read_csv(out, comment="#")
-        clf = PathModeClassifier().fit(table, table["label"])
+        clf = default_classifier(None if out == training_table_path() else out)  # as the classify command uses it (stored model, 0.6 threshold)
         held_out = grid_points(args.n_asymmetry, args.n_out_of_plane, offset=True)
         ev = evaluation_table(held_out, workers=args.workers)
         if args.eval_table:
