@@ -44,8 +44,16 @@ def test_casa_table_equals_the_track_by_track_rows(rng, dims, view):
     got = casa(tracks, view_axis=view)
     th = D.CasaThresholds()
     axis = view if isinstance(view, str) else tuple(view)
+    from spermtrack.conditioning import conditioning_counts, motility_state
+    from spermtrack.species import get_species
+
+    preset = get_species(tracks.meta)
+    species = (preset.name, preset.hyperactivation, preset.status)
+    states = motility_state(tracks)
+    motility = dict(zip(states["track_id"], states["motility"]))
     want = pd.DataFrame([D._one_track(str(tid), g, tracks.is_3d, 100.0, float(got["window_s"].iloc[0]), axis,
-                                      "default", D._class_scales(tracks), th) for tid, g in tracks],
+                                      "default", D._class_scales(tracks), th, species, motility.get(str(tid)),
+                                      conditioning_counts(tracks, str(tid))) for tid, g in tracks],
                         columns=D.COLUMNS)
     for c in ["hyperactivated_3d", "hyperactivated_2d", "class_disagree"]:
         want[c] = want[c].astype("boolean")

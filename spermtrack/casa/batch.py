@@ -83,11 +83,14 @@ def stacked_parameters(positions: np.ndarray, fps: float, w: int) -> tuple[dict[
     box = (c[:, w:] - c[:, :-w]) / w
     average, offset = (box, (w - 1) // 2) if w % 2 else (0.5 * (box[:, :-1] + box[:, 1:]), w // 2)
     m = average.shape[1]
+    vsl_average = np.full(k, math.nan)
     if m < 2:
         notes = [f"track ({n} samples) is not longer than the averaging window ({w} frames): "
                  "VAP, STR, WOB, ALH and BCF not computed"] * k
     else:
         out["VAP"] = np.linalg.norm(np.diff(average, axis=1), axis=2).sum(axis=1) * fps / (m - 1)
+        # STR on the average path alone (end-to-end / length: at most 1), as casa_parameters does
+        vsl_average = np.linalg.norm(average[:, -1] - average[:, 0], axis=1) * fps / (m - 1)
         raw = P[:, offset:offset + m]
         g = np.gradient(average, axis=1)
         gnorm = np.linalg.norm(g, axis=2, keepdims=True)
@@ -116,6 +119,6 @@ def stacked_parameters(positions: np.ndarray, fps: float, w: int) -> tuple[dict[
     for key in ("VSL", "VAP"):  # rounding residue (a helix seen down its axis) is no motion
         out[key] = np.where(out[key] < STILL_TOLERANCE * out["VCL"], 0.0, out[key])
     out["LIN"] = _ratio(out["VSL"], out["VCL"])
-    out["STR"] = _ratio(out["VSL"], out["VAP"])
+    out["STR"] = np.minimum(_ratio(vsl_average, out["VAP"]), 1.0)  # min: rounding residue of a straight path
     out["WOB"] = _ratio(out["VAP"], out["VCL"])
     return out, notes
