@@ -5,33 +5,33 @@ line 1 ``time<TAB>arc length (micron)``; line 2 a blank cell then the arc positi
 then one line per frame: the frame index, then the coordinate (um) at each arc position
 (cells may be empty = missing); then, after a blank line, a free-text footer (ignored).
 
-From the centreline ``c(s, frame)`` the importer derives a head track (SPEC s2 frame):
+From the centreline ``c(s, frame)`` the importer derives a head track (SPEC s2 frame) with the
+body frame of :func:`spermtrack.beat.body_frames` (one formula, shared with ``spermtrack beat``):
 
 * position: the arc-0 point (SpermQ-MF's first trace point is the head centre), moved by
   ``head_offset_um`` along -xi3 (towards the head tip) when given; optionally smoothed in time
   with a Savitzky-Golay filter over ``smooth_frames`` frames (order 2);
-* xi3: the least-squares slope dc/ds over the proximal ``proximal_length_um`` (default 5 um),
-  normalised: it points from the head towards the flagellum;
-* xi1: the principal direction of the lateral displacement (perpendicular to xi3, relative to
-  the head point) of the flagellum up to ``beat_plane_length_um`` (default 20 um), pooled over
-  a sliding window of one beat (``fps / beat_frequency_hz`` frames; the beat frequency is
-  estimated from the lateral-displacement spectrum when not given), orthogonalised against
-  xi3; its sign is continuous in time and chosen at the start so the mean lateral displacement
-  of the first window is >= 0 (a convention: the sign of xi1 is not observable for a symmetric beat).
+* xi3: the least-squares slope dc/ds over the proximal arc window ``axis_window_um`` (default
+  2.5-10 um; the first microns of a multifocal trace have the worst z precision), pointing from
+  the head towards the flagellum;
+* xi1: the beat plane of each frame alone (a travelling-wave fit of the lateral displacement
+  in ``plane_window_um``), sign-continuous in time: it follows any roll rate;
+* the beat frequency: the body-frame spectral line of :func:`spermtrack.beat.beat_analysis`
+  in the search band ``band_hz``; the sidecar gets ``beat_frequency_hz`` only when its status is
+  ``ok`` (status, note and the roll in ``meta["spermq"]``), unless ``beat_frequency_hz`` is given.
 
 The centreline is kept as ``Tracks.centreline`` (columns ``track_id, t, s, x, y, z``).
 """
 from __future__ import annotations
 
 import re
-import warnings
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from scipy.ndimage import uniform_filter1d
 from scipy.signal import savgol_filter
 
+from ..beat.frame import AXIS_WINDOW_UM, PLANE_WINDOW_UM, body_frames
 from ..orientation import E1_COLUMNS, E3_COLUMNS
 from ..problems import Problem
 from ..tracks import Tracks
@@ -107,83 +107,9 @@ def parse_spermq_file(path: Path, problems: list[Problem]) -> tuple[np.ndarray, 
     return np.array(frames), arc, np.vstack(rows)
 
 
-def _slope(s: np.ndarray, c: np.ndarray, w: np.ndarray) -> np.ndarray:
-    """Weighted least-squares slope dc/ds per frame; ``c`` (F, P, 3), ``w`` (F, P) 0/1."""
-    sw = w.sum(axis=1, keepdims=True)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        sbar = (w * s).sum(axis=1, keepdims=True) / sw
-        cz = np.where(w[..., None] > 0, c, 0.0)
-        cbar = (w[..., None] * cz).sum(axis=1, keepdims=True) / sw[..., None]
-        ds = (s - sbar) * w
-        num = (ds[..., None] * (cz - cbar)).sum(axis=1)
-        den = (ds * (s - sbar)).sum(axis=1, keepdims=True)
-        return num / den
-
-
-def estimate_beat_frequency(lateral: np.ndarray, fps: float) -> float:
-    """Dominant frequency (Hz) of lateral-displacement signals ``(F, ...)`` (NaN -> 0), DC excluded.
-
-    The power spectra of all signals (e.g. every proximal arc point and axis) are summed. The
-    spectral resolution is ``fps / F``; rolling of the cell shifts lab-frame peaks by the roll
-    frequency, so pass the beat frequency when it is known.
-    """
-    lateral = lateral.reshape(len(lateral), -1)
-    with warnings.catch_warnings():  # all-NaN columns (arc points never seen) -> 0
-        warnings.simplefilter("ignore", RuntimeWarning)
-        x = np.nan_to_num(lateral - np.nanmean(lateral, axis=0))
-    power = (np.abs(np.fft.rfft(x, axis=0)) ** 2).sum(axis=1)
-    freq = np.fft.rfftfreq(len(x), 1.0 / fps)
-    if len(freq) < 3:
-        return np.nan
-    k = 1 + int(np.argmax(power[1:]))
-    return float(freq[k])
-
-
-def head_frame_from_centreline(arc: np.ndarray, c: np.ndarray, fps: float, *, beat_frequency_hz: float | None = None,
-                               proximal_length_um: float = 5.0, beat_plane_length_um: float = 20.0
-                               ) -> dict[str, np.ndarray | float]:
-    """Head point, xi3 and xi1 per frame from a centreline ``c`` (F, P, 3) sampled at ``arc`` (P,) um.
-
-    Returns a dict with ``head`` (F, 3), ``e3`` (F, 3), ``e1`` (F, 3) (NaN where undetermined),
-    ``beat_frequency_hz`` (given or estimated) and ``window_frames``.
-    """
-    s = arc - arc[0]
-    valid = np.isfinite(c).all(axis=2)
-    head = np.where(valid[:, :1, None], c[:, :1, :], np.nan)[:, 0, :]
-    prox = (s <= proximal_length_um + 1e-9)[None, :] & valid
-    e3 = _slope(s[None, :], c, prox.astype(float))
-    e3[prox.sum(axis=1) < 3] = np.nan
-    e3 /= np.linalg.norm(e3, axis=1, keepdims=True)
-    rel = c - head[:, None, :]
-    along = np.einsum("fpk,fk->fp", rel, e3)
-    lat = rel - along[..., None] * e3[:, None, :]
-    use = (valid & (s > 0)[None, :] & (s <= beat_plane_length_um + 1e-9)[None, :]
-           & (np.isfinite(e3).all(axis=1) & np.isfinite(head).all(axis=1))[:, None])
-    lat = np.where(use[..., None], lat, 0.0)
-    if beat_frequency_hz is None:
-        beat_frequency_hz = estimate_beat_frequency(np.where(use[..., None], lat, np.nan), fps)
-    window = int(round(fps / beat_frequency_hz)) if np.isfinite(beat_frequency_hz) and beat_frequency_hz > 0 else len(c)
-    window = max(1, min(window, len(c)))
-    scatter = np.einsum("fpi,fpj->fij", lat, lat)
-    pooled = uniform_filter1d(scatter, size=window, axis=0, mode="nearest")
-    _, vecs = np.linalg.eigh(pooled)
-    v = vecs[:, :, -1]
-    e1 = v - np.einsum("fk,fk->f", v, e3)[:, None] * e3
-    e1 /= np.linalg.norm(e1, axis=1, keepdims=True)
-    good = np.flatnonzero(np.isfinite(e1).all(axis=1) & (use.sum(axis=1) > 0))
-    if len(good):
-        mean_lat = lat[good[:window]].sum(axis=(0, 1))
-        sign = 1.0 if mean_lat @ e1[good[0]] >= 0 else -1.0
-        flips = np.concatenate([[sign], np.sign(np.einsum("fk,fk->f", e1[good[1:]], e1[good[:-1]]))])
-        e1[good] *= np.cumprod(np.where(flips == 0, 1.0, flips))[:, None]
-    bad = np.ones(len(c), bool)
-    bad[good] = False
-    e1[bad] = np.nan
-    return {"head": head, "e3": e3, "e1": e1, "beat_frequency_hz": float(beat_frequency_hz), "window_frames": window}
-
-
 def read_spermq(path: str | Path, *, fps: float | None = None, beat_frequency_hz: float | None = None,
-                proximal_length_um: float = 5.0, beat_plane_length_um: float = 20.0,
+                axis_window_um: tuple[float, float] = AXIS_WINDOW_UM,
+                plane_window_um: tuple[float, float] = PLANE_WINDOW_UM, band_hz: tuple[float, float] | None = None,
                 head_offset_um: float = 0.0, smooth_frames: int | None = None, track_id: str | None = None) -> Tracks:
     """Read a SpermQ-MF export (any of its three files) into a head track with full orientation.
 
@@ -194,11 +120,14 @@ def read_spermq(path: str | Path, *, fps: float | None = None, beat_frequency_hz
     fps : float
         Frames per second (the files hold frame indices only). Required.
     beat_frequency_hz : float, optional
-        Beat frequency for the one-beat xi1 window; estimated from the data when None.
-    proximal_length_um : float
-        Arc length from the head end over which xi3 is fitted (um).
-    beat_plane_length_um : float
-        Arc length of proximal flagellum whose lateral displacement defines xi1 (um).
+        The cell's beat frequency [Hz], written to the sidecar as given; default: measured in the
+        body frame and written only when the measurement's status is ``ok``.
+    axis_window_um : (lo, hi)
+        Arc window [um] of the xi3 fit.
+    plane_window_um : (lo, hi)
+        Arc window [um] of the beat-plane (xi1) estimate.
+    band_hz : (lo, hi), optional
+        Beat search band [Hz]; default the species preset or ``spermtrack.beat.DEFAULT_BAND_HZ``.
     head_offset_um : float
         Report the head point this far from arc 0 along -xi3 (um); 0 = the arc-0 point.
     smooth_frames : int, optional
@@ -230,9 +159,7 @@ def read_spermq(path: str | Path, *, fps: float | None = None, beat_frequency_hz
         problems.append(Problem.for_rows("partial_point", f"{int(partial.sum())} centreline points have only some "
                                          "of X/Y/Z: treated as missing", np.flatnonzero(partial.any(axis=1)),
                                          severity="warning", file=str(files["X"])))
-    frame_info = head_frame_from_centreline(arc, c, fps, beat_frequency_hz=beat_frequency_hz,
-                                            proximal_length_um=proximal_length_um,
-                                            beat_plane_length_um=beat_plane_length_um)
+    frame_info = body_frames(arc, c, axis_window_um=axis_window_um, plane_window_um=plane_window_um)
     head, e3, e1 = frame_info["head"], frame_info["e3"], frame_info["e1"]
     if head_offset_um:
         head = head - head_offset_um * e3
@@ -245,10 +172,11 @@ def read_spermq(path: str | Path, *, fps: float | None = None, beat_frequency_hz
     name = track_id or _SUFFIX.sub("", files["X"].name)
     t = frames / float(fps)
     for mask, kind, why in [(~np.isfinite(e3).all(axis=1) & np.isfinite(head).all(axis=1), "no_head_axis",
-                             f"fewer than 3 centreline points within {proximal_length_um} um of the head: no xi3"),
+                             f"fewer than 3 centreline points at arc {axis_window_um[0]:g}-{axis_window_um[1]:g} um: no xi3"),
                             (np.isfinite(e3).all(axis=1) & np.isfinite(head).all(axis=1) & ~np.isfinite(e1).all(axis=1),
                              "no_beat_plane",
-                             "no lateral displacement to define xi1: orientation e3 only")]:
+                             f"no beat plane (fewer than 6 points at arc {plane_window_um[0]:g}-{plane_window_um[1]:g} um or "
+                             "no lateral displacement): orientation e3 only")]:
         if mask.any():
             problems.append(Problem.for_rows(kind, why, np.flatnonzero(mask), severity="warning",
                                              file=str(files["X"]), track_id=name))
@@ -257,17 +185,47 @@ def read_spermq(path: str | Path, *, fps: float | None = None, beat_frequency_hz
     raw[E1_COLUMNS] = e1
     raw["_row"] = np.arange(len(raw))
     meta = {"fps": float(fps), "source_units": {"length": "um", "time": "frame"},
-            "spermq": {"files": [p.name for p in files.values()], "proximal_length_um": proximal_length_um,
-                       "beat_plane_length_um": beat_plane_length_um, "head_offset_um": head_offset_um,
-                       "smooth_frames": smooth_frames, "beat_window_frames": frame_info["window_frames"],
-                       "beat_frequency_hz_used": frame_info["beat_frequency_hz"],
-                       "beat_frequency_source": "given" if beat_frequency_hz else "estimated"}}
+            "spermq": {"files": [p.name for p in files.values()], "axis_window_um": list(axis_window_um),
+                       "plane_window_um": list(plane_window_um), "head_offset_um": head_offset_um,
+                       "smooth_frames": smooth_frames,
+                       "wavenumber_per_um": float(frame_info["wavenumber_per_um"])}}
     if beat_frequency_hz:
         meta["beat_frequency_hz"] = float(beat_frequency_hz)
+        meta["spermq"]["beat_frequency_source"] = "given"
     tracks = finalize_tracks(raw, meta, problems, file=str(files["X"]), source_format="spermq-mf",
                              length_unit="um", time_unit="s", fps=fps)
     F, P = c.shape[:2]
     cl = pd.DataFrame({"track_id": name, "t": np.repeat(t, P), "s": np.tile(arc - arc[0], F),
                        "x": c[:, :, 0].ravel(), "y": c[:, :, 1].ravel(), "z": c[:, :, 2].ravel()})
     tracks.centreline = cl[np.isfinite(cl[["x", "y", "z"]].to_numpy()).all(axis=1)].reset_index(drop=True)
+    _measure_beat(tracks, band_hz, given=bool(beat_frequency_hz), axis_window_um=axis_window_um,
+                  plane_window_um=plane_window_um)
     return tracks
+    return tracks
+
+
+def _measure_beat(tracks: Tracks, band_hz, *, given: bool, **windows) -> None:
+    """Body-frame beat and roll into ``meta["spermq"]``; ``beat_frequency_hz`` only when confident."""
+    from ..beat import beat_analysis
+
+    sq = tracks.meta["spermq"]
+    try:
+        row = beat_analysis(tracks, band_hz=band_hz, **windows).iloc[0].to_dict()
+    except (ValueError, IndexError, np.linalg.LinAlgError) as exc:
+        sq.update(beat_status="no_signal", beat_note=f"beat analysis failed: {exc}")
+        return
+    for key in ("beat_frequency_hz", "beat_status", "beat_note", "beat_confidence", "band_lo_hz", "band_hi_hz",
+                "roll_hz", "roll_per_beat_deg"):
+        v = row.get(key)
+        sq[key if key != "beat_frequency_hz" else "beat_frequency_hz_measured"] = (
+            float(v) if isinstance(v, (float, np.floating)) and np.isfinite(v) else (None if isinstance(
+                v, (float, np.floating)) else v))
+    if not given:
+        if row.get("beat_status") == "ok":
+            tracks.meta["beat_frequency_hz"] = float(row["beat_frequency_hz"])
+            sq["beat_frequency_source"] = "measured (body frame)"
+        else:
+            sq["beat_frequency_source"] = "none"
+            tracks.problems.append(Problem("beat_frequency", f"no confident beat frequency: {row.get('beat_status')}"
+                                           f" ({row.get('beat_note')}); the sidecar has none", severity="warning",
+                                           track_id=str(row.get("track_id"))))

@@ -1,0 +1,198 @@
+"""The cell's body frame per frame, from a flagellum centreline.
+
+Input is a centreline ``c`` of shape ``(F, P, 3)`` (frames x arc positions x xyz, um, NaN =
+missing point) sampled at arc positions ``arc`` (P,) um, arc 0 = the head centre (SpermQ-MF's
+first trace point). Per frame:
+
+* head: the arc-0 point;
+* xi3: the least-squares slope dc/ds over a proximal arc window (default 2.5-10 um). The first
+  microns are skipped: in a multifocal reconstruction they have the worst z precision. xi3
+  points from the head towards the flagellum;
+* xi1: the beat plane of that frame alone, so it follows the plane however fast the cell rolls.
+  The lateral displacement w (perpendicular to xi3, relative to the head point, as a complex
+  number in a reference basis of that plane) of the points in the beat-plane window (default
+  2.5-45 um) is fitted by a travelling wave with a linear envelope,
+  ``w = zeta (a0 + ap exp(i k zeta) + am exp(-i k zeta))`` (zeta = axial distance from the
+  junction), linear least squares per frame; a wave ``A [cos(k zeta - t) xi1 - alpha sin(k zeta - t) xi2]``
+  has ``arg ap + arg am = 2 angle(xi1)``, so xi1 is found from a single frame even for a
+  three-dimensional beat (a principal-axis fit of a partial wavelength is not: it turns with the
+  wave). The wavenumber k is the one that best explains all frames. The sign of xi1 is continuous
+  from frame to frame (xi1 . previous xi1 > 0) and the whole track is flipped so that the
+  flagellum bends towards +xi1 on average (mean curvature >= 0, the side of the static
+  curvature; a convention: a beat without static curvature has no preferred side);
+* out_of_plane: (|am| - |ap|) / (|am| + |ap|) turned into the ratio alpha of the minor to the major
+  amplitude of the wave (0 = planar; near 1 the beat plane is undefined).
+
+The estimated frame moves with the beat relative to the rigid head (xi3 is the proximal slope,
+which bends with the flagellum), but it is a function of the body-frame shape only, so it is
+beat-periodic for a steady swimmer; :mod:`spermtrack.beat.roll` uses that.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+#: Default arc window [um] of the xi3 fit and of the beat-plane (xi1) estimate.
+AXIS_WINDOW_UM = (2.5, 10.0)
+PLANE_WINDOW_UM = (2.5, 45.0)
+
+
+def centreline_array(centreline: pd.DataFrame, track_id: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """One track's long-form centreline (``track_id, t, s, x, y, z``) -> ``(t (F,), arc (P,), c (F, P, 3))``.
+
+    Frames are the distinct ``t`` of the track, arc positions the distinct ``s`` (rounded to
+    1e-6 um); absent points are NaN.
+    """
+    cl = centreline[centreline["track_id"].astype(str) == str(track_id)]
+    if cl.empty:
+        raise ValueError(f"track {track_id}: no centreline points")
+    t, ti = np.unique(cl["t"].to_numpy(float), return_inverse=True)
+    arc, si = np.unique(np.round(cl["s"].to_numpy(float), 6), return_inverse=True)
+    c = np.full((len(t), len(arc), 3), np.nan)
+    c[ti, si] = cl[["x", "y", "z"]].to_numpy(float)
+    return t, arc, c
+
+
+def axis_slope(s: np.ndarray, c: np.ndarray, use: np.ndarray) -> np.ndarray:
+    """Least-squares slope dc/ds per frame over the points ``use`` (F, P) bool; ``c`` (F, P, 3).
+
+    Returns (F, 3); NaN where fewer than 3 points are used.
+    """
+    w = use.astype(float)
+    sw = w.sum(axis=1, keepdims=True)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        sbar = (w * s).sum(axis=1, keepdims=True) / sw
+        cz = np.where(use[..., None], c, 0.0)
+        cbar = (w[..., None] * cz).sum(axis=1, keepdims=True) / sw[..., None]
+        ds = (s - sbar) * w
+        num = (ds[..., None] * (cz - cbar)).sum(axis=1)
+        den = (ds * (s - sbar)).sum(axis=1, keepdims=True)
+        out = num / den
+    out[use.sum(axis=1) < 3] = np.nan
+    return out
+
+
+def _plane_basis(e3: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A reference basis (u, v) of the plane perpendicular to each e3, continuous in time."""
+    mean = np.nanmean(e3, axis=0) if np.isfinite(e3).any() else np.array([0.0, 0.0, 1.0])
+    ref = np.eye(3)[int(np.argmin(np.abs(mean)))]
+    u = ref - np.einsum("fk,k->f", e3, ref)[:, None] * e3
+    with np.errstate(invalid="ignore", divide="ignore"):
+        u = u / np.linalg.norm(u, axis=1, keepdims=True)
+    return u, np.cross(e3, u)
+
+
+def wave_coefficients(w: np.ndarray, zeta: np.ndarray, use: np.ndarray, k: float) -> tuple[np.ndarray, np.ndarray]:
+    """Per-frame least squares of the complex lateral displacement ``w`` (F, P) on a travelling wave.
+
+    Model ``w = zeta * (a0 + ap exp(i k zeta) + am exp(-i k zeta))`` over the points ``use``;
+    returns the coefficients (F, 3) complex (a0, ap, am) and the residual sum of squares (F,).
+    """
+    z = np.where(use, zeta, 0.0)
+    X = z[..., None] * np.stack([np.ones_like(z), np.exp(1j * k * z), np.exp(-1j * k * z)], axis=-1)
+    X = np.where(use[..., None], X, 0.0)
+    wu = np.where(use, w, 0.0)
+    XtX = np.einsum("fpi,fpj->fij", X.conj(), X) + 1e-9 * np.eye(3)
+    Xtw = np.einsum("fpi,fp->fi", X.conj(), wu)
+    a = np.linalg.solve(XtX, Xtw[..., None])[..., 0]
+    resid = wu - np.einsum("fpi,fi->fp", X, a)
+    return a, (np.abs(resid) ** 2).sum(axis=1)
+
+
+def body_frames(arc: np.ndarray, c: np.ndarray, *, axis_window_um: tuple[float, float] = AXIS_WINDOW_UM,
+                plane_window_um: tuple[float, float] = PLANE_WINDOW_UM, junction_um: float = 2.0,
+                wavenumber_per_um: float | None = None) -> dict[str, np.ndarray | float]:
+    """Head point, xi3, xi1 and the beat's out-of-plane ratio per frame (see the module docstring).
+
+    Parameters
+    ----------
+    arc : (P,) arc positions [um], arc 0 = head centre.
+    c : (F, P, 3) centreline [um], NaN = missing.
+    axis_window_um : (lo, hi) arc window of the xi3 fit [um].
+    plane_window_um : (lo, hi) arc window of the beat-plane estimate [um].
+    junction_um : distance of the head-flagellum junction from the head centre along xi3 [um]
+        (the origin of the amplitude envelope).
+    wavenumber_per_um : wavenumber of the travelling wave [rad/um]; None = the value that best
+        explains all frames (scanned from 0.3 to 3 wavelengths over the seen arc).
+
+    Returns
+    -------
+    dict with ``head`` (F, 3) um, ``e3`` (F, 3), ``e1`` (F, 3) unit vectors, ``out_of_plane``
+    (F,) ratio of the minor to the major amplitude of the wave (0 = planar), ``phase`` (F,) wave
+    phase [rad], ``amplitude`` (F,) slope of the major amplitude per um of zeta, ``offset`` (F,)
+    static lateral slope along xi1 per um of zeta, ``rss`` (F,) residual sum of squares [um^2]
+    and ``n_points`` (F,) of the wave fit, ``axis_points`` (F,), ``wavenumber_per_um`` (float);
+    NaN rows where undetermined.
+    """
+    lo3, hi3 = axis_window_um
+    lo1, hi1 = plane_window_um
+    if not (0 <= lo3 < hi3) or not (0 <= lo1 < hi1):
+        raise ValueError(f"arc windows must be 0 <= lo < hi, got xi3 {axis_window_um}, xi1 {plane_window_um}")
+    s = np.asarray(arc, float) - float(arc[0])
+    valid = np.isfinite(c).all(axis=2)
+    head = np.where(valid[:, :1], c[:, 0, :], np.nan)
+    in3 = valid & ((s >= lo3 - 1e-9) & (s <= hi3 + 1e-9))[None, :]
+    e3 = axis_slope(s[None, :], c, in3)
+    with np.errstate(invalid="ignore"):
+        e3 = e3 / np.linalg.norm(e3, axis=1, keepdims=True)
+    rel = c - head[:, None, :]
+    along = np.einsum("fpk,fk->fp", rel, e3)
+    lat = rel - along[..., None] * e3[:, None, :]
+    u, v = _plane_basis(e3)
+    w = np.einsum("fpk,fk->fp", lat, u) + 1j * np.einsum("fpk,fk->fp", lat, v)
+    zeta = along - junction_um
+    use = valid & ((s >= lo1 - 1e-9) & (s <= hi1 + 1e-9))[None, :] & (zeta > 0)
+    ok = np.isfinite(e3).all(axis=1) & np.isfinite(head).all(axis=1) & (use.sum(axis=1) >= 6)
+    use &= ok[:, None]
+    w = np.where(use, w, 0.0)
+    zeta = np.where(use, zeta, 0.0)
+    if wavenumber_per_um is None:
+        span = max(float(np.nanmax(np.where(use, zeta, np.nan))) if use.any() else 1.0, 1.0)
+        grid = 2 * np.pi / span * np.linspace(0.3, 3.0, 55)
+        rss = np.array([wave_coefficients(w, zeta, use, k)[1].sum() for k in grid])
+        i = int(np.argmin(rss))
+        k = float(grid[i])
+        if 0 < i < len(grid) - 1:
+            a_, b_, c_ = rss[i - 1: i + 2]
+            den = a_ - 2 * b_ + c_
+            if den > 0:
+                k += 0.5 * (a_ - c_) / den * float(grid[1] - grid[0])
+    else:
+        k = float(wavenumber_per_um)
+    a, rss_frames = wave_coefficients(w, zeta, use, k)
+    ap, am = np.abs(a[:, 1]), np.abs(a[:, 2])
+    beta = 0.5 * (np.angle(a[:, 1]) + np.angle(a[:, 2]))      # orientation of the major axis, mod pi
+    phase = 0.5 * (np.angle(a[:, 2]) - np.angle(a[:, 1]))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        oop = np.abs(am - ap) / (am + ap)
+    e1 = np.cos(beta)[:, None] * u + np.sin(beta)[:, None] * v
+    ok &= (am + ap) > 1e-9
+    e1[~ok] = np.nan
+    oop[~ok] = np.nan
+    phase[~ok] = np.nan
+    good = np.flatnonzero(ok)
+    if len(good):
+        sign = np.sign(np.einsum("fk,fk->f", e1[good[1:]], e1[good[:-1]]))
+        sign[sign == 0] = 1.0
+        e1[good] *= np.concatenate([[1.0], np.cumprod(sign)])[:, None]
+        # side convention: the flagellum bends towards +xi1 on average (mean curvature >= 0)
+        y = np.einsum("fpk,fk->fp", np.where(use[..., None], lat, np.nan)[good], e1[good])
+        with np.errstate(invalid="ignore"):
+            bend = np.nanmean(y[:, 2:] - 2 * y[:, 1:-1] + y[:, :-2]) if y.shape[1] > 2 else 0.0
+        if np.isfinite(bend) and bend < 0:
+            e1 = -e1
+    amplitude = np.where(ok, ap + am, np.nan)
+    with np.errstate(invalid="ignore"):
+        offset = np.real(a[:, 0] * np.exp(-1j * beta)) * np.sign(np.einsum("fk,fk->f", e1, np.cos(beta)[:, None] * u
+                                                                            + np.sin(beta)[:, None] * v))
+    offset[~ok] = np.nan
+    return {"head": head, "e3": e3, "e1": e1, "out_of_plane": oop, "phase": phase, "amplitude": amplitude,
+            "offset": offset, "rss": rss_frames, "n_points": use.sum(axis=1), "axis_points": in3.sum(axis=1),
+            "wavenumber_per_um": k}
+
+
+def body_coordinates(c: np.ndarray, head: np.ndarray, e3: np.ndarray, e1: np.ndarray) -> np.ndarray:
+    """Centreline in the body frame: (F, P, 3) with components (xi1, xi2, xi3) [um], origin the head point."""
+    e2 = np.cross(e3, e1)
+    basis = np.stack([e1, e2, e3], axis=1)  # (F, 3 body axes, 3 lab)
+    return np.einsum("fij,fpj->fpi", basis, c - head[:, None, :])
