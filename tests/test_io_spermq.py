@@ -39,11 +39,15 @@ def test_head_position_and_frame_match_the_waveform(tmp_path):
     rows = np.rint(tr.data["t"].to_numpy() * FPS).astype(int)
     np.testing.assert_allclose(tr.data[["x", "y", "z"]], head[rows], atol=1e-5)   # 6 decimals in the file
     ax, m = track_axes(tr.data), R.as_matrix()[rows]
-    # xi3: linear fit over 5 um of a flagellum curving as amp*s^2 -> bias ~ amp*5 rad = 1.7 deg
-    assert _angles_deg(ax["e3"], m[:, :, 2]).max() < 2.5
+    # xi3: linear fit over the default 2.5-10 um of a flagellum curving as amp*s^2: the LS slope of
+    # amp*s^2*cos(ks - wt) there is amp*(2*6.25 +- ...) -> bias up to ~0.08 rad = 4.7 deg (the window
+    # moved from 0-5 um, where z is worst on real traces: the bias is the price, tested with 0-5 um below)
+    assert _angles_deg(ax["e3"], m[:, :, 2]).max() < 5.0
+    near, _, _ = _read(tmp_path, beat_frequency_hz=25.0, axis_window_um=(0.0, 5.0))
+    assert _angles_deg(track_axes(near.data)["e3"], m[:, :, 2]).max() < 2.5   # amp*5 rad = 1.7 deg
     e1_err = _angles_deg(ax["e1"], m[:, :, 0], signed=False)
-    assert np.median(e1_err) < 3.5 and e1_err.max() < 6.0
-    assert tr.meta["spermq"]["beat_window_frames"] == 20
+    assert np.median(e1_err) < 5.0 and e1_err.max() < 6.0
+    assert tr.meta["spermq"]["beat_frequency_source"] == "given" and tr.meta["beat_frequency_hz"] == 25.0
 
 
 def test_xi1_sign_follows_the_asymmetric_side(tmp_path):
@@ -53,11 +57,13 @@ def test_xi1_sign_follows_the_asymmetric_side(tmp_path):
     assert (np.einsum("ij,ij->i", e1, R.as_matrix()[rows][:, :, 0]) > 0.99).all()
 
 
-def test_beat_frequency_estimated_within_resolution(tmp_path):
+def test_beat_frequency_measured_in_the_body_frame(tmp_path):
     tr, _, _ = _read(tmp_path)
-    est = tr.meta["spermq"]["beat_frequency_hz_used"]
-    # lab-frame spectrum: beat 25 Hz, shifted by the 2 Hz roll, resolution fps / 200 frames = 2.5 Hz
-    assert abs(est - 25.0) <= 2.5 + 2.0 and tr.meta["spermq"]["beat_frequency_source"] == "estimated"
+    # body frame: the 2 Hz roll does not shift the line; 200 frames resolve 2.5 Hz, the peak is refined
+    assert abs(tr.meta["beat_frequency_hz"] - 25.0) < 0.25
+    assert tr.meta["spermq"]["beat_frequency_source"] == "measured (body frame)"
+    assert tr.meta["spermq"]["beat_status"] == "ok"
+    assert abs(tr.meta["spermq"]["roll_hz"] - 2.0) < 0.1
 
 
 def test_head_offset_and_smoothing_options(tmp_path):

@@ -182,18 +182,6 @@ def beat_frequency(tracks: Tracks, **kw) -> pd.DataFrame:
     return df[[c for c in cols if c in df.columns]]
 
 
-def beat_phase(signal: np.ndarray, fps: float, f: float) -> np.ndarray:
-    """Unwrapped phase [rad] of a beat signal (F,) band-passed to 0.5 f .. 1.5 f (analytic signal)."""
-    x = fill_gaps(signal[:, None])[:, 0]
-    x = np.nan_to_num(x - np.nanmean(x))
-    n = len(x)
-    X = np.fft.fft(x)
-    fr = np.fft.fftfreq(n, 1.0 / fps)
-    H = np.where((fr >= 0.5 * f) & (fr <= 1.5 * f), 2.0, 0.0)  # positive frequencies only: analytic
-    z = np.fft.ifft(X * H)
-    return np.unwrap(np.angle(z))
-
-
 def per_beat(tracks: Tracks, *, band_hz: tuple[float, float] | None = None, fps: float | None = None,
              beats_per_window: int = 1, **kw) -> pd.DataFrame:
     """One row per cell per beat (or per ``beats_per_window`` beats).
@@ -203,7 +191,8 @@ def per_beat(tracks: Tracks, *, band_hz: tuple[float, float] | None = None, fps:
     beat-plane angle), ``wavenumber_per_um``, ``amplitude_slope`` and ``amplitude_um`` (major
     amplitude at the distal end of the beat-plane window), ``mean_curvature_per_um`` (static
     asymmetry), ``out_of_plane_ratio``, ``n_frames``. Windows are cut where the body-frame beat
-    phase passes a multiple of 2 pi; the cell's beat frequency comes from :func:`beat_analysis`.
+    phase passes a multiple of 2 pi; the last (partial) window is not reported. The cell's beat frequency comes from
+    :func:`beat_analysis`.
     """
     cells = beat_analysis(tracks, band_hz=band_hz, fps=fps, **kw).set_index("track_id")
     rows = []
@@ -211,15 +200,20 @@ def per_beat(tracks: Tracks, *, band_hz: tuple[float, float] | None = None, fps:
         f = cells.loc[tid, "beat_frequency_hz"] if tid in cells.index else np.nan
         if not np.isfinite(f):
             continue
-        mid = st.signal_cols[len(st.signal_cols) // 2]
-        phase = beat_phase(st.shape["tangent_angle"][:, mid], st.fps, f)
+        ph = st.frames["phase"]
+        okp = np.isfinite(ph)
+        if okp.sum() < 8:
+            continue
+        phase = np.interp(st.t, st.t[okp], np.unwrap(ph[okp]))
+        if phase[-1] < phase[0]:  # a wave seen travelling towards the head
+            phase = -phase
         phase = phase - phase[0]
         idx = np.floor(phase / (2 * np.pi * beats_per_window)).astype(int)
         rot, frames = frame_rotations(st.frames["e3"], st.frames["e1"])
         s = st.arc - st.arc[0]
         zeta_max = float(s.max()) - 2.0
         windows = np.unique(idx)
-        for b in (windows[:-1] if len(windows) > 1 else windows):  # the last window is a partial beat
+        for b in windows[:-1]:  # the last window is a partial beat
             m = np.flatnonzero(idx == b)
             if len(m) < 4:
                 continue

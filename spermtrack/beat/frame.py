@@ -17,7 +17,7 @@ first trace point). Per frame:
   has ``arg ap + arg am = 2 angle(xi1)``, so xi1 is found from a single frame even for a
   three-dimensional beat (a principal-axis fit of a partial wavelength is not: it turns with the
   wave). The wavenumber k is the one that best explains all frames. The sign of xi1 is continuous
-  from frame to frame (xi1 . previous xi1 > 0) and the whole track is flipped so that the
+  from frame to frame (against an amplitude-weighted memory of the last frames) and the whole track is flipped so that the
   flagellum bends towards +xi1 on average (mean curvature >= 0, the side of the static
   curvature; a convention: a beat without static curvature has no preferred side);
 * out_of_plane: (|am| - |ap|) / (|am| + |ap|) turned into the ratio alpha of the minor to the major
@@ -172,9 +172,14 @@ def body_frames(arc: np.ndarray, c: np.ndarray, *, axis_window_um: tuple[float, 
     phase[~ok] = np.nan
     good = np.flatnonzero(ok)
     if len(good):
-        sign = np.sign(np.einsum("fk,fk->f", e1[good[1:]], e1[good[:-1]]))
-        sign[sign == 0] = 1.0
-        e1[good] *= np.concatenate([[1.0], np.cumprod(sign)])[:, None]
+        # sign continuity against a short amplitude-weighted memory of the previous frames, so that
+        # one frame with a poorly defined plane (a weak or noisy wave) cannot flip the track
+        weight = (ap + am) ** 2
+        ref = np.zeros(3)
+        for i in good:
+            if e1[i] @ ref < 0:
+                e1[i] = -e1[i]
+            ref = 0.5 * ref + weight[i] * e1[i]
         # side convention: the flagellum bends towards +xi1 on average (mean curvature >= 0)
         y = np.einsum("fpk,fk->fp", np.where(use[..., None], lat, np.nan)[good], e1[good])
         with np.errstate(invalid="ignore"):
@@ -183,9 +188,11 @@ def body_frames(arc: np.ndarray, c: np.ndarray, *, axis_window_um: tuple[float, 
             e1 = -e1
     amplitude = np.where(ok, ap + am, np.nan)
     with np.errstate(invalid="ignore"):
-        offset = np.real(a[:, 0] * np.exp(-1j * beta)) * np.sign(np.einsum("fk,fk->f", e1, np.cos(beta)[:, None] * u
-                                                                            + np.sin(beta)[:, None] * v))
+        side = np.sign(np.einsum("fk,fk->f", e1, np.cos(beta)[:, None] * u + np.sin(beta)[:, None] * v))
+        offset = np.real(a[:, 0] * np.exp(-1j * beta)) * side
     offset[~ok] = np.nan
+    # xi1 -> -xi1 is beta -> beta + pi, which shifts the wave phase by pi: phase mod 2 pi
+    phase = np.angle(np.exp(1j * (phase + np.where(side < 0, np.pi, 0.0))))
     return {"head": head, "e3": e3, "e1": e1, "out_of_plane": oop, "phase": phase, "amplitude": amplitude,
             "offset": offset, "rss": rss_frames, "n_points": use.sum(axis=1), "axis_points": in3.sum(axis=1),
             "wavenumber_per_um": k}

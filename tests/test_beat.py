@@ -1,0 +1,112 @@
+"""Flagellar beat and roll from simulated SpermQ-MF exports (exact truth from the simulator)."""
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from spermtrack.beat import band_peak, beat_analysis, kymographs, per_beat
+from spermtrack.io import read_tracks
+
+from _beat_helpers import sim_centreline, simulation
+from _io_helpers import write_spermq
+
+FPS = 500.0
+R0 = Rotation.from_euler("xyz", [0.3, 1.0, -0.5])
+
+# rolling cells (roll up to 330 deg/beat) and a circling cell (planar asymmetric beat, no roll)
+CELLS = [("xyz", dict(k=2 * np.pi, alpha=0.3, B=0.1)), ("xyz", dict(k=3 * np.pi, alpha=0.5)),
+         ("xyz", dict(k=2 * np.pi, alpha=0.8)), ("xyz", dict(k=2 * np.pi, alpha=0.0, B=0.2)),
+         ("kappa", dict(kappa0=0.3, tau=0.5))]
+
+
+def _export(tmp_path, model, params, beat_hz=19.0, faults=True, gaps=True, **kw):
+    """Export with faults: 0.1 um noise everywhere, 0.5 um z noise within 2.5 um of the head, empty frames."""
+    frames, arc, lab, truth = sim_centreline(simulation(model, **params), beat_hz=beat_hz, fps=FPS, R0=R0,
+                                             noise_um=0.1 if faults else 0.0, **kw)
+    empty = []
+    if faults:
+        rng = np.random.default_rng(1)
+        near = arc < 2.5
+        lab[:, near, 2] += rng.normal(0, 0.5, (len(frames), int(near.sum())))
+        for f in (17, 18, 101, 177) if gaps else ():
+            empty += [(f, j) for j in range(len(arc))]
+    path = write_spermq(tmp_path, "cell", frames, arc, lab, empty=empty)
+    return read_tracks(path, fps=FPS), truth
+
+
+@pytest.mark.parametrize("model,params", CELLS, ids=[f"{m}-{'-'.join(f'{k}{v:.2g}' for k, v in p.items())}"
+                                                     for m, p in CELLS])
+def test_beat_within_2_percent_and_roll_within_5_percent(tmp_path, model, params):
+    tracks, truth = _export(tmp_path, model, params)
+    row = beat_analysis(tracks).iloc[0]
+    assert row.beat_status == "ok"
+    assert abs(row.beat_frequency_hz - 19.0) < 0.02 * 19.0
+    roll = truth["roll_hz"]
+    assert abs(row.roll_hz - roll) < max(0.05 * abs(roll), 0.05)   # 0.05 Hz floor for the non-rolling cell
+    # the sidecar carries the confident beat, so `analyze` gets it
+    assert abs(tracks.meta["beat_frequency_hz"] - 19.0) < 0.02 * 19.0
+
+
+def test_lab_frame_line_is_beat_minus_roll(tmp_path):
+    """What a lab-frame spectrum reports for a rolling cell: |f - |f_roll||, not the beat."""
+    tracks, truth = _export(tmp_path, "xyz", dict(k=2 * np.pi, alpha=0.3, B=0.1), faults=False)
+    row = beat_analysis(tracks).iloc[0]
+    assert abs(row.lab_peak_hz - (19.0 - abs(truth["roll_hz"]))) < 0.5
+    assert abs(row.beat_frequency_hz - 19.0) < 0.1
+
+
+def test_beat_outside_the_band_is_never_a_silent_answer(tmp_path):
+    tracks, _ = _export(tmp_path, "xyz", dict(k=2 * np.pi, alpha=0.3, B=0.1))
+    row = beat_analysis(tracks, band_hz=(25.0, 60.0)).iloc[0]
+    assert row.beat_status in ("outside_band", "band_edge") and "19" in row.beat_note
+    path = tmp_path / "cell_coordX.txt"
+    tr = read_tracks(path, fps=FPS, band_hz=(25.0, 60.0))
+    assert "beat_frequency_hz" not in tr.meta or tr.meta["beat_frequency_hz"] is None
+    assert tr.meta["spermq"]["beat_status"] != "ok"
+    assert any(p.kind == "beat_frequency" for p in tr.problems)
+    # the band edge itself: the true line just inside the edge bin
+    assert beat_analysis(tracks, band_hz=(18.5, 40.0)).iloc[0].beat_status == "band_edge"
+
+
+def test_band_peak_statuses_on_signals():
+    t = np.arange(500) / FPS
+    one = np.sin(2 * np.pi * 20 * t)[:, None]
+    assert band_peak(one, FPS, (5, 60))["status"] == "ok"
+    two = one + 0.9 * np.sin(2 * np.pi * 33 * t)[:, None]
+    r = band_peak(two, FPS, (5, 60))
+    assert r["status"] == "ambiguous" and abs(r["second_hz"] - 33) < 1
+    assert band_peak(np.zeros((500, 2)), FPS, (5, 60))["status"] == "no_signal"
+    assert band_peak(one[:20], FPS, (5, 60))["status"] == "too_short"
+
+
+def test_psi_of_the_imported_track_against_the_simulation(tmp_path):
+    from spermtrack.observables import estimate
+
+    # no empty frames here: filling gaps is the conditioning step's job; the estimator needs uniform sampling
+    tracks, truth = _export(tmp_path, "xyz", dict(k=2 * np.pi, alpha=0.3, B=0.1), duration_s=1.0, gaps=False)
+    est = estimate(tracks, n_boot=0).iloc[0]
+    ex = truth["exact"]
+    assert abs(est.psi1_deg - ex["psi1_deg"]) < 2.0 and abs(est.psi2_deg - ex["psi2_deg"]) < 2.0
+    # psi3 is overestimated: xi3 is the proximal flagellum's axis, which swings with the beat
+    # (the rigid head is not in the data); measured 14 vs 6 deg for this beat
+    assert ex["psi3_deg"] < est.psi3_deg < ex["psi3_deg"] + 10.0
+
+
+def test_per_beat_rows_follow_the_cell(tmp_path):
+    tracks, truth = _export(tmp_path, "xyz", dict(k=2 * np.pi, alpha=0.3, B=0.1))
+    pb = per_beat(tracks)
+    assert len(pb) == 9                   # 0.5 s at 19 Hz = 9.5 beats, the partial one left out
+    assert (abs(pb["beat_frequency_hz"] - 19.0) < 0.05 * 19).all()
+    assert (abs(pb["roll_hz"] - truth["roll_hz"]) < 0.1 * abs(truth["roll_hz"])).all()
+    assert (abs(pb["out_of_plane_ratio"] - 0.3) < 0.08).all()
+    assert (abs(pb["amplitude_slope"] - 0.2) < 0.03).all()
+
+
+def test_kymograph_curvature_of_the_kappa_model(tmp_path):
+    """In-plane curvature of a planar kappa-model beat: kappa0 + A cos(k s - t) in 1/L."""
+    tracks, truth = _export(tmp_path, "kappa", dict(kappa0=0.4, tau=0.0), faults=False)
+    ky = kymographs(tracks)
+    a3 = truth["a3_um"]
+    sel = ky[(ky.s > a3 + 5) & (ky.s < a3 + 40)]
+    kL = sel["curvature_per_um"] * 45.0
+    assert abs(kL.mean() - 0.4) < 0.05                   # static curvature, the side of +xi1
+    assert abs((kL.max() - kL.min()) / 2 - 1.0) < 0.15   # amplitude A_kappa = 1
