@@ -9,6 +9,8 @@ Columns of :func:`beat_analysis` (one row per track; frequencies in Hz, lengths 
 * ``roll_hz`` (signed, right-handed about the precession axis), ``roll_per_beat_deg``,
   ``roll_hz_continuous`` and ``roll_se_hz`` (unwrapped beat-plane angle), ``roll_method``,
   ``map_spread_deg`` (0 for a steady swimmer);
+* ``wave_rate_hz``: phase rate of the travelling wave fitted per frame (an independent beat
+  estimate that picks the fundamental among the spectral lines);
 * ``lab_peak_hz``: strongest line of the lab-frame lateral displacement in the band (what a
   lab-frame analysis reports: f - |f_roll| or f + |f_roll| for a rolling cell);
 * ``wavenumber_per_um``, ``wavelength_um``, ``amplitude_slope`` (major amplitude per um of
@@ -77,11 +79,31 @@ def _uniform(t: np.ndarray, c: np.ndarray, fps: float) -> tuple[np.ndarray, np.n
     return t[0] + np.arange(n) / fps, full
 
 
+def late_starts(arc: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """Frames (F,) whose trace starts down the flagellum (first point not the head): the
+    conditioning step's detector with its default tolerance, so that an unconditioned import
+    does not feed them to the body frame (a conditioned one has dropped them already)."""
+    from ..conditioning.detect import late_trace_starts
+    from ..conditioning.settings import ConditioningSettings
+
+    traces: list = []
+    for frame in c:
+        ok = np.isfinite(frame).all(axis=1)
+        traces.append((arc[ok] - arc[ok][0], frame[ok]) if ok.sum() >= 2 else None)
+    heads = np.array([tr[1][0] if tr is not None else [np.nan] * 3 for tr in traces])
+    late, _ = late_trace_starts(heads, traces, ConditioningSettings().trace_start_tolerance_um)
+    return late
+
+
 def cell_state(tracks: Tracks, track_id: str, *, fps: float | None = None,
                axis_window_um: tuple[float, float] = AXIS_WINDOW_UM,
                plane_window_um: tuple[float, float] = PLANE_WINDOW_UM, junction_um: float = 2.0,
                signal_arcs_um: tuple[float, ...] = SIGNAL_ARCS_UM, smooth_um: float = 3.0) -> CellState:
-    """Body frame, body-frame centreline and shape signals of one track's centreline."""
+    """Body frame, body-frame centreline and shape signals of one track's centreline.
+
+    Frames are placed on the uniform grid of ``fps`` (missing frames NaN); frames whose trace
+    starts mid-flagellum (:func:`late_starts`) are set missing.
+    """
     if tracks.centreline is None:
         raise ValueError("these tracks have no flagellum centreline (only SpermQ-MF imports carry one)")
     fps = float(fps or tracks.fps or 0)
@@ -89,6 +111,8 @@ def cell_state(tracks: Tracks, track_id: str, *, fps: float | None = None,
         raise ValueError("the frame rate is unknown: give fps")
     t, arc, c = centreline_array(tracks.centreline, track_id)
     t, c = _uniform(t, c, fps)
+    late = late_starts(arc, c)
+    c[late] = np.nan
     fr = body_frames(arc, c, axis_window_um=axis_window_um, plane_window_um=plane_window_um,
                      junction_um=junction_um)
     body = body_coordinates(c, fr["head"], fr["e3"], fr["e1"])
@@ -96,6 +120,24 @@ def cell_state(tracks: Tracks, track_id: str, *, fps: float | None = None,
     s = arc - arc[0]
     cols = sorted({int(np.argmin(np.abs(s - a))) for a in signal_arcs_um if a <= s.max()})
     return CellState(str(track_id), fps, t, arc, c, fr, body, shape, cols)
+
+
+def wave_phase(state: CellState) -> np.ndarray:
+    """Unwrapped phase [rad] (F,) of the travelling wave fitted in each frame, on every frame
+    (missing frames interpolated); it advances by 2 pi per beat."""
+    ph = state.frames["phase"]
+    ok = np.isfinite(ph)
+    if ok.sum() < 8:
+        return np.full(len(ph), np.nan)
+    return np.interp(state.t, state.t[ok], np.unwrap(ph[ok]))
+
+
+def wave_rate_hz(state: CellState) -> float:
+    """|d phase / dt| / 2 pi of the fitted travelling wave [Hz] (least squares over the record)."""
+    phase = wave_phase(state)
+    if not np.isfinite(phase).all():
+        return float("nan")
+    return float(abs(np.polyfit(state.t, phase, 1)[0]) / (2 * np.pi))
 
 
 def _lab_lateral(state: CellState) -> np.ndarray:
@@ -111,7 +153,8 @@ def _lab_lateral(state: CellState) -> np.ndarray:
 def _cell_row(state: CellState, band: tuple[float, float], band_source: str) -> dict:
     fr, sh = state.frames, state.shape
     signals = sh["tangent_angle"][:, state.signal_cols]
-    pk = band_peak(signals, state.fps, band)
+    rate = wave_rate_hz(state)
+    pk = band_peak(signals, state.fps, band, expected_hz=rate if band[0] <= rate <= band[1] else None)
     f = pk["frequency_hz"]
     roll = roll_estimate(fr["e3"], fr["e1"], state.fps, f if pk["status"] in ("ok", "ambiguous") else np.nan)
     lab = band_peak(_lab_lateral(state), state.fps, band)
@@ -128,7 +171,7 @@ def _cell_row(state: CellState, band: tuple[float, float], band_source: str) -> 
         "roll_hz": roll["roll_hz"], "roll_per_beat_deg": roll["roll_per_beat_deg"],
         "roll_hz_continuous": roll["roll_hz_continuous"], "roll_se_hz": roll["roll_se_hz"],
         "roll_method": roll["roll_method"], "map_spread_deg": roll["map_spread_deg"],
-        "lab_peak_hz": lab["frequency_hz"],
+        "lab_peak_hz": lab["frequency_hz"], "wave_rate_hz": rate,
         "wavenumber_per_um": k, "wavelength_um": 2 * np.pi / k if k else np.nan,
         "amplitude_slope": float(np.nanmedian(fr["amplitude"])) if np.isfinite(fr["amplitude"]).any() else np.nan,
         "out_of_plane_ratio": float(np.nanmedian(fr["out_of_plane"])) if np.isfinite(fr["out_of_plane"]).any()
@@ -200,11 +243,9 @@ def per_beat(tracks: Tracks, *, band_hz: tuple[float, float] | None = None, fps:
         f = cells.loc[tid, "beat_frequency_hz"] if tid in cells.index else np.nan
         if not np.isfinite(f):
             continue
-        ph = st.frames["phase"]
-        okp = np.isfinite(ph)
-        if okp.sum() < 8:
+        phase = wave_phase(st)
+        if not np.isfinite(phase).all():
             continue
-        phase = np.interp(st.t, st.t[okp], np.unwrap(ph[okp]))
         if phase[-1] < phase[0]:  # a wave seen travelling towards the head
             phase = -phase
         phase = phase - phase[0]

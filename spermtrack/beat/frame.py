@@ -149,7 +149,8 @@ def body_frames(arc: np.ndarray, c: np.ndarray, *, axis_window_um: tuple[float, 
     if wavenumber_per_um is None:
         span = max(float(np.nanmax(np.where(use, zeta, np.nan))) if use.any() else 1.0, 1.0)
         grid = 2 * np.pi / span * np.linspace(0.3, 3.0, 55)
-        rss = np.array([wave_coefficients(w, zeta, use, k)[1].sum() for k in grid])
+        sub = slice(None, None, max(1, len(w) // 100))  # 100 frames are plenty to place k
+        rss = np.array([wave_coefficients(w[sub], zeta[sub], use[sub], k)[1].sum() for k in grid])
         i = int(np.argmin(rss))
         k = float(grid[i])
         if 0 < i < len(grid) - 1:

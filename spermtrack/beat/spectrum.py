@@ -42,7 +42,8 @@ def fill_gaps(x: np.ndarray) -> np.ndarray:
 
 
 def band_peak(signals: np.ndarray, fps: float, band_hz: tuple[float, float], *, pad: int = 16,
-              ambiguity_ratio: float = 0.5, subharmonic_ratio: float = 0.2) -> dict:
+              ambiguity_ratio: float = 0.5, subharmonic_ratio: float = 0.2, expected_hz: float | None = None,
+              expected_tolerance: float = 0.15) -> dict:
     """Strongest spectral line of ``signals`` (F, M) (NaN = missing) inside ``band_hz``.
 
     Parameters
@@ -52,6 +53,10 @@ def band_peak(signals: np.ndarray, fps: float, band_hz: tuple[float, float], *, 
     band_hz : (lo, hi) search band [Hz].
     pad : zero-padding factor.
     ambiguity_ratio, subharmonic_ratio : see the module docstring.
+    expected_hz : an independent rough estimate of the fundamental (e.g. the phase rate of the
+        travelling wave); when given, the in-band line within ``expected_tolerance`` (relative)
+        of it is taken instead of the strongest one (and the subharmonic rule is not used); the
+        note says so when that is not the strongest line.
 
     Returns
     -------
@@ -112,7 +117,18 @@ def band_peak(signals: np.ndarray, fps: float, band_hz: tuple[float, float], *, 
         return float(freq[i])
 
     half = freq[k] / 2
-    if half >= lo and len(cand):
+    use_expected = expected_hz is not None and np.isfinite(expected_hz) and expected_hz > 0
+    if use_expected and len(cand):
+        near = cand[np.abs(freq[cand] - expected_hz) <= max(expected_tolerance * expected_hz, res)]
+        if len(near):
+            j = near[np.argmax(power[near])]
+            if j != k:
+                out["note"] = (f"the strongest in-band line ({freq[k]:.3g} Hz) is not the fundamental of the "
+                               f"travelling wave ({expected_hz:.3g} Hz); ")
+            k = j
+        else:
+            out["note"] = f"no spectral line near the travelling wave's rate ({expected_hz:.3g} Hz); "
+    elif half >= lo and len(cand):
         near = cand[np.abs(freq[cand] - half) <= res]
         if len(near) and power[near].max() >= subharmonic_ratio * power[k]:
             k = near[np.argmax(power[near])]
