@@ -110,3 +110,31 @@ def test_kymograph_curvature_of_the_kappa_model(tmp_path):
     kL = sel["curvature_per_um"] * 45.0
     assert abs(kL.mean() - 0.4) < 0.05                   # static curvature, the side of +xi1
     assert abs((kL.max() - kL.min()) / 2 - 1.0) < 0.15   # amplitude A_kappa = 1
+
+
+def test_xyz_fit_against_the_simulated_waveform(tmp_path):
+    from spermtrack.beat.fit import fit_xyz
+
+    tracks, _ = _export(tmp_path, "xyz", dict(k=2 * np.pi, alpha=0.3, B=0.1))
+    row = fit_xyz(tracks).iloc[0]
+    assert abs(row.A - 0.2) < 0.015 and row.A_lo <= row.A <= row.A_hi
+    assert abs(row.alpha - 0.3) < 0.03
+    assert abs(row.k - 2 * np.pi) < 0.15 * 2 * np.pi     # measured +10 %: the wave is cut at unit arclength
+    assert row.residual_um < 0.3                          # 0.1 um noise + the model's rigid-axis mismatch
+
+
+@pytest.mark.parametrize("faults", [False, True])
+def test_kappa_fit_against_the_simulated_waveform(tmp_path, faults):
+    from spermtrack.beat.fit import fit_kappa
+
+    tracks, _ = _export(tmp_path, "kappa", dict(kappa0=0.2, tau=0.5), faults=faults)
+    row = fit_kappa(tracks).iloc[0]
+    tol = 0.05 if faults else 0.01
+    assert abs(row.kappa0 - 0.2) < tol
+    if faults:                                            # noise-free, the interval is ~1e-4 wide around a 1e-3 bias
+        assert row.kappa0_lo < 0.2 < row.kappa0_hi
+    assert abs(row.A_kappa - 1.0) < 5 * tol
+    assert abs(row.k - 2 * np.pi) < 0.03 * 2 * np.pi
+    assert abs(row.beat_frequency_hz - 19.0) < 0.02 * 19
+    if not faults:                                        # torsion needs the third derivative: noise-free only
+        assert abs(row.tau - 0.5) < 0.05

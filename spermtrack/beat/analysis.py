@@ -28,7 +28,7 @@ import pandas as pd
 from ..tracks import Tracks
 from .frame import AXIS_WINDOW_UM, PLANE_WINDOW_UM, body_coordinates, body_frames, centreline_array
 from .roll import continuous_roll, frame_rotations, roll_estimate
-from .shape import shape_signals
+from .shape import SMOOTH_UM, shape_signals
 from .spectrum import band_peak, fill_gaps
 
 #: Search band [Hz] when neither the call, the sidecar's species nor a preset gives one.
@@ -68,6 +68,8 @@ class CellState:
     body: np.ndarray         # (F, P, 3) um
     shape: dict              # shape_signals() output
     signal_cols: list
+    windows: tuple = (AXIS_WINDOW_UM, PLANE_WINDOW_UM)
+    junction_um: float = 2.0
 
 
 def _uniform(t: np.ndarray, c: np.ndarray, fps: float) -> tuple[np.ndarray, np.ndarray]:
@@ -98,7 +100,7 @@ def late_starts(arc: np.ndarray, c: np.ndarray) -> np.ndarray:
 def cell_state(tracks: Tracks, track_id: str, *, fps: float | None = None,
                axis_window_um: tuple[float, float] = AXIS_WINDOW_UM,
                plane_window_um: tuple[float, float] = PLANE_WINDOW_UM, junction_um: float = 2.0,
-               signal_arcs_um: tuple[float, ...] = SIGNAL_ARCS_UM, smooth_um: float = 3.0) -> CellState:
+               signal_arcs_um: tuple[float, ...] = SIGNAL_ARCS_UM, smooth_um: float = SMOOTH_UM) -> CellState:
     """Body frame, body-frame centreline and shape signals of one track's centreline.
 
     Frames are placed on the uniform grid of ``fps`` (missing frames NaN); frames whose trace
@@ -119,7 +121,8 @@ def cell_state(tracks: Tracks, track_id: str, *, fps: float | None = None,
     shape = shape_signals(body, arc, smooth_um)
     s = arc - arc[0]
     cols = sorted({int(np.argmin(np.abs(s - a))) for a in signal_arcs_um if a <= s.max()})
-    return CellState(str(track_id), fps, t, arc, c, fr, body, shape, cols)
+    return CellState(str(track_id), fps, t, arc, c, fr, body, shape, cols, (axis_window_um, plane_window_um),
+                     junction_um)
 
 
 def wave_phase(state: CellState) -> np.ndarray:
@@ -158,7 +161,9 @@ def _cell_row(state: CellState, band: tuple[float, float], band_source: str) -> 
     f = pk["frequency_hz"]
     roll = roll_estimate(fr["e3"], fr["e1"], state.fps, f if pk["status"] in ("ok", "ambiguous") else np.nan)
     lab = band_peak(_lab_lateral(state), state.fps, band)
-    k = fr["wavenumber_per_um"]
+    wave = body_frames(state.arc, state.lab, axis_window_um=state.windows[0], plane_window_um=state.windows[1],
+                       junction_um=state.junction_um, static_bend=False)  # the wave alone, as fit_xyz
+    k = wave["wavenumber_per_um"]
     s = state.arc - state.arc[0]
     inwin = (s >= PLANE_WINDOW_UM[0]) & (s <= s.max())
     with np.errstate(invalid="ignore"):
@@ -173,8 +178,8 @@ def _cell_row(state: CellState, band: tuple[float, float], band_source: str) -> 
         "roll_method": roll["roll_method"], "map_spread_deg": roll["map_spread_deg"],
         "lab_peak_hz": lab["frequency_hz"], "wave_rate_hz": rate,
         "wavenumber_per_um": k, "wavelength_um": 2 * np.pi / k if k else np.nan,
-        "amplitude_slope": float(np.nanmedian(fr["amplitude"])) if np.isfinite(fr["amplitude"]).any() else np.nan,
-        "out_of_plane_ratio": float(np.nanmedian(fr["out_of_plane"])) if np.isfinite(fr["out_of_plane"]).any()
+        "amplitude_slope": float(np.nanmedian(wave["amplitude"])) if np.isfinite(wave["amplitude"]).any() else np.nan,
+        "out_of_plane_ratio": float(np.nanmedian(wave["out_of_plane"])) if np.isfinite(wave["out_of_plane"]).any()
         else np.nan,
         "mean_curvature_per_um": kappa,
         "n_frames": len(state.t), "frames_with_axes": int((np.isfinite(fr["e3"]).all(axis=1)
@@ -265,9 +270,8 @@ def per_beat(tracks: Tracks, *, band_hz: tuple[float, float] | None = None, fps:
                 sel = np.isin(frames, m)
                 if sel.sum() >= 3:
                     roll_hz = continuous_roll(rot[np.flatnonzero(sel)], frames[sel], st.fps)["rate_hz"]
-            sub = body_frames(st.arc, st.lab[m], **{k: v for k, v in kw.items() if k in ("axis_window_um",
-                                                                                          "plane_window_um",
-                                                                                          "junction_um")})
+            sub = body_frames(st.arc, st.lab[m], axis_window_um=st.windows[0], plane_window_um=st.windows[1],
+                              junction_um=st.junction_um, static_bend=False)
             with np.errstate(invalid="ignore"):
                 amp = float(np.nanmedian(sub["amplitude"]))
                 rows.append({"track_id": tid, "beat": int(b), "t_start_s": float(tt[0]), "t_end_s": float(tt[-1]),

@@ -12,8 +12,8 @@ first trace point). Per frame:
   The lateral displacement w (perpendicular to xi3, relative to the head point, as a complex
   number in a reference basis of that plane) of the points in the beat-plane window (default
   2.5-45 um) is fitted by a travelling wave with a linear envelope,
-  ``w = zeta (a0 + ap exp(i k zeta) + am exp(-i k zeta))`` (zeta = axial distance from the
-  junction), linear least squares per frame; a wave ``A [cos(k zeta - t) xi1 - alpha sin(k zeta - t) xi2]``
+  ``w = zeta (a0 + ap exp(i k zeta) + am exp(-i k zeta) + a1 zeta)`` (zeta = axial distance from
+  the junction; a1 takes up a static bend), linear least squares per frame; a wave ``A [cos(k zeta - t) xi1 - alpha sin(k zeta - t) xi2]``
   has ``arg ap + arg am = 2 angle(xi1)``, so xi1 is found from a single frame even for a
   three-dimensional beat (a principal-axis fit of a partial wavelength is not: it turns with the
   wave). The wavenumber k is the one that best explains all frames. The sign of xi1 is continuous
@@ -82,17 +82,21 @@ def _plane_basis(e3: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return u, np.cross(e3, u)
 
 
-def wave_coefficients(w: np.ndarray, zeta: np.ndarray, use: np.ndarray, k: float) -> tuple[np.ndarray, np.ndarray]:
+def wave_coefficients(w: np.ndarray, zeta: np.ndarray, use: np.ndarray, k: float, static_bend: bool = True
+                      ) -> tuple[np.ndarray, np.ndarray]:
     """Per-frame least squares of the complex lateral displacement ``w`` (F, P) on a travelling wave.
 
-    Model ``w = zeta * (a0 + ap exp(i k zeta) + am exp(-i k zeta))`` over the points ``use``;
-    returns the coefficients (F, 3) complex (a0, ap, am) and the residual sum of squares (F,).
+    Model ``w = zeta * (a0 + ap exp(i k zeta) + am exp(-i k zeta) + a1 zeta / 100)`` over the
+    points ``use`` (a1: a static bend, scaled by 100 um to keep the system well conditioned; left
+    out when ``static_bend`` is False); returns the coefficients (F, 3 or 4) complex (a0, ap, am[, a1])
+    and the residual sum of squares (F,).
     """
     z = np.where(use, zeta, 0.0)
-    X = z[..., None] * np.stack([np.ones_like(z), np.exp(1j * k * z), np.exp(-1j * k * z)], axis=-1)
+    cols = [np.ones_like(z), np.exp(1j * k * z), np.exp(-1j * k * z)] + ([z / 100.0] if static_bend else [])
+    X = z[..., None] * np.stack(cols, axis=-1)
     X = np.where(use[..., None], X, 0.0)
     wu = np.where(use, w, 0.0)
-    XtX = np.einsum("fpi,fpj->fij", X.conj(), X) + 1e-9 * np.eye(3)
+    XtX = np.einsum("fpi,fpj->fij", X.conj(), X) + 1e-9 * np.eye(len(cols))
     Xtw = np.einsum("fpi,fp->fi", X.conj(), wu)
     a = np.linalg.solve(XtX, Xtw[..., None])[..., 0]
     resid = wu - np.einsum("fpi,fi->fp", X, a)
@@ -101,7 +105,7 @@ def wave_coefficients(w: np.ndarray, zeta: np.ndarray, use: np.ndarray, k: float
 
 def body_frames(arc: np.ndarray, c: np.ndarray, *, axis_window_um: tuple[float, float] = AXIS_WINDOW_UM,
                 plane_window_um: tuple[float, float] = PLANE_WINDOW_UM, junction_um: float = 2.0,
-                wavenumber_per_um: float | None = None) -> dict[str, np.ndarray | float]:
+                wavenumber_per_um: float | None = None, static_bend: bool = True) -> dict[str, np.ndarray | float]:
     """Head point, xi3, xi1 and the beat's out-of-plane ratio per frame (see the module docstring).
 
     Parameters
@@ -150,7 +154,7 @@ def body_frames(arc: np.ndarray, c: np.ndarray, *, axis_window_um: tuple[float, 
         span = max(float(np.nanmax(np.where(use, zeta, np.nan))) if use.any() else 1.0, 1.0)
         grid = 2 * np.pi / span * np.linspace(0.3, 3.0, 55)
         sub = slice(None, None, max(1, len(w) // 100))  # 100 frames are plenty to place k
-        rss = np.array([wave_coefficients(w[sub], zeta[sub], use[sub], k)[1].sum() for k in grid])
+        rss = np.array([wave_coefficients(w[sub], zeta[sub], use[sub], k, static_bend)[1].sum() for k in grid])
         i = int(np.argmin(rss))
         k = float(grid[i])
         if 0 < i < len(grid) - 1:
@@ -160,7 +164,7 @@ def body_frames(arc: np.ndarray, c: np.ndarray, *, axis_window_um: tuple[float, 
                 k += 0.5 * (a_ - c_) / den * float(grid[1] - grid[0])
     else:
         k = float(wavenumber_per_um)
-    a, rss_frames = wave_coefficients(w, zeta, use, k)
+    a, rss_frames = wave_coefficients(w, zeta, use, k, static_bend)
     ap, am = np.abs(a[:, 1]), np.abs(a[:, 2])
     beta = 0.5 * (np.angle(a[:, 1]) + np.angle(a[:, 2]))      # orientation of the major axis, mod pi
     phase = 0.5 * (np.angle(a[:, 2]) - np.angle(a[:, 1]))

@@ -1,6 +1,6 @@
 """Body-frame shape of the flagellum: tangent angle, curvature, torsion, out-of-plane angle.
 
-Derivatives along the arc are Savitzky-Golay derivatives (cubic, over ``smooth_um`` of arc) of
+Derivatives along the arc are Savitzky-Golay derivatives (quartic, over ``smooth_um`` of arc, default 8 um) of
 the body-frame coordinates (xi1, xi2, xi3); interior missing points are bridged linearly for
 the filter, points beyond the last seen one stay missing.
 
@@ -14,6 +14,10 @@ from __future__ import annotations
 
 import numpy as np
 from scipy.signal import savgol_filter
+
+#: Default arc length [um] of the Savitzky-Golay derivative filter: 0.1 um localisation noise
+#: gives ~0.01 1/um of curvature noise, and a 45 um wavelength is passed almost unchanged.
+SMOOTH_UM = 8.0
 
 
 def _fill_along_arc(b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -33,7 +37,7 @@ def _fill_along_arc(b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return filled, inside
 
 
-def arc_derivatives(body: np.ndarray, arc: np.ndarray, smooth_um: float = 3.0) -> tuple[np.ndarray, ...]:
+def arc_derivatives(body: np.ndarray, arc: np.ndarray, smooth_um: float = SMOOTH_UM) -> tuple[np.ndarray, ...]:
     """First, second and third arc derivatives (F, P, 3) of the body-frame centreline ``body``.
 
     ``arc`` (P,) uniformly spaced [um]; ``smooth_um`` the filter length [um] (at least 5 points).
@@ -53,7 +57,7 @@ def arc_derivatives(body: np.ndarray, arc: np.ndarray, smooth_um: float = 3.0) -
     return tuple(out)
 
 
-def shape_signals(body: np.ndarray, arc: np.ndarray, smooth_um: float = 3.0) -> dict[str, np.ndarray]:
+def shape_signals(body: np.ndarray, arc: np.ndarray, smooth_um: float = SMOOTH_UM) -> dict[str, np.ndarray]:
     """Body-frame shape per frame and arc position (each (F, P); see the module docstring).
 
     Returns ``tangent_angle`` [rad], ``curvature`` (in-plane, signed) [1/um], ``curvature_3d`` and
