@@ -71,11 +71,11 @@ def view(
 
         mode_table = _optional_table("path modes", lambda: import_module("spermtrack.classify").classify(data))
 
-    from ..viz import log_tracks
+    from ..viz import centreline_arrays, log_tracks
 
     try:
         result = log_tracks(data, output, obs_table, casa_table, modes=mode_table, arrow_length=arrow_length,
-                            recording_name=file.name)
+                            recording_name=file.name, centreline=centreline_arrays(data) or None)
     except OSError as exc:
         raise fail(f"{output}: cannot write the recording ({exc})")
     err_console.print(f"wrote {output} ({len(result)} tracks); open it with: rerun {output}")

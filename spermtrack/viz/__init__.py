@@ -17,6 +17,8 @@ read_rrd(path) / rrd_summary(path)
     Read a recording back into numpy arrays / a table of entities (tests, checks).
 write_swimmer_movie(path, ...) / movie_from_simulation(simulation, path, ...)
     MP4 with the swimmer in the lab frame and in the body frame side by side.
+centreline_arrays(tracks) / movie_from_tracks(tracks, path) / kymograph_pngs(kymographs, folder)
+    An imported centreline (SpermQ-MF) for the recording, as an MP4, and as kymograph PNGs.
 simulation_centreline(simulation, tracks) / exact_observables(tracks)
     A simulation's centreline and exact observables in its track table's frame and units.
 figures.*
@@ -37,6 +39,9 @@ _LAZY = {
     "write_swimmer_movie": "movie",
     "movie_from_simulation": "movie",
     "render_frame": "movie",
+    "centreline_arrays": "centreline",
+    "movie_from_tracks": "centreline",
+    "kymograph_pngs": "centreline",
     "figures": None,
 }
 
