@@ -84,8 +84,8 @@ import numpy as np
 import pandas as pd
 from scipy.spatial.transform import Rotation
 
-from ..orientation import (E1_COLUMNS, E3_COLUMNS, QUAT_COLUMNS, rotations_from_directors, rotations_from_quaternions,
-                           track_rotations)
+from ..orientation import (E1_COLUMNS, E3_COLUMNS, QUAT_COLUMNS, orientation_kind, rotations_from_directors,
+                           rotations_from_quaternions)
 from ..tracks import Tracks
 from . import _geometry as geo
 from ._loops import centre_pass_fraction, local_loops
@@ -195,8 +195,24 @@ def head_roll_deg_per_beat(tau: np.ndarray, rotations: Rotation) -> float:
     return float(np.rad2deg(Rotation.from_quat(roll).mean().magnitude()))
 
 
+def finite_rotations(kind, quat=None, e3=None, e1=None) -> tuple[Rotation | None, np.ndarray | None]:
+    """Rotations of the rows with a usable orientation, and which rows those are (None, None if none).
+
+    Path modes need positions only: rows with a NaN (or zero) orientation are left out of the
+    head-roll feature instead of failing the track."""
+    if kind == "quaternion" and quat is not None:
+        mask = np.isfinite(quat).all(axis=1) & (np.linalg.norm(np.nan_to_num(quat), axis=1) > 0)
+        return (rotations_from_quaternions(quat[mask]), mask) if mask.sum() >= 2 else (None, None)
+    if kind == "directors" and e3 is not None and e1 is not None:
+        n3 = np.linalg.norm(np.nan_to_num(e3), axis=1)
+        n1 = np.linalg.norm(np.nan_to_num(np.cross(np.nan_to_num(e3), np.nan_to_num(e1))), axis=1)
+        mask = np.isfinite(e3).all(axis=1) & np.isfinite(e1).all(axis=1) & (n3 > 0) & (n1 > 0)
+        return (rotations_from_directors(e3[mask], e1[mask]), mask) if mask.sum() >= 2 else (None, None)
+    return None, None
+
+
 def track_features(t: np.ndarray, p: np.ndarray, beat_frequency: float | None,
-                   rotations=None) -> dict:
+                   rotations=None, rotation_rows: np.ndarray | None = None) -> dict:
     """Features of one track (see the module docstring for each formula).
 
     Parameters
@@ -209,6 +225,9 @@ def track_features(t: np.ndarray, p: np.ndarray, beat_frequency: float | None,
         Beats per time unit (Hz for seconds, 1 for beat-cycle time); None: estimated.
     rotations : scipy.spatial.transform.Rotation, optional
         Head orientation (body -> lab) per sample, for ``head_roll_deg_per_beat``.
+    rotation_rows : (n,) bool array, optional
+        When given, ``rotations`` holds only these samples (the others have no orientation):
+        the beat frequency is then estimated from the positions, the head roll from those samples.
 
     Returns
     -------
@@ -222,8 +241,9 @@ def track_features(t: np.ndarray, p: np.ndarray, beat_frequency: float | None,
     if n < 8:
         return {**out, "n_beats": np.nan, "samples_per_beat": np.nan, "beat_frequency_hz": np.nan,
                 **_nan_features(f"too short: {n} samples")}
+    partial = rotation_rows is not None and not np.all(rotation_rows)
     if not beat_frequency:
-        beat_frequency = estimate_beat_frequency(t, p, rotations)
+        beat_frequency = estimate_beat_frequency(t, p, None if partial else rotations)
     out["beat_frequency_hz"] = beat_frequency
     tau = (t - t[0]) * beat_frequency
     out["n_beats"] = float(tau[-1])
@@ -260,7 +280,9 @@ def track_features(t: np.ndarray, p: np.ndarray, beat_frequency: float | None,
     xy = geo.projected(pu, screw)
     loops = local_loops(xy, max_gap=int(round(LOOP_MAX_GAP_BEATS * s)),
                         min_area=LOOP_MIN_AREA * amp ** 2, min_radius=CENTRE_RADIUS * amp)
-    head_roll = head_roll_deg_per_beat(tau, rotations) if rotations is not None else np.nan
+    head_roll = np.nan
+    if rotations is not None:
+        head_roll = head_roll_deg_per_beat(tau[rotation_rows] if partial else tau, rotations)
     out.update({
         "feature_status": "ok",
         "roll_deg_per_beat": float(np.rad2deg(screw.rotation)),
@@ -382,13 +404,10 @@ class _TrackArrays:
         if not self.clean[k]:
             return {"track_id": self.ids[k], **_rows_features(self.data.iloc[a:b], beat_frequency)}
         try:
-            if self.kind[k] == "quaternion":
-                rot = rotations_from_quaternions(self.quat[a:b])
-            elif self.kind[k] == "directors":
-                rot = rotations_from_directors(self.e3[a:b], self.e1[a:b])
-            else:
-                rot = None
-            rec = track_features(self.t[a:b], self.pos[a:b], beat_frequency, rot)
+            rot, mask = finite_rotations(self.kind[k], self.quat[a:b] if self.kind[k] == "quaternion" else None,
+                                         self.e3[a:b] if self.kind[k] == "directors" else None,
+                                         self.e1[a:b] if self.kind[k] == "directors" else None)
+            rec = track_features(self.t[a:b], self.pos[a:b], beat_frequency, rot, rotation_rows=mask)
         except Exception as exc:  # one failing track never stops the others
             rec = {"n_samples": int(b - a), **_nan_features(f"failed: {exc}")}
         return {"track_id": self.ids[k], **rec}
@@ -401,7 +420,11 @@ def _rows_features(g: pd.DataFrame, beat_frequency) -> dict:
             return {"n_samples": len(g), **_nan_features("2D track: path modes need z positions")}
         good = g[["t", "x", "y", "z"]].notna().all(axis=1).to_numpy()
         g = g[good]
-        rec = track_features(g["t"].to_numpy(float), Tracks.positions(g), beat_frequency, track_rotations(g))
+        kind = orientation_kind(g)
+        rot, mask = finite_rotations(kind, g[QUAT_COLUMNS].to_numpy(float) if kind == "quaternion" else None,
+                                     g[E3_COLUMNS].to_numpy(float) if kind == "directors" else None,
+                                     g[E1_COLUMNS].to_numpy(float) if kind == "directors" else None)
+        rec = track_features(g["t"].to_numpy(float), Tracks.positions(g), beat_frequency, rot, rotation_rows=mask)
         if not good.all():
             rec["feature_status"] = f"{rec['feature_status']}; {(~good).sum()} rows with missing t/x/y/z left out"
         return rec
