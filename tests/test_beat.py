@@ -138,3 +138,16 @@ def test_kappa_fit_against_the_simulated_waveform(tmp_path, faults):
     assert abs(row.beat_frequency_hz - 19.0) < 0.02 * 19
     if not faults:                                        # torsion needs the third derivative: noise-free only
         assert abs(row.tau - 0.5) < 0.05
+
+
+def test_head_axis_from_the_junction_tangent_option():
+    """The parabola's tangent at the junction follows a clamped flagellum's head axis better than the slope."""
+    from spermtrack.beat import body_frames
+
+    frames, arc, lab, truth = sim_centreline(simulation("kappa", kappa0=0.3, tau=0.5), beat_hz=19.0, R0=R0)
+    e3_true = truth["R"].as_matrix()[:, :, 2]
+    err = {}
+    for fit in ("slope", "tangent"):
+        e3 = body_frames(arc, lab, axis_fit=fit)["e3"]
+        err[fit] = np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", e3, e3_true), -1, 1))).mean()
+    assert err["tangent"] < 1.5 < 3.0 < err["slope"]

@@ -29,7 +29,7 @@ from ..tracks import Tracks
 from .frame import AXIS_WINDOW_UM, PLANE_WINDOW_UM, body_coordinates, body_frames, centreline_array
 from .roll import continuous_roll, frame_rotations, roll_estimate
 from .shape import SMOOTH_UM, shape_signals
-from .spectrum import band_peak, fill_gaps
+from .spectrum import band_peak
 
 #: Search band [Hz] when neither the call, the sidecar's species nor a preset gives one.
 DEFAULT_BAND_HZ = (5.0, 80.0)

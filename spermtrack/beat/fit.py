@@ -17,7 +17,7 @@ curvature kymograph by non-linear least squares (``scipy.optimize.least_squares`
 and arc positions; its intervals come from the Jacobian, inflated by the number of arc samples
 within the curvature filter (neighbouring curvatures are not independent). The torsion is the
 curvature^2-weighted median of the measured torsion (torsion is undefined where the curvature
-vanishes). Dimensionless values use ``length_um`` (default: the seen arc beyond the junction).
+vanishes). Dimensionless values use ``length_um`` (default: the median traced arc beyond the junction).
 
 Limits: B of the xyz-model is relative to the fitted head axis, which follows the proximal
 flagellum; for a linear envelope a shift B tilts the mean shape rigidly, so most of it goes into
@@ -39,7 +39,12 @@ Z95 = 1.959963984540054
 
 
 def _length(state: CellState, junction_um: float, length_um: float | None) -> float:
-    return float(length_um) if length_um else float(state.arc[-1] - state.arc[0]) - junction_um
+    """Flagellum length [um]: given, else the median over frames of the last traced arc beyond the junction."""
+    if length_um:
+        return float(length_um)
+    seen = np.isfinite(state.lab).all(axis=2)
+    last = np.array([state.arc[np.flatnonzero(r)[-1]] for r in seen if r.any()]) - state.arc[0]
+    return float(np.median(last)) - junction_um if len(last) else float(state.arc[-1] - state.arc[0]) - junction_um
 
 
 def _beat_groups(state: CellState) -> np.ndarray:
@@ -157,3 +162,22 @@ def fit_kappa(tracks: Tracks, *, fps: float | None = None, junction_um: float = 
         f = cells.loc[tid, "beat_frequency_hz"] if tid in cells.index else np.nan
         rows.append(_kappa_row(st, float(f), junction_um, length_um, smooth_um))
     return pd.DataFrame(rows)
+
+
+def measured_asymmetry(tracks: Tracks, **kw) -> pd.DataFrame:
+    """The asymmetry measured directly on the centreline, per track, for comparison with the one
+    inferred from the head's psi (``spermtrack infer-asymmetry``).
+
+    Columns ``track_id``, ``measured_kappa0`` with ``measured_kappa0_lo/_hi`` (kappa-model static
+    curvature per flagellum length, 95 %), ``measured_tau`` (per length), ``measured_B`` with
+    ``_lo/_hi`` and ``measured_alpha`` with ``_lo/_hi`` (xyz-model; B relative to the proximal
+    axis, see the module notes), ``measured_length_um``. Empty when there is no centreline.
+    """
+    if tracks.centreline is None or tracks.centreline.empty:
+        return pd.DataFrame(columns=["track_id"])
+    length = kw.pop("length_um", None) or tracks.meta.get("flagellum_length_um")
+    k = fit_kappa(tracks, length_um=length, **kw)
+    x = fit_xyz(tracks, length_um=length, **{a: b for a, b in kw.items() if a != "band_hz"})
+    out = k[["track_id", "length_um", "kappa0", "kappa0_lo", "kappa0_hi", "tau"]].merge(
+        x[["track_id", "B", "B_lo", "B_hi", "alpha", "alpha_lo", "alpha_hi"]], on="track_id", how="outer")
+    return out.rename(columns=lambda c: c if c == "track_id" else f"measured_{c}")

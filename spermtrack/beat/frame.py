@@ -103,9 +103,24 @@ def wave_coefficients(w: np.ndarray, zeta: np.ndarray, use: np.ndarray, k: float
     return a, (np.abs(resid) ** 2).sum(axis=1)
 
 
+def axis_tangent(s: np.ndarray, c: np.ndarray, use: np.ndarray, at: float) -> np.ndarray:
+    """Tangent dc/ds at arc ``at`` of a per-frame least-squares parabola through the points ``use``.
+
+    ``s`` (1, P) or (F, P), ``c`` (F, P, 3), ``use`` (F, P) bool; (F, 3), NaN with fewer than 4 points.
+    """
+    u = np.where(use, np.broadcast_to(s, use.shape) - at, 0.0)
+    X = np.stack([np.ones_like(u), u, u * u], axis=-1) * use[..., None]
+    XtX = np.einsum("fpi,fpj->fij", X, X) + 1e-12 * np.eye(3)
+    Xtc = np.einsum("fpi,fpk->fik", X, np.where(use[..., None], c, 0.0))
+    out = np.linalg.solve(XtX, Xtc)[:, 1, :]
+    out[use.sum(axis=1) < 4] = np.nan
+    return out
+
+
 def body_frames(arc: np.ndarray, c: np.ndarray, *, axis_window_um: tuple[float, float] = AXIS_WINDOW_UM,
                 plane_window_um: tuple[float, float] = PLANE_WINDOW_UM, junction_um: float = 2.0,
-                wavenumber_per_um: float | None = None, static_bend: bool = True) -> dict[str, np.ndarray | float]:
+                wavenumber_per_um: float | None = None, static_bend: bool = True,
+                axis_fit: str = "slope") -> dict[str, np.ndarray | float]:
     """Head point, xi3, xi1 and the beat's out-of-plane ratio per frame (see the module docstring).
 
     Parameters
@@ -136,7 +151,12 @@ def body_frames(arc: np.ndarray, c: np.ndarray, *, axis_window_um: tuple[float, 
     valid = np.isfinite(c).all(axis=2)
     head = np.where(valid[:, :1], c[:, 0, :], np.nan)
     in3 = valid & ((s >= lo3 - 1e-9) & (s <= hi3 + 1e-9))[None, :]
-    e3 = axis_slope(s[None, :], c, in3)
+    if axis_fit == "slope":
+        e3 = axis_slope(s[None, :], c, in3)
+    elif axis_fit == "tangent":
+        e3 = axis_tangent(s[None, :], c, in3, junction_um)
+    else:
+        raise ValueError(f"axis_fit must be 'slope' or 'tangent', got {axis_fit!r}")
     with np.errstate(invalid="ignore"):
         e3 = e3 / np.linalg.norm(e3, axis=1, keepdims=True)
     rel = c - head[:, None, :]

@@ -56,6 +56,8 @@ def infer_asymmetry(
         res = infer(obs, table, models=model, ci=ci, xi1_sign="known" if xi1_known else "unknown")
     except ValueError as exc:
         raise fail(str(exc))
+    if tracks.centreline is not None and not tracks.centreline.empty:
+        res = _with_measured_asymmetry(res, tracks)
     if best_only:
         # one row per track: its best family, or (when no family could be fitted) its first row,
         # whose lut_status says why — a track is never dropped
@@ -71,3 +73,19 @@ def infer_asymmetry(
     bad_obs = (obs["status"] != "ok").any() if "status" in obs else False
     bad_input = any(p.severity == "error" for p in tracks.problems)
     raise typer.Exit(EXIT_PROBLEMS if (bad_obs or bad_input) else EXIT_OK)
+
+
+def _with_measured_asymmetry(res, tracks):
+    """Beside the psi-based inference: the asymmetry measured on the centreline (columns measured_*)."""
+    from ..beat.fit import measured_asymmetry
+
+    try:
+        meas = measured_asymmetry(tracks)
+    except ValueError as exc:
+        err_console.print(f"note: no asymmetry measured on the centreline ({exc})", highlight=False)
+        return res
+    for r in meas.itertuples(index=False):
+        err_console.print(f"  {r.track_id}: measured on the centreline: kappa0 = {r.measured_kappa0:.3g} "
+                          f"[{r.measured_kappa0_lo:.3g}, {r.measured_kappa0_hi:.3g}] per flagellum length "
+                          f"({r.measured_length_um:.3g} um), alpha = {r.measured_alpha:.3g} (95 %)", highlight=False)
+    return res.merge(meas, on="track_id", how="left")
