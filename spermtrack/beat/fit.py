@@ -26,6 +26,8 @@ curvature), which no choice of axis changes.
 """
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import pandas as pd
 from scipy.optimize import least_squares
@@ -67,12 +69,12 @@ def _xyz_row(state: CellState, junction_um: float, length_um: float | None, **wi
     fr = body_frames(state.arc, state.lab, junction_um=junction_um, static_bend=False, **windows)
     L = _length(state, junction_um, length_um)
     groups = _beat_groups(state)
-    A, alpha = fr["amplitude"], fr["out_of_plane"]
+    A, alpha = np.asarray(fr["amplitude"]), np.asarray(fr["out_of_plane"])
     with np.errstate(invalid="ignore", divide="ignore"):
         B = fr["offset"] / A
         resid = np.sqrt(fr["rss"] / np.maximum(fr["n_points"], 1))
     k = fr["wavenumber_per_um"]
-    row = {"track_id": state.track_id, "model": "xyz", "length_um": L}
+    row: dict[str, Any] = {"track_id": state.track_id, "model": "xyz", "length_um": L}
     for name, v in (("A", A), ("alpha", alpha), ("B", B)):
         row[name] = float(np.nanmedian(v)) if np.isfinite(v).any() else np.nan
         se = _spread(v, groups)
@@ -104,7 +106,7 @@ def _kappa_row(state: CellState, beat_hz: float, junction_um: float, length_um: 
     tt = np.broadcast_to(state.t[:, None], kap.shape)
     ok = np.isfinite(kap)
     y, sv, tv = kap[ok], ss[ok], tt[ok]
-    row = {"track_id": state.track_id, "model": "kappa", "length_um": L}
+    row: dict[str, Any] = {"track_id": state.track_id, "model": "kappa", "length_um": L}
     if len(y) < 20 or not np.isfinite(beat_hz):
         return row
     k0 = state.frames["wavenumber_per_um"]

@@ -29,6 +29,8 @@ beat-periodic for a steady swimmer; :mod:`spermtrack.beat.roll` uses that.
 """
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import pandas as pd
 
@@ -120,7 +122,7 @@ def axis_tangent(s: np.ndarray, c: np.ndarray, use: np.ndarray, at: float) -> np
 def body_frames(arc: np.ndarray, c: np.ndarray, *, axis_window_um: tuple[float, float] = AXIS_WINDOW_UM,
                 plane_window_um: tuple[float, float] = PLANE_WINDOW_UM, junction_um: float = 2.0,
                 wavenumber_per_um: float | None = None, static_bend: bool = True,
-                axis_fit: str = "slope") -> dict[str, np.ndarray | float]:
+                axis_fit: str = "slope") -> dict[str, Any]:
     """Head point, xi3, xi1 and the beat's out-of-plane ratio per frame (see the module docstring).
 
     Parameters
@@ -201,7 +203,7 @@ def body_frames(arc: np.ndarray, c: np.ndarray, *, axis_window_um: tuple[float, 
         # one frame with a poorly defined plane (a weak or noisy wave) cannot flip the track
         weight = (ap + am) ** 2
         ref = np.zeros(3)
-        for i in good:
+        for i in good.tolist():
             if e1[i] @ ref < 0:
                 e1[i] = -e1[i]
             ref = 0.5 * ref + weight[i] * e1[i]

@@ -18,6 +18,8 @@ closest to the continuous estimate is reported. Positive roll is right-handed ab
 """
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 
@@ -104,7 +106,7 @@ def roll_estimate(e3: np.ndarray, e1: np.ndarray, fps: float, beat_hz: float, ma
     from their mean: 0 for a steady swimmer) and ``roll_method``.
     """
     rot, frames = frame_rotations(e3, e1)
-    out = {"roll_hz": np.nan, "roll_per_beat_deg": np.nan, "roll_hz_continuous": np.nan, "roll_se_hz": np.nan,
+    out: dict[str, Any] = {"roll_hz": np.nan, "roll_per_beat_deg": np.nan, "roll_hz_continuous": np.nan, "roll_se_hz": np.nan,
            "roll_map_deg": np.nan, "precession_axis": np.full(3, np.nan), "map_spread_deg": np.nan,
            "roll_method": "none"}
     if rot is None or len(frames) < 3:

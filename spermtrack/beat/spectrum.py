@@ -23,6 +23,8 @@ strong second harmonic).
 """
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from scipy import fft
 from scipy.signal import find_peaks
@@ -69,7 +71,7 @@ def band_peak(signals: np.ndarray, fps: float, band_hz: tuple[float, float], *, 
     lo, hi = float(band_hz[0]), float(band_hz[1])
     if not (0 <= lo < hi):
         raise ValueError(f"band must be 0 <= lo < hi [Hz], got {band_hz}")
-    out = {"frequency_hz": np.nan, "status": "no_signal", "note": "", "confidence": 0.0, "resolution_hz": np.nan,
+    out: dict[str, Any] = {"frequency_hz": np.nan, "status": "no_signal", "note": "", "confidence": 0.0, "resolution_hz": np.nan,
            "se_hz": np.nan, "second_hz": np.nan, "second_ratio": np.nan, "strongest_hz": np.nan}
     x = fill_gaps(np.asarray(signals, float).reshape(len(signals), -1))
     x = x[:, np.isfinite(x).all(axis=0)]
@@ -117,8 +119,7 @@ def band_peak(signals: np.ndarray, fps: float, band_hz: tuple[float, float], *, 
         return float(freq[i])
 
     half = freq[k] / 2
-    use_expected = expected_hz is not None and np.isfinite(expected_hz) and expected_hz > 0
-    if use_expected and len(cand):
+    if expected_hz is not None and np.isfinite(expected_hz) and expected_hz > 0 and len(cand):
         near = cand[np.abs(freq[cand] - expected_hz) <= max(expected_tolerance * expected_hz, res)]
         if len(near):
             j = near[np.argmax(power[near])]

@@ -8,11 +8,14 @@ a lab/body-frame movie of the recorded cell.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import typer
 
 from . import _io_options as o
 from ._app import EXIT_OK, EXIT_PROBLEMS, OutputFormat, app, emit, err_console, fail, load_tracks
+
+SPERMQ_SUFFIXES = ("_coordx.txt", "_coordy.txt", "_coordz.txt")
 
 #: Columns of the terminal table (csv/json/-o give all).
 TABLE_COLUMNS = ["track_id", "beat_frequency_hz", "beat_status", "roll_hz", "roll_per_beat_deg", "lab_peak_hz",
@@ -74,10 +77,10 @@ def beat(
     if movie is not None and movie.suffix.lower() != ".mp4":
         raise fail(f"{movie}: --movie must name a .mp4 file")
     band_hz = parse_range(band, "--band")
-    windows = {"axis_window_um": parse_range(axis_window, "--axis-window"),
+    windows: dict[str, Any] = {"axis_window_um": parse_range(axis_window, "--axis-window"),
                "plane_window_um": parse_range(plane_window, "--plane-window")}
-    options = {"fps": fps} if fps else {}
-    if band_hz is not None and format in ("auto", "spermq-mf") and str(file).lower().endswith("_coordx.txt"):
+    options: dict[str, Any] = {"fps": fps} if fps else {}
+    if band_hz is not None and format in ("auto", "spermq-mf") and str(file).lower().endswith(SPERMQ_SUFFIXES):
         options["band_hz"] = band_hz
     tracks = load_tracks(file, format=format, **options)
     if species:
@@ -88,7 +91,7 @@ def beat(
     from ..beat import beat_analysis, kymographs as kymo
     from ..beat import per_beat as run_per_beat
 
-    kw = {"band_hz": band_hz, **windows}
+    kw: dict[str, Any] = {"band_hz": band_hz, **windows}
     try:
         cells = beat_analysis(tracks, **kw)
         table = run_per_beat(tracks, **kw) if per_beat else cells

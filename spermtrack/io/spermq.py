@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import re
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -184,7 +185,7 @@ def read_spermq(path: str | Path, *, fps: float | None = None, beat_frequency_hz
     raw[E3_COLUMNS] = e3
     raw[E1_COLUMNS] = e1
     raw["_row"] = np.arange(len(raw))
-    meta = {"fps": float(fps), "source_units": {"length": "um", "time": "frame"},
+    meta: dict[str, Any] = {"fps": float(fps), "source_units": {"length": "um", "time": "frame"},
             "spermq": {"files": [p.name for p in files.values()], "axis_window_um": list(axis_window_um),
                        "plane_window_um": list(plane_window_um), "head_offset_um": head_offset_um,
                        "smooth_frames": smooth_frames,

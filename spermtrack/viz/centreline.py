@@ -22,6 +22,7 @@ from ..tracks import Tracks
 def _track_centreline(tracks: Tracks, track_id: str, rows: pd.DataFrame) -> np.ndarray:
     from ..beat.frame import centreline_array
 
+    assert tracks.centreline is not None
     t, arc, c = centreline_array(tracks.centreline, track_id)
     out = np.full((len(rows), len(arc), 3), np.nan)
     pos = Tracks.positions(rows)
@@ -29,9 +30,9 @@ def _track_centreline(tracks: Tracks, track_id: str, rows: pd.DataFrame) -> np.n
     idx = np.arange(len(arc))
     for r, tr in enumerate(rows["t"].to_numpy(float)):
         i = lookup.get(round(tr, 9))
-        frame = c[i] if i is not None else None
-        ok = np.isfinite(frame).all(axis=1) if frame is not None else np.zeros(len(arc), bool)
-        if ok.sum() >= 2:
+        if i is not None and np.isfinite(c[i]).all(axis=1).sum() >= 2:
+            frame = c[i]
+            ok = np.isfinite(frame).all(axis=1)
             out[r] = np.column_stack([np.interp(idx, idx[ok], frame[ok, k]) for k in range(3)])
         else:
             out[r] = pos[r]
