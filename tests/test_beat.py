@@ -94,7 +94,7 @@ def test_psi_of_the_imported_track_against_the_simulation(tmp_path):
 def test_per_beat_rows_follow_the_cell(tmp_path):
     tracks, truth = _export(tmp_path, "xyz", dict(k=2 * np.pi, alpha=0.3, B=0.1))
     pb = per_beat(tracks)
-    assert len(pb) == 9                   # 0.5 s at 19 Hz = 9.5 beats, the partial one left out
+    assert len(pb) == 7                   # 0.5 s at 19 Hz = 9.5 beats, less those within a beat of the ends
     assert (abs(pb["beat_frequency_hz"] - 19.0) < 0.05 * 19).all()
     assert (abs(pb["roll_hz"] - truth["roll_hz"]) < 0.1 * abs(truth["roll_hz"])).all()
     assert (abs(pb["out_of_plane_ratio"] - 0.3) < 0.08).all()

@@ -41,7 +41,7 @@ def test_beat_options_per_beat_fit_kymographs(export, tmp_path):
     res = runner.invoke(app, ["beat", str(path), "--fps", "500", "--per-beat", "--format", "csv"])
     assert res.exit_code == 0, res.output
     lines = [ln for ln in res.stdout.splitlines() if ln.startswith("human,")]
-    assert 17 <= len(lines) <= 20                       # 1 s at 20 Hz, the last (partial) beat left out
+    assert 16 <= len(lines) <= 18                       # 1 s at 20 Hz, less the windows near the ends
     out = tmp_path / "cells.csv"
     res = runner.invoke(app, ["beat", str(path), "--fps", "500", "--fit", "both", "--kymographs", str(tmp_path / "ky"),
                               "-o", str(out)])

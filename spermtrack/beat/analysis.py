@@ -29,7 +29,7 @@ from ..tracks import Tracks
 from .frame import AXIS_WINDOW_UM, PLANE_WINDOW_UM, body_coordinates, body_frames, centreline_array
 from .roll import continuous_roll, frame_rotations, roll_estimate
 from .shape import SMOOTH_UM, shape_signals
-from .spectrum import band_peak
+from .spectrum import band_peak, fill_gaps
 
 #: Search band [Hz] when neither the call, the sidecar's species nor a preset gives one.
 DEFAULT_BAND_HZ = (5.0, 80.0)
@@ -230,6 +230,17 @@ def beat_frequency(tracks: Tracks, **kw) -> pd.DataFrame:
     return df[[c for c in cols if c in df.columns]]
 
 
+def beat_phase(signal: np.ndarray, fps: float, f: float) -> np.ndarray:
+    """Unwrapped phase [rad] of a beat signal (F,), band-passed to 0.5 f .. 1.5 f (analytic signal)."""
+    x = fill_gaps(signal[:, None])[:, 0]
+    if not np.isfinite(x).all():
+        return np.full(len(signal), np.nan)
+    x = x - x.mean()
+    freq = np.fft.fftfreq(len(x), 1.0 / fps)
+    gain = np.where((freq >= 0.5 * f) & (freq <= 1.5 * f), 2.0, 0.0)  # positive frequencies only
+    return np.unwrap(np.angle(np.fft.ifft(np.fft.fft(x) * gain)))
+
+
 def per_beat(tracks: Tracks, *, band_hz: tuple[float, float] | None = None, fps: float | None = None,
              beats_per_window: int = 1, **kw) -> pd.DataFrame:
     """One row per cell per beat (or per ``beats_per_window`` beats).
@@ -239,7 +250,9 @@ def per_beat(tracks: Tracks, *, band_hz: tuple[float, float] | None = None, fps:
     beat-plane angle), ``wavenumber_per_um``, ``amplitude_slope`` and ``amplitude_um`` (major
     amplitude at the distal end of the beat-plane window), ``mean_curvature_per_um`` (static
     asymmetry), ``out_of_plane_ratio``, ``n_frames``. Windows are cut where the body-frame beat
-    phase passes a multiple of 2 pi; the last (partial) window is not reported. The cell's beat frequency comes from
+    phase passes a multiple of 2 pi; windows that start within half a beat of the record's start
+    or end within one beat of its end are not reported (the phase of a finite record is least
+    accurate at its ends). The cell's beat frequency comes from
     :func:`beat_analysis`.
     """
     cells = beat_analysis(tracks, band_hz=band_hz, fps=fps, **kw).set_index("track_id")
@@ -248,20 +261,19 @@ def per_beat(tracks: Tracks, *, band_hz: tuple[float, float] | None = None, fps:
         f = cells.loc[tid, "beat_frequency_hz"] if tid in cells.index else np.nan
         if not np.isfinite(f):
             continue
-        phase = wave_phase(st)
+        phase = beat_phase(st.shape["tangent_angle"][:, st.signal_cols[len(st.signal_cols) // 2]], st.fps, f)
         if not np.isfinite(phase).all():
             continue
-        if phase[-1] < phase[0]:  # a wave seen travelling towards the head
-            phase = -phase
         phase = phase - phase[0]
         idx = np.floor(phase / (2 * np.pi * beats_per_window)).astype(int)
         rot, frames = frame_rotations(st.frames["e3"], st.frames["e1"])
         s = st.arc - st.arc[0]
         zeta_max = float(s.max()) - 2.0
         windows = np.unique(idx)
-        for b in windows[:-1]:  # the last window is a partial beat
+        for b in windows:
             m = np.flatnonzero(idx == b)
-            if len(m) < 4:
+            # the phase of a finite record is least accurate within about a beat of its ends
+            if len(m) < 4 or st.t[m[0]] < st.t[0] + 0.5 / f or st.t[m[-1]] > st.t[-1] - 1.0 / f:
                 continue
             tt = st.t[m]
             fb = np.polyfit(tt, phase[m], 1)[0] / (2 * np.pi)
