@@ -151,3 +151,15 @@ def test_head_axis_from_the_junction_tangent_option():
         e3 = body_frames(arc, lab, axis_fit=fit)["e3"]
         err[fit] = np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", e3, e3_true), -1, 1))).mean()
     assert err["tangent"] < 1.5 < 3.0 < err["slope"]
+
+
+def test_immotile_cell_in_a_z_scan_has_no_beat(tmp_path):
+    from spermtrack.io.synthetic_spermq import ExportFaults, write_synthetic_spermq
+
+    from _spermq_sim import zscan_centreline
+
+    write_synthetic_spermq(zscan_centreline(), tmp_path / "z", faults=ExportFaults(), seed=0, fps=FPS)
+    tracks = read_tracks(tmp_path / "z_coordX.txt", fps=FPS)
+    row = beat_analysis(tracks).iloc[0]
+    assert row.beat_status == "no_beat" and "immotile" in row.beat_note
+    assert tracks.meta.get("beat_frequency_hz") is None       # nothing confident goes into the sidecar

@@ -4,7 +4,8 @@ Columns of :func:`beat_analysis` (one row per track; frequencies in Hz, lengths 
 
 * ``beat_frequency_hz``, ``beat_se_hz``: body-frame beat frequency and its standard error
   (spread of the estimates at the single arclengths); ``beat_status`` (``ok``, ``band_edge``,
-  ``outside_band``, ``ambiguous``, ``too_short``, ``no_signal``), ``beat_note`` (why),
+  ``outside_band``, ``ambiguous``, ``too_short``, ``no_signal``, ``no_beat`` -- an immotile or
+  drifting cell, see :func:`spermtrack.conditioning.motility_state`), ``beat_note`` (why),
   ``beat_confidence`` (0..1), ``resolution_hz`` (fps / frames), ``band_lo_hz``, ``band_hi_hz``;
 * ``roll_hz`` (signed, right-handed about the precession axis), ``roll_per_beat_deg``,
   ``roll_hz_continuous`` and ``roll_se_hz`` (unwrapped beat-plane angle), ``roll_method``,
@@ -219,7 +220,30 @@ def beat_analysis(tracks: Tracks, *, band_hz: tuple[float, float] | None = None,
             rows.append(_cell_row(st, band, source))  # type: ignore[arg-type]
         except (ValueError, np.linalg.LinAlgError) as exc:
             rows.append({"track_id": tid, "beat_status": "no_signal", "beat_note": f"analysis failed: {exc}"})
-    return pd.DataFrame(rows)
+    out = pd.DataFrame(rows)
+    if len(out):
+        _mark_no_beat(out, tracks)
+    return out
+
+
+def _mark_no_beat(table: pd.DataFrame, tracks: Tracks) -> None:
+    """Cells whose flagellum does not change shape (the conditioning step's motility test) and whose
+    spectrum has no clear line: status no_beat. A clear line (status ok) is kept, with a note."""
+    from ..conditioning.motility import motility_state
+
+    try:
+        mot = motility_state(tracks).set_index("track_id")
+    except (ValueError, KeyError):
+        return
+    for i, tid in enumerate(table["track_id"]):
+        if tid in mot.index and mot.loc[tid, "motility"] in ("immotile", "drifting"):
+            if table.loc[i, "beat_status"] == "ok":
+                table.loc[i, "beat_note"] = (f"the motility test calls this cell {mot.loc[tid, 'motility']} "
+                                             f"({mot.loc[tid, 'reason']}), but the body-frame line is clear")
+                continue
+            table.loc[i, "beat_status"] = "no_beat"
+            table.loc[i, "beat_note"] = (f"{mot.loc[tid, 'motility']}: the flagellum does not change shape "
+                                         f"({mot.loc[tid, 'reason']}); the spectral values are noise")
 
 
 def beat_frequency(tracks: Tracks, **kw) -> pd.DataFrame:
