@@ -163,3 +163,20 @@ def test_immotile_cell_in_a_z_scan_has_no_beat(tmp_path):
     row = beat_analysis(tracks).iloc[0]
     assert row.beat_status == "no_beat" and "immotile" in row.beat_note
     assert tracks.meta.get("beat_frequency_hz") is None       # nothing confident goes into the sidecar
+
+
+@pytest.mark.parametrize("cell", ["human", "urchin"])
+@pytest.mark.parametrize("conditioning", [None, True])
+def test_realistic_faulty_exports(tmp_path, cell, conditioning):
+    """All the faults of real exports (empty, partial, jump and late-start frames, z noise near the head)."""
+    from spermtrack.io.synthetic_spermq import ExportFaults
+
+    from _spermq_sim import swimmer_export
+
+    export, truth = swimmer_export(tmp_path, cell, faults=ExportFaults(), duration_s=1.0)
+    tracks = read_tracks(tmp_path / f"{cell}_coordX.txt", fps=FPS, conditioning=conditioning)
+    row = beat_analysis(tracks).iloc[0]
+    f = truth.meta["beat_frequency_hz"]
+    roll = truth.meta["simulation"]["exact_track_units"]["roll_per_beat_deg"] / 360 * f
+    assert row.beat_status == "ok" and abs(row.beat_frequency_hz - f) < 0.02 * f
+    assert abs(row.roll_hz - roll) < max(0.05 * abs(roll), 0.05)
