@@ -7,7 +7,8 @@ first trace point). Per frame:
 * head: the arc-0 point;
 * xi3: the least-squares slope dc/ds over a proximal arc window (default 2.5-10 um). The first
   microns are skipped: in a multifocal reconstruction they have the worst z precision. xi3
-  points from the head towards the flagellum;
+  points from the head towards the flagellum. A frame whose points span less than two thirds of
+  the window (e.g. its proximal points are missing) has no xi3;
 * xi1: the beat plane of that frame alone, so it follows the plane however fast the cell rolls.
   The lateral displacement w (perpendicular to xi3, relative to the head point, as a complex
   number in a reference basis of that plane) of the points in the beat-plane window (default
@@ -29,6 +30,7 @@ beat-periodic for a steady swimmer; :mod:`spermtrack.beat.roll` uses that.
 """
 from __future__ import annotations
 
+import warnings
 from typing import Any
 
 import numpy as np
@@ -37,6 +39,8 @@ import pandas as pd
 #: Default arc window [um] of the xi3 fit and of the beat-plane (xi1) estimate.
 AXIS_WINDOW_UM = (2.5, 10.0)
 PLANE_WINDOW_UM = (2.5, 45.0)
+#: Fraction of the xi3 window that the points of a frame must span.
+AXIS_COVERAGE = 2.0 / 3.0
 
 
 def centreline_array(centreline: pd.DataFrame, track_id: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -153,6 +157,13 @@ def body_frames(arc: np.ndarray, c: np.ndarray, *, axis_window_um: tuple[float, 
     valid = np.isfinite(c).all(axis=2)
     head = np.where(valid[:, :1], c[:, 0, :], np.nan)
     in3 = valid & ((s >= lo3 - 1e-9) & (s <= hi3 + 1e-9))[None, :]
+    # the points must cover most of the window: an axis fitted on one end of it only (e.g. the
+    # proximal points missing) is a different, biased axis -- that frame has none (NaN)
+    s_in = np.where(in3, s[None, :], np.nan)
+    with np.errstate(invalid="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        span = np.nanmax(s_in, axis=1) - np.nanmin(s_in, axis=1)
+    in3 &= (np.nan_to_num(span) >= AXIS_COVERAGE * (min(hi3, float(s.max())) - lo3))[:, None]
     if axis_fit == "slope":
         e3 = axis_slope(s[None, :], c, in3)
     elif axis_fit == "tangent":

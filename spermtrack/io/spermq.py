@@ -173,7 +173,8 @@ def read_spermq(path: str | Path, *, fps: float | None = None, beat_frequency_hz
     name = track_id or _SUFFIX.sub("", files["X"].name)
     t = frames / float(fps)
     for mask, kind, why in [(~np.isfinite(e3).all(axis=1) & np.isfinite(head).all(axis=1), "no_head_axis",
-                             f"fewer than 3 centreline points at arc {axis_window_um[0]:g}-{axis_window_um[1]:g} um: no xi3"),
+                             f"the centreline points at arc {axis_window_um[0]:g}-{axis_window_um[1]:g} um are too few (< 3) "
+                             "or span less than 2/3 of that window: no xi3"),
                             (np.isfinite(e3).all(axis=1) & np.isfinite(head).all(axis=1) & ~np.isfinite(e1).all(axis=1),
                              "no_beat_plane",
                              f"no beat plane (fewer than 6 points at arc {plane_window_um[0]:g}-{plane_window_um[1]:g} um or "
