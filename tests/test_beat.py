@@ -180,3 +180,25 @@ def test_realistic_faulty_exports(tmp_path, cell, conditioning):
     roll = truth.meta["simulation"]["exact_track_units"]["roll_per_beat_deg"] / 360 * f
     assert row.beat_status == "ok" and abs(row.beat_frequency_hz - f) < 0.02 * f
     assert abs(row.roll_hz - roll) < max(0.05 * abs(roll), 0.05)
+
+
+@pytest.mark.parametrize("case", ["three_frames", "two_arcs", "head_only", "static"])
+def test_degenerate_centrelines_give_a_status_not_an_error(tmp_path, case):
+    from spermtrack.beat import fit_kappa, fit_xyz
+
+    from _io_helpers import spermq_truth
+
+    frames, arc, lab, _, _ = spermq_truth(n_frames=60)
+    if case == "three_frames":
+        frames, lab = frames[:3], lab[:3]
+    elif case == "two_arcs":
+        arc, lab = arc[:2], lab[:, :2]
+    elif case == "head_only":
+        lab[:, 1:] = np.nan
+    else:  # a straight flagellum that never moves
+        lab[:] = lab[:1, :1] + arc[None, :, None] * np.array([0.0, 0.0, 1.0])
+    tracks = read_tracks(write_spermq(tmp_path, case, frames, arc, lab), fps=FPS)
+    rows = beat_analysis(tracks)
+    assert len(rows) == 1 and rows.beat_status.iloc[0] in ("no_signal", "too_short", "no_beat")
+    assert tracks.meta.get("beat_frequency_hz") is None
+    per_beat(tracks), kymographs(tracks), fit_xyz(tracks), fit_kappa(tracks)   # none raises

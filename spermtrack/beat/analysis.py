@@ -113,6 +113,8 @@ def cell_state(tracks: Tracks, track_id: str, *, fps: float | None = None,
     if not fps > 0:
         raise ValueError("the frame rate is unknown: give fps")
     t, arc, c = centreline_array(tracks.centreline, track_id)
+    if len(arc) < 5:
+        raise ValueError(f"track {track_id}: the centreline has {len(arc)} arc position(s); at least 5 are needed")
     t, c = _uniform(t, c, fps)
     late = late_starts(arc, c)
     c[late] = np.nan
@@ -147,6 +149,8 @@ def wave_rate_hz(state: CellState) -> float:
 def _lab_lateral(state: CellState) -> np.ndarray:
     """Lab-frame lateral displacement (perpendicular to the mean head axis) at the signal arcs."""
     e3 = state.frames["e3"]
+    if not np.isfinite(e3).any():
+        return np.full((len(e3), 1), np.nan)
     m = np.nanmean(e3, axis=0)
     m = m / np.linalg.norm(m)
     rel = state.lab[:, state.signal_cols, :] - state.frames["head"][:, None, :]
@@ -189,12 +193,20 @@ def _cell_row(state: CellState, band: tuple[float, float], band_source: str) -> 
     }
 
 
-def _states(tracks: Tracks, **kw):
+def _states(tracks: Tracks, failures: dict | None = None, **kw):
+    """(track_id, CellState) of every track with a centreline; tracks that cannot be analysed go
+    into ``failures`` (track_id -> reason) instead."""
     if tracks.centreline is None:
         raise ValueError("these tracks have no flagellum centreline (only SpermQ-MF imports carry one)")
     ids = [t for t in tracks.track_ids if (tracks.centreline["track_id"].astype(str) == t).any()]
     for tid in ids:
-        yield tid, cell_state(tracks, tid, **kw)
+        try:
+            state = cell_state(tracks, tid, **kw)
+        except (ValueError, np.linalg.LinAlgError) as exc:
+            if failures is not None:
+                failures[tid] = str(exc)
+            continue
+        yield tid, state
 
 
 def beat_analysis(tracks: Tracks, *, band_hz: tuple[float, float] | None = None, fps: float | None = None,
@@ -214,12 +226,15 @@ def beat_analysis(tracks: Tracks, *, band_hz: tuple[float, float] | None = None,
     """
     band, source = (tuple(band_hz), "option") if band_hz is not None else default_band(tracks)
     rows = []
-    for tid, st in _states(tracks, fps=fps, axis_window_um=axis_window_um, plane_window_um=plane_window_um,
-                           junction_um=junction_um):
+    failures: dict[str, str] = {}
+    for tid, st in _states(tracks, failures, fps=fps, axis_window_um=axis_window_um,
+                           plane_window_um=plane_window_um, junction_um=junction_um):
         try:
             rows.append(_cell_row(st, band, source))  # type: ignore[arg-type]
         except (ValueError, np.linalg.LinAlgError) as exc:
-            rows.append({"track_id": tid, "beat_status": "no_signal", "beat_note": f"analysis failed: {exc}"})
+            failures[tid] = str(exc)
+    rows += [{"track_id": tid, "beat_status": "no_signal", "beat_note": f"not analysed: {why}"}
+             for tid, why in failures.items()]
     out = pd.DataFrame(rows)
     if len(out):
         _mark_no_beat(out, tracks)
