@@ -57,7 +57,7 @@ def movie_from_tracks(tracks: Tracks, path: str | Path, track_id: str | None = N
     Only rows with a position, an orientation (e3 and e1) and a trace are drawn; ``every``-th row.
     Returns :func:`spermtrack.viz.write_swimmer_movie`'s dict.
     """
-    from ..orientation import track_rotations
+    from ..orientation import E1_COLUMNS, E3_COLUMNS, QUAT_COLUMNS, orientation_kind, track_rotations
     from .movie import write_swimmer_movie
 
     arrays = centreline_arrays(tracks)
@@ -67,18 +67,19 @@ def movie_from_tracks(tracks: Tracks, path: str | Path, track_id: str | None = N
     if tid not in arrays:
         raise ValueError(f"track {tid} has no centreline (tracks with one: {', '.join(arrays)})")
     rows = tracks.track(tid)
-    rot = track_rotations(rows)
-    if rot is None:
-        raise ValueError(f"track {tid} has no orientation columns")
-    q = rot.as_quat()
-    good = np.isfinite(Tracks.positions(rows)).all(axis=1) & np.isfinite(q).all(axis=1)
+    ocols = [c for c in (*QUAT_COLUMNS, *E3_COLUMNS, *E1_COLUMNS) if c in rows.columns]
+    if orientation_kind(rows) not in ("quaternion", "directors"):
+        raise ValueError(f"track {tid} has no full orientation (quaternions or e3 and e1)")
+    good = np.isfinite(Tracks.positions(rows)).all(axis=1) & np.isfinite(rows[ocols].to_numpy(float)).all(axis=1)
     good &= np.isfinite(arrays[tid]).all(axis=(1, 2))
     sel = np.flatnonzero(good)[:: max(1, int(every))]
     if len(sel) == 0:
         raise ValueError(f"track {tid}: no row has a position, an orientation and a trace")
+    rot = track_rotations(rows.iloc[sel])
+    assert rot is not None
     kwargs.setdefault("title", tid)
     kwargs.setdefault("time_unit", tracks.time_unit)
-    return write_swimmer_movie(path, arrays[tid][sel], Tracks.positions(rows)[sel], rot[sel],
+    return write_swimmer_movie(path, arrays[tid][sel], Tracks.positions(rows)[sel], rot,
                                rows["t"].to_numpy(float)[sel], fps=fps, **kwargs)
 
 

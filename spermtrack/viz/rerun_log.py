@@ -416,9 +416,18 @@ def _log_simulation_parts(lg: _Logger, ep: str, rows: pd.DataFrame, good: np.nda
     lg.columns(f"/world/{ep}/flagellum", idx, rr.LineStrips3D.columns(
         strips=list(cl), colors=np.tile(FLAGELLUM_COLOUR, (n, 1))).partition(np.ones(n, int)))
     notes = []
-    rot = track_rotations(rows[good]) if rows.index.size else None
+    # body-frame parts: only the rows that have an orientation (an imported centreline can have frames without)
+    sub = rows[good]
+    ocols = [c for c in ("qw", "qx", "qy", "qz", *E3_COLUMNS, "e1x", "e1y", "e1z") if c in sub.columns]
+    oriented = np.isfinite(sub[ocols].to_numpy(float)).all(axis=1) if ocols else np.zeros(len(sub), bool)
+    if ocols and not oriented.all():
+        notes.append(f"{int((~oriented).sum())} row(s) without orientation not drawn in the body frame")
+        sub, cl, pos, t, sample = sub[oriented], cl[oriented], pos[oriented], t[oriented], sample[oriented]
+        n = len(cl)
+        idx = lg.index(t, sample)
+    rot = track_rotations(sub) if len(sub) else None
     if rot is None:
-        return ["no orientation: body-frame view and head surface not drawn"]
+        return notes + ["no orientation: body-frame view and head surface not drawn"]
     # comoving frame: translates with the head, keeps the lab axes (the paper's Figs. 1 and 6)
     rel = cl - pos[:, None, :]
     lg.columns(f"/comoving/{ep}/flagellum", idx, rr.LineStrips3D.columns(
