@@ -1,30 +1,112 @@
-"""The typer application and the output contract shared by every subcommand (SPEC s9).
+"""The typer application, its one error boundary and its one console.
 
-Results go to stdout (rich table by default, ``--format csv|json``) or to ``-o FILE``
-(.csv, .parquet, .json); progress and messages go to stderr. Exit status: 0 success,
-1 input had problems (every analysable track still reported), 2 unusable arguments
-or unreadable files.
+Results go to stdout (a table by default, ``--format csv|json``) or to ``-o FILE``
+(.csv, .parquet, .json, written atomically with a ``FILE.meta.json`` units sidecar);
+progress and messages go to stderr. Exit status: 0 success, 1 the input had problems
+(every analysable track is still reported), 2 unusable arguments, unreadable input or an
+unexpected error (one line on stderr; ``SPERMTRACK_DEBUG=1`` prints the traceback).
 """
 from __future__ import annotations
 
-import json
-import math
+import os
 import sys
-from enum import Enum
-from pathlib import Path
+import traceback
+import unicodedata
+from typing import Any
 
 import typer
 from rich.console import Console
+from typer._click import exceptions as _cx
+from typer.core import TyperGroup
+
+EXIT_OK, EXIT_PROBLEMS, EXIT_USAGE = 0, 1, 2
+
+
+def safe(text: object) -> str:
+    """``text`` with control characters (escape sequences, newlines, CR) written as ``\\xNN``.
+
+    Track ids and paths come from user files: they must not move the cursor, recolour the
+    terminal or split a message over several lines.
+    """
+    s = str(text)
+    if s.isprintable():
+        return s
+    return "".join(c if c.isprintable() or (c == " ") else
+                   (c.encode("unicode_escape").decode("ascii") if unicodedata.category(c)[0] == "C" else c)
+                   for c in s)
+
+
+def _console(**kw: Any) -> Console:
+    # markup, emoji and highlighting off: "[um]", "[/x]" and "a:b:c" in ids and paths print as written
+    return Console(markup=False, emoji=False, highlight=False, **kw)
+
+
+#: Messages, warnings and progress bars: never stdout; never wrapped (they are parsed and grepped).
+err_console = _console(stderr=True, soft_wrap=True)
+
+
+def say(message: str) -> None:
+    """One message line on stderr (control characters escaped, no markup, no wrapping)."""
+    err_console.print(safe(message), soft_wrap=True)
+
+
+def fail(message: str, code: int = EXIT_USAGE) -> typer.Exit:
+    """Print ``error: message`` on stderr and return the Exit to raise."""
+    say(f"error: {message}")
+    return typer.Exit(code)
+
+
+class _Boundary(TyperGroup):
+    """Every way a command can end becomes an exit status and at most one line on stderr.
+
+    Usage errors (bad option values, missing arguments) and any exception a command does not
+    handle exit 2 with ``error: ...``; ``SPERMTRACK_DEBUG=1`` adds the traceback.
+    """
+
+    def main(self, args: Any = None, prog_name: str | None = None, complete_var: str | None = None,
+             standalone_mode: bool = True, **extra: Any) -> Any:
+        try:
+            rv = super().main(args=args, prog_name=prog_name, complete_var=complete_var,
+                              standalone_mode=False, **extra)
+        except _cx.UsageError as exc:
+            hint = ""
+            if exc.ctx is not None and exc.ctx.command is not self:
+                hint = f" (see: spermtrack {exc.ctx.command.name} --help)"
+            say(f"error: {exc.format_message()}{hint}")
+            code = EXIT_USAGE
+        except _cx.ClickException as exc:
+            say(f"error: {exc.format_message()}")
+            code = EXIT_USAGE
+        except typer.Exit as exc:
+            code = exc.exit_code
+        except (typer.Abort, KeyboardInterrupt):
+            say("error: interrupted")
+            code = 130
+        except BrokenPipeError:
+            code = EXIT_PROBLEMS
+        except Exception as exc:  # noqa: BLE001 - the boundary: one line, never a traceback
+            if os.environ.get("SPERMTRACK_DEBUG"):
+                traceback.print_exc(file=sys.stderr)
+            say(f"error: {type(exc).__name__}: {exc} (unexpected; SPERMTRACK_DEBUG=1 shows the traceback)")
+            code = EXIT_USAGE
+        else:
+            code = rv if isinstance(rv, int) else EXIT_OK
+        if standalone_mode:
+            sys.exit(code)
+        return code
+
 
 app = typer.Typer(
     name="spermtrack",
+    cls=_Boundary,
     help="3D sperm-tracking analysis: import, validate, simulate, analyze, classify, CASA, "
     "lookup tables and asymmetry inference, rerun views.",
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
+    rich_markup_mode=None,  # help keeps "[um]", "[s]", "[deg]" as written
+    context_settings={"max_content_width": 120},
 )
-
 
 
 def _version(value: bool) -> None:
@@ -41,93 +123,13 @@ def _root(version: bool = typer.Option(False, "--version", callback=_version, is
     """3D sperm-tracking analysis (see `spermtrack COMMAND --help`)."""
 
 
-#: Messages, warnings and progress bars: never stdout.
-err_console = Console(stderr=True, soft_wrap=True)  # never wrap messages: they are parsed and grepped
-
-EXIT_OK, EXIT_PROBLEMS, EXIT_USAGE = 0, 1, 2
-
-
-class OutputFormat(str, Enum):
-    table = "table"
-    csv = "csv"
-    json = "json"
-
-
-def fail(message: str, code: int = EXIT_USAGE) -> "typer.Exit":
-    """Print ``message`` on stderr and return the Exit to raise."""
-    err_console.print(f"[bold red]error:[/] {message}", highlight=False)
-    return typer.Exit(code)
-
-
-def _clean(v):
-    if isinstance(v, float) and (math.isnan(v) or math.isinf(v)):
-        return None
-    if hasattr(v, "item") and not isinstance(v, (list, dict, str)):
-        try:
-            return _clean(v.item())
-        except (ValueError, AttributeError):
-            return v
-    return v
-
-
-def records(df) -> list[dict]:
-    """DataFrame -> list of JSON-safe dicts (NaN -> null)."""
-    return [{k: _clean(v) for k, v in row.items()} for row in df.to_dict(orient="records")]
-
-
-def emit(df, fmt: OutputFormat = OutputFormat.table, output: Path | None = None, title: str | None = None,
-         float_digits: int = 4) -> None:
-    """Write a results table per the output contract.
-
-    ``output`` decides by suffix (.csv, .parquet, .json); otherwise ``fmt`` picks the
-    stdout rendering.
-    """
-    if output is not None:
-        suffix = output.suffix.lower()
-        if suffix == ".csv":
-            df.to_csv(output, index=False)
-        elif suffix in (".parquet", ".pq"):
-            df.to_parquet(output, index=False)
-        elif suffix == ".json":
-            output.write_text(json.dumps(records(df), indent=1))
-        else:
-            raise fail(f"{output}: output suffix must be .csv, .parquet or .json")
-        err_console.print(f"wrote {len(df)} rows to {output}")
-        return
-    if fmt == OutputFormat.csv:
-        df.to_csv(sys.stdout, index=False)
-    elif fmt == OutputFormat.json:
-        sys.stdout.write(json.dumps(records(df), indent=1) + "\n")
-    else:
-        from rich.table import Table
-
-        table = Table(title=title, show_lines=False)
-        for c in df.columns:
-            table.add_column(str(c), overflow="fold")
-        for row in df.itertuples(index=False):
-            cells = []
-            for v in row:
-                if isinstance(v, float):
-                    cells.append("" if math.isnan(v) else f"{v:.{float_digits}g}")
-                else:
-                    cells.append(str(v))
-            table.add_row(*cells)
-        screen = Console()
-        if not screen.is_terminal:  # piped or captured: print at the table's natural width, no folding
-            natural = Console(width=100_000).measure(table).maximum
-            screen = Console(width=max(80, natural))
-        screen.print(table)
-
-
-def load_tracks(path: Path, format: str = "auto", **options):
-    """Read a track file or exit 2 with a clear message."""
-    from ..io import read_tracks
-
-    try:
-        return read_tracks(path, format=format, **options)
-    except (FileNotFoundError, IsADirectoryError, PermissionError, ValueError, KeyError, OSError) as exc:
-        raise fail(f"{path}: {exc}")
-
-
 def main() -> None:  # console-script entry point
     app()
+
+
+# The output helpers used to live here; commands written against that layout keep working.
+from ._output import OutputFormat, emit, records  # noqa: E402
+from ._inputs import load_tracks  # noqa: E402
+
+__all__ = ["app", "main", "fail", "say", "safe", "err_console", "emit", "records", "load_tracks", "OutputFormat",
+           "EXIT_OK", "EXIT_PROBLEMS", "EXIT_USAGE"]

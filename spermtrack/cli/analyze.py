@@ -1,68 +1,102 @@
-"""``spermtrack analyze FILE``: every per-track observable, one row per track."""
+"""``spermtrack analyze FILES``: every per-track observable, one row per track (or per window)."""
 from __future__ import annotations
 
-from pathlib import Path
+from typing import Annotated
 
 import typer
 
-from . import _io_options as o
-from ._app import EXIT_OK, EXIT_PROBLEMS, OutputFormat, app, emit, err_console, fail, load_tracks
+from . import _options as o
+from ._app import EXIT_OK, EXIT_PROBLEMS, app, fail, say
+from ._inputs import each_input, start, with_source
+from ._output import emit
+from ._progress import StageProgress
 
-
-#: Columns shown by the terminal table (the rest are in csv/json/-o output).
-TABLE_COLUMNS = ["track_id", "status", "mode", "mode_confidence", "psi1_deg", "psi2_deg", "psi3_deg",
-                 "dT_rot_beats", "progressive_speed", "helix_radius", "pitch", "VCL_3d", "VCL_2d", "grade_3d",
-                 "grade_2d", "mode_status", "casa_status"]
+#: Columns shown by the terminal table, most important first (csv/json/-o give all).
+TABLE_COLUMNS = ["source", "track_id", "window", "t_start", "status_code", "mode", "psi1_deg", "psi2_deg", "psi3_deg",
+                 "progressive_speed", "VCL_3d", "VSL_3d", "grade_3d", "grade_2d", "dT_rot_beats", "helix_radius",
+                 "pitch", "mode_confidence", "VCL_2d", "mode_status_code", "casa_status_code", "status"]
 
 
 @app.command()
 def analyze(
-    file: Path = typer.Argument(..., help="Track file (canonical CSV/Parquet + sidecar, or any importer)."),
-    format: str = o.InputFormat,
-    map: str = o.Map,
-    fps: float = o.Fps,
-    units: str = o.Units,
-    time_units: str = o.TimeUnits,
-    pixel_size_um: float = o.PixelSize,
-    head_axis_forward: bool = o.HeadForward,
-    beat_frequency: float = typer.Option(None, "--beat-frequency", min=0.0,
-                                         help="Beat frequency [Hz] for all tracks (default: sidecar, else "
-                                              "estimated per track)."),
-    n_boot: int = typer.Option(200, "--n-boot", min=0, help="Bootstrap replicates (0: no uncertainties)."),
-    ci: float = typer.Option(0.9, "--ci", min=0.5, max=0.999, help="Coverage of the _lo/_hi intervals."),
-    seed: int = typer.Option(0, "--seed", help="Bootstrap seed."),
-    jobs: int = typer.Option(0, "--jobs", "-j", min=0, help="Worker processes (0: all available cores)."),
-    out_format: OutputFormat = typer.Option(OutputFormat.table, "--format", help="Output: table, csv or json."),
-    output: Path = typer.Option(None, "-o", "--output", help="Write results to .csv/.parquet/.json."),
+    files: o.Files,
+    input_format: o.InputFormatOpt = o.InputFormat.auto,
+    map: o.MapOpt = None,
+    fps: o.FpsOpt = None,
+    units: o.UnitsOpt = None,
+    time_units: o.TimeUnitsOpt = None,
+    pixel_size_um: o.PixelSizeOpt = None,
+    head_axis_forward: o.HeadForwardOpt = False,
+    beat_frequency: o.BeatFrequencyOpt = None,
+    beat_hz: o.BeatHzAlias = None,
+    n_boot: Annotated[int, typer.Option("--n-boot", parser=o.NON_NEGATIVE_INT,
+                                        help="Bootstrap replicates (0: no uncertainties).")] = 200,
+    ci: Annotated[float, typer.Option("--ci", parser=o.FRACTION,
+                                      help="Coverage of the _lo/_hi intervals, in (0, 1).")] = 0.9,
+    seed: Annotated[int, typer.Option("--seed", help="Bootstrap seed.")] = 0,
+    per_beat: Annotated[bool, typer.Option("--per-beat", help="One row per track per beat (same as "
+                                           "--window-beats 1).")] = False,
+    window_beats: Annotated[float | None, typer.Option(
+        "--window-beats", parser=o.POSITIVE,
+        help="One row per track per window of N beats (window, t_start, t_end [s] columns).")] = None,
+    jobs: o.JobsOpt = 0,
+    workers: o.WorkersAlias = None,
+    out_format: o.FormatOpt = o.OutputFormat.table,
+    output: o.OutputOpt = None,
+    wide: o.WideOpt = False,
 ) -> None:
-    """Precession axis, tilt angles psi, periods, central axis and helix of every track, with
-    bootstrap uncertainties, the path mode and 3D/2D CASA, and a status per part per track. Exit 0 all ok, 1 some tracks (or rows) had
-    problems (every track is still reported), 2 unreadable input."""
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
+    """Every observable per track: psi, periods, helix, path mode, 3D/2D CASA, with statuses.
 
+    Precession axis, tilt angles psi [deg], rotation and translation periods, central axis and
+    helix of every track with bootstrap intervals, the path mode and 3D/2D CASA; each part has
+    its own status and status_code. Exit 0 all ok, 1 some tracks, rows or files had problems
+    (every readable track is still reported), 2 unusable arguments or no readable input.
+    """
     from ..analysis import analyze as run_analyze
+    from ..status import add_status_codes
+    from ..windows import analyze_windows
 
-    if output is not None and output.suffix.lower() not in (".csv", ".parquet", ".pq", ".json"):
-        raise fail(f"{output}: output suffix must be .csv, .parquet or .json")
-    tracks = load_tracks(file, format=format, **o.import_options(map, fps, units, time_units, pixel_size_um,
-                                                                  head_axis_forward, beat_frequency))
-    import_errors = [p for p in tracks.problems if p.severity == "error"]
-    for p in import_errors[:20]:
-        err_console.print(str(p), highlight=False)
-    with Progress("[progress.description]{task.description}", BarColumn(), MofNCompleteColumn(),
-                  TimeElapsedColumn(), console=err_console, transient=True) as bar:
-        task = bar.add_task("observables", total=len(tracks))
-        table = run_analyze(tracks, beat_frequency=beat_frequency, n_boot=n_boot, ci=ci, seed=seed, n_jobs=jobs,
-                            progress=lambda done, total: bar.update(task, completed=done),
-                            stage=lambda name: bar.update(task, description=name, completed=0))
-    n_bad = int((table["status"] != "ok").sum())
-    err_console.print(f"{file}: {len(table)} tracks, {len(table) - n_bad} ok, {n_bad} with a status "
-                      f"(see the status column), {len(import_errors)} import errors")
-    if output is None and out_format == OutputFormat.table:
-        # the full table has ~120 columns: the terminal gets the headline ones, csv/json/-o get all
-        shown = [c for c in TABLE_COLUMNS if c in table.columns]
-        emit(table[shown], out_format, None,
-             title=f"{file}: headline columns (--format csv|json or -o FILE give all {table.shape[1]})")
+    beat = o.either(beat_frequency, beat_hz, "--beat-frequency", "--beat-hz")
+    jobs = o.either(jobs, workers, "--jobs", "--workers")
+    if per_beat and window_beats is not None and window_beats != 1:
+        raise fail(f"--per-beat is --window-beats 1; got --window-beats {window_beats:g} too")
+    n_win = 1.0 if per_beat else window_beats
+    inputs, read = start(files, input_format, output,
+                         **o.import_options(map, fps, units, time_units, pixel_size_um, head_axis_forward, beat))
+    frames, n_import_errors = [], 0
+    with StageProgress(len(inputs.files)) as bar:
+        for path, tracks in each_input(inputs, **read):
+            errors = [p for p in tracks.problems if p.severity == "error"]
+            n_import_errors += len(errors)
+            for p in errors[:20]:
+                say(str(p))
+            if len(errors) > 20:
+                say(f"... and {len(errors) - 20} more import errors in {path} (spermtrack validate lists them)")
+            bar.start_file(path.name, len(tracks), "observables")
+            kw = dict(beat_frequency=beat, n_boot=n_boot, ci=ci, seed=seed, n_jobs=jobs, progress=bar.progress,
+                      stage=bar.stage)
+            table = analyze_windows(tracks, n_win, **kw) if n_win else run_analyze(tracks, **kw)
+            table = add_status_codes(table)
+            n_bad = int((table["status"].fillna("") != "ok").sum()) if "status" in table else 0
+            unit = "windows" if n_win else "tracks"
+            say(f"{path}: {len(table)} {unit}, {len(table) - n_bad} ok, {n_bad} with a status (see status_code), "
+                f"{len(errors)} import errors")
+            frames.append((path, table))
+    table = with_source(frames)
+    if inputs.failed:
+        say(f"{len(inputs.failed)} of {len(inputs.files)} files could not be read: {', '.join(map_str(inputs.failed))}")
+    if inputs.exit_code == 2:
+        raise typer.Exit(2)
+    if output is None and out_format == o.OutputFormat.table:
+        shown = [c for c in TABLE_COLUMNS if c in table.columns and (c != "source" or inputs.batch)]
+        emit(table if wide else table[shown], out_format, None, wide=wide,
+             title=f"{'analysis' if inputs.batch else files[0]}: headline columns (--format csv|json or -o FILE "
+                   f"give all {table.shape[1]})")
     else:
-        emit(table, out_format, output, title=f"observables of {file}")
-    raise typer.Exit(EXIT_PROBLEMS if (n_bad or import_errors) else EXIT_OK)
+        emit(table, out_format, output, command="analyze")
+    bad = "status" in table and bool((table["status"].fillna("") != "ok").any())
+    raise typer.Exit(EXIT_PROBLEMS if (bad or n_import_errors or inputs.failed) else EXIT_OK)
+
+
+def map_str(failed: dict) -> list[str]:
+    return [str(p) for p in failed]

@@ -1,0 +1,225 @@
+"""Inputs of the track-reading commands: files, directories and globs -> Tracks, one per file.
+
+* :func:`resolve_inputs` expands the command line (a directory: its track files; a glob:
+  its matches; a SpermQ-MF export: once, by its ``*_coordX.txt``), keeps each file once and
+  exits 2 when nothing is left.
+* :func:`read_input` reads one file with the import options; the beat frequency override
+  and ``--units`` apply to every format (a canonical file keeps its sidecar).
+* :func:`each_input` reads them one by one, reporting an unreadable file on stderr and going
+  on with the others (the command then exits 1).
+"""
+from __future__ import annotations
+
+import glob
+import re
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from ._app import EXIT_PROBLEMS, EXIT_USAGE, fail, say
+
+#: Suffixes a directory is searched for (sidecars and centrelines are parts of their table).
+TRACK_SUFFIXES = (".csv", ".tsv", ".txt", ".parquet", ".pq", ".xml", ".mat")
+_SPERMQ = re.compile(r"_coord[XYZ]\.txt$", re.IGNORECASE)
+_GLOB = re.compile(r"[*?\[]")
+
+
+def _is_part(path: Path) -> bool:
+    name = path.name.lower()
+    return name.endswith((".meta.json", ".centreline.parquet")) or name.startswith(".")
+
+
+def _from_directory(d: Path) -> list[Path]:
+    found = []
+    for p in sorted(d.iterdir()):
+        if not p.is_file() or _is_part(p) or p.suffix.lower() not in TRACK_SUFFIXES:
+            continue
+        if p.suffix.lower() == ".txt" and not _SPERMQ.search(p.name):
+            continue  # text files in a directory: only SpermQ-MF exports
+        found.append(p)
+    return found
+
+
+def _spermq_key(path: Path) -> Path | None:
+    """The common prefix of a SpermQ-MF set (``dir/name``), or None for other files."""
+    if _SPERMQ.search(path.name):
+        return path.with_name(_SPERMQ.sub("", path.name))
+    return None
+
+
+def resolve_inputs(items: list[Path]) -> list[Path]:
+    """Files named by ``items`` (files, directories, globs), each file and SpermQ-MF set once.
+
+    Raises ``typer.Exit(2)`` (one line on stderr) when an item matches nothing.
+    """
+    out: list[Path] = []
+    seen: set[Path] = set()
+    for item in items:
+        text = str(item)
+        if item.is_dir():
+            matches = _from_directory(item)
+            if not matches:
+                raise fail(f"{item}: directory holds no track files ({', '.join(TRACK_SUFFIXES)})")
+        elif item.exists():
+            matches = [item]
+        elif _GLOB.search(text):
+            matches = [Path(p) for p in sorted(glob.glob(text)) if Path(p).is_file() and not _is_part(Path(p))]
+            if not matches:
+                raise fail(f"{item}: no file matches this pattern")
+        else:
+            raise fail(f"{item}: no such file")
+        for p in matches:
+            key = _spermq_key(p)
+            ident = (key or p).resolve()
+            if ident in seen:
+                continue
+            seen.add(ident)
+            if key is not None:  # the set is read from its X file
+                x = key.with_name(key.name + "_coordX.txt")
+                p = x if x.exists() else p
+            out.append(p)
+    return out
+
+
+def input_files(path: Path) -> list[Path]:
+    """Every file on disk that reading ``path`` uses (table, sidecar, centreline, SpermQ-MF set)."""
+    files = [path, path.with_name(path.name + ".meta.json"), path.with_name(path.name + ".centreline.parquet")]
+    key = _spermq_key(path)
+    if key is not None:
+        files += [key.with_name(f"{key.name}_coord{a}{path.suffix}") for a in "XYZ"]
+        files += [key.with_name(f"{key.name}_coord{a.lower()}{path.suffix}") for a in "XYZ"]
+    return [f for f in files if f.exists()]
+
+
+def _format_of(path: Path, fmt: str) -> str:
+    from ..io import detect_format
+
+    return detect_format(path) if fmt == "auto" else fmt
+
+
+def read_input(path: Path, format: str = "auto", **options: Any):
+    """Read one track file with the import options; the beat frequency override applies to any format.
+
+    ``beat_frequency_hz`` goes to the importers that use it (SpermQ-MF: its xi1 window) and into
+    the metadata of every other. A canonical file given ``--units``/``--map``/... is read as a
+    generic table (to remap or convert) but keeps its sidecar's fps, beat frequency and
+    flagellum length; ``--units`` equal to the file's own unit changes nothing.
+    """
+    from ..io import read_tracks
+    from ..io.canonical import read_sidecar
+
+    fmt = _format_of(path, getattr(format, "value", format))
+    options = dict(options)
+    beat = options.pop("beat_frequency_hz", None)
+    if fmt == "spermq-mf" and beat is not None:
+        options["beat_frequency_hz"] = beat
+    notes: list[str] = []
+    if fmt == "canonical":
+        try:
+            meta = read_sidecar(path, [])
+        except ValueError:  # the canonical reader reports it
+            meta = {}
+        meta = meta if isinstance(meta, dict) else {}
+        units = meta.get("units")
+        own_unit = units.get("length", "um") if isinstance(units, dict) else "um"
+        if options.get("units") == own_unit and not options.get("pixel_size_um"):
+            options.pop("units")
+        extra = set(options) - {"head_axis_forward", "fps"}
+        if extra and format == "auto":
+            tracks = read_tracks(path, format="generic", **options)
+            kept = {k: meta[k] for k in ("fps", "beat_frequency_hz", "flagellum_length_um")
+                    if k in meta and k not in options}
+            tracks.meta.update(kept)
+            if kept:
+                notes.append(f"read as a generic table for {', '.join('--' + k.replace('_', '-') for k in sorted(extra))}; "
+                             f"kept from its sidecar: {', '.join(f'{k}={v}' for k, v in kept.items())}")
+        else:
+            tracks = read_tracks(path, format=fmt, **options)
+    else:
+        tracks = read_tracks(path, format=fmt, **options)
+    if beat is not None:
+        tracks.meta["beat_frequency_hz"] = float(beat)
+    for n in notes:
+        say(f"note: {path}: {n}")
+    return tracks
+
+
+def load_tracks(path: Path, format: str = "auto", **options: Any):
+    """Read a track file or exit 2 with one line naming it."""
+    try:
+        return read_input(path, format=format, **options)
+    except (OSError, ValueError, KeyError, TypeError, UnicodeDecodeError) as exc:
+        text = str(exc)
+        raise fail(text if str(path) in text else f"{path}: {text}")
+
+
+@dataclass
+class Inputs:
+    """The files of one command run and how reading them went."""
+
+    files: list[Path]
+    failed: dict[Path, str] = field(default_factory=dict)
+
+    @property
+    def batch(self) -> bool:
+        return len(self.files) > 1
+
+    @property
+    def exit_code(self) -> int:
+        """0, 1 when some file could not be read, 2 when none could."""
+        if not self.failed:
+            return 0
+        return EXIT_USAGE if len(self.failed) == len(self.files) else EXIT_PROBLEMS
+
+    def all_inputs(self) -> list[Path]:
+        return [f for p in self.files for f in input_files(p)]
+
+
+def each_input(inputs: Inputs, format: str = "auto", **options: Any) -> Iterator[tuple[Path, Any]]:
+    """``(path, tracks)`` for every readable input; unreadable ones are reported and skipped.
+
+    A single unreadable input exits 2 at once (nothing else to do).
+    """
+    for path in inputs.files:
+        try:
+            tracks = read_input(path, format=format, **options)
+        except (OSError, ValueError, KeyError, TypeError, UnicodeDecodeError, RecursionError,
+                MemoryError, ZeroDivisionError, IndexError, AttributeError) as exc:
+            text = str(exc) if str(path) in str(exc) else f"{path}: {exc}"
+            if not inputs.batch:
+                raise fail(text)
+            say(f"error: {text} (file skipped)")
+            inputs.failed[path] = text
+            continue
+        yield path, tracks
+
+
+def start(files: list[Path], format: Any = "auto", output: Path | None = None,
+          suffixes: tuple[str, ...] | None = None, **read_options: Any) -> tuple[Inputs, dict]:
+    """Resolve the inputs, check ``-o`` against all of them (exit 2 before any work).
+
+    Returns the inputs and the keyword arguments for :func:`each_input`.
+    """
+    from ._output import TABLE_SUFFIXES, check_output
+
+    inputs = Inputs(resolve_inputs(files))
+    check_output(output, inputs.all_inputs(), suffixes or TABLE_SUFFIXES)
+    return inputs, {"format": getattr(format, "value", format), **read_options}
+
+
+def with_source(frames: list[tuple[Path, Any]]):
+    """One table from per-file tables: a ``source`` column (the file) first; units merged."""
+    import pandas as pd
+
+    units: dict = {}
+    parts = []
+    for path, df in frames:
+        units.update(df.attrs.get("units", {}))
+        parts.append(df.assign(source=str(path)))
+    if not parts:
+        return pd.DataFrame({"source": []})
+    out = pd.concat(parts, ignore_index=True) if len(parts) > 1 else parts[0]
+    out = out[["source"] + [c for c in out.columns if c != "source"]]
+    out.attrs["units"] = units
+    return out

@@ -1,0 +1,169 @@
+"""The command-line vocabulary: every shared option defined once, validated by type.
+
+Option groups (typer ``Annotated`` aliases, used by every command that reads tracks):
+
+* inputs: ``FILES...`` (files, directories or globs);
+* import: ``--input-format/-i``, ``--map``, ``--fps``, ``--units``, ``--time-units``,
+  ``--pixel-size-um``, ``--head-axis-forward``;
+* beat frequency: ``--beat-frequency`` (hidden deprecated alias ``--beat-hz``);
+* output: ``-o/--output`` (the result table), ``--format``, ``--wide``;
+* parallelism: ``-j/--jobs`` (hidden deprecated alias ``--workers``).
+
+Numbers are checked by their parser (:class:`Number`), so ``--ci 1.5``, ``--fps 0``,
+``--fps nan`` or ``--n-boot -5`` exit 2 with one line naming the option, before any work.
+"""
+from __future__ import annotations
+
+import math
+from enum import Enum
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+
+class Number:
+    """Parser of a finite number in a range: ``Number(gt=0)``, ``Number(gt=0, lt=1)``,
+    ``Number(ge=1, integer=True)`` (typer ``parser=``); a bad value is a usage error naming the option.
+
+    NaN and infinities are always refused (a limit is a number, never "inf").
+    """
+
+    def __init__(self, *, gt: float | None = None, ge: float | None = None, lt: float | None = None,
+                 le: float | None = None, integer: bool = False) -> None:
+        self.gt, self.ge, self.lt, self.le, self.integer = gt, ge, lt, le, integer
+        self.name = "integer" if integer else "number"
+
+    def describe(self) -> str:
+        parts = []
+        if self.gt is not None:
+            parts.append(f"> {self.gt:g}")
+        if self.ge is not None:
+            parts.append(f">= {self.ge:g}")
+        if self.lt is not None:
+            parts.append(f"< {self.lt:g}")
+        if self.le is not None:
+            parts.append(f"<= {self.le:g}")
+        return ("an integer" if self.integer else "a finite number") + (" " + " and ".join(parts) if parts else "")
+
+    def __call__(self, value: Any) -> Any:
+        if isinstance(value, (int, float)) and not isinstance(value, bool):
+            v = float(value)
+        else:
+            try:
+                v = float(str(value).strip())
+            except ValueError:
+                raise typer.BadParameter(f"{value!r} is not a number (expected {self.describe()})") from None
+        if not math.isfinite(v):
+            raise typer.BadParameter(f"{value!r} is not finite (expected {self.describe()})")
+        if self.integer and v != int(v):
+            raise typer.BadParameter(f"{value!r} is not an integer")
+        bad = ((self.gt is not None and not v > self.gt) or (self.ge is not None and not v >= self.ge)
+               or (self.lt is not None and not v < self.lt) or (self.le is not None and not v <= self.le))
+        if bad:
+            raise typer.BadParameter(f"{value!r} is out of range (expected {self.describe()})")
+        return int(v) if self.integer else v
+
+
+POSITIVE = Number(gt=0)
+NON_NEGATIVE = Number(ge=0)
+FINITE = Number()
+FRACTION = Number(gt=0, lt=1)
+COUNT = Number(ge=1, integer=True)
+NON_NEGATIVE_INT = Number(ge=0, integer=True)
+
+#: The most samples a command may be asked to generate (simulate --beats, --fps x --duration-s).
+MAX_SAMPLES = 10_000_000
+
+
+class InputFormat(str, Enum):
+    auto = "auto"
+    canonical = "canonical"
+    generic = "generic"
+    trackmate_csv = "trackmate-csv"
+    trackmate_xml = "trackmate-xml"
+    trackpy = "trackpy"
+    mat = "mat"
+    spermq_mf = "spermq-mf"
+
+
+class LengthUnit(str, Enum):
+    um = "um"
+    nm = "nm"
+    mm = "mm"
+    px = "px"
+
+
+class TimeUnit(str, Enum):
+    s = "s"
+    ms = "ms"
+    frame = "frame"
+
+
+class OutputFormat(str, Enum):
+    table = "table"
+    csv = "csv"
+    json = "json"
+
+
+# ---- inputs -------------------------------------------------------------------------------
+Files = Annotated[list[Path], typer.Argument(
+    help="Track files, directories or globs (a SpermQ-MF set by any of its *_coordX/Y/Z.txt files, once).",
+    show_default=False)]
+
+# ---- import -------------------------------------------------------------------------------
+InputFormatOpt = Annotated[InputFormat, typer.Option("--input-format", "-i", help="Importer (auto: by suffix and content).")]
+MapOpt = Annotated[str | None, typer.Option(
+    "--map", help="Column mapping canonical=source, e.g. track_id=Cell,frame=Slice,x=PosX,y=PosY.")]
+FpsOpt = Annotated[float | None, typer.Option(
+    "--fps", parser=POSITIVE, help="Frames per second [1/s] (time = frame / fps); overrides the sidecar.")]
+UnitsOpt = Annotated[LengthUnit | None, typer.Option(
+    "--units", help="Length unit of the source positions (px needs --pixel-size-um).")]
+TimeUnitsOpt = Annotated[TimeUnit | None, typer.Option("--time-units", help="Unit of the source time column.")]
+PixelSizeOpt = Annotated[float | None, typer.Option(
+    "--pixel-size-um", parser=POSITIVE, help="Micrometres per pixel [um] when --units px.")]
+HeadForwardOpt = Annotated[bool, typer.Option(
+    "--head-axis-forward", help="The source's head axis points forward (towards the head tip): flip it.")]
+
+# ---- beat frequency -------------------------------------------------------------------------
+BeatFrequencyOpt = Annotated[float | None, typer.Option(
+    "--beat-frequency", parser=POSITIVE,
+    help="Beat frequency [Hz] for every track of every file (default: the sidecar's, else estimated per track).")]
+BeatHzAlias = Annotated[float | None, typer.Option("--beat-hz", parser=POSITIVE, hidden=True,
+                                                   help="Deprecated spelling of --beat-frequency.")]
+
+# ---- output ---------------------------------------------------------------------------------
+OutputOpt = Annotated[Path | None, typer.Option(
+    "-o", "--output", help="Write the result table to .csv, .parquet or .json (+ FILE.meta.json with the units).")]
+FormatOpt = Annotated[OutputFormat, typer.Option("--format", help="Result on stdout: table, csv or json.")]
+WideOpt = Annotated[bool, typer.Option("--wide", help="Terminal table: every column, however wide.")]
+
+# ---- parallelism ----------------------------------------------------------------------------
+JobsOpt = Annotated[int, typer.Option("--jobs", "-j", parser=NON_NEGATIVE_INT,
+                                      help="Worker processes (0: all available cores).")]
+WorkersAlias = Annotated[int | None, typer.Option("--workers", parser=NON_NEGATIVE_INT, hidden=True,
+                                                  help="Deprecated spelling of --jobs.")]
+
+
+def either(value: Any, alias: Any, name: str, alias_name: str) -> Any:
+    """The option's value, or its deprecated alias's (both given and different: exit 2)."""
+    if alias is None:
+        return value
+    if value is not None and value != alias:
+        from ._app import fail
+
+        raise fail(f"{name} and {alias_name} (its old spelling) disagree: {value} vs {alias}")
+    return alias
+
+
+def import_options(map: str | None = None, fps: float | None = None, units: Any = None, time_units: Any = None,
+                   pixel_size_um: float | None = None, head_axis_forward: bool = False,
+                   beat_frequency: float | None = None) -> dict:
+    """``read_tracks`` keyword arguments from the import options the user gave (and only those)."""
+    opts = {"map": map, "fps": fps, "units": getattr(units, "value", units),
+            "time_units": getattr(time_units, "value", time_units), "pixel_size_um": pixel_size_um,
+            "beat_frequency_hz": beat_frequency}
+    opts = {k: v for k, v in opts.items() if v is not None}
+    if head_axis_forward:
+        opts["head_axis_forward"] = True
+    return opts
