@@ -31,6 +31,8 @@ from ._options import OutputFormat
 TABLE_SUFFIXES = (".csv", ".parquet", ".pq", ".json")
 #: Width used when stdout is not a terminal and COLUMNS is not set.
 DEFAULT_WIDTH = 100
+#: Width a wrapping prose column (a message) is given at least.
+FLEX_WIDTH = 24
 
 
 def _same(a: Path, b: Path) -> bool:
@@ -48,10 +50,10 @@ def check_output(output: Path | None, inputs: Iterable[Path] = (), suffixes: tup
     """
     if output is None:
         return
-    if suffixes and output.suffix.lower() not in suffixes:
-        raise fail(f"{what} {output}: the suffix must be {', '.join(suffixes)}")
     if output.is_dir():
         raise fail(f"{what} {output}: is a directory; name a file in it")
+    if suffixes and output.suffix.lower() not in suffixes:
+        raise fail(f"{what} {output}: the suffix must be {', '.join(suffixes)}")
     parent = output.parent if str(output.parent) else Path(".")
     if not parent.is_dir():
         raise fail(f"{what} {output}: directory {parent} does not exist (create it first)")
@@ -143,14 +145,16 @@ def terminal_width() -> int:
     return shutil.get_terminal_size(fallback=(DEFAULT_WIDTH, 24)).columns
 
 
-def fit_columns(cells: pd.DataFrame, width: int, keep: int = 1) -> tuple[list[str], list[str]]:
+def fit_columns(cells: pd.DataFrame, width: int, keep: int = 1, flex: tuple[str, ...] = ()) -> tuple[list[str], list[str]]:
     """Columns (in order) whose natural widths fit ``width``, and the ones left out.
 
-    The first ``keep`` columns are always shown. Rich's box needs 3 characters per column + 1.
+    The first ``keep`` columns are always shown; ``flex`` columns (prose) count as at most
+    :data:`FLEX_WIDTH` characters: they wrap. Rich's box needs 3 characters per column + 1.
     """
     shown, dropped, used = [], [], 1
     for i, c in enumerate(cells.columns):
-        w = max([len(str(c))] + [len(s) for s in cells[c]]) + 3
+        w = max([len(str(c))] + [len(s) for s in cells[c]])
+        w = (min(w, FLEX_WIDTH) if c in flex else w) + 3
         if i < keep or used + w <= width:
             shown.append(c)
             used += w
@@ -159,8 +163,10 @@ def fit_columns(cells: pd.DataFrame, width: int, keep: int = 1) -> tuple[list[st
     return shown, dropped
 
 
-def print_table(df: pd.DataFrame, title: str | None = None, wide: bool = False, digits: int = 4) -> None:
-    """A terminal table on stdout: no cell wraps; columns that do not fit are named on stderr."""
+def print_table(df: pd.DataFrame, title: str | None = None, wide: bool = False, digits: int = 4,
+                flex: tuple[str, ...] = ()) -> None:
+    """A terminal table on stdout: no cell wraps (but the prose ``flex`` columns); columns that do
+    not fit are named on stderr."""
     from rich.table import Table
 
     cells = pd.DataFrame({c: [_cell(v, digits) for v in df[c]] for c in df.columns}, columns=df.columns)
@@ -168,10 +174,13 @@ def print_table(df: pd.DataFrame, title: str | None = None, wide: bool = False, 
     if wide:
         shown, dropped = list(cells.columns), []
     else:
-        shown, dropped = fit_columns(cells, width)
+        shown, dropped = fit_columns(cells, width, flex=flex)
     table = Table(title=safe(title) if title else None, show_lines=False)
     for c in shown:
-        table.add_column(safe(c), no_wrap=True, overflow="ignore")
+        if c in flex and not wide:
+            table.add_column(safe(c), overflow="fold", min_width=min(FLEX_WIDTH, len(str(c))))
+        else:
+            table.add_column(safe(c), no_wrap=True, overflow="ignore")
     for row in cells[shown].itertuples(index=False):
         table.add_row(*row)
     natural = _console(width=100_000).measure(table).maximum
@@ -183,7 +192,8 @@ def print_table(df: pd.DataFrame, title: str | None = None, wide: bool = False, 
 
 
 def emit(df: pd.DataFrame, fmt: OutputFormat = OutputFormat.table, output: Path | None = None,
-         title: str | None = None, float_digits: int = 4, wide: bool = False, command: str | None = None) -> None:
+         title: str | None = None, float_digits: int = 4, wide: bool = False, command: str | None = None,
+         flex: tuple[str, ...] = ()) -> None:
     """Write a result table per the output contract (``output`` by suffix, else ``fmt`` on stdout)."""
     if output is not None:
         if output.suffix.lower() not in TABLE_SUFFIXES:
@@ -195,4 +205,4 @@ def emit(df: pd.DataFrame, fmt: OutputFormat = OutputFormat.table, output: Path 
     elif fmt == OutputFormat.json:
         sys.stdout.write(json.dumps(records(df), indent=1, allow_nan=False) + "\n")
     else:
-        print_table(df, title=title, wide=wide, digits=float_digits)
+        print_table(df, title=title, wide=wide, digits=float_digits, flex=flex)

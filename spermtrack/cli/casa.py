@@ -1,16 +1,33 @@
-"""``spermtrack casa FILE``: 3D and 2D CASA, their deviations and class agreement (SPEC s7)."""
+"""``spermtrack casa FILES``: 3D and 2D CASA, their deviations and class agreement."""
 from __future__ import annotations
 
 import warnings
-from pathlib import Path
+from enum import Enum
+from typing import Annotated
 
 import typer
 
-from ._app import EXIT_OK, EXIT_PROBLEMS, OutputFormat, app, emit, err_console, fail, load_tracks
+from . import _options as o
+from ._app import EXIT_OK, EXIT_PROBLEMS, app, fail, say
+from ._inputs import each_input, start, with_source
+from ._output import emit
+from ._progress import StageProgress
+
+
+class CasaMode(str, Enum):
+    default = "default"
+    opencasa = "opencasa"
+
+
+class ProgressiveVelocity(str, Enum):
+    VAP = "VAP"
+    VSL = "VSL"
 
 
 def parse_view_axis(text: str):
-    """``"x"``, ``"y"``, ``"z"`` or three comma-separated numbers (``"0,1,1"``)."""
+    """``"x"``, ``"y"``, ``"z"`` or three comma-separated finite numbers (``"0,1,1"``), not all zero."""
+    import math
+
     text = text.strip()
     if text.lower() in ("x", "y", "z"):
         return text.lower()
@@ -18,8 +35,8 @@ def parse_view_axis(text: str):
         vec = [float(v) for v in text.split(",")]
     except ValueError:
         vec = []
-    if len(vec) != 3:
-        raise fail(f"--view-axis must be x, y, z or three comma-separated numbers, got {text!r}")
+    if len(vec) != 3 or not all(math.isfinite(v) for v in vec) or not any(vec):
+        raise fail(f"--view-axis must be x, y, z or three comma-separated finite numbers (not all 0), got {text!r}")
     return vec
 
 
@@ -30,58 +47,92 @@ def long_table(table):
     from ..casa import PARAMETERS
 
     units = table.attrs.get("units", {})
-    rows = [{"track_id": r["track_id"], "parameter": p, "unit": units.get(f"{p}_3d", ""),
+    lead = ["source", "track_id"] if "source" in table.columns else ["track_id"]
+    rows = [{**{k: r[k] for k in lead}, "parameter": p, "unit": units.get(f"{p}_3d", ""),
              "3D": r[f"{p}_3d"], "2D": r[f"{p}_2d"], "deviation": r[f"{p}_dev"]}
-            for r in table.to_dict(orient="records") for p in PARAMETERS]
-    return pd.DataFrame(rows, columns=["track_id", "parameter", "unit", "3D", "2D", "deviation"])
+            for r in table.to_dict(orient="records") if f"{PARAMETERS[0]}_3d" in r for p in PARAMETERS]
+    return pd.DataFrame(rows, columns=lead + ["parameter", "unit", "3D", "2D", "deviation"])
 
 
 @app.command()
 def casa(
-    file: Path = typer.Argument(..., help="Track file (canonical CSV/Parquet + sidecar)."),
-    fps: float = typer.Option(None, "--fps", help="Sampling rate, frames per second (per beat for "
-                              "dimensionless tracks). Default: the sidecar's fps."),
-    window_s: float = typer.Option(None, "--window-s", help="Averaging window in seconds (beats). "
-                                   "Default: one beat period if known, else 1/6 s; opencasa: 4 frames."),
-    view_axis: str = typer.Option("z", "--view-axis", help="Viewing direction of the 2D projection: "
-                                  "x, y, z or 'nx,ny,nz'."),
-    mode: str = typer.Option("default", "--mode", help="default or opencasa (openCASA's definitions)."),
-    progressive: str = typer.Option("VAP", "--progressive-velocity",
-                                    help="Velocity that grades progressive motility: VAP or VSL."),
-    format: str = typer.Option("auto", "--input-format", help="Importer (auto by suffix/content)."),
-    out_format: OutputFormat = typer.Option(OutputFormat.table, "--format", help="Output: table, csv or json."),
-    output: Path = typer.Option(None, "-o", "--output", help="Write results to .csv/.parquet/.json."),
+    files: o.Files,
+    input_format: o.InputFormatOpt = o.InputFormat.auto,
+    map: o.MapOpt = None,
+    fps: o.FpsOpt = None,
+    units: o.UnitsOpt = None,
+    time_units: o.TimeUnitsOpt = None,
+    pixel_size_um: o.PixelSizeOpt = None,
+    head_axis_forward: o.HeadForwardOpt = False,
+    beat_frequency: o.BeatFrequencyOpt = None,
+    beat_hz: o.BeatHzAlias = None,
+    window_s: Annotated[float | None, typer.Option(
+        "--window-s", parser=o.POSITIVE, help="Averaging window [s] (beats for dimensionless tracks). "
+        "Default: one beat period if known, else 1/6 s; opencasa: 4 frames.")] = None,
+    view_axis: Annotated[str, typer.Option("--view-axis", help="Viewing direction of the 2D projection: "
+                                           "x, y, z or 'nx,ny,nz'.")] = "z",
+    mode: Annotated[CasaMode, typer.Option("--mode", help="Parameter definitions: default or opencasa "
+                                           "(openCASA's).")] = CasaMode.default,
+    progressive: Annotated[ProgressiveVelocity, typer.Option(
+        "--progressive-velocity", case_sensitive=False,
+        help="Velocity that grades progressive motility.")] = ProgressiveVelocity.VAP,
+    jobs: o.JobsOpt = 0,
+    out_format: o.FormatOpt = o.OutputFormat.table,
+    output: o.OutputOpt = None,
+    wide: o.WideOpt = False,
 ) -> None:
-    """VCL VSL VAP LIN STR WOB ALH BCF in 3D and on a 2D projection, (2D-3D)/3D deviations, WHO grade
-    and hyperactivation from each and where they disagree. Exit 0 ok, 1 some tracks had problems,
-    2 unusable arguments or file."""
+    """3D and 2D CASA per track, their deviations, WHO grades and where they disagree.
+
+    VCL VSL VAP [um/s], LIN STR WOB, ALH [um], BCF [Hz] in 3D and on a 2D projection,
+    (2D-3D)/3D deviations, WHO grade and hyperactivation from each. Exit 0 ok, 1 some tracks
+    or files had problems, 2 unusable arguments or no readable input. (--jobs is accepted
+    for a uniform vocabulary.)
+    """
     from ..casa import casa as run_casa
     from ..casa.driver import CLASS_COLUMNS
+    from ..status import add_status_codes
 
-    if mode not in ("default", "opencasa"):
-        raise fail(f"--mode must be default or opencasa, got {mode!r}")
+    beat = o.either(beat_frequency, beat_hz, "--beat-frequency", "--beat-hz")
     axis = parse_view_axis(view_axis)
-    tracks = load_tracks(file, format=format)
-    try:
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
-            table = run_casa(tracks, fps=fps, window_s=window_s, view_axis=axis, mode=mode,
-                             thresholds={"progressive_velocity": progressive.upper()})
-    except ValueError as exc:
-        raise fail(f"{file}: {exc}")
-    for w in caught:
-        err_console.print(f"[yellow]note:[/] {w.message}", highlight=False)
-    bad = table[table["casa_status"] != "ok"]
-    err_console.print(f"{file}: {len(table)} tracks, fps {table.attrs['fps_source']} "
-                      f"({table['fps'].iloc[0] if len(table) else float('nan'):g}), mode {mode}, "
-                      f"view along {view_axis}; {len(bad)} with problems", highlight=False)
-    for row in bad.itertuples(index=False):
-        err_console.print(f"  track {row.track_id}: {row.casa_status}", highlight=False)
-    if output is None and out_format == OutputFormat.table:
+    # --fps is an import option (time = frame / fps) and the CASA sampling rate
+    inputs, read = start(files, input_format, output,
+                         **o.import_options(map, fps, units, time_units, pixel_size_um, head_axis_forward, beat))
+    frames, n_bad = [], 0
+    with StageProgress(len(inputs.files)) as bar:
+        for path, tracks in each_input(inputs, **read):
+            bar.start_file(path.name, len(tracks), "CASA")
+            try:
+                with warnings.catch_warnings(record=True) as caught:
+                    warnings.simplefilter("always")
+                    table = run_casa(tracks, fps=fps, window_s=window_s, view_axis=axis, mode=mode.value,
+                                     thresholds={"progressive_velocity": progressive.value})
+            except ValueError as exc:
+                if not inputs.batch:
+                    raise fail(f"{path}: {exc}")
+                say(f"error: {path}: {exc} (file skipped)")
+                inputs.failed[path] = str(exc)
+                continue
+            for w in caught:
+                say(f"note: {path}: {w.message}")
+            table = add_status_codes(table)
+            bad = table[table["casa_status"] != "ok"]
+            n_bad += len(bad)
+            fps_txt = f"{table['fps'].iloc[0]:g}" if len(table) else "nan"
+            say(f"{path}: {len(table)} tracks, fps {table.attrs.get('fps_source')} ({fps_txt}), mode {mode.value}, "
+                f"view along {view_axis}; {len(bad)} with problems")
+            for row in bad.itertuples(index=False):
+                say(f"  track {row.track_id}: {row.casa_status}")
+            frames.append((path, table))
+    if inputs.exit_code == 2:
+        raise typer.Exit(2)
+    table = with_source(frames)
+    if output is None and out_format == o.OutputFormat.table and not wide:
         # 40 columns do not fit a terminal: one row per track and parameter, then the classes
-        emit(long_table(table), out_format, None, title=f"CASA of {file} (deviation = (2D-3D)/3D)")
-        emit(table[["track_id", "casa_status", "fps", "window_s"] + CLASS_COLUMNS], out_format, None,
-             title="motility classes, 3D vs 2D")
+        lt = long_table(table)
+        emit(lt if inputs.batch else lt.drop(columns="source", errors="ignore"), out_format, None,
+             title="CASA (deviation = (2D-3D)/3D)" if inputs.batch else f"CASA of {files[0]} (deviation = (2D-3D)/3D)")
+        cls = (["source"] if inputs.batch else []) + ["track_id", "casa_status_code", "window_s"] + CLASS_COLUMNS
+        emit(table[[c for c in cls if c in table.columns]], out_format, None, title="motility classes, 3D vs 2D")
     else:
-        emit(table, out_format, output, title=f"CASA of {file}")
-    raise typer.Exit(EXIT_PROBLEMS if len(bad) else EXIT_OK)
+        emit(table, out_format, output, title="CASA", wide=wide, command="casa")
+    raise typer.Exit(EXIT_PROBLEMS if (n_bad or inputs.failed) else EXIT_OK)

@@ -2,45 +2,53 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Annotated
 
 import typer
 
-from . import _io_options as o
-from ._app import EXIT_OK, EXIT_PROBLEMS, app, err_console, fail
+from . import _options as o
+from ._app import EXIT_OK, EXIT_PROBLEMS, app, fail, say
+from ._inputs import input_files, load_tracks, resolve_inputs
+from ._output import atomic_path, check_output
 
 
 @app.command()
 def convert(
-    file: Path = typer.Argument(..., help="Input track file (any importable format)."),
-    output: Path = typer.Option(..., "-o", "--output", help="Canonical output: .csv or .parquet (+ .meta.json sidecar)."),
-    input_format: str = o.InputFormat,
-    map: str = o.Map,
-    fps: float = o.Fps,
-    units: str = o.Units,
-    time_units: str = o.TimeUnits,
-    pixel_size_um: float = o.PixelSize,
-    head_axis_forward: bool = o.HeadForward,
-    beat_frequency: float = o.BeatHz,
+    file: Annotated[Path, typer.Argument(help="Input track file (any importable format; one file).")],
+    output: Annotated[Path, typer.Option("-o", "--output",
+                                         help="Canonical output: .csv or .parquet (+ OUT.meta.json sidecar).")],
+    input_format: o.InputFormatOpt = o.InputFormat.auto,
+    map: o.MapOpt = None,
+    fps: o.FpsOpt = None,
+    units: o.UnitsOpt = None,
+    time_units: o.TimeUnitsOpt = None,
+    pixel_size_um: o.PixelSizeOpt = None,
+    head_axis_forward: o.HeadForwardOpt = False,
+    beat_frequency: o.BeatFrequencyOpt = None,
+    beat_hz: o.BeatHzAlias = None,
+    jobs: o.JobsOpt = 0,
 ) -> None:
     """Import FILE and write the canonical track table OUT and OUT.meta.json.
 
-    Rows the importer could not use and repairs it made are listed on stderr. Exit 0 when
-    everything was imported, 1 when some rows were not used, 2 when FILE cannot be read.
+    Rows the importer could not use and repairs it made are listed on stderr. The output is
+    written atomically and never onto the input. Exit 0 when everything was imported, 1 when
+    some rows were not used, 2 when FILE cannot be read or OUT cannot be written.
     """
-    from ..io import read_tracks, write_tracks
+    from ..io import write_tracks
 
-    o.check_input(file)
-    if output.suffix.lower() not in (".csv", ".parquet", ".pq"):
-        raise fail(f"{output}: output must be .csv or .parquet")
-    opts = o.import_options(map, fps, units, time_units, pixel_size_um, head_axis_forward, beat_frequency)
-    try:
-        tracks = read_tracks(file, format=input_format, **opts)
-    except (ValueError, KeyError, OSError, UnicodeDecodeError) as exc:
-        raise fail(f"{exc}" if str(file) in str(exc) else f"{file}: {exc}")
-    write_tracks(tracks, output)
-    err_console.print(f"wrote {len(tracks)} tracks, {len(tracks.data)} rows ({tracks.meta.get('source_format')}) "
-                      f"to {output} (+ {output.name}.meta.json)", highlight=False)
+    beat = o.either(beat_frequency, beat_hz, "--beat-frequency", "--beat-hz")
+    paths = resolve_inputs([file])
+    if len(paths) != 1:
+        raise fail(f"{file}: convert takes one track file, this names {len(paths)}")
+    path = paths[0]
+    check_output(output, input_files(path), (".csv", ".parquet", ".pq"))
+    tracks = load_tracks(path, format=input_format.value,
+                         **o.import_options(map, fps, units, time_units, pixel_size_um, head_axis_forward, beat))
+    with atomic_path(output) as tmp:
+        write_tracks(tracks, tmp)
+    say(f"wrote {len(tracks)} tracks, {len(tracks.data)} rows ({tracks.meta.get('source_format')}) "
+        f"to {output} (+ {output.name}.meta.json)")
     for p in tracks.problems:
-        err_console.print(str(p), markup=False, highlight=False, soft_wrap=True)
+        say(str(p))
     n_err = sum(p.severity == "error" for p in tracks.problems)
     raise typer.Exit(EXIT_PROBLEMS if n_err else EXIT_OK)
