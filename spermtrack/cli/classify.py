@@ -1,62 +1,92 @@
-"""``spermtrack classify FILE``: path mode + confidence + features per track."""
+"""``spermtrack classify FILES``: path mode + confidence + features per track."""
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Annotated
 
 import typer
 
-from ._app import EXIT_OK, EXIT_PROBLEMS, OutputFormat, app, emit, err_console, fail, load_tracks
+from . import _options as o
+from ._app import EXIT_OK, EXIT_PROBLEMS, app, fail, say
+from ._inputs import each_input, start, with_source
+from ._output import emit
+from ._progress import StageProgress
+
+SHOWN = ["source", "track_id", "mode", "mode_confidence", "mode_status_code", "mode_rule", "path_n_beats",
+         "path_roll_deg_per_beat", "path_avg_radius_ratio", "path_loop_rate", "path_centre_pass_fraction"]
 
 
 @app.command()
 def classify(
-    file: Path = typer.Argument(..., help="Track file (canonical CSV/Parquet or any importer's format)."),
-    format: str = typer.Option("auto", "--input-format", help="Importer (auto by suffix/content)."),
-    out_format: OutputFormat = typer.Option(OutputFormat.table, "--format", help="Output: table, csv or json."),
-    output: Path = typer.Option(None, "-o", "--output", help="Write the results to .csv/.parquet/.json."),
-    beat_frequency: float = typer.Option(None, "--beat-frequency", help="Beat frequency [Hz] for all tracks "
-                                         "(default: the sidecar's beat_frequency_hz, else estimated per track)."),
-    min_confidence: float = typer.Option(None, "--min-confidence", help="Abstain ('unclassified') below this "
-                                         "class probability (default 0.6)."),
-    all_features: bool = typer.Option(False, "--features/--no-features",
-                                      help="Table output: show every feature column (files and csv/json always do)."),
-    training_table: Path = typer.Option(None, "--training-table", help="Fit the classifier on this feature table "
-                                        "instead of the bundled one."),
-    jobs: int = typer.Option(0, "--jobs", "-j", min=0, help="Worker processes (0: all available cores)."),
+    files: o.Files,
+    input_format: o.InputFormatOpt = o.InputFormat.auto,
+    map: o.MapOpt = None,
+    fps: o.FpsOpt = None,
+    units: o.UnitsOpt = None,
+    time_units: o.TimeUnitsOpt = None,
+    pixel_size_um: o.PixelSizeOpt = None,
+    head_axis_forward: o.HeadForwardOpt = False,
+    beat_frequency: o.BeatFrequencyOpt = None,
+    beat_hz: o.BeatHzAlias = None,
+    min_confidence: Annotated[float | None, typer.Option(
+        "--min-confidence", parser=o.Number(ge=0, le=1),
+        help="Abstain ('unclassified') below this class probability, in [0, 1] (default 0.6).")] = None,
+    all_features: Annotated[bool, typer.Option("--features/--no-features",
+                                               help="Table output: every feature column (same as --wide).")] = False,
+    training_table: Annotated[Path | None, typer.Option(
+        "--training-table", help="Fit the classifier on this feature table instead of the bundled one.")] = None,
+    jobs: o.JobsOpt = 0,
+    workers: o.WorkersAlias = None,
+    out_format: o.FormatOpt = o.OutputFormat.table,
+    output: o.OutputOpt = None,
+    wide: o.WideOpt = False,
 ) -> None:
-    """Path mode (SR CR HR TR SS HL or unclassified), confidence, class probabilities and features per track.
+    """Path mode per track (SR CR HR TR SS HL or unclassified), confidence and features.
 
-    Exit 0 when every track was classified, 1 when some could not be (each still reported),
-    2 on an unreadable file or unusable option.
+    Class probabilities and the path features the mode rests on. Exit 0 when every track was
+    classified, 1 when some could not be (each still reported) or a file could not be read,
+    2 on unusable options or no readable input.
     """
     from ..classify import classify as run
     from ..classify.model import default_classifier
+    from ..status import add_status_codes
 
-    if beat_frequency is not None and beat_frequency <= 0:
-        raise fail(f"--beat-frequency must be > 0, got {beat_frequency}")
-    if min_confidence is not None and not 0 <= min_confidence <= 1:
-        raise fail(f"--min-confidence must be in [0, 1], got {min_confidence}")
-    tracks = load_tracks(file, format=format)
+    beat = o.either(beat_frequency, beat_hz, "--beat-frequency", "--beat-hz")
+    jobs = o.either(jobs, workers, "--jobs", "--workers")
+    inputs, read = start(files, input_format, output,
+                         **o.import_options(map, fps, units, time_units, pixel_size_um, head_axis_forward, beat))
+    if training_table is not None and not training_table.is_file():
+        raise fail(f"--training-table {training_table}: no such file")
     try:
         clf = default_classifier(training_table)
-    except (FileNotFoundError, ValueError) as exc:
-        raise fail(str(exc))
-    table = run(tracks, classifier=clf, beat_frequency=beat_frequency, min_confidence=min_confidence, n_jobs=jobs)
-    n_bad = int((table["mode"] == "unclassified").sum())
-    err_console.print(f"{file}: {len(table)} tracks, {len(table) - n_bad} classified, {n_bad} unclassified")
-    for tid, status in zip(table["track_id"], table["mode_status"]):
-        if status != "ok":  # reasons and notes
-            err_console.print(f"  track {tid}: {status}", highlight=False)
-    guessed = table[table["path_beat_frequency_source"] == "estimated"]
-    if len(guessed):
-        err_console.print(f"  note: beat frequency estimated from the track for {len(guessed)} track(s) "
-                          f"(e.g. {guessed['track_id'].iloc[0]}: {guessed['path_beat_frequency_hz'].iloc[0]:.3g} per "
-                          f"{tracks.time_unit}); give beat_frequency_hz in the sidecar or --beat-frequency",
-                          highlight=False)
-    shown = table
-    if output is None and out_format == OutputFormat.table and not all_features:
-        shown = table[["track_id", "mode", "mode_confidence", "mode_rule", "path_n_beats", "path_roll_deg_per_beat",
-                       "path_avg_radius_ratio", "path_loop_rate", "path_centre_pass_fraction"]]
-    emit(shown, out_format, output, title=f"path modes in {file}")
-    input_errors = any(p.severity == "error" for p in tracks.problems)
-    raise typer.Exit(EXIT_PROBLEMS if n_bad or input_errors else EXIT_OK)
+    except (FileNotFoundError, ValueError, KeyError) as exc:
+        raise fail(f"--training-table: {exc}")
+    frames, n_unclassified, input_errors = [], 0, 0
+    with StageProgress(len(inputs.files)) as bar:
+        for path, tracks in each_input(inputs, **read):
+            bar.start_file(path.name, len(tracks), "path modes")
+            table = add_status_codes(run(tracks, classifier=clf, beat_frequency=beat, min_confidence=min_confidence,
+                                         n_jobs=jobs))
+            n_bad = int((table["mode"] == "unclassified").sum())
+            n_unclassified += n_bad
+            input_errors += sum(p.severity == "error" for p in tracks.problems)
+            say(f"{path}: {len(table)} tracks, {len(table) - n_bad} classified, {n_bad} unclassified")
+            for tid, status in zip(table["track_id"], table["mode_status"]):
+                if status != "ok":  # reasons and notes
+                    say(f"  track {tid}: {status}")
+            guessed = table[table["path_beat_frequency_source"] == "estimated"]
+            if len(guessed):
+                say(f"  note: beat frequency estimated from the track for {len(guessed)} track(s) "
+                    f"(e.g. {guessed['track_id'].iloc[0]}: {guessed['path_beat_frequency_hz'].iloc[0]:.3g} per "
+                    f"{tracks.time_unit}); give beat_frequency_hz in the sidecar or --beat-frequency")
+            frames.append((path, table))
+    if inputs.exit_code == 2:
+        raise typer.Exit(2)
+    table = with_source(frames)
+    wide = wide or all_features
+    if output is None and out_format == o.OutputFormat.table and not wide:
+        shown = [c for c in SHOWN if c in table.columns and (c != "source" or inputs.batch)]
+        emit(table[shown], out_format, None, title="path modes" if inputs.batch else f"path modes in {files[0]}")
+    else:
+        emit(table, out_format, output, title="path modes", wide=wide, command="classify")
+    raise typer.Exit(EXIT_PROBLEMS if n_unclassified or input_errors or inputs.failed else EXIT_OK)

@@ -1,73 +1,161 @@
-"""``spermtrack infer-asymmetry FILE``: per track, psi and the flagellar-asymmetry verdict."""
+"""``spermtrack infer-asymmetry FILES``: per track, psi and the flagellar-asymmetry verdict."""
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Annotated
 
+import numpy as np
+import pandas as pd
 import typer
 
-from . import _io_options as o
-from ._app import EXIT_OK, EXIT_PROBLEMS, OutputFormat, app, emit, err_console, fail, load_tracks
+from . import _options as o
+from ._app import EXIT_OK, EXIT_PROBLEMS, app, fail, say
+from ._inputs import each_input, start, with_source
+from ._output import emit
+from ._progress import StageProgress
+
+
+def best_rows(res: pd.DataFrame) -> pd.DataFrame:
+    """One row per track: the best-supported family (highest ``family_weight`` when the inference
+    gives weights, else its ``best_model``), or, when no family could be fitted, the track's first
+    row, whose ``lut_status`` says why (a track is never dropped)."""
+    if res.empty:
+        return res
+    if "family_weight" in res.columns:
+        w = res["family_weight"].astype(float).fillna(-np.inf)
+        pick = w.groupby(res["track_id"], sort=False).transform("max") == w
+        pick &= ~(pick & res.duplicated(["track_id"]).where(pick, False)).astype(bool)
+        best = res[pick & np.isfinite(w)]
+    else:
+        best = res[res["best_model"].astype(bool)]
+    best = best.drop_duplicates("track_id")
+    missing = res[~res["track_id"].isin(best["track_id"])].drop_duplicates("track_id")
+    order = {t: i for i, t in enumerate(pd.unique(res["track_id"]))}
+    out = pd.concat([best, missing]).sort_values("track_id", key=lambda s: s.map(order), kind="stable")
+    out = out.reset_index(drop=True)
+    out.attrs = dict(res.attrs)
+    return out
+
+
+def _interval(name: object, v: float, lo: float, hi: float) -> str:
+    if not np.isfinite(v):
+        return ""
+    return f"{name}={v:.2g} [{lo:.2g}, {hi:.2g}]"
+
+
+def weights_text(res: pd.DataFrame) -> dict:
+    """track_id -> "family weight, ..." (largest first), when the inference gives weights."""
+    if "family_weight" not in res.columns:
+        return {}
+    out = {}
+    for tid, g in res.groupby("track_id", sort=False):
+        g = g.sort_values("family_weight", ascending=False)
+        out[tid] = ", ".join(f"{m} {w:.2f}" for m, w in zip(g["model"], g["family_weight"]) if np.isfinite(w))
+    return out
+
+
+def terminal_view(best: pd.DataFrame, res: pd.DataFrame, batch: bool) -> pd.DataFrame:
+    """The one-row-per-track terminal table: family, verdict, asymmetry with interval, weights, status."""
+    weights = weights_text(res)
+    rows = []
+    for r in best.to_dict(orient="records"):
+        row = {"source": r.get("source", ""), "track_id": r["track_id"], "family": r["model"],
+               "verdict": r["verdict"],
+               "asymmetry": _interval(r["asymmetry_param"], r["asymmetry"], r["asymmetry_lo"], r["asymmetry_hi"]),
+               "p_sym": r["p_symmetric"], "status_code": r.get("lut_status_code", ""),
+               "out_of_plane": _interval(r["out_of_plane_param"], r["out_of_plane"], r["out_of_plane_lo"],
+                                         r["out_of_plane_hi"])}
+        if weights:
+            row["weights"] = weights.get(r["track_id"], "")
+        row["status"] = r["lut_status"]
+        rows.append(row)
+    df = pd.DataFrame(rows)
+    return df if batch else df.drop(columns="source")
+
 
 @app.command("infer-asymmetry")
 def infer_asymmetry(
-    file: Path = typer.Argument(..., help="Track file (canonical CSV/Parquet or any importer's format)."),
-    lut_path: Path = typer.Option(None, "--lut", help="Lookup table (default: the bundled LUT)."),
-    model: str = typer.Option(None, "--model", help="Families to use: xyz, kappa, xyz-kpi, xyz-k2pi, xyz-k3pi "
-                              "(comma-separated; default all)."),
-    best_only: bool = typer.Option(False, "--best", help="Only the best-fitting family per track."),
-    beat_hz: float = typer.Option(None, "--beat-hz", help="Beat frequency, Hz (default: from the sidecar, else estimated)."),
-    xi1_known: bool = typer.Option(False, "--xi1-known", help="The sign of the beat-plane axis e1 matches the model's "
-                                   "(default: unknown; psi1 enters as |psi1-90|)."),
-    ci: float = typer.Option(0.9, "--ci", help="Interval coverage."),
-    n_boot: int = typer.Option(200, "--n-boot", help="Bootstrap resamples for the psi uncertainties."),
-    format: str = o.InputFormat,
-    map: str = o.Map,
-    fps: float = o.Fps,
-    units: str = o.Units,
-    time_units: str = o.TimeUnits,
-    pixel_size_um: float = o.PixelSize,
-    head_axis_forward: bool = o.HeadForward,
-    out_format: OutputFormat = typer.Option(OutputFormat.table, "--format", help="Output: table, csv or json."),
-    output: Path = typer.Option(None, "-o", "--output", help="Write results to .csv/.parquet/.json."),
+    files: o.Files,
+    lut_path: Annotated[Path | None, typer.Option("--lut", help="Lookup table (default: the bundled LUT).")] = None,
+    model: Annotated[str | None, typer.Option(
+        "--model", help="Families to use: xyz, kappa, xyz-kpi, xyz-k2pi, xyz-k3pi (comma-separated; default all).")] = None,
+    all_families: Annotated[bool, typer.Option(
+        "--all-families", help="One row per track and family (default: the best-supported family only).")] = False,
+    best_only: Annotated[bool, typer.Option("--best", hidden=True, help="Deprecated: now the default.")] = False,
+    xi1_known: Annotated[bool, typer.Option(
+        "--xi1-known", help="The sign of the beat-plane axis e1 matches the model's (default: unknown; psi1 "
+        "enters as |psi1-90|).")] = False,
+    ci: Annotated[float, typer.Option("--ci", parser=o.FRACTION, help="Interval coverage, in (0, 1).")] = 0.9,
+    n_boot: Annotated[int, typer.Option("--n-boot", parser=o.COUNT,
+                                        help="Bootstrap resamples for the psi uncertainties (>= 1).")] = 200,
+    input_format: o.InputFormatOpt = o.InputFormat.auto,
+    map: o.MapOpt = None,
+    fps: o.FpsOpt = None,
+    units: o.UnitsOpt = None,
+    time_units: o.TimeUnitsOpt = None,
+    pixel_size_um: o.PixelSizeOpt = None,
+    head_axis_forward: o.HeadForwardOpt = False,
+    beat_frequency: o.BeatFrequencyOpt = None,
+    beat_hz: o.BeatHzAlias = None,
+    jobs: o.JobsOpt = 0,
+    out_format: o.FormatOpt = o.OutputFormat.table,
+    output: o.OutputOpt = None,
+    wide: o.WideOpt = False,
 ) -> None:
-    """Per track and model family: asymmetry (B or kappa0) and out-of-plane amplitude (alpha or tau) with
-    intervals, a symmetric/asymmetric verdict with its evidence, and the psi used.
+    """Flagellar asymmetry per track from psi: best family, verdict, asymmetry with interval.
 
-    Exit 0 when every track was analysed, 1 when some tracks (or the input) had problems, 2 on bad arguments.
+    Per track the best-supported model family (--all-families: every family), the asymmetry
+    (B or kappa0) and out-of-plane amplitude (alpha or tau) with intervals, a symmetric /
+    asymmetric verdict with its evidence, and the psi used. Exit 0 when every track was
+    analysed, 1 when some tracks, rows or files had problems, 2 on bad arguments.
     """
     from ..lut import infer, load
     from ..lut.store import LUTError
+    from ..observables import estimate
+    from ..status import add_status_codes
 
+    if all_families and best_only:
+        raise fail("--best and --all-families exclude each other")
+    beat = o.either(beat_frequency, beat_hz, "--beat-frequency", "--beat-hz")
+    inputs, read = start(files, input_format, output,
+                         **o.import_options(map, fps, units, time_units, pixel_size_um, head_axis_forward, beat))
     try:
         table = load(lut_path)
-    except (LUTError, FileNotFoundError) as exc:
-        raise fail(str(exc))
-    try:
-        from ..observables import estimate
-    except ImportError:
-        raise fail("spermtrack.observables is not available in this installation")
-    tracks = load_tracks(file, format=format, **o.import_options(map, fps, units, time_units, pixel_size_um,
-                                                                  head_axis_forward, beat_hz))
-    for p in tracks.problems:
-        err_console.print(str(p), highlight=False)
-    err_console.print(f"{file}: {len(tracks)} tracks; LUT {table.path.name} ({', '.join(table.families)})")
-    obs = estimate(tracks, beat_frequency=beat_hz, n_boot=n_boot, ci=ci)
-    try:
-        res = infer(obs, table, models=model, ci=ci, xi1_sign="known" if xi1_known else "unknown")
-    except ValueError as exc:
-        raise fail(str(exc))
-    if best_only:
-        # one row per track: its best family, or (when no family could be fitted) its first row,
-        # whose lut_status says why — a track is never dropped
-        fitted = res.groupby("track_id", sort=False)["best_model"].transform("any")
-        res = res[res["best_model"] | (~fitted & ~res.duplicated("track_id"))].reset_index(drop=True)
-    if output is None and out_format == OutputFormat.table:
-        from ..lut.infer import summary_table
+    except (LUTError, FileNotFoundError, ValueError, KeyError) as exc:
+        raise fail(f"--lut: {exc}")
+    frames, problems = [], False
+    with StageProgress(len(inputs.files)) as bar:
+        for path, tracks in each_input(inputs, **read):
+            for p in tracks.problems:
+                say(str(p))
+            say(f"{path}: {len(tracks)} tracks; LUT {table.path.name} ({', '.join(table.families)})")
+            bar.start_file(path.name, len(tracks), "observables")
+            obs = estimate(tracks, beat_frequency=beat, n_boot=n_boot, ci=ci, n_jobs=jobs, progress=bar.progress)
+            bar.stage("lookup-table inference")
+            try:
+                res = infer(obs, table, models=model, ci=ci, xi1_sign="known" if xi1_known else "unknown")
+            except ValueError as exc:
+                raise fail(str(exc))
+            problems |= bool((obs["status"] != "ok").any()) if "status" in obs else False
+            problems |= any(p.severity == "error" for p in tracks.problems)
+            frames.append((path, add_status_codes(res)))
+    if inputs.exit_code == 2:
+        raise typer.Exit(2)
+    res = with_source(frames)
+    best = res if all_families else best_rows(res)
+    if output is None and out_format == o.OutputFormat.table and not wide:
+        if all_families:
+            from ..lut.infer import summary_table
 
-        emit(summary_table(res), out_format, None, title=f"asymmetry inference: {file} (90 % intervals; * best-fitting "
-             "model; csv/json give every column)")
+            view = summary_table(res)
+        else:
+            view = terminal_view(best, res, inputs.batch)
+        emit(view, out_format, None, flex=("status",),
+             title=f"asymmetry inference{'' if inputs.batch else ': ' + str(files[0])} ({ci:.0%} intervals; "
+                   f"{'every family' if all_families else 'best-supported family; --all-families for the rest'})")
     else:
-        emit(res, out_format, output, title=f"asymmetry inference: {file}")
-    bad_obs = (obs["status"] != "ok").any() if "status" in obs else False
-    bad_input = any(p.severity == "error" for p in tracks.problems)
-    raise typer.Exit(EXIT_PROBLEMS if (bad_obs or bad_input) else EXIT_OK)
+        if not all_families and "family_weight" in res.columns:
+            w = res.pivot_table(index="track_id", columns="model", values="family_weight", sort=False)
+            best = best.merge(w.add_prefix("weight_").reset_index(), on="track_id", how="left")
+        emit(best, out_format, output, title="asymmetry inference", wide=wide, command="infer-asymmetry")
+    raise typer.Exit(EXIT_PROBLEMS if (problems or inputs.failed) else EXIT_OK)
