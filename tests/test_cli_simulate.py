@@ -33,7 +33,7 @@ def test_parse_wavenumber_rejects(text):
 def test_json_summary_matches_python_api(tmp_path):
     out = tmp_path / "tracks.csv"
     res = run("--model", "xyz", "--k", "3pi", "--B", "0.2", "--alpha", "0.5", "--beats", "4",
-              "--samples-per-beat", "25", "-o", str(out), "--format", "json")
+              "--samples-per-beat", "25", "--tracks-out", str(out), "--format", "json")
     assert res.exit_code == 0, res.output
     rows = json.loads(res.stdout)
     assert len(rows) == 1
@@ -52,7 +52,7 @@ def test_dimensional_noisy_track(tmp_path):
     out = tmp_path / "noisy.parquet"
     args = ["--model", "kappa", "--kappa0", "0.3", "--tau", "2", "--length-um", "45", "--beat-hz", "20",
             "--fps", "50", "--duration-s", "2", "--noise-orient-deg", "3", "--noise-pos-um", "0.2",
-            "--seed", "3", "-o", str(out), "--format", "json"]
+            "--seed", "3", "--tracks-out", str(out), "--format", "json"]
     res = run(*args)
     assert res.exit_code == 0, res.output
     row = json.loads(res.stdout)[0]
@@ -78,7 +78,7 @@ def test_table_output_is_readable():
     (["--noise-pos-um", "0.1"], "--length-um"),
     (["--k", "two"], "--k"),
     (["--beats", "-1"], "beats"),
-    (["-o", "tracks.txt"], ".csv or .parquet"),
+    (["--tracks-out", "tracks.txt"], ".csv, .parquet"),
 ])
 def test_bad_arguments_exit_2(args, message):
     res = run(*args)

@@ -13,7 +13,7 @@ runner = CliRunner()
 
 def _build_args(out, extra=()):
     return ["build-lut", "--model", "xyz,kappa", "--k", "pi,2pi", "--B", "0:0.5:3", "--alpha", "1e-3:1:4:log",
-            "--kappa0", "0:0.6:3", "--tau", "1e-2:20:4:log", "-o", str(out), "--workers", "1",
+            "--kappa0", "0:0.6:3", "--tau", "1e-2:20:4:log", "-o", str(out), "--jobs", "1",
             "--point-function", STANDIN, "--no-progress", "--format", "json", *extra]
 
 

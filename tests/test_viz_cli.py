@@ -26,7 +26,7 @@ def _file(tmp_path):
 def test_view_writes_a_recording_and_reports_per_track(tmp_path):
     path, tracks = _file(tmp_path)
     out = tmp_path / "cells.rrd"
-    res = runner.invoke(app, ["view", str(path), "-o", str(out), "--format", "json", "--no-observables"])
+    res = runner.invoke(app, ["view", str(path), "--rrd", str(out), "--format", "json", "--no-observables"])
     assert res.exit_code == 0, res.output
     report = json.loads(res.stdout)
     assert [r["track_id"] for r in report] == ["cell 2/b", "cell1"]
@@ -42,7 +42,7 @@ def test_view_writes_a_recording_and_reports_per_track(tmp_path):
 def test_view_subset_of_tracks(tmp_path):
     path, _ = _file(tmp_path)
     out = tmp_path / "one.rrd"
-    res = runner.invoke(app, ["view", str(path), "-o", str(out), "--tracks", "cell1", "--no-casa", "--no-observables"])
+    res = runner.invoke(app, ["view", str(path), "--rrd", str(out), "--tracks", "cell1", "--no-casa", "--no-observables"])
     assert res.exit_code == 0, res.output
     rec = read_rrd(out)
     assert "/world/cell1/head" in rec and not any("cell\\ 2" in k for k in rec)
@@ -51,11 +51,11 @@ def test_view_subset_of_tracks(tmp_path):
 
 def test_view_bad_arguments_exit_2(tmp_path):
     path, _ = _file(tmp_path)
-    res = runner.invoke(app, ["view", str(path), "-o", str(tmp_path / "x.mp4")])
-    assert res.exit_code == 2 and "must be a .rrd" in res.output
-    res = runner.invoke(app, ["view", str(path), "-o", str(tmp_path / "x.rrd"), "--tracks", "cell1,nope"])
+    res = runner.invoke(app, ["view", str(path), "--rrd", str(tmp_path / "x.mp4")])
+    assert res.exit_code == 2 and "suffix must be .rrd" in res.output
+    res = runner.invoke(app, ["view", str(path), "--rrd", str(tmp_path / "x.rrd"), "--tracks", "cell1,nope"])
     assert res.exit_code == 2 and "no track(s) nope" in res.output
-    res = runner.invoke(app, ["view", str(tmp_path / "missing.csv"), "-o", str(tmp_path / "x.rrd")])
+    res = runner.invoke(app, ["view", str(tmp_path / "missing.csv"), "--rrd", str(tmp_path / "x.rrd")])
     assert res.exit_code == 2
 
 
@@ -64,7 +64,7 @@ def test_simulate_writes_recording_and_movie(tmp_path):
 
     rrd, mp4 = tmp_path / "s.rrd", tmp_path / "s.mp4"
     res = runner.invoke(app, ["simulate", "--B", "0.2", "--beats", "1", "--samples-per-beat", "20", "--length-um", "45",
-                              "--beat-hz", "20", "--rrd", str(rrd), "--movie", str(mp4), "--format", "json"])
+                              "--beat-frequency", "20", "--rrd", str(rrd), "--movie", str(mp4), "--format", "json"])
     assert res.exit_code == 0, res.output
     rec = read_rrd(rrd)
     assert len(rec["/world/sim/flagellum"]) == 21 and len(rec["/body/sim/flagellum"]) == 21
@@ -90,7 +90,7 @@ def test_view_draws_the_estimated_precession_axis_of_a_simulated_cell(tmp_path):
     path = tmp_path / "simcell.csv"
     write_tracks(Tracks(df, meta), path)
     out = tmp_path / "simcell.rrd"
-    result = runner.invoke(app, ["view", str(path), "-o", str(out), "--no-casa"])
+    result = runner.invoke(app, ["view", str(path), "--rrd", str(out), "--no-casa"])
     assert result.exit_code == 0, result.output
     rec = read_rrd(out)
     v = rec["/sphere/sim/precession_axis"].attrs["static"]["Arrows3D:vectors"][0]

@@ -209,7 +209,7 @@ def start(files: list[Path], format: Any = "auto", output: Path | None = None,
 
 
 def with_source(frames: list[tuple[Path, Any]]):
-    """One table from per-file tables: a ``source`` column (the file) first; units merged."""
+    """One table from per-file tables with a ``source`` column (the file) last; units merged."""
     import pandas as pd
 
     units: dict = {}
@@ -220,6 +220,5 @@ def with_source(frames: list[tuple[Path, Any]]):
     if not parts:
         return pd.DataFrame({"source": []})
     out = pd.concat(parts, ignore_index=True) if len(parts) > 1 else parts[0]
-    out = out[["source"] + [c for c in out.columns if c != "source"]]
     out.attrs["units"] = units
     return out

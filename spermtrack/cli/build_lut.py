@@ -6,9 +6,12 @@ import shlex
 import sys
 from pathlib import Path
 
+import numpy as np
 import typer
 
-from ._app import EXIT_OK, EXIT_PROBLEMS, OutputFormat, app, emit, err_console, fail
+from . import _options as o
+from ._app import EXIT_OK, EXIT_PROBLEMS, OutputFormat, app, emit, fail, say
+from ._output import check_output
 
 
 def _kv(items: list[str] | None, what: str) -> dict | None:
@@ -35,17 +38,20 @@ def build_lut(
     kappa0: str = typer.Option("0:0.6:11", "--kappa0", help="kappa-model curvature-bias axis (1/L)."),
     tau: str = typer.Option("1e-3:20:25:log", "--tau", help="kappa-model torsion axis (1/L)."),
     length_convention: str = typer.Option("arclength", "--length-convention", help="xyz-model cut: arclength or zeta."),
-    output: Path = typer.Option(..., "-o", "--output", help="LUT Parquet file to write."),
-    workers: int = typer.Option(None, "--workers", help="Local worker processes (default: all cores)."),
+    output: Path = typer.Option(..., "-o", "--output", help="LUT Parquet file to write (the result table)."),
+    workers: int = typer.Option(None, "--jobs", "-j", parser=o.COUNT, help="Local worker processes (default: all cores)."),
+    workers_alias: o.WorkersAlias = None,
     scheduler: str = typer.Option(None, "--scheduler", help="Dask scheduler address, e.g. tcp://host:8786 "
                                   "(default: $DASK_SCHEDULER_ADDRESS if set, else local workers)."),
-    n_phases: int = typer.Option(None, "--n-phases", help="Phases per beat of the mobility solve (default: simulator's choice)."),
+    n_phases: int = typer.Option(None, "--n-phases", parser=o.COUNT, help="Phases per beat of the mobility solve (default: simulator's choice)."),
     disc: list[str] = typer.Option(None, "--disc", help="Discretisation option key=value (sim.Discretisation), repeatable."),
     head: list[str] = typer.Option(None, "--head", help="Head option key=value (sim.Head), repeatable."),
-    length_um: float = typer.Option(45.0, "--length-um", help="Flagellum length of the CASA track, um."),
-    beat_hz: float = typer.Option(20.0, "--beat-hz", help="Beat frequency of the CASA track, Hz."),
-    track_fps: float = typer.Option(200.0, "--track-fps", help="Sampling rate of the CASA track, frames/s."),
-    track_s: float = typer.Option(4.0, "--track-s", help="Duration of the CASA track, s."),
+    length_um: float = typer.Option(45.0, "--length-um", parser=o.POSITIVE, help="Flagellum length of the CASA track [um]."),
+    beat_hz: float = typer.Option(20.0, "--beat-frequency", parser=o.POSITIVE,
+                                  help="Beat frequency of the CASA track [Hz]."),
+    beat_hz_alias: o.BeatHzAlias = None,
+    track_fps: float = typer.Option(200.0, "--track-fps", parser=o.POSITIVE, help="Sampling rate of the CASA track, frames/s."),
+    track_s: float = typer.Option(4.0, "--track-s", parser=o.POSITIVE, help="Duration of the CASA track, s."),
     casa: bool = typer.Option(True, "--casa/--no-casa", help="Add 3D/2D CASA columns (when spermtrack.casa is installed)."),
     resume: bool = typer.Option(True, "--resume/--no-resume", help="Resume an interrupted build from its journal."),
     progress: bool = typer.Option(True, "--progress/--no-progress", help="Progress bar with ETA on stderr."),
@@ -72,8 +78,16 @@ def build_lut(
                 grids.append(Grid("kappa", kappa0=parse_axis(kappa0), tau=parse_axis(tau)))
             else:
                 raise ValueError(f"--model must be xyz, kappa or 'xyz,kappa', got {m!r}")
+        for g in grids:  # every axis value and the wavenumber must be finite numbers
+            for name, value in vars(g).items():
+                arr = np.asarray(value) if isinstance(value, (int, float, np.ndarray, list, tuple)) else None
+                if arr is not None and arr.dtype.kind == "f" and not np.isfinite(arr).all():
+                    raise ValueError(f"--{name}: values must be finite, got {value}")
     except ValueError as exc:
         raise fail(str(exc))
+    workers = o.either(workers, workers_alias, "--jobs", "--workers")
+    beat_hz = o.either(beat_hz, beat_hz_alias, "--beat-frequency", "--beat-hz")
+    check_output(output, (), (".parquet", ".pq"))
     scheduler = scheduler or os.environ.get("DASK_SCHEDULER_ADDRESS") or None
     settings = {"n_phases": n_phases, "discretisation": _kv(disc, "disc"), "head": _kv(head, "head"),
                 "casa": None if casa else False,
@@ -81,7 +95,7 @@ def build_lut(
                           "duration_s": track_s}}
     n = sum(len(g) for g in grids)
     where = f"Dask scheduler {scheduler}" if scheduler else f"{workers or os.cpu_count()} local workers"
-    err_console.print(f"building {n} points ({', '.join(g.family for g in grids)}) on {where} -> {output}")
+    say(f"building {n} points ({', '.join(g.family for g in grids)}) on {where} -> {output}")
     command = "spermtrack " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv else None
     try:
         table = build(grids, output=output, workers=workers, scheduler=scheduler, settings=settings,
@@ -94,6 +108,5 @@ def build_lut(
                .agg(points=("status", "size"), failed=("failed", "sum"), mean_s=("elapsed_s", "mean")).reset_index())
     emit(summary, out_format, None, title=f"LUT {output}")
     for _, r in d[d["status"] != "ok"].iterrows():
-        err_console.print(f"failed point {r['family']} {r['asymmetry']:.4g}, {r['out_of_plane']:.4g}: {r['error']}",
-                          highlight=False)
+        say(f"failed point {r['family']} {r['asymmetry']:.4g}, {r['out_of_plane']:.4g}: {r['error']}")
     raise typer.Exit(EXIT_PROBLEMS if (d["status"] != "ok").any() else EXIT_OK)

@@ -117,12 +117,12 @@ def infer_asymmetry(
     if all_families and best_only:
         raise fail("--best and --all-families exclude each other")
     beat = o.either(beat_frequency, beat_hz, "--beat-frequency", "--beat-hz")
-    inputs, read = start(files, input_format, output,
-                         **o.import_options(map, fps, units, time_units, pixel_size_um, head_axis_forward, beat))
     try:
         table = load(lut_path)
     except (LUTError, FileNotFoundError, ValueError, KeyError) as exc:
         raise fail(f"--lut: {exc}")
+    inputs, read = start(files, input_format, output,
+                         **o.import_options(map, fps, units, time_units, pixel_size_um, head_axis_forward, beat))
     frames, problems = [], False
     with StageProgress(len(inputs.files)) as bar:
         for path, tracks in each_input(inputs, **read):

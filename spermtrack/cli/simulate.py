@@ -12,7 +12,9 @@ from pathlib import Path
 import pandas as pd
 import typer
 
-from ._app import EXIT_USAGE, OutputFormat, app, emit, err_console, fail
+from . import _options as o
+from ._app import EXIT_USAGE, OutputFormat, app, emit, fail, say
+from ._output import atomic_path, check_output
 
 
 class Model(str, Enum):
@@ -82,30 +84,32 @@ def vertical(df: pd.DataFrame) -> pd.DataFrame:
 
 @app.command()
 def simulate(
-    model: Model = typer.Option(Model.xyz, "--model", help="Waveform model: xyz or kappa (SPEC s3.1)."),
+    model: Model = typer.Option(Model.xyz, "--model", help="Waveform model: xyz (shape in space) or kappa (curvature and torsion)."),
     k: str = typer.Option("2pi", "--k", help="xyz wavenumber: pi, 2pi, 3pi or a number [1/L]."),
-    B: float = typer.Option(0.0, "--B", help="xyz one-sided shift asymmetry B (0 = symmetric)."),
-    alpha: float = typer.Option(0.5, "--alpha", help="xyz out-of-plane amplitude (0 planar, 1 circular)."),
+    B: float = typer.Option(0.0, "--B", parser=o.FINITE, help="xyz one-sided shift asymmetry B (0 = symmetric)."),
+    alpha: float = typer.Option(0.5, "--alpha", parser=o.FINITE, help="xyz out-of-plane amplitude (0 planar, 1 circular)."),
     length_convention: LengthConvention = typer.Option(
         LengthConvention.arclength, "--length-convention",
         help="xyz: cut at unit arclength (default) or zeta in [0, 1]."),
-    kappa0: float = typer.Option(0.3, "--kappa0", help="kappa-model static curvature bias [1/L]."),
-    tau: float = typer.Option(2.0, "--tau", help="kappa-model torsion [1/L] (0 planar)."),
-    beats: float = typer.Option(None, "--beats", help="Duration in beats (default 10)."),
-    samples_per_beat: float = typer.Option(None, "--samples-per-beat", help="Samples per beat (default 50)."),
-    length_um: float = typer.Option(None, "--length-um", help="Flagellum length [um]: positions in um."),
-    beat_hz: float = typer.Option(None, "--beat-hz", help="Beat frequency [Hz]: times in s."),
-    fps: float = typer.Option(None, "--fps", help="Frame rate [1/s] (with --duration-s and --beat-hz)."),
-    duration_s: float = typer.Option(None, "--duration-s", help="Duration [s] (with --fps)."),
-    noise_orient_deg: float = typer.Option(0.0, "--noise-orient-deg",
+    kappa0: float = typer.Option(0.3, "--kappa0", parser=o.FINITE, help="kappa-model static curvature bias [1/L]."),
+    tau: float = typer.Option(2.0, "--tau", parser=o.FINITE, help="kappa-model torsion [1/L] (0 planar)."),
+    beats: float = typer.Option(None, "--beats", parser=o.POSITIVE, help="Duration in beats (default 10)."),
+    samples_per_beat: float = typer.Option(None, "--samples-per-beat", parser=o.POSITIVE, help="Samples per beat (default 50)."),
+    length_um: float = typer.Option(None, "--length-um", parser=o.POSITIVE, help="Flagellum length [um]: positions in um."),
+    beat_hz: float = typer.Option(None, "--beat-frequency", parser=o.POSITIVE, help="Beat frequency [Hz]: times in s."),
+    beat_hz_alias: o.BeatHzAlias = None,
+    fps: float = typer.Option(None, "--fps", parser=o.POSITIVE, help="Frame rate [1/s] (with --duration-s and --beat-hz)."),
+    duration_s: float = typer.Option(None, "--duration-s", parser=o.POSITIVE, help="Duration [s] (with --fps)."),
+    noise_orient_deg: float = typer.Option(0.0, "--noise-orient-deg", parser=o.NON_NEGATIVE,
                                            help="Orientation noise sigma [deg] per rotation-vector "
                                                 "component (RMS angle sqrt(3) sigma)."),
-    noise_pos_um: float = typer.Option(0.0, "--noise-pos-um",
+    noise_pos_um: float = typer.Option(0.0, "--noise-pos-um", parser=o.NON_NEGATIVE,
                                        help="Position noise sigma per coordinate [um] (needs --length-um)."),
     seed: int = typer.Option(None, "--seed", help="Seed of the noise generator."),
-    n_phases: int = typer.Option(None, "--n-phases", help="Phase samples per beat (default: converged M)."),
+    n_phases: int = typer.Option(None, "--n-phases", parser=o.COUNT, help="Phase samples per beat (default: converged M)."),
     track_id: str = typer.Option("sim", "--track-id", help="track_id of the simulated track."),
-    output: Path = typer.Option(None, "-o", "--output", help="Write the track table (.csv or .parquet + .meta.json)."),
+    tracks_out: Path = typer.Option(None, "--tracks-out", help="Write the track table (.csv or .parquet + .meta.json)."),
+    output: o.OutputOpt = None,
     out_format: OutputFormat = typer.Option(OutputFormat.table, "--format",
                                             help="Summary on stdout: table, csv or json."),
     # --- visualisation outputs (spermtrack.cli.view) ---
@@ -114,7 +118,7 @@ def simulate(
     movie: Path = typer.Option(None, "--movie", help="Also write an MP4: lab and body frames side by side "
                                                       "(one frame per sample)."),
 ) -> None:
-    """Simulate one swimmer: write its track table (-o) and print its exact observables.
+    """Simulate one swimmer: its exact observables (-o or stdout) and track table (--tracks-out).
 
     Lengths are in flagellum lengths and times in beats unless --length-um / --beat-hz are given.
     """
@@ -124,10 +128,18 @@ def simulate(
     from ..io import write_tracks
     from ..tracks import Tracks
 
+    beat_hz = o.either(beat_hz, beat_hz_alias, "--beat-frequency", "--beat-hz")
     if noise_pos_um and length_um is None:
         raise fail("--noise-pos-um is in um: give --length-um too")
-    if output is not None and output.suffix.lower() not in (".csv", ".parquet", ".pq"):
-        raise fail(f"{output}: the track table is written as .csv or .parquet")
+    check_output(tracks_out, (), (".csv", ".parquet", ".pq"), what="--tracks-out")
+    check_output(output)
+    if tracks_out is not None and output is not None and tracks_out.absolute() == output.absolute():
+        raise fail(f"-o {output}: is the track table (--tracks-out)")
+    n = (duration_s * fps if fps is not None and duration_s is not None
+         else (10.0 if beats is None else beats) * (50.0 if samples_per_beat is None else samples_per_beat))
+    if n > o.MAX_SAMPLES:
+        raise fail(f"{n:.3g} samples requested (--beats x --samples-per-beat or --fps x --duration-s); "
+                   f"the limit is {o.MAX_SAMPLES:.0e}")
     try:
         if model is Model.xyz:
             waveform = sim.XYZWaveform(k=parse_wavenumber(k), B=B, alpha=alpha,
@@ -144,7 +156,7 @@ def simulate(
         sample_times(beats, samples_per_beat, fps, duration_s, beat_hz)
     except ValueError as exc:
         raise fail(str(exc))
-    err_console.print(f"simulating {waveform!r} ...")
+    say(f"simulating {waveform!r} ...")
     try:
         simulation = sim.simulate(waveform, n_phases=n_phases)
     except (ValueError, FloatingPointError, RuntimeError) as exc:
@@ -159,13 +171,14 @@ def simulate(
         raise fail(str(exc))
     meta["provenance"] = {"command": "spermtrack simulate"}
     tracks = Tracks(df, meta)
-    if output is not None:
-        write_tracks(tracks, output)
-        err_console.print(f"wrote {len(df)} samples to {output} (+ sidecar)")
+    if tracks_out is not None:
+        with atomic_path(tracks_out) as tmp:
+            write_tracks(tracks, tmp)
+        say(f"wrote {len(df)} samples to {tracks_out} (+ sidecar)")
     # Hook: further outputs of the same simulation (--rrd, --movie) are added here by the
     # visualisation CLI; they receive `simulation` (centreline) and `tracks`.
     write_simulation_outputs(simulation, tracks, rrd, movie)
     summary = summary_frame(simulation, meta, track_id)
-    if out_format is OutputFormat.table:
+    if out_format is OutputFormat.table and output is None:
         summary = vertical(summary)
-    emit(summary, out_format, None, title=f"{track_id}: exact observables")
+    emit(summary, out_format, output, title=f"{track_id}: exact observables", command="simulate")
