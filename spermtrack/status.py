@@ -70,10 +70,12 @@ def status_code(status: object) -> str:
 
 
 def add_status_codes(df: pd.DataFrame) -> pd.DataFrame:
-    """``df`` with a ``<name>_code`` column right after every ``*status`` column (``status`` -> ``status_code``)."""
-    out = df.copy()
-    for col in [c for c in df.columns if str(c).endswith("status") and f"{c}_code" not in df.columns]:
-        codes = [status_code(v) for v in df[col]]
-        out.insert(out.columns.get_loc(col) + 1, f"{col}_code", codes)
+    """``df`` with a ``<name>_code`` column for every ``*status`` column (``status`` -> ``status_code``).
+
+    The code columns are appended at the end (in the order of their status columns), so the
+    column order of the table they are added to is unchanged.
+    """
+    cols = [c for c in df.columns if str(c).endswith("status") and f"{c}_code" not in df.columns]
+    out = df.assign(**{f"{c}_code": [status_code(v) for v in df[c]] for c in cols})
     out.attrs = dict(df.attrs)
     return out
