@@ -15,10 +15,10 @@ from .observables import estimate
 from .tracks import Tracks
 
 
-def _casa_columns(tracks: Tracks, fps: float | None, window_s: float | None) -> pd.DataFrame:
+def _casa_columns(tracks: Tracks, fps: float | None, window_s: float | None, species=None) -> pd.DataFrame:
     """CASA columns; when no sampling rate can be found, every track says so in casa_status."""
     try:
-        table = casa(tracks, fps=fps, window_s=window_s)
+        table = casa(tracks, fps=fps, window_s=window_s, species=species)
     except ValueError as exc:  # e.g. no sampling rate anywhere: reported, not fatal
         table = pd.DataFrame({"track_id": tracks.track_ids, "casa_status": f"not computed: {exc}"})
     return table.drop(columns=["fps"], errors="ignore").rename(columns={"window_s": "casa_window_s"})
@@ -26,7 +26,7 @@ def _casa_columns(tracks: Tracks, fps: float | None, window_s: float | None) -> 
 
 def analyze(tracks: Tracks, beat_frequency: float | dict | None = None, n_boot: int = 200, ci: float = 0.9,
             seed: int = 0, n_jobs: int = 1, progress=None, fps: float | None = None,
-            casa_window_s: float | None = None, stage=None) -> pd.DataFrame:
+            casa_window_s: float | None = None, stage=None, species=None) -> pd.DataFrame:
     """All per-track observables of ``tracks``, one row per track (input order).
 
     Parameters
@@ -49,6 +49,8 @@ def analyze(tracks: Tracks, beat_frequency: float | dict | None = None, n_boot: 
         Sampling rate for CASA [frames per time unit]; default from the sidecar.
     casa_window_s : float, optional
         CASA averaging window [s]; default one beat period if known, else 1/6 s.
+    species : str or SpeciesPreset, optional
+        CASA class criteria (:func:`spermtrack.casa.casa`); default the sidecar's, else human.
 
     Returns
     -------
@@ -64,7 +66,7 @@ def analyze(tracks: Tracks, beat_frequency: float | dict | None = None, n_boot: 
     units = dict(obs.attrs.get("units", {}))
     if stage:
         stage("CASA")
-    casa_table = _casa_columns(tracks, fps, casa_window_s)
+    casa_table = _casa_columns(tracks, fps, casa_window_s, species)
     units.update(casa_table.attrs.get("units", {}))
     if stage:
         stage("path modes")

@@ -98,11 +98,13 @@ def _format_of(path: Path, fmt: str) -> str:
     return detect_format(path) if fmt == "auto" else fmt
 
 
-def read_input(path: Path, format: str = "auto", **options: Any):
+def read_input(path: Path, format: str = "auto", conditioning: Any = None, species: Any = None, **options: Any):
     """Read one track file with the import options; the beat frequency override applies to any format.
 
     ``beat_frequency_hz`` goes to the importers that use it (SpermQ-MF: its xi1 window) and into
-    the metadata of every other. A canonical file given ``--units``/``--map``/... is read as a
+    the metadata of every other. ``conditioning``: settings, True, None (off) or ``"auto"`` (on
+    for SpermQ-MF exports); it runs after the overrides (a cutoff in beats needs the beat).
+    ``species``: a preset (its name goes into the metadata, which CASA reads). A canonical file given ``--units``/``--map``/... is read as a
     generic table (to remap or convert) but keeps its sidecar's fps, beat frequency and
     flagellum length; ``--units`` equal to the file's own unit changes nothing.
     """
@@ -140,8 +142,16 @@ def read_input(path: Path, format: str = "auto", **options: Any):
         tracks = read_tracks(path, format=fmt, **options)
     if beat is not None:
         tracks.meta["beat_frequency_hz"] = float(beat)
+    if species is not None and species.name in ("human", "sea_urchin"):
+        tracks.meta["species"] = species.name  # the presets travel in the metadata
     for n in notes:
         say(f"note: {path}: {n}")
+    if conditioning == "auto":
+        conditioning = True if fmt == "spermq-mf" else None
+    if conditioning is not None:
+        from ..conditioning import ConditioningSettings, condition
+
+        tracks = condition(tracks, ConditioningSettings.coerce(conditioning))
     return tracks
 
 

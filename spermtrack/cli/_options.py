@@ -125,6 +125,42 @@ PixelSizeOpt = Annotated[float | None, typer.Option(
 HeadForwardOpt = Annotated[bool, typer.Option(
     "--head-axis-forward", help="The source's head axis points forward (towards the head tip): flip it.")]
 
+# ---- conditioning ---------------------------------------------------------------------------
+ConditionOpt = Annotated[bool | None, typer.Option(
+    "--condition/--no-condition",
+    help="Clean the tracks after import: reject jump frames and late trace starts, fill short gaps, split "
+         "at long ones (default: on for SpermQ-MF exports, off otherwise; any option below turns it on).",
+    show_default=False)]
+JumpThresholdOpt = Annotated[float | None, typer.Option(
+    "--jump-threshold", parser=POSITIVE,
+    help="Jump frame: a step larger than the median step by this many robust SDs (default 10).")]
+MaxGapOpt = Annotated[int | None, typer.Option(
+    "--max-gap-frames", parser=NON_NEGATIVE_INT,
+    help="Fill gaps of up to this many frames; longer gaps split the track (default 5; 0: no filling).")]
+SmoothHzOpt = Annotated[float | None, typer.Option(
+    "--smooth-hz", parser=POSITIVE, help="Low-pass the positions with this cutoff [Hz] (default: none).")]
+SmoothBeatsOpt = Annotated[float | None, typer.Option(
+    "--smooth-beats", parser=POSITIVE,
+    help="Low-pass cutoff as a period in beats (cutoff = beat frequency / N; needs the beat frequency).")]
+TraceStartOpt = Annotated[float | None, typer.Option(
+    "--trace-start-tolerance-um", parser=POSITIVE,
+    help="Reject a frame whose flagellum trace starts further than this down the previous one [um] (default 5).")]
+
+# ---- species --------------------------------------------------------------------------------
+
+
+class Species(str, Enum):
+    human = "human"
+    sea_urchin = "sea-urchin"
+    custom = "custom"
+
+
+SpeciesOpt = Annotated[Species | None, typer.Option(
+    "--species", help="CASA criteria and beat band: human (WHO), sea-urchin (not graded), custom (needs "
+                      "--beat-band; not graded). Default: the sidecar's species, else human.")]
+BeatBandOpt = Annotated[str | None, typer.Option(
+    "--beat-band", help="Physiological beat band LO,HI [Hz] for --species custom.")]
+
 # ---- beat frequency -------------------------------------------------------------------------
 BeatFrequencyOpt = Annotated[float | None, typer.Option(
     "--beat-frequency", parser=POSITIVE,
@@ -167,3 +203,57 @@ def import_options(map: str | None = None, fps: float | None = None, units: Any 
     if head_axis_forward:
         opts["head_axis_forward"] = True
     return opts
+
+
+#: What ``conditioning_settings`` returns when the user said nothing: on for SpermQ-MF only.
+AUTO = "auto"
+
+
+def conditioning_settings(condition: bool | None = None, jump_threshold: float | None = None,
+                          max_gap_frames: int | None = None, smooth_hz: float | None = None,
+                          smooth_beats: float | None = None, trace_start_tolerance_um: float | None = None) -> Any:
+    """``ConditioningSettings`` from the conditioning options, None (off) or :data:`AUTO`."""
+    given = {"jump_threshold": jump_threshold, "max_gap_frames": max_gap_frames, "smooth_hz": smooth_hz,
+             "smooth_beats": smooth_beats, "trace_start_tolerance_um": trace_start_tolerance_um}
+    given = {k: v for k, v in given.items() if v is not None}
+    if condition is False:
+        if given:
+            from ._app import fail
+
+            raise fail(f"--no-condition with conditioning options ({', '.join('--' + k.replace('_', '-') for k in given)})")
+        return None
+    if condition is None and not given:
+        return AUTO
+    from ..conditioning import ConditioningSettings
+
+    try:
+        return ConditioningSettings.from_options(**given)
+    except ValueError as exc:
+        from ._app import fail
+
+        raise fail(str(exc)) from None
+
+
+def species_preset(species: Species | None, beat_band: str | None = None) -> Any:
+    """The species preset (``SpeciesPreset``) or None (the sidecar's, else human)."""
+    from ._app import fail
+
+    if species is None:
+        if beat_band:
+            raise fail("--beat-band is for --species custom")
+        return None
+    from .. import species as sp
+
+    if species is Species.custom:
+        if not beat_band:
+            raise fail("--species custom needs --beat-band LO,HI [Hz]")
+        try:
+            lo, hi = (float(v) for v in beat_band.split(","))
+        except ValueError:
+            raise fail(f"--beat-band must be LO,HI in Hz, got {beat_band!r}") from None
+        if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo < hi):
+            raise fail(f"--beat-band must be 0 < LO < HI, finite, got {beat_band!r}")
+        return sp.custom_species(beat_band_hz=(lo, hi))
+    if beat_band:
+        raise fail("--beat-band is for --species custom (the presets have their own band)")
+    return sp.get_species(species.value)

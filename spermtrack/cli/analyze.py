@@ -27,6 +27,14 @@ def analyze(
     time_units: o.TimeUnitsOpt = None,
     pixel_size_um: o.PixelSizeOpt = None,
     head_axis_forward: o.HeadForwardOpt = False,
+    condition: o.ConditionOpt = None,
+    jump_threshold: o.JumpThresholdOpt = None,
+    max_gap_frames: o.MaxGapOpt = None,
+    smooth_hz: o.SmoothHzOpt = None,
+    smooth_beats: o.SmoothBeatsOpt = None,
+    trace_start_tolerance_um: o.TraceStartOpt = None,
+    species: o.SpeciesOpt = None,
+    beat_band: o.BeatBandOpt = None,
     beat_frequency: o.BeatFrequencyOpt = None,
     beat_hz: o.BeatHzAlias = None,
     n_boot: Annotated[int, typer.Option("--n-boot", parser=o.NON_NEGATIVE_INT,
@@ -56,12 +64,16 @@ def analyze(
     from ..status import add_status_codes
     from ..windows import analyze_windows
 
+    cond = o.conditioning_settings(condition, jump_threshold, max_gap_frames, smooth_hz, smooth_beats,
+                                   trace_start_tolerance_um)
+    preset = o.species_preset(species, beat_band)
     beat = o.either(beat_frequency, beat_hz, "--beat-frequency", "--beat-hz")
     jobs = o.either(jobs, workers, "--jobs", "--workers")
     if per_beat and window_beats is not None and window_beats != 1:
         raise fail(f"--per-beat is --window-beats 1; got --window-beats {window_beats:g} too")
     n_win = 1.0 if per_beat else window_beats
     inputs, read = start(files, input_format, output,
+                         conditioning=cond, species=preset,
                          **o.import_options(map, fps, units, time_units, pixel_size_um, head_axis_forward, beat))
     frames, n_import_errors = [], 0
     with StageProgress(len(inputs.files)) as bar:
@@ -74,7 +86,7 @@ def analyze(
                 say(f"... and {len(errors) - 20} more import errors in {path} (spermtrack validate lists them)")
             bar.start_file(path.name, len(tracks), "observables")
             kw = dict(beat_frequency=beat, n_boot=n_boot, ci=ci, seed=seed, n_jobs=jobs, progress=bar.progress,
-                      stage=bar.stage)
+                      stage=bar.stage, species=preset)
             table = analyze_windows(tracks, n_win, **kw) if n_win else run_analyze(tracks, **kw)
             table = add_status_codes(table)
             n_bad = int((table["status"].fillna("") != "ok").sum()) if "status" in table else 0

@@ -64,6 +64,14 @@ def casa(
     time_units: o.TimeUnitsOpt = None,
     pixel_size_um: o.PixelSizeOpt = None,
     head_axis_forward: o.HeadForwardOpt = False,
+    condition: o.ConditionOpt = None,
+    jump_threshold: o.JumpThresholdOpt = None,
+    max_gap_frames: o.MaxGapOpt = None,
+    smooth_hz: o.SmoothHzOpt = None,
+    smooth_beats: o.SmoothBeatsOpt = None,
+    trace_start_tolerance_um: o.TraceStartOpt = None,
+    species: o.SpeciesOpt = None,
+    beat_band: o.BeatBandOpt = None,
     beat_frequency: o.BeatFrequencyOpt = None,
     beat_hz: o.BeatHzAlias = None,
     window_s: Annotated[float | None, typer.Option(
@@ -92,10 +100,14 @@ def casa(
     from ..casa.driver import CLASS_COLUMNS
     from ..status import add_status_codes
 
+    cond = o.conditioning_settings(condition, jump_threshold, max_gap_frames, smooth_hz, smooth_beats,
+                                   trace_start_tolerance_um)
+    preset = o.species_preset(species, beat_band)
     beat = o.either(beat_frequency, beat_hz, "--beat-frequency", "--beat-hz")
     axis = parse_view_axis(view_axis)
     # --fps is an import option (time = frame / fps) and the CASA sampling rate
     inputs, read = start(files, input_format, output,
+                         conditioning=cond, species=preset,
                          **o.import_options(map, fps, units, time_units, pixel_size_um, head_axis_forward, beat))
     frames, n_bad = [], 0
     with StageProgress(len(inputs.files)) as bar:
@@ -105,7 +117,7 @@ def casa(
                 with warnings.catch_warnings(record=True) as caught:
                     warnings.simplefilter("always")
                     table = run_casa(tracks, fps=fps, window_s=window_s, view_axis=axis, mode=mode.value,
-                                     thresholds={"progressive_velocity": progressive.value})
+                                     thresholds={"progressive_velocity": progressive.value}, species=preset)
             except ValueError as exc:
                 if not inputs.batch:
                     raise fail(f"{path}: {exc}")

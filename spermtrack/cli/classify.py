@@ -26,6 +26,14 @@ def classify(
     time_units: o.TimeUnitsOpt = None,
     pixel_size_um: o.PixelSizeOpt = None,
     head_axis_forward: o.HeadForwardOpt = False,
+    condition: o.ConditionOpt = None,
+    jump_threshold: o.JumpThresholdOpt = None,
+    max_gap_frames: o.MaxGapOpt = None,
+    smooth_hz: o.SmoothHzOpt = None,
+    smooth_beats: o.SmoothBeatsOpt = None,
+    trace_start_tolerance_um: o.TraceStartOpt = None,
+    species: o.SpeciesOpt = None,
+    beat_band: o.BeatBandOpt = None,
     beat_frequency: o.BeatFrequencyOpt = None,
     beat_hz: o.BeatHzAlias = None,
     min_confidence: Annotated[float | None, typer.Option(
@@ -51,9 +59,13 @@ def classify(
     from ..classify.model import default_classifier
     from ..status import add_status_codes
 
+    cond = o.conditioning_settings(condition, jump_threshold, max_gap_frames, smooth_hz, smooth_beats,
+                                   trace_start_tolerance_um)
+    preset = o.species_preset(species, beat_band)
     beat = o.either(beat_frequency, beat_hz, "--beat-frequency", "--beat-hz")
     jobs = o.either(jobs, workers, "--jobs", "--workers")
     inputs, read = start(files, input_format, output,
+                         conditioning=cond, species=preset,
                          **o.import_options(map, fps, units, time_units, pixel_size_um, head_axis_forward, beat))
     if training_table is not None and not training_table.is_file():
         raise fail(f"--training-table {training_table}: no such file")

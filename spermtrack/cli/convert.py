@@ -24,6 +24,14 @@ def convert(
     time_units: o.TimeUnitsOpt = None,
     pixel_size_um: o.PixelSizeOpt = None,
     head_axis_forward: o.HeadForwardOpt = False,
+    condition: o.ConditionOpt = None,
+    jump_threshold: o.JumpThresholdOpt = None,
+    max_gap_frames: o.MaxGapOpt = None,
+    smooth_hz: o.SmoothHzOpt = None,
+    smooth_beats: o.SmoothBeatsOpt = None,
+    trace_start_tolerance_um: o.TraceStartOpt = None,
+    species: o.SpeciesOpt = None,
+    beat_band: o.BeatBandOpt = None,
     beat_frequency: o.BeatFrequencyOpt = None,
     beat_hz: o.BeatHzAlias = None,
     jobs: o.JobsOpt = 0,
@@ -36,6 +44,9 @@ def convert(
     """
     from ..io import write_tracks
 
+    cond = o.conditioning_settings(condition, jump_threshold, max_gap_frames, smooth_hz, smooth_beats,
+                                   trace_start_tolerance_um)
+    preset = o.species_preset(species, beat_band)
     beat = o.either(beat_frequency, beat_hz, "--beat-frequency", "--beat-hz")
     paths = resolve_inputs([file])
     if len(paths) != 1:
@@ -43,6 +54,7 @@ def convert(
     path = paths[0]
     check_output(output, input_files(path), (".csv", ".parquet", ".pq"))
     tracks = load_tracks(path, format=input_format.value,
+                         conditioning=cond, species=preset,
                          **o.import_options(map, fps, units, time_units, pixel_size_um, head_axis_forward, beat))
     with atomic_path(output) as tmp:
         write_tracks(tracks, tmp)

@@ -95,6 +95,14 @@ def infer_asymmetry(
     time_units: o.TimeUnitsOpt = None,
     pixel_size_um: o.PixelSizeOpt = None,
     head_axis_forward: o.HeadForwardOpt = False,
+    condition: o.ConditionOpt = None,
+    jump_threshold: o.JumpThresholdOpt = None,
+    max_gap_frames: o.MaxGapOpt = None,
+    smooth_hz: o.SmoothHzOpt = None,
+    smooth_beats: o.SmoothBeatsOpt = None,
+    trace_start_tolerance_um: o.TraceStartOpt = None,
+    species: o.SpeciesOpt = None,
+    beat_band: o.BeatBandOpt = None,
     beat_frequency: o.BeatFrequencyOpt = None,
     beat_hz: o.BeatHzAlias = None,
     jobs: o.JobsOpt = 0,
@@ -116,12 +124,16 @@ def infer_asymmetry(
 
     if all_families and best_only:
         raise fail("--best and --all-families exclude each other")
+    cond = o.conditioning_settings(condition, jump_threshold, max_gap_frames, smooth_hz, smooth_beats,
+                                   trace_start_tolerance_um)
+    preset = o.species_preset(species, beat_band)
     beat = o.either(beat_frequency, beat_hz, "--beat-frequency", "--beat-hz")
     try:
         table = load(lut_path)
     except (LUTError, FileNotFoundError, ValueError, KeyError) as exc:
         raise fail(f"--lut: {exc}")
     inputs, read = start(files, input_format, output,
+                         conditioning=cond, species=preset,
                          **o.import_options(map, fps, units, time_units, pixel_size_um, head_axis_forward, beat))
     frames, problems = [], False
     with StageProgress(len(inputs.files)) as bar:

@@ -28,6 +28,14 @@ def validate(
     time_units: o.TimeUnitsOpt = None,
     pixel_size_um: o.PixelSizeOpt = None,
     head_axis_forward: o.HeadForwardOpt = False,
+    condition: o.ConditionOpt = None,
+    jump_threshold: o.JumpThresholdOpt = None,
+    max_gap_frames: o.MaxGapOpt = None,
+    smooth_hz: o.SmoothHzOpt = None,
+    smooth_beats: o.SmoothBeatsOpt = None,
+    trace_start_tolerance_um: o.TraceStartOpt = None,
+    species: o.SpeciesOpt = None,
+    beat_band: o.BeatBandOpt = None,
     beat_frequency: o.BeatFrequencyOpt = None,
     beat_hz: o.BeatHzAlias = None,
     jobs: o.JobsOpt = 0,
@@ -51,13 +59,17 @@ def validate(
     from ..io import validate as run_validate
     from ..problems import problems_frame
 
+    cond = o.conditioning_settings(condition, jump_threshold, max_gap_frames, smooth_hz, smooth_beats,
+                                   trace_start_tolerance_um)
+    preset = o.species_preset(species, beat_band)
     beat = o.either(beat_frequency, beat_hz, "--beat-frequency", "--beat-hz")
     opts = o.import_options(map, fps, units, time_units, pixel_size_um, head_axis_forward, beat)
-    inputs, read = start(files, input_format, output, **opts)
+    inputs, read = start(files, input_format, output, conditioning=cond, species=preset, **opts)
     frames, counts = [], {"error": 0, "warning": 0, "info": 0}
     for path in inputs.files:
         try:
-            if _format_of(path, read["format"]) == "canonical" and not opts:
+            if _format_of(path, read["format"]) == "canonical" and not opts and cond in (None, o.AUTO) \
+                    and preset is None:
                 problems = run_validate(path, chunksize=chunksize)  # streamed: memory bounded
             else:
                 problems = run_validate(read_input(path, **read))

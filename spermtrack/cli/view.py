@@ -38,6 +38,14 @@ def view(
     time_units: o.TimeUnitsOpt = None,
     pixel_size_um: o.PixelSizeOpt = None,
     head_axis_forward: o.HeadForwardOpt = False,
+    condition: o.ConditionOpt = None,
+    jump_threshold: o.JumpThresholdOpt = None,
+    max_gap_frames: o.MaxGapOpt = None,
+    smooth_hz: o.SmoothHzOpt = None,
+    smooth_beats: o.SmoothBeatsOpt = None,
+    trace_start_tolerance_um: o.TraceStartOpt = None,
+    species: o.SpeciesOpt = None,
+    beat_band: o.BeatBandOpt = None,
     beat_frequency: o.BeatFrequencyOpt = None,
     beat_hz: o.BeatHzAlias = None,
     observables: Annotated[bool, typer.Option("--observables/--no-observables",
@@ -65,6 +73,9 @@ def view(
     output = o.either(output, report, "-o", "--report")
     if rrd is None:
         raise fail("--rrd OUT.rrd is required (the recording to write)")
+    cond = o.conditioning_settings(condition, jump_threshold, max_gap_frames, smooth_hz, smooth_beats,
+                                   trace_start_tolerance_um)
+    preset = o.species_preset(species, beat_band)
     beat = o.either(beat_frequency, beat_hz, "--beat-frequency", "--beat-hz")
     paths = resolve_inputs([file])
     if len(paths) != 1:
@@ -75,6 +86,7 @@ def view(
     if output is not None and output.absolute() == rrd.absolute():
         raise fail(f"-o {output}: is the recording (--rrd)")
     data = load_tracks(paths[0], format=input_format.value,
+                       conditioning=cond, species=preset,
                        **o.import_options(map, fps, units, time_units, pixel_size_um, head_axis_forward, beat))
     if tracks:
         wanted = [t.strip() for t in tracks.split(",") if t.strip()]
