@@ -48,7 +48,8 @@ _RULES: list[tuple[str, str]] = [
     (r"^off the table", "off_table"),
     (r"^observables:", "observables_failed"),
     (r"^failed|^error|^[A-Z][A-Za-z]*Error\b", "failed"),
-    (r"^not graded|immotile|drifting", "not_graded"),
+    (r"^track \(\d+ samples?\) is not longer than", "too_short"),
+    (r"not graded|^immotile|^drifting", "not_graded"),
 ]
 _COMPILED = [(re.compile(p, re.IGNORECASE), c) for p, c in _RULES]
 
@@ -60,9 +61,9 @@ def status_code(status: object) -> str:
     parts = [p.strip() for p in str(status).split(";") if p.strip()]
     if not parts:
         return "other"
-    first = next((p for p in parts if not p.lower().startswith("ok")), None)
-    if first is None or parts[0].lower().startswith("ok"):
+    if parts[0].lower().startswith("ok"):
         return "ok"
+    first = re.sub(r"^(3D|2D):\s*", "", parts[0])  # CASA: per projection
     for pattern, code in _COMPILED:
         if pattern.search(first):
             return code

@@ -102,13 +102,16 @@ def split_windows(tracks: Tracks, n_beats: float = 1.0,
             continue
         span = n_beats / f
         t0, t_last = t[finite].min(), t[finite].max()
-        k = np.floor((t - t0) / span)
-        n_win = int(np.floor((t_last - t0) / span)) + 1
+        steps = np.diff(np.sort(t[finite]))
+        half_step = 0.5 * float(np.median(steps)) if len(steps) else 0.0
+        # the sample at the very end of the last whole window belongs to it (no 1-sample window)
+        n_win = max(1, int(np.ceil((t_last - t0 - half_step) / span)))
+        k = np.minimum(np.floor((t - t0) / span), n_win - 1)
         for w in range(n_win):
             sel = finite & (k == w)
             start, end = t0 + w * span, t0 + (w + 1) * span
             wid = f"{tid}\x1f{w}"
-            complete = bool(t_last >= end - 0.5 / max(tracks.fps or 1e9, 1e-9))
+            complete = bool(t_last >= end - half_step)
             rows.append({"track_id": tid, "window": w, "t_start": start, "t_end": end,
                          "window_beats": n_beats if complete else (min(t_last, end) - start) * f,
                          "window_complete": complete, "window_n_samples": int(sel.sum()),
@@ -149,7 +152,7 @@ def analyze_windows(tracks: Tracks, n_beats: float = 1.0, beat_frequency: float 
         out.attrs["units"] = window_units(tracks)
         return out
     per_window = dict(zip(table["window_track_id"], table["window_beat_frequency_hz"]))
-    beat = {w: float(per_window[w]) * (1.0 if tracks.time_unit == "s" else 1.0) for w in ids}
+    beat = {w: float(per_window[w]) for w in ids}
     res = analyze(windows.subset(ids), beat_frequency=beat if tracks.time_unit == "s" else None,
                   progress=progress, stage=stage, **analyze_kw)
     units = dict(res.attrs.get("units", {}))
