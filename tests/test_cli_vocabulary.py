@@ -1,0 +1,93 @@
+"""One vocabulary: every track-reading command takes the shared options; help keeps its brackets."""
+from __future__ import annotations
+
+import json
+import re
+
+import pytest
+from typer.main import get_command
+
+from _cli_helpers import example_copy, invoke
+from spermtrack.cli import app
+
+TRACK_COMMANDS = ["validate", "convert", "analyze", "classify", "casa", "infer-asymmetry", "view"]
+SHARED = {
+    "import": ["--input-format", "-i", "--map", "--fps", "--units", "--time-units", "--pixel-size-um",
+               "--head-axis-forward"],
+    "conditioning": ["--condition", "--no-condition", "--jump-threshold", "--max-gap-frames", "--smooth-hz",
+                     "--smooth-beats", "--trace-start-tolerance-um"],
+    "species": ["--species", "--beat-band"],
+    "beat frequency": ["--beat-frequency"],
+    "parallelism": ["--jobs", "-j"],
+}
+OUTPUT = ["-o", "--output"]
+
+
+def _options(name: str) -> set[str]:
+    cmd = get_command(app).commands[name]  # type: ignore[attr-defined]
+    return {o for p in cmd.params for o in (*p.opts, *getattr(p, "secondary_opts", []))}
+
+
+@pytest.mark.parametrize("name", TRACK_COMMANDS)
+def test_track_commands_take_the_shared_options(name):
+    opts = _options(name)
+    for group, names in SHARED.items():
+        missing = [n for n in names if n not in opts]
+        assert not missing, f"{name} lacks the {group} options {missing}"
+    assert set(OUTPUT) <= opts
+    if name not in ("convert", "view"):
+        cmd = get_command(app).commands[name]  # type: ignore[attr-defined]
+        files = [p for p in cmd.params if p.name == "files"][0]
+        assert files.nargs == -1  # several files, directories or globs
+
+
+def test_the_shared_options_are_parsed_alike(tmp_path):
+    """The same option line is accepted by every command that reads tracks (exit 0/1, not 2)."""
+    path = example_copy(tmp_path, n_tracks=1, seconds=3)
+    common = ["--fps", "50", "--beat-frequency", "10", "--species", "human", "--max-gap-frames", "3", "-j", "1"]
+    for name in ["validate", "analyze", "classify", "casa", "infer-asymmetry"]:
+        extra = ["--n-boot", "2"] if name in ("analyze", "infer-asymmetry") else []
+        res = invoke(name, path, *common, *extra, "--format", "json")
+        assert res.exit_code in (0, 1), (name, res.output)
+    res = invoke("convert", path, *common, "-o", tmp_path / "c.csv")
+    assert res.exit_code in (0, 1), res.output
+
+
+def test_deprecated_aliases_are_hidden_but_work(tmp_path):
+    path = example_copy(tmp_path, n_tracks=1, seconds=3)
+    res = invoke("validate", path, "--json")
+    assert res.exit_code == 0 and json.loads(res.stdout) == []
+    assert "--json" not in invoke("validate", "--help").stdout
+    assert "--beat-hz" not in invoke("infer-asymmetry", "--help").stdout
+    assert "--workers" not in invoke("build-lut", "--help").stdout
+    res = invoke("casa", path, "--beat-frequency", "10", "--beat-hz", "12")
+    assert res.exit_code == 2 and "disagree" in res.stderr
+
+
+def test_version_and_one_line_summaries():
+    from spermtrack._version import __version__
+
+    res = invoke("--version")
+    assert res.exit_code == 0 and res.stdout.strip() == f"spermtrack {__version__}"
+    cmds = get_command(app).commands  # type: ignore[attr-defined]
+    for name, cmd in cmds.items():
+        summary = (cmd.help or "").strip().splitlines()[0]
+        assert summary and len(summary) <= 100, name
+
+
+@pytest.mark.parametrize("columns", ["80", "100"])
+def test_help_keeps_brackets(columns):
+    cmds = get_command(app).commands  # type: ignore[attr-defined]
+    for name in cmds:
+        res = invoke(name, "--help", env={"COLUMNS": columns})
+        assert res.exit_code == 0, name
+        text = res.stdout
+        assert text.count("[") == text.count("]"), name
+        # every unit the source help names is still printed
+        cmd = cmds[name]
+        wanted = set(re.findall(r"\[(um|s|deg|Hz|um/s|1/s)\]", " ".join(str(p.help or "") for p in cmd.params
+                                                                         if not getattr(p, "hidden", False))))
+        for unit in wanted:
+            assert f"[{unit}]" in text, (name, unit)
+    assert "[um]" in invoke("analyze", "--help", env={"COLUMNS": columns}).stdout
+    assert "[Hz]" in invoke("casa", "--help", env={"COLUMNS": columns}).stdout
