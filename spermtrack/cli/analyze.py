@@ -13,7 +13,7 @@ from ._progress import StageProgress
 
 #: Columns shown by the terminal table, most important first (csv/json/-o give all).
 TABLE_COLUMNS = ["source", "track_id", "window", "t_start", "status_code", "mode", "psi1_deg", "psi2_deg", "psi3_deg",
-                 "progressive_speed", "VCL_3d", "VSL_3d", "grade_3d", "grade_2d", "dT_rot_beats", "helix_radius",
+                 "VCL_3d", "VSL_3d", "grade_3d", "grade_2d", "progressive_speed", "dT_rot_beats", "helix_radius",
                  "pitch", "mode_confidence", "VCL_2d", "mode_status_code", "casa_status_code", "status"]
 
 
