@@ -87,10 +87,12 @@ def split_windows(tracks: Tracks, n_beats: float = 1.0,
     """
     if not (np.isfinite(n_beats) and n_beats > 0):
         raise ValueError(f"n_beats must be a positive finite number, got {n_beats}")
-    freqs = track_beat_frequencies(tracks, beat_frequency).set_index("track_id")
+    ft = track_beat_frequencies(tracks, beat_frequency)
+    freq = dict(zip(ft["track_id"], ft["beat_frequency"].astype(float)))
+    fsrc = dict(zip(ft["track_id"], ft["source"].astype(str)))
     rows, pieces = [], []
     for tid, g in tracks.data.groupby("track_id", sort=False):
-        f, src = freqs.at[tid, "beat_frequency"], freqs.at[tid, "source"]
+        f, src = freq[tid], fsrc[tid]
         t = g["t"].to_numpy(dtype=float)
         finite = np.isfinite(t)
         if not (np.isfinite(f) and f > 0) or not finite.any():

@@ -12,6 +12,7 @@ import os
 import sys
 import traceback
 import unicodedata
+from collections.abc import Sequence
 from typing import Any
 
 import typer
@@ -63,11 +64,11 @@ class _Boundary(TyperGroup):
     handle exit 2 with ``error: ...``; ``SPERMTRACK_DEBUG=1`` adds the traceback.
     """
 
-    def main(self, args: Any = None, prog_name: str | None = None, complete_var: str | None = None,
-             standalone_mode: bool = True, **extra: Any) -> Any:
+    def main(self, args: Sequence[str] | None = None, prog_name: str | None = None, complete_var: str | None = None,
+             standalone_mode: bool = True, windows_expand_args: bool = True, **extra: Any) -> Any:
         try:
             rv = super().main(args=args, prog_name=prog_name, complete_var=complete_var,
-                              standalone_mode=False, **extra)
+                              standalone_mode=False, windows_expand_args=windows_expand_args, **extra)
         except _cx.UsageError as exc:
             hint = ""
             if exc.ctx is not None and exc.ctx.command is not self:

@@ -151,7 +151,9 @@ def fit_columns(cells: pd.DataFrame, width: int, keep: int = 1, flex: tuple[str,
     The first ``keep`` columns are always shown; ``flex`` columns (prose) count as at most
     :data:`FLEX_WIDTH` characters: they wrap. Rich's box needs 3 characters per column + 1.
     """
-    shown, dropped, used = [], [], 1
+    shown: list[str] = []
+    dropped: list[str] = []
+    used = 1
     for i, c in enumerate(cells.columns):
         w = max([len(str(c))] + [len(s) for s in cells[c]])
         w = (min(w, FLEX_WIDTH) if c in flex else w) + 3
@@ -171,8 +173,9 @@ def print_table(df: pd.DataFrame, title: str | None = None, wide: bool = False, 
 
     cells = pd.DataFrame({c: [_cell(v, digits) for v in df[c]] for c in df.columns}, columns=df.columns)
     width = terminal_width()
+    dropped: list[str] = []
     if wide:
-        shown, dropped = list(cells.columns), []
+        shown = [str(c) for c in cells.columns]
     else:
         shown, dropped = fit_columns(cells, width, flex=flex)
     table = Table(title=safe(title) if title else None, show_lines=False)

@@ -140,7 +140,8 @@ def infer_asymmetry(
         for path, tracks in each_input(inputs, **read):
             for p in tracks.problems:
                 say(str(p))
-            say(f"{path}: {len(tracks)} tracks; LUT {table.path.name} ({', '.join(table.families)})")
+            lut_name = table.path.name if table.path is not None else "(in memory)"
+            say(f"{path}: {len(tracks)} tracks; LUT {lut_name} ({', '.join(table.families)})")
             bar.start_file(path.name, len(tracks), "observables")
             obs = estimate(tracks, beat_frequency=beat, n_boot=n_boot, ci=ci, n_jobs=jobs, progress=bar.progress)
             bar.stage("lookup-table inference")
