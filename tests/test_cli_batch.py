@@ -135,3 +135,39 @@ def test_non_finite_convention(tmp_path):
     write_table(df, tmp_path / "x.json")
     assert [r["a"] for r in json.loads((tmp_path / "x.json").read_text())] == [1.0, None, None, None]
     assert json.loads((tmp_path / "x.json.meta.json").read_text())["units"] == {"a": "s"}
+
+
+def _inference(weights):
+    rows = []
+    for tid, w in weights.items():
+        for i, (model, wt) in enumerate(w.items()):
+            rows.append({"track_id": tid, "model": model, "best_model": i == 0, "family_weight": wt,
+                         "lut_status": "ok", "verdict": "asymmetric", "asymmetry_param": "B", "asymmetry": 0.1 * i,
+                         "asymmetry_lo": 0.0, "asymmetry_hi": 0.2, "out_of_plane_param": "alpha",
+                         "out_of_plane": 0.5, "out_of_plane_lo": 0.4, "out_of_plane_hi": 0.6, "p_symmetric": 0.01})
+    return pd.DataFrame(rows)
+
+
+def test_infer_best_rows_by_family_weight():
+    from spermtrack.cli.infer import best_rows, terminal_view
+
+    res = _inference({"a": {"xyz-kpi": 0.1, "kappa": 0.7, "xyz-k2pi": 0.2},
+                      "b": {"xyz-kpi": float("nan"), "kappa": float("nan")}})  # b: no family fitted
+    best = best_rows(res)
+    assert list(best["track_id"]) == ["a", "b"]  # one row per track, none dropped
+    assert best["model"].tolist() == ["kappa", "xyz-kpi"]  # the weight decides, not best_model
+    view = terminal_view(best.assign(lut_status_code="ok"), res, batch=False)
+    assert view.loc[0, "weights"] == "kappa 0.70, xyz-k2pi 0.20, xyz-kpi 0.10"
+    assert view.loc[0, "asymmetry"] == "B=0.1 [0, 0.2]"
+    # without weights the inference's own best_model flag decides
+    assert best_rows(res.drop(columns="family_weight"))["model"].tolist() == ["xyz-kpi", "xyz-kpi"]
+
+
+def test_infer_all_families(tmp_path):
+    path = example_copy(tmp_path, n_tracks=2, seconds=4)
+    one = json.loads(invoke("infer-asymmetry", path, "--n-boot", "5", "--format", "json").stdout)
+    every = json.loads(invoke("infer-asymmetry", path, "--n-boot", "5", "--all-families", "--format", "json").stdout)
+    assert [r["track_id"] for r in one] == ["cell01", "cell02"]
+    assert len(every) == 2 * len({r["model"] for r in every}) and len(every) > len(one)
+    best = {(r["track_id"], r["model"]) for r in every if r["best_model"]}
+    assert {(r["track_id"], r["model"]) for r in one} == best  # (no family weights yet: the best fit)

@@ -72,7 +72,7 @@ def test_version_and_one_line_summaries():
     cmds = get_command(app).commands  # type: ignore[attr-defined]
     for name, cmd in cmds.items():
         summary = (cmd.help or "").strip().splitlines()[0]
-        assert summary and len(summary) <= 100, name
+        assert summary and len(summary) <= 60, name  # fits the command list at 80 columns
 
 
 @pytest.mark.parametrize("columns", ["80", "100"])

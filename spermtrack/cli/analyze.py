@@ -53,7 +53,7 @@ def analyze(
     output: o.OutputOpt = None,
     wide: o.WideOpt = False,
 ) -> None:
-    """Every observable per track: psi, periods, helix, path mode, 3D/2D CASA, with statuses.
+    """Every per-track observable: psi, helix, path mode, CASA.
 
     Precession axis, tilt angles psi [deg], rotation and translation periods, central axis and
     helix of every track with bootstrap intervals, the path mode and 3D/2D CASA; each part has

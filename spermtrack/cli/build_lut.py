@@ -58,7 +58,9 @@ def build_lut(
     point_function: str = typer.Option(None, "--point-function", hidden=True, help="module:function (testing)."),
     out_format: OutputFormat = typer.Option(OutputFormat.table, "--format", help="Summary output: table, csv or json."),
 ) -> None:
-    """Simulate every grid point and write a lookup table (Parquet + provenance + content hash).
+    """Simulate a parameter grid into a lookup table.
+
+    Every grid point is simulated; the table is Parquet with provenance and a content hash.
 
     Example: spermtrack build-lut --model xyz --k 2pi --B 0:0.5:11 --alpha 1e-3:1:25:log -o lut.parquet
     """

@@ -89,7 +89,7 @@ def casa(
     output: o.OutputOpt = None,
     wide: o.WideOpt = False,
 ) -> None:
-    """3D and 2D CASA per track, their deviations, WHO grades and where they disagree.
+    """3D and 2D CASA per track, their deviations and grades.
 
     VCL VSL VAP [um/s], LIN STR WOB, ALH [um], BCF [Hz] in 3D and on a 2D projection,
     (2D-3D)/3D deviations, WHO grade and hyperactivation from each. Exit 0 ok, 1 some tracks

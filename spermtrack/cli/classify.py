@@ -49,7 +49,9 @@ def classify(
     output: o.OutputOpt = None,
     wide: o.WideOpt = False,
 ) -> None:
-    """Path mode per track (SR CR HR TR SS HL or unclassified), confidence and features.
+    """Path mode per track, with its confidence and features.
+
+    Modes: SR CR HR TR SS HL or unclassified.
 
     Class probabilities and the path features the mode rests on. Exit 0 when every track was
     classified, 1 when some could not be (each still reported) or a file could not be read,

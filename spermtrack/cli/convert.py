@@ -36,7 +36,9 @@ def convert(
     beat_hz: o.BeatHzAlias = None,
     jobs: o.JobsOpt = 0,
 ) -> None:
-    """Import FILE and write the canonical track table OUT and OUT.meta.json.
+    """Import a track file into a canonical table and sidecar.
+
+    FILE is written as the canonical track table OUT and OUT.meta.json.
 
     Rows the importer could not use and repairs it made are listed on stderr. The output is
     written atomically and never onto the input. Exit 0 when everything was imported, 1 when

@@ -110,7 +110,7 @@ def infer_asymmetry(
     output: o.OutputOpt = None,
     wide: o.WideOpt = False,
 ) -> None:
-    """Flagellar asymmetry per track from psi: best family, verdict, asymmetry with interval.
+    """Flagellar asymmetry per track from psi (lookup table).
 
     Per track the best-supported model family (--all-families: every family), the asymmetry
     (B or kappa0) and out-of-plane amplitude (alpha or tau) with intervals, a symmetric /

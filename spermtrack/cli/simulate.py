@@ -118,7 +118,9 @@ def simulate(
     movie: Path = typer.Option(None, "--movie", help="Also write an MP4: lab and body frames side by side "
                                                       "(one frame per sample)."),
 ) -> None:
-    """Simulate one swimmer: its exact observables (-o or stdout) and track table (--tracks-out).
+    """Simulate one swimmer: exact observables and track table.
+
+    The observables go to -o or stdout, the track table to --tracks-out.
 
     Lengths are in flagellum lengths and times in beats unless --length-um / --beat-hz are given.
     """

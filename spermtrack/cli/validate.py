@@ -48,7 +48,7 @@ def validate(
     chunksize: Annotated[int, typer.Option("--chunksize", parser=o.COUNT,
                                            help="Rows per chunk when streaming canonical files.")] = 100_000,
 ) -> None:
-    """Check track files: schema, sidecar and data problems, one row per problem.
+    """Check track files: schema, sidecar and data problems.
 
     Schema (columns, types, groups, sidecar) and data (empty cells, time order, duplicates,
     gaps, single samples, quaternion norms, directors, units): severity, kind, file, track,

@@ -60,7 +60,7 @@ def view(
     out_format: o.FormatOpt = o.OutputFormat.table,
     wide: o.WideOpt = False,
 ) -> None:
-    """Rerun recording (--rrd) of tracks, with a per-track report (-o or stdout).
+    """Rerun recording of tracks (--rrd), with a report.
 
     Head paths (colour = time, labelled with the path mode), body-frame arrows, orientation
     orbits on a sphere with the precession axis, psi / speed / CASA time series, default
