@@ -22,10 +22,9 @@ def best_rows(res: pd.DataFrame) -> pd.DataFrame:
     if res.empty:
         return res
     if "family_weight" in res.columns:
-        w = res["family_weight"].astype(float).fillna(-np.inf)
-        pick = w.groupby(res["track_id"], sort=False).transform("max") == w
-        pick &= ~(pick & res.duplicated(["track_id"]).where(pick, False)).astype(bool)
-        best = res[pick & np.isfinite(w)]
+        w = pd.to_numeric(res["family_weight"], errors="coerce")
+        ranked = res.assign(_w=w).sort_values("_w", ascending=False, kind="stable", na_position="last")
+        best = ranked[ranked["_w"].notna()].drop(columns="_w")
     else:
         best = res[res["best_model"].astype(bool)]
     best = best.drop_duplicates("track_id")
@@ -51,6 +50,16 @@ def weights_text(res: pd.DataFrame) -> dict:
     for tid, g in res.groupby("track_id", sort=False):
         g = g.sort_values("family_weight", ascending=False)
         out[tid] = ", ".join(f"{m} {w:.2f}" for m, w in zip(g["model"], g["family_weight"]) if np.isfinite(w))
+    return out
+
+
+def with_weights(best: pd.DataFrame, res: pd.DataFrame) -> pd.DataFrame:
+    """``best`` with a ``weight_<family>`` column per family when the inference gives weights."""
+    if "family_weight" not in res.columns or best.empty:
+        return best
+    w = res.pivot_table(index="track_id", columns="model", values="family_weight", sort=False, dropna=False)
+    out = best.merge(w.add_prefix("weight_").reset_index(), on="track_id", how="left")
+    out.attrs = dict(best.attrs)
     return out
 
 
@@ -135,7 +144,11 @@ def infer_asymmetry(
     inputs, read = start(files, input_format, output,
                          conditioning=cond, species=preset,
                          **o.import_options(map, fps, units, time_units, pixel_size_um, head_axis_forward, beat))
-    frames, problems = [], False
+    from ..lut.infer import summary_table
+
+    frames: list = []
+    views: list = []
+    problems = False
     with StageProgress(len(inputs.files)) as bar:
         for path, tracks in each_input(inputs, **read):
             for p in tracks.problems:
@@ -151,24 +164,21 @@ def infer_asymmetry(
                 raise fail(str(exc))
             problems |= bool((obs["status"] != "ok").any()) if "status" in obs else False
             problems |= any(p.severity == "error" for p in tracks.problems)
-            frames.append((path, add_status_codes(res)))
+            res = add_status_codes(res)
+            frames.append((path, res if all_families else with_weights(best_rows(res), res)))
+            views.append((path, summary_table(res) if all_families else terminal_view(best_rows(res), res, False)))
     if inputs.exit_code == 2:
         raise typer.Exit(2)
-    res = with_source(frames)
-    best = res if all_families else best_rows(res)
     if output is None and out_format == o.OutputFormat.table and not wide:
-        if all_families:
-            from ..lut.infer import summary_table
-
-            view = summary_table(res)
+        view = with_source(views)
+        if inputs.batch:
+            view = view[["source"] + [c for c in view.columns if c != "source"]]
         else:
-            view = terminal_view(best, res, inputs.batch)
+            view = view.drop(columns="source")
         emit(view, out_format, None, flex=("status",),
              title=f"asymmetry inference{'' if inputs.batch else ': ' + str(files[0])} ({ci:.0%} intervals; "
                    f"{'every family' if all_families else 'best-supported family; --all-families for the rest'})")
     else:
-        if not all_families and "family_weight" in res.columns:
-            w = res.pivot_table(index="track_id", columns="model", values="family_weight", sort=False)
-            best = best.merge(w.add_prefix("weight_").reset_index(), on="track_id", how="left")
-        emit(best, out_format, output, title="asymmetry inference", wide=wide, command="infer-asymmetry")
+        emit(with_source(frames), out_format, output, title="asymmetry inference", wide=wide,
+             command="infer-asymmetry")
     raise typer.Exit(EXIT_PROBLEMS if (problems or inputs.failed) else EXIT_OK)
