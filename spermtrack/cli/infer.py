@@ -164,6 +164,8 @@ def infer_asymmetry(
                 raise fail(str(exc))
             problems |= bool((obs["status"] != "ok").any()) if "status" in obs else False
             problems |= any(p.severity == "error" for p in tracks.problems)
+            if tracks.centreline is not None and not tracks.centreline.empty:
+                res = _with_measured_asymmetry(res, tracks)
             res = add_status_codes(res)
             frames.append((path, res if all_families else with_weights(best_rows(res), res)))
             views.append((path, summary_table(res) if all_families else terminal_view(best_rows(res), res, False)))
@@ -182,3 +184,19 @@ def infer_asymmetry(
         emit(with_source(frames), out_format, output, title="asymmetry inference", wide=wide,
              command="infer-asymmetry")
     raise typer.Exit(EXIT_PROBLEMS if (problems or inputs.failed) else EXIT_OK)
+
+
+def _with_measured_asymmetry(res, tracks):
+    """Beside the psi-based inference: the asymmetry measured on the centreline (columns measured_*)."""
+    from ..beat.fit import measured_asymmetry
+
+    try:
+        meas = measured_asymmetry(tracks)
+    except ValueError as exc:
+        say(f"note: no asymmetry measured on the centreline ({exc})")
+        return res
+    for r in meas.itertuples(index=False):
+        say(f"  {r.track_id}: measured on the centreline: kappa0 = {r.measured_kappa0:.3g} "
+            f"[{r.measured_kappa0_lo:.3g}, {r.measured_kappa0_hi:.3g}] per flagellum length "
+            f"({r.measured_length_um:.3g} um), alpha = {r.measured_alpha:.3g} (95 %)")
+    return res.merge(meas, on="track_id", how="left")

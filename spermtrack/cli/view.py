@@ -119,12 +119,12 @@ def view(
             data, beat_frequency=beat, n_jobs=jobs))
 
     from ..status import add_status_codes
-    from ..viz import log_tracks
+    from ..viz import centreline_arrays, log_tracks
 
     try:
         with atomic_path(rrd) as tmp:
             result = log_tracks(data, tmp, obs_table, casa_table, modes=mode_table, arrow_length=arrow_length,
-                                recording_name=file.name)
+                                recording_name=file.name, centreline=centreline_arrays(data) or None)
     except OSError as exc:
         raise fail(f"{rrd}: cannot write the recording ({exc})")
     say(f"wrote {rrd} ({len(result)} tracks); open it with: rerun {rrd}")
