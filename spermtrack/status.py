@@ -29,6 +29,9 @@ CODES: dict[str, str] = {
     "observables_failed": "the observables this result needs have a status",
     "failed": "the computation failed (error text follows)",
     "not_graded": "not graded (e.g. immotile or drifting cell)",
+    "ambiguous": "two comparable answers (e.g. two spectral peaks of similar height)",
+    "band_edge": "the estimate lies at the edge of the search band",
+    "no_signal": "no usable signal (e.g. no beat in the centreline)",
     "other": "a status no rule knows (read the prose)",
 }
 
@@ -50,6 +53,9 @@ _RULES: list[tuple[str, str]] = [
     (r"^failed|^error|^[A-Z][A-Za-z]*Error\b", "failed"),
     (r"^track \(\d+ samples?\) is not longer than", "too_short"),
     (r"not graded|^immotile|^drifting", "not_graded"),
+    (r"^ambiguous", "ambiguous"),
+    (r"^band[ _]edge", "band_edge"),
+    (r"^no[ _]signal", "no_signal"),
 ]
 _COMPILED = [(re.compile(p, re.IGNORECASE), c) for p, c in _RULES]
 

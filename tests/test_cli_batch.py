@@ -171,3 +171,16 @@ def test_infer_all_families(tmp_path):
     assert len(every) == 2 * len({r["model"] for r in every}) and len(every) > len(one)
     best = {(r["track_id"], r["model"]) for r in every if r["best_model"]}
     assert {(r["track_id"], r["model"]) for r in one} == best  # (no family weights yet: the best fit)
+
+
+def test_beat_command_on_a_synthetic_export_with_the_shared_options(tmp_path):
+    frames, arc, lab, _, _ = spermq_truth(n_frames=400, beat_hz=25.0)
+    x = write_spermq(tmp_path, "cell", frames, arc, lab)
+    out = tmp_path / "beat.csv"
+    res = invoke("beat", tmp_path, "--fps", "500", "--beat-band", "5,60", "--species", "human", "-o", out)
+    assert res.exit_code in (0, 1), res.output
+    df = pd.read_csv(out)
+    assert len(df) == 1 and df["source"].iloc[0] == str(x)  # the set, once, by its X file
+    assert df["beat_frequency_hz"].iloc[0] == pytest.approx(25.0, rel=0.02)
+    assert "beat_status_code" in df.columns
+    assert invoke("beat", x, "--fps", "500", "--beat-band", "60,5").exit_code == 2

@@ -10,7 +10,7 @@ from typer.main import get_command
 from _cli_helpers import example_copy, invoke
 from spermtrack.cli import app
 
-TRACK_COMMANDS = ["validate", "convert", "analyze", "classify", "casa", "infer-asymmetry", "view"]
+TRACK_COMMANDS = ["validate", "convert", "analyze", "classify", "casa", "infer-asymmetry", "view", "beat"]
 SHARED = {
     "import": ["--input-format", "-i", "--map", "--fps", "--units", "--time-units", "--pixel-size-um",
                "--head-axis-forward"],

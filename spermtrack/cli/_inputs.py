@@ -98,13 +98,15 @@ def _format_of(path: Path, fmt: str) -> str:
     return detect_format(path) if fmt == "auto" else fmt
 
 
-def read_input(path: Path, format: str = "auto", conditioning: Any = None, species: Any = None, **options: Any):
+def read_input(path: Path, format: str = "auto", conditioning: Any = None, species: Any = None,
+               beat_band: tuple[float, float] | None = None, **options: Any):
     """Read one track file with the import options; the beat frequency override applies to any format.
 
     ``beat_frequency_hz`` goes to the importers that use it (SpermQ-MF: its xi1 window) and into
     the metadata of every other. ``conditioning``: settings, True, None (off) or ``"auto"`` (on
     for SpermQ-MF exports); it runs after the overrides (a cutoff in beats needs the beat).
-    ``species``: a preset (its name goes into the metadata, which CASA reads). A canonical file given ``--units``/``--map``/... is read as a
+    ``species``: a preset (its name goes into the metadata, which CASA reads); ``beat_band``: the
+    beat search band [Hz] (metadata ``beat_band_hz``; the SpermQ-MF importer's ``band_hz``). A canonical file given ``--units``/``--map``/... is read as a
     generic table (to remap or convert) but keeps its sidecar's fps, beat frequency and
     flagellum length; ``--units`` equal to the file's own unit changes nothing.
     """
@@ -116,6 +118,8 @@ def read_input(path: Path, format: str = "auto", conditioning: Any = None, speci
     beat = options.pop("beat_frequency_hz", None)
     if fmt == "spermq-mf" and beat is not None:
         options["beat_frequency_hz"] = beat
+    if fmt == "spermq-mf" and beat_band is not None:
+        options["band_hz"] = beat_band  # the importer measures the beat in this band
     notes: list[str] = []
     if fmt == "canonical":
         try:
@@ -144,6 +148,8 @@ def read_input(path: Path, format: str = "auto", conditioning: Any = None, speci
         tracks.meta["beat_frequency_hz"] = float(beat)
     if species is not None and species.name in ("human", "sea_urchin"):
         tracks.meta["species"] = species.name  # the presets travel in the metadata
+    if beat_band is not None:
+        tracks.meta["beat_band_hz"] = [float(beat_band[0]), float(beat_band[1])]
     for n in notes:
         say(f"note: {path}: {n}")
     if conditioning == "auto":

@@ -159,7 +159,9 @@ SpeciesOpt = Annotated[Species | None, typer.Option(
     "--species", help="CASA criteria and beat band: human (WHO), sea-urchin (not graded), custom (needs "
                       "--beat-band; not graded). Default: the sidecar's species, else human.")]
 BeatBandOpt = Annotated[str | None, typer.Option(
-    "--beat-band", help="Physiological beat band LO,HI [Hz] for --species custom.")]
+    "--beat-band", help="Physiological beat search band LO,HI [Hz] (default: the species preset's; "
+                        "needed by --species custom).")]
+BandAlias = Annotated[str | None, typer.Option("--band", hidden=True, help="Old spelling of --beat-band.")]
 
 # ---- beat frequency -------------------------------------------------------------------------
 BeatFrequencyOpt = Annotated[float | None, typer.Option(
@@ -234,26 +236,31 @@ def conditioning_settings(condition: bool | None = None, jump_threshold: float |
         raise fail(str(exc)) from None
 
 
-def species_preset(species: Species | None, beat_band: str | None = None) -> Any:
+def parse_band(text: str | None, name: str = "--beat-band") -> tuple[float, float] | None:
+    """``"LO,HI"`` (or ``"LO:HI"``) in Hz -> (lo, hi) with 0 < lo < hi, finite; None -> None; else exit 2."""
+    from ._app import fail
+
+    if text is None:
+        return None
+    try:
+        lo, hi = (float(v) for v in text.replace(":", ",").split(","))
+    except ValueError:
+        raise fail(f"{name} must be LO,HI in Hz, got {text!r}") from None
+    if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo < hi):
+        raise fail(f"{name} must be finite with 0 < LO < HI, got {text!r}")
+    return lo, hi
+
+
+def species_preset(species: Species | None, band: tuple[float, float] | None = None) -> Any:
     """The species preset (``SpeciesPreset``) or None (the sidecar's, else human)."""
     from ._app import fail
 
     if species is None:
-        if beat_band:
-            raise fail("--beat-band is for --species custom")
         return None
     from .. import species as sp
 
     if species is Species.custom:
-        if not beat_band:
+        if band is None:
             raise fail("--species custom needs --beat-band LO,HI [Hz]")
-        try:
-            lo, hi = (float(v) for v in beat_band.split(","))
-        except ValueError:
-            raise fail(f"--beat-band must be LO,HI in Hz, got {beat_band!r}") from None
-        if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo < hi):
-            raise fail(f"--beat-band must be 0 < LO < HI, finite, got {beat_band!r}")
-        return sp.custom_species(beat_band_hz=(lo, hi))
-    if beat_band:
-        raise fail("--beat-band is for --species custom (the presets have their own band)")
+        return sp.custom_species(beat_band_hz=band)
     return sp.get_species(species.value)

@@ -7,18 +7,30 @@ a lab/body-frame movie of the recorded cell.
 """
 from __future__ import annotations
 
+from enum import Enum
 from pathlib import Path
+from typing import Annotated
 
 import typer
 
-from . import _io_options as o
-from ._app import EXIT_OK, EXIT_PROBLEMS, OutputFormat, app, emit, err_console, fail, load_tracks
+from . import _options as o
+from ._app import EXIT_OK, EXIT_PROBLEMS, app, fail, say
+from ._inputs import each_input, start, with_source
+from ._output import atomic_path, check_output, emit
+from ._progress import StageProgress
 
 #: Columns of the terminal table (csv/json/-o give all).
-TABLE_COLUMNS = ["track_id", "beat_frequency_hz", "beat_status", "roll_hz", "roll_per_beat_deg", "lab_peak_hz",
+TABLE_COLUMNS = ["source", "track_id", "beat_frequency_hz", "beat_status_code", "roll_hz", "roll_per_beat_deg",
+                 "lab_peak_hz",
                  "wavelength_um", "amplitude_slope", "out_of_plane_ratio", "mean_curvature_per_um",
                  "xyz_A", "xyz_alpha", "kappa_kappa0", "kappa_kappa0_lo", "kappa_kappa0_hi", "kappa_A_kappa",
                  "beat_note"]
+
+
+class FitModel(str, Enum):
+    xyz = "xyz"
+    kappa = "kappa"
+    both = "both"
 
 
 def parse_range(text: str | None, name: str) -> tuple[float, float] | None:
@@ -48,74 +60,114 @@ def _with_fits(table, tracks, fit: str, kw: dict):
 
 @app.command()
 def beat(
-    file: Path = typer.Argument(..., help="Track file with a flagellum centreline (SpermQ-MF export, or a "
-                                          "converted table with its .centreline.parquet)."),
-    format: str = o.InputFormat,
-    fps: float = o.Fps,
-    band: str = typer.Option(None, "--band", help="Beat search band LO:HI in Hz (default: the species preset, "
-                                                  "else 5:80)."),
-    species: str = typer.Option(None, "--species", help="Species preset for the default band (human, sea_urchin)."),
-    per_beat: bool = typer.Option(False, "--per-beat", help="One row per cell per beat instead of per cell."),
-    fit: str = typer.Option(None, "--fit", help="Waveform-model fit: xyz, kappa or both (columns xyz_*, kappa_*)."),
-    kymographs: Path = typer.Option(None, "--kymographs", help="Write body-frame kymograph PNGs into this folder."),
-    movie: Path = typer.Option(None, "--movie", help="Write an MP4 of the recorded cell (lab and body frame)."),
-    axis_window: str = typer.Option("2.5:10", "--axis-window", help="Arc window LO:HI [um] of the head-axis fit."),
-    plane_window: str = typer.Option("2.5:45", "--plane-window", help="Arc window LO:HI [um] of the beat plane."),
-    out_format: OutputFormat = typer.Option(OutputFormat.table, "--format", help="Output: table, csv or json."),
-    output: Path = typer.Option(None, "-o", "--output", help="Write results to .csv/.parquet/.json."),
+    files: o.Files,
+    input_format: o.InputFormatOpt = o.InputFormat.auto,
+    map: o.MapOpt = None,
+    fps: o.FpsOpt = None,
+    units: o.UnitsOpt = None,
+    time_units: o.TimeUnitsOpt = None,
+    pixel_size_um: o.PixelSizeOpt = None,
+    head_axis_forward: o.HeadForwardOpt = False,
+    condition: o.ConditionOpt = None,
+    jump_threshold: o.JumpThresholdOpt = None,
+    max_gap_frames: o.MaxGapOpt = None,
+    smooth_hz: o.SmoothHzOpt = None,
+    smooth_beats: o.SmoothBeatsOpt = None,
+    trace_start_tolerance_um: o.TraceStartOpt = None,
+    species: o.SpeciesOpt = None,
+    beat_band: o.BeatBandOpt = None,
+    band: o.BandAlias = None,
+    beat_frequency: o.BeatFrequencyOpt = None,
+    beat_hz: o.BeatHzAlias = None,
+    per_beat: Annotated[bool, typer.Option("--per-beat", help="One row per cell per beat instead of per cell.")] = False,
+    fit: Annotated[FitModel | None, typer.Option(
+        "--fit", help="Waveform-model fit (columns xyz_*, kappa_*).")] = None,
+    kymographs: Annotated[Path | None, typer.Option(
+        "--kymographs", help="Write body-frame kymograph PNGs into this folder, created if missing "
+                          "(one input file).")] = None,
+    movie: Annotated[Path | None, typer.Option(
+        "--movie", help="Write an MP4 of the recorded cell, lab and body frame (one input file).")] = None,
+    axis_window: Annotated[str, typer.Option("--axis-window", help="Arc window LO:HI [um] of the head-axis fit.")
+                           ] = "2.5:10",
+    plane_window: Annotated[str, typer.Option("--plane-window", help="Arc window LO:HI [um] of the beat plane.")
+                            ] = "2.5:45",
+    jobs: o.JobsOpt = 0,
+    out_format: o.FormatOpt = o.OutputFormat.table,
+    output: o.OutputOpt = None,
+    wide: o.WideOpt = False,
 ) -> None:
-    """Body-frame beat frequency, roll, wavenumber, amplitude, static curvature and out-of-plane ratio of
-    every cell with a centreline, each with a status (never a silent band-edge answer). Exit 0 all ok,
-    1 some cell's beat is not ok (see beat_status / beat_note), 2 unusable arguments or file."""
-    if fit is not None and fit not in ("xyz", "kappa", "both"):
-        raise fail(f"--fit must be xyz, kappa or both, got {fit!r}")
-    if output is not None and output.suffix.lower() not in (".csv", ".parquet", ".pq", ".json"):
-        raise fail(f"{output}: output suffix must be .csv, .parquet or .json")
-    if movie is not None and movie.suffix.lower() != ".mp4":
-        raise fail(f"{movie}: --movie must name a .mp4 file")
-    band_hz = parse_range(band, "--band")
+    """Flagellar beat and roll per cell from its centreline.
+
+    Body-frame beat frequency [Hz], roll, wavenumber, amplitude, static curvature [1/um] and
+    out-of-plane ratio of every cell with a centreline, each with a status (never a silent
+    band-edge answer). Exit 0 all ok, 1 some cell's beat is not ok (see beat_status /
+    beat_note) or a file could not be read, 2 unusable arguments or no readable input.
+    """
+    from ..beat import beat_analysis
+    from ..beat import kymographs as kymo
+    from ..beat import per_beat as run_per_beat
+    from ..status import add_status_codes
+
+    cond = o.conditioning_settings(condition, jump_threshold, max_gap_frames, smooth_hz, smooth_beats,
+                                   trace_start_tolerance_um)
+    band_hz = o.parse_band(o.either(beat_band, band, "--beat-band", "--band"))
+    preset = o.species_preset(species, band_hz)
+    beat_f = o.either(beat_frequency, beat_hz, "--beat-frequency", "--beat-hz")
     windows = {"axis_window_um": parse_range(axis_window, "--axis-window"),
                "plane_window_um": parse_range(plane_window, "--plane-window")}
-    options = {"fps": fps} if fps else {}
-    if band_hz is not None and format in ("auto", "spermq-mf") and str(file).lower().endswith("_coordx.txt"):
-        options["band_hz"] = band_hz
-    tracks = load_tracks(file, format=format, **options)
-    if species:
-        tracks.meta["species"] = species
-    if tracks.centreline is None or tracks.centreline.empty:
-        raise fail(f"{file}: no flagellum centreline (spermtrack beat needs a SpermQ-MF export or a table "
-                   "converted from one)")
-    from ..beat import beat_analysis, kymographs as kymo
-    from ..beat import per_beat as run_per_beat
-
+    inputs, read = start(files, input_format, output, conditioning=cond, species=preset, beat_band=band_hz,
+                         **o.import_options(map, fps, units, time_units, pixel_size_um, head_axis_forward, beat_f))
+    if (kymographs is not None or movie is not None) and inputs.batch:
+        raise fail("--kymographs and --movie take one input file")
+    check_output(movie, inputs.all_inputs(), (".mp4",), what="--movie")
     kw = {"band_hz": band_hz, **windows}
-    try:
-        cells = beat_analysis(tracks, **kw)
-        table = run_per_beat(tracks, **kw) if per_beat else cells
-        if fit and not per_beat:
-            table = _with_fits(table, tracks, fit, kw)
-    except ValueError as exc:
-        raise fail(f"{file}: {exc}")
-    bad = cells[cells["beat_status"] != "ok"]
-    err_console.print(f"{file}: {len(cells)} cells, {len(cells) - len(bad)} with a confident beat", highlight=False)
-    for row in bad.itertuples(index=False):
-        err_console.print(f"  {row.track_id}: beat {row.beat_status} ({row.beat_note})", highlight=False)
-    if kymographs is not None:
-        from ..viz.centreline import kymograph_pngs
+    frames, n_bad = [], 0
+    with StageProgress(len(inputs.files)) as bar:
+        for path, tracks in each_input(inputs, **read):
+            bar.start_file(path.name, len(tracks), "flagellar beat")
+            if tracks.centreline is None or tracks.centreline.empty:
+                text = (f"{path}: no flagellum centreline (spermtrack beat needs a SpermQ-MF export or a table "
+                        "converted from one)")
+                if not inputs.batch:
+                    raise fail(text)
+                say(f"error: {text} (file skipped)")
+                inputs.failed[path] = text
+                continue
+            try:
+                cells = beat_analysis(tracks, **kw)
+                table = run_per_beat(tracks, **kw) if per_beat else cells
+                if fit and not per_beat:
+                    table = _with_fits(table, tracks, fit.value, kw)
+            except ValueError as exc:
+                raise fail(f"{path}: {exc}")
+            bad = cells[cells["beat_status"] != "ok"]
+            n_bad += len(bad)
+            say(f"{path}: {len(cells)} cells, {len(cells) - len(bad)} with a confident beat")
+            for row in bad.itertuples(index=False):
+                say(f"  {row.track_id}: beat {row.beat_status} ({row.beat_note})")
+            if kymographs is not None:
+                from ..viz.centreline import kymograph_pngs
 
-        for p in kymograph_pngs(kymo(tracks, **windows), kymographs):
-            err_console.print(f"wrote {p}", highlight=False)
-    if movie is not None:
-        from ..viz.centreline import movie_from_tracks
+                for p in kymograph_pngs(kymo(tracks, **windows), kymographs):
+                    say(f"wrote {p}")
+            if movie is not None:
+                from ..viz.centreline import movie_from_tracks
 
-        try:
-            info = movie_from_tracks(tracks, movie)
-        except (OSError, ValueError) as exc:
-            raise fail(f"{movie}: {exc}")
-        err_console.print(f"wrote {movie} ({info['frames']} frames)", highlight=False)
-    if output is None and out_format == OutputFormat.table and not per_beat:
-        emit(table[[c for c in TABLE_COLUMNS if c in table.columns]], out_format, None,
-             title=f"{file}: flagellar beat (--format csv|json or -o FILE give all {table.shape[1]} columns)")
+                try:
+                    with atomic_path(movie) as tmp:
+                        info = movie_from_tracks(tracks, tmp)
+                except (OSError, ValueError) as exc:
+                    raise fail(f"{movie}: {exc}")
+                say(f"wrote {movie} ({info['frames']} frames)")
+            frames.append((path, add_status_codes(table)))
+    if inputs.exit_code == 2:
+        raise typer.Exit(2)
+    table = with_source(frames)
+    if output is None and out_format == o.OutputFormat.table and not per_beat and not wide:
+        shown = [c for c in TABLE_COLUMNS if c in table.columns and (c != "source" or inputs.batch)]
+        emit(table[shown], out_format, None, flex=("beat_note",),
+             title=f"{'flagellar beat' if inputs.batch else files[0]}: (--format csv|json or -o FILE give all "
+                   f"{table.shape[1]} columns)")
     else:
-        emit(table, out_format, output, title=f"flagellar beat of {file}")
-    raise typer.Exit(EXIT_PROBLEMS if len(bad) else EXIT_OK)
+        emit(table, out_format, output, title="flagellar beat", wide=wide, command="beat")
+    raise typer.Exit(EXIT_PROBLEMS if n_bad or inputs.failed else EXIT_OK)

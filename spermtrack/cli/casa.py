@@ -72,6 +72,7 @@ def casa(
     trace_start_tolerance_um: o.TraceStartOpt = None,
     species: o.SpeciesOpt = None,
     beat_band: o.BeatBandOpt = None,
+    band: o.BandAlias = None,
     beat_frequency: o.BeatFrequencyOpt = None,
     beat_hz: o.BeatHzAlias = None,
     window_s: Annotated[float | None, typer.Option(
@@ -102,12 +103,13 @@ def casa(
 
     cond = o.conditioning_settings(condition, jump_threshold, max_gap_frames, smooth_hz, smooth_beats,
                                    trace_start_tolerance_um)
-    preset = o.species_preset(species, beat_band)
+    band_hz = o.parse_band(o.either(beat_band, band, "--beat-band", "--band"))
+    preset = o.species_preset(species, band_hz)
     beat = o.either(beat_frequency, beat_hz, "--beat-frequency", "--beat-hz")
     axis = parse_view_axis(view_axis)
     # --fps is an import option (time = frame / fps) and the CASA sampling rate
     inputs, read = start(files, input_format, output,
-                         conditioning=cond, species=preset,
+                         conditioning=cond, species=preset, beat_band=band_hz,
                          **o.import_options(map, fps, units, time_units, pixel_size_um, head_axis_forward, beat))
     frames, n_bad = [], 0
     with StageProgress(len(inputs.files)) as bar:

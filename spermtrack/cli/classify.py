@@ -34,6 +34,7 @@ def classify(
     trace_start_tolerance_um: o.TraceStartOpt = None,
     species: o.SpeciesOpt = None,
     beat_band: o.BeatBandOpt = None,
+    band: o.BandAlias = None,
     beat_frequency: o.BeatFrequencyOpt = None,
     beat_hz: o.BeatHzAlias = None,
     min_confidence: Annotated[float | None, typer.Option(
@@ -63,11 +64,12 @@ def classify(
 
     cond = o.conditioning_settings(condition, jump_threshold, max_gap_frames, smooth_hz, smooth_beats,
                                    trace_start_tolerance_um)
-    preset = o.species_preset(species, beat_band)
+    band_hz = o.parse_band(o.either(beat_band, band, "--beat-band", "--band"))
+    preset = o.species_preset(species, band_hz)
     beat = o.either(beat_frequency, beat_hz, "--beat-frequency", "--beat-hz")
     jobs = o.either(jobs, workers, "--jobs", "--workers")
     inputs, read = start(files, input_format, output,
-                         conditioning=cond, species=preset,
+                         conditioning=cond, species=preset, beat_band=band_hz,
                          **o.import_options(map, fps, units, time_units, pixel_size_um, head_axis_forward, beat))
     if training_table is not None and not training_table.is_file():
         raise fail(f"--training-table {training_table}: no such file")

@@ -32,6 +32,7 @@ def convert(
     trace_start_tolerance_um: o.TraceStartOpt = None,
     species: o.SpeciesOpt = None,
     beat_band: o.BeatBandOpt = None,
+    band: o.BandAlias = None,
     beat_frequency: o.BeatFrequencyOpt = None,
     beat_hz: o.BeatHzAlias = None,
     jobs: o.JobsOpt = 0,
@@ -48,7 +49,8 @@ def convert(
 
     cond = o.conditioning_settings(condition, jump_threshold, max_gap_frames, smooth_hz, smooth_beats,
                                    trace_start_tolerance_um)
-    preset = o.species_preset(species, beat_band)
+    band_hz = o.parse_band(o.either(beat_band, band, "--beat-band", "--band"))
+    preset = o.species_preset(species, band_hz)
     beat = o.either(beat_frequency, beat_hz, "--beat-frequency", "--beat-hz")
     paths = resolve_inputs([file])
     if len(paths) != 1:
@@ -56,7 +58,7 @@ def convert(
     path = paths[0]
     check_output(output, input_files(path), (".csv", ".parquet", ".pq"))
     tracks = load_tracks(path, format=input_format.value,
-                         conditioning=cond, species=preset,
+                         conditioning=cond, species=preset, beat_band=band_hz,
                          **o.import_options(map, fps, units, time_units, pixel_size_um, head_axis_forward, beat))
     with atomic_path(output) as tmp:
         write_tracks(tracks, tmp)

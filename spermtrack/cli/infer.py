@@ -70,13 +70,16 @@ def terminal_view(best: pd.DataFrame, res: pd.DataFrame, batch: bool) -> pd.Data
     for r in best.to_dict(orient="records"):
         row = {"source": r.get("source", ""), "track_id": r["track_id"], "family": r["model"],
                "verdict": r["verdict"],
-               "asymmetry": _interval(r["asymmetry_param"], r["asymmetry"], r["asymmetry_lo"], r["asymmetry_hi"]),
-               "p_sym": r["p_symmetric"], "status_code": r.get("lut_status_code", ""),
-               "out_of_plane": _interval(r["out_of_plane_param"], r["out_of_plane"], r["out_of_plane_lo"],
-                                         r["out_of_plane_hi"])}
+               "asymmetry": _interval(r["asymmetry_param"], r["asymmetry"], r["asymmetry_lo"], r["asymmetry_hi"])}
+        if "measured_kappa0" in r:  # measured on the centreline, beside the inference from psi
+            row["measured"] = _interval("kappa0", r["measured_kappa0"], r["measured_kappa0_lo"],
+                                        r["measured_kappa0_hi"])
         if weights:
             row["weights"] = weights.get(r["track_id"], "")
-        row["status"] = r["lut_status"]
+        row.update({"p_sym": r["p_symmetric"], "status_code": r.get("lut_status_code", ""),
+                    "out_of_plane": _interval(r["out_of_plane_param"], r["out_of_plane"], r["out_of_plane_lo"],
+                                              r["out_of_plane_hi"]),
+                    "status": r["lut_status"]})
         rows.append(row)
     df = pd.DataFrame(rows)
     return df if batch else df.drop(columns="source")
@@ -112,6 +115,7 @@ def infer_asymmetry(
     trace_start_tolerance_um: o.TraceStartOpt = None,
     species: o.SpeciesOpt = None,
     beat_band: o.BeatBandOpt = None,
+    band: o.BandAlias = None,
     beat_frequency: o.BeatFrequencyOpt = None,
     beat_hz: o.BeatHzAlias = None,
     jobs: o.JobsOpt = 0,
@@ -135,14 +139,15 @@ def infer_asymmetry(
         raise fail("--best and --all-families exclude each other")
     cond = o.conditioning_settings(condition, jump_threshold, max_gap_frames, smooth_hz, smooth_beats,
                                    trace_start_tolerance_um)
-    preset = o.species_preset(species, beat_band)
+    band_hz = o.parse_band(o.either(beat_band, band, "--beat-band", "--band"))
+    preset = o.species_preset(species, band_hz)
     beat = o.either(beat_frequency, beat_hz, "--beat-frequency", "--beat-hz")
     try:
         table = load(lut_path)
     except (LUTError, FileNotFoundError, ValueError, KeyError) as exc:
         raise fail(f"--lut: {exc}")
     inputs, read = start(files, input_format, output,
-                         conditioning=cond, species=preset,
+                         conditioning=cond, species=preset, beat_band=band_hz,
                          **o.import_options(map, fps, units, time_units, pixel_size_um, head_axis_forward, beat))
     from ..lut.infer import summary_table
 

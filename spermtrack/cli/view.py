@@ -46,6 +46,7 @@ def view(
     trace_start_tolerance_um: o.TraceStartOpt = None,
     species: o.SpeciesOpt = None,
     beat_band: o.BeatBandOpt = None,
+    band: o.BandAlias = None,
     beat_frequency: o.BeatFrequencyOpt = None,
     beat_hz: o.BeatHzAlias = None,
     observables: Annotated[bool, typer.Option("--observables/--no-observables",
@@ -75,7 +76,8 @@ def view(
         raise fail("--rrd OUT.rrd is required (the recording to write)")
     cond = o.conditioning_settings(condition, jump_threshold, max_gap_frames, smooth_hz, smooth_beats,
                                    trace_start_tolerance_um)
-    preset = o.species_preset(species, beat_band)
+    band_hz = o.parse_band(o.either(beat_band, band, "--beat-band", "--band"))
+    preset = o.species_preset(species, band_hz)
     beat = o.either(beat_frequency, beat_hz, "--beat-frequency", "--beat-hz")
     paths = resolve_inputs([file])
     if len(paths) != 1:
@@ -86,7 +88,7 @@ def view(
     if output is not None and output.absolute() == rrd.absolute():
         raise fail(f"-o {output}: is the recording (--rrd)")
     data = load_tracks(paths[0], format=input_format.value,
-                       conditioning=cond, species=preset,
+                       conditioning=cond, species=preset, beat_band=band_hz,
                        **o.import_options(map, fps, units, time_units, pixel_size_um, head_axis_forward, beat))
     if tracks:
         wanted = [t.strip() for t in tracks.split(",") if t.strip()]
