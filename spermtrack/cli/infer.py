@@ -22,6 +22,14 @@ def best_rows(res: pd.DataFrame) -> pd.DataFrame:
     if res.empty:
         return res
     if "family_weight" in res.columns:
+        try:  # the inference's own choice, where it provides one
+            from ..lut.infer import best_family  # type: ignore[attr-defined]
+        except ImportError:
+            best_family = None
+        if best_family is not None:
+            out = best_family(res)
+            out.attrs = dict(res.attrs)
+            return out
         w = pd.to_numeric(res["family_weight"], errors="coerce")
         ranked = res.assign(_w=w).sort_values("_w", ascending=False, kind="stable", na_position="last")
         best = ranked[ranked["_w"].notna()].drop(columns="_w")
