@@ -33,15 +33,16 @@ STATES = ("motile", "immotile", "drifting", "unknown")
 def _shape_rms(cl: pd.DataFrame) -> float:
     """RMS shape change (um) of the proximal trace relative to its first point."""
     grid = np.arange(0.5, BEAT_ARC_UM + 1e-9, 0.5)
+    t, s = cl["t"].to_numpy(float), cl["s"].to_numpy(float)
+    xyz = cl[["x", "y", "z"]].to_numpy(float)
+    order = np.lexsort((s, t))
+    t, s, xyz = t[order], s[order], xyz[order]
+    starts = np.flatnonzero(np.r_[True, t[1:] != t[:-1]])
     rel = []
-    for _, g in cl.groupby("t", sort=True):
-        s = g["s"].to_numpy(float)
-        if len(s) < 3 or s.max() < grid[-1]:
+    for a, b in zip(starts, np.r_[starts[1:], len(t)]):
+        if b - a < 3 or s[b - 1] < grid[-1]:
             continue
-        xyz = g[["x", "y", "z"]].to_numpy(float)
-        order = np.argsort(s)
-        s, xyz = s[order], xyz[order]
-        rel.append(np.column_stack([np.interp(grid, s, xyz[:, k]) - xyz[0, k] for k in range(3)]))
+        rel.append(np.column_stack([np.interp(grid, s[a:b], xyz[a:b, k]) - xyz[a, k] for k in range(3)]))
     if len(rel) < 3:
         return np.nan
     r = np.asarray(rel)
@@ -73,11 +74,13 @@ def motility_state(tracks: Tracks) -> pd.DataFrame:
     ok_units = tracks.length_unit == "um" and tracks.time_unit == "s"
     cl = tracks.centreline
     cl_by = dict(tuple(cl.groupby("track_id", sort=False))) if cl is not None and len(cl) else {}
-    for tid, g in tracks:
+    data = tracks.data
+    t_all = data["t"].to_numpy(float)
+    p_all = Tracks.positions(data)
+    for tid, idx in data.groupby("track_id", sort=False).indices.items():
         rec: dict[str, Any] = {"track_id": str(tid), "motility": "unknown", "beat_um": np.nan, "beat_source": None,
                "drift_um_s": np.nan, "axial_um_s": np.nan, "reason": ""}
-        p = Tracks.positions(g)
-        t = g["t"].to_numpy(float)
+        p, t = p_all[idx], t_all[idx]
         ok = np.isfinite(p).all(axis=1)
         p, t = p[ok], t[ok]
         if not ok_units:
