@@ -91,3 +91,23 @@ def test_help_keeps_brackets(columns):
             assert f"[{unit}]" in text, (name, unit)
     assert "[um]" in invoke("analyze", "--help", env={"COLUMNS": columns}).stdout
     assert "[Hz]" in invoke("casa", "--help", env={"COLUMNS": columns}).stdout
+
+
+def test_o_is_always_the_result_table(tmp_path):
+    """simulate: -o the summary, --tracks-out the track table; view: --rrd the recording, -o the report."""
+    summary, tracks = tmp_path / "summary.json", tmp_path / "sim.csv"
+    res = invoke("simulate", "--B", "0.1", "--beats", "3", "--samples-per-beat", "20", "-o", summary,
+                 "--tracks-out", tracks)
+    assert res.exit_code == 0, res.output
+    row = json.loads(summary.read_text())[0]
+    assert row["track_id"] == "sim" and "psi1_deg" in row
+    assert json.loads((tmp_path / "summary.json.meta.json").read_text())["units"]["psi1_deg"] == "deg"
+    assert (tmp_path / "sim.csv.meta.json").exists()
+    path = example_copy(tmp_path, n_tracks=1, seconds=2)
+    rrd, report = tmp_path / "rec.rrd", tmp_path / "report.csv"
+    res = invoke("view", path, "--rrd", rrd, "-o", report, "--no-observables", "--no-modes")
+    assert res.exit_code == 0, res.output
+    assert rrd.stat().st_size > 0 and "viz_status_code" in report.read_text().splitlines()[0]
+    old = tmp_path / "old.rrd"  # the old spelling still writes the recording, and says so
+    res = invoke("view", path, "-o", old, "--no-observables", "--no-modes", "--no-casa")
+    assert res.exit_code == 0 and old.exists() and "now --rrd" in res.stderr
