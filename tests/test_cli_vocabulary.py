@@ -111,3 +111,9 @@ def test_o_is_always_the_result_table(tmp_path):
     old = tmp_path / "old.rrd"  # the old spelling still writes the recording, and says so
     res = invoke("view", path, "-o", old, "--no-observables", "--no-modes", "--no-casa")
     assert res.exit_code == 0 and old.exists() and "now --rrd" in res.stderr
+
+
+def test_bare_command_prints_the_help_and_exits_2():
+    res = invoke()
+    assert res.exit_code == 2 and res.stderr.startswith("Usage:") and "error:" not in res.stderr
+    assert "infer-asymmetry" in res.stderr

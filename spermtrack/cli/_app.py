@@ -69,6 +69,9 @@ class _Boundary(TyperGroup):
         try:
             rv = super().main(args=args, prog_name=prog_name, complete_var=complete_var,
                               standalone_mode=False, windows_expand_args=windows_expand_args, **extra)
+        except _cx.NoArgsIsHelpError as exc:  # bare `spermtrack` (or a group): the help, as click does
+            typer.echo(exc.format_message(), err=True)
+            code = EXIT_USAGE
         except _cx.UsageError as exc:
             hint = ""
             if exc.ctx is not None and exc.ctx.command is not self:
