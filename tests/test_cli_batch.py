@@ -184,3 +184,22 @@ def test_beat_command_on_a_synthetic_export_with_the_shared_options(tmp_path):
     assert df["beat_frequency_hz"].iloc[0] == pytest.approx(25.0, rel=0.02)
     assert "beat_status_code" in df.columns
     assert invoke("beat", x, "--fps", "500", "--beat-band", "60,5").exit_code == 2
+
+
+def test_an_unexpected_error_in_one_file_of_a_batch_skips_only_that_file(tmp_path, monkeypatch):
+    import spermtrack.casa
+
+    real = spermtrack.casa.casa
+
+    def flaky(tracks, **kw):
+        if "other" in tracks.track_ids:
+            raise RuntimeError("boom")
+        return real(tracks, **kw)
+
+    monkeypatch.setattr(spermtrack.casa, "casa", flaky)
+    a = example_copy(tmp_path, "a.csv", n_tracks=2, seconds=2)
+    b = example_copy(tmp_path, "b.csv", n_tracks=1, seconds=2, ids=["other"])
+    res = invoke("casa", a, b, "--format", "json")
+    assert res.exit_code == 1, res.output
+    assert [r["track_id"] for r in json.loads(res.stdout)] == ["cell01", "cell02"]
+    assert f"error: {b}: RuntimeError: boom (file skipped)" in res.stderr

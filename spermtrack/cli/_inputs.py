@@ -10,12 +10,15 @@
 """
 from __future__ import annotations
 
+import contextlib
 import glob
 import re
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
+
+import typer
 
 from ._app import EXIT_PROBLEMS, EXIT_USAGE, fail, say
 
@@ -200,8 +203,7 @@ def each_input(inputs: Inputs, format: str = "auto", **options: Any) -> Iterator
     for path in inputs.files:
         try:
             tracks = read_input(path, format=format, **options)
-        except (OSError, ValueError, KeyError, TypeError, UnicodeDecodeError, RecursionError,
-                MemoryError, ZeroDivisionError, IndexError, AttributeError) as exc:
+        except Exception as exc:  # noqa: BLE001 - one unreadable file never stops the others
             text = str(exc) if str(path) in str(exc) else f"{path}: {exc}"
             if not inputs.batch:
                 raise fail(text)
@@ -238,3 +240,21 @@ def with_source(frames: list[tuple[Path, Any]]):
     out = pd.concat(parts, ignore_index=True) if len(parts) > 1 else parts[0]
     out.attrs["units"] = units
     return out
+
+
+@contextlib.contextmanager
+def guarded(inputs: Inputs, path: Path) -> Iterator[None]:
+    """Analysis of one file of a batch: an unexpected error skips that file (reported, exit 1).
+
+    With a single input the error goes on to the command-line boundary (one line, exit 2).
+    """
+    try:
+        yield
+    except typer.Exit:
+        raise
+    except Exception as exc:  # noqa: BLE001 - the others are still analysed
+        if not inputs.batch:
+            raise
+        text = f"{path}: {type(exc).__name__}: {exc}"
+        say(f"error: {text} (file skipped)")
+        inputs.failed[path] = text

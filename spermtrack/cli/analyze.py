@@ -7,7 +7,7 @@ import typer
 
 from . import _options as o
 from ._app import EXIT_OK, EXIT_PROBLEMS, app, fail, say
-from ._inputs import each_input, start, with_source
+from ._inputs import each_input, guarded, start, with_source
 from ._output import emit
 from ._progress import StageProgress
 
@@ -80,22 +80,23 @@ def analyze(
     frames, n_import_errors = [], 0
     with StageProgress(len(inputs.files)) as bar:
         for path, tracks in each_input(inputs, **read):
-            errors = [p for p in tracks.problems if p.severity == "error"]
-            n_import_errors += len(errors)
-            for p in errors[:20]:
-                say(str(p))
-            if len(errors) > 20:
-                say(f"... and {len(errors) - 20} more import errors in {path} (spermtrack validate lists them)")
-            bar.start_file(path.name, len(tracks), "observables")
-            kw = dict(beat_frequency=beat, n_boot=n_boot, ci=ci, seed=seed, n_jobs=jobs, progress=bar.progress,
-                      stage=bar.stage, species=preset)
-            table = analyze_windows(tracks, n_win, **kw) if n_win else run_analyze(tracks, **kw)
-            table = add_status_codes(table)
-            n_bad = int((table["status"].fillna("") != "ok").sum()) if "status" in table else 0
-            unit = "windows" if n_win else "tracks"
-            say(f"{path}: {len(table)} {unit}, {len(table) - n_bad} ok, {n_bad} with a status (see status_code), "
-                f"{len(errors)} import errors")
-            frames.append((path, table))
+            with guarded(inputs, path):
+                errors = [p for p in tracks.problems if p.severity == "error"]
+                n_import_errors += len(errors)
+                for p in errors[:20]:
+                    say(str(p))
+                if len(errors) > 20:
+                    say(f"... and {len(errors) - 20} more import errors in {path} (spermtrack validate lists them)")
+                bar.start_file(path.name, len(tracks), "observables")
+                kw = dict(beat_frequency=beat, n_boot=n_boot, ci=ci, seed=seed, n_jobs=jobs, progress=bar.progress,
+                          stage=bar.stage, species=preset)
+                table = analyze_windows(tracks, n_win, **kw) if n_win else run_analyze(tracks, **kw)
+                table = add_status_codes(table)
+                n_bad = int((table["status"].fillna("") != "ok").sum()) if "status" in table else 0
+                unit = "windows" if n_win else "tracks"
+                say(f"{path}: {len(table)} {unit}, {len(table) - n_bad} ok, {n_bad} with a status (see status_code), "
+                    f"{len(errors)} import errors")
+                frames.append((path, table))
     table = with_source(frames)
     if inputs.failed:
         say(f"{len(inputs.failed)} of {len(inputs.files)} files could not be read: {', '.join(map_str(inputs.failed))}")

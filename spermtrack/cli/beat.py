@@ -15,7 +15,7 @@ import typer
 
 from . import _options as o
 from ._app import EXIT_OK, EXIT_PROBLEMS, app, fail, say
-from ._inputs import each_input, start, with_source
+from ._inputs import each_input, guarded, start, with_source
 from ._output import atomic_path, check_output, emit
 from ._progress import StageProgress
 
@@ -124,42 +124,43 @@ def beat(
     frames, n_bad = [], 0
     with StageProgress(len(inputs.files)) as bar:
         for path, tracks in each_input(inputs, **read):
-            bar.start_file(path.name, len(tracks), "flagellar beat")
-            if tracks.centreline is None or tracks.centreline.empty:
-                text = (f"{path}: no flagellum centreline (spermtrack beat needs a SpermQ-MF export or a table "
-                        "converted from one)")
-                if not inputs.batch:
-                    raise fail(text)
-                say(f"error: {text} (file skipped)")
-                inputs.failed[path] = text
-                continue
-            try:
-                cells = beat_analysis(tracks, **kw)
-                table = run_per_beat(tracks, **kw) if per_beat else cells
-                if fit and not per_beat:
-                    table = _with_fits(table, tracks, fit.value, kw)
-            except ValueError as exc:
-                raise fail(f"{path}: {exc}")
-            bad = cells[cells["beat_status"] != "ok"]
-            n_bad += len(bad)
-            say(f"{path}: {len(cells)} cells, {len(cells) - len(bad)} with a confident beat")
-            for row in bad.itertuples(index=False):
-                say(f"  {row.track_id}: beat {row.beat_status} ({row.beat_note})")
-            if kymographs is not None:
-                from ..viz.centreline import kymograph_pngs
-
-                for p in kymograph_pngs(kymo(tracks, **windows), kymographs):
-                    say(f"wrote {p}")
-            if movie is not None:
-                from ..viz.centreline import movie_from_tracks
-
+            with guarded(inputs, path):
+                bar.start_file(path.name, len(tracks), "flagellar beat")
+                if tracks.centreline is None or tracks.centreline.empty:
+                    text = (f"{path}: no flagellum centreline (spermtrack beat needs a SpermQ-MF export or a table "
+                            "converted from one)")
+                    if not inputs.batch:
+                        raise fail(text)
+                    say(f"error: {text} (file skipped)")
+                    inputs.failed[path] = text
+                    continue
                 try:
-                    with atomic_path(movie) as tmp:
-                        info = movie_from_tracks(tracks, tmp)
-                except (OSError, ValueError) as exc:
-                    raise fail(f"{movie}: {exc}")
-                say(f"wrote {movie} ({info['frames']} frames)")
-            frames.append((path, add_status_codes(table)))
+                    cells = beat_analysis(tracks, **kw)
+                    table = run_per_beat(tracks, **kw) if per_beat else cells
+                    if fit and not per_beat:
+                        table = _with_fits(table, tracks, fit.value, kw)
+                except ValueError as exc:
+                    raise fail(f"{path}: {exc}")
+                bad = cells[cells["beat_status"] != "ok"]
+                n_bad += len(bad)
+                say(f"{path}: {len(cells)} cells, {len(cells) - len(bad)} with a confident beat")
+                for row in bad.itertuples(index=False):
+                    say(f"  {row.track_id}: beat {row.beat_status} ({row.beat_note})")
+                if kymographs is not None:
+                    from ..viz.centreline import kymograph_pngs
+
+                    for p in kymograph_pngs(kymo(tracks, **windows), kymographs):
+                        say(f"wrote {p}")
+                if movie is not None:
+                    from ..viz.centreline import movie_from_tracks
+
+                    try:
+                        with atomic_path(movie) as tmp:
+                            info = movie_from_tracks(tracks, tmp)
+                    except (OSError, ValueError) as exc:
+                        raise fail(f"{movie}: {exc}")
+                    say(f"wrote {movie} ({info['frames']} frames)")
+                frames.append((path, add_status_codes(table)))
     if inputs.exit_code == 2:
         raise typer.Exit(2)
     table = with_source(frames)

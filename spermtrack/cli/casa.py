@@ -9,7 +9,7 @@ import typer
 
 from . import _options as o
 from ._app import EXIT_OK, EXIT_PROBLEMS, app, fail, say
-from ._inputs import each_input, start, with_source
+from ._inputs import each_input, guarded, start, with_source
 from ._output import emit
 from ._progress import StageProgress
 
@@ -114,29 +114,30 @@ def casa(
     frames, n_bad = [], 0
     with StageProgress(len(inputs.files)) as bar:
         for path, tracks in each_input(inputs, **read):
-            bar.start_file(path.name, len(tracks), "CASA")
-            try:
-                with warnings.catch_warnings(record=True) as caught:
-                    warnings.simplefilter("always")
-                    table = run_casa(tracks, fps=fps, window_s=window_s, view_axis=axis, mode=mode.value,
-                                     thresholds={"progressive_velocity": progressive.value}, species=preset)
-            except ValueError as exc:
-                if not inputs.batch:
-                    raise fail(f"{path}: {exc}")
-                say(f"error: {path}: {exc} (file skipped)")
-                inputs.failed[path] = str(exc)
-                continue
-            for w in caught:
-                say(f"note: {path}: {w.message}")
-            table = add_status_codes(table)
-            bad = table[table["casa_status"] != "ok"]
-            n_bad += len(bad)
-            fps_txt = f"{table['fps'].iloc[0]:g}" if len(table) else "nan"
-            say(f"{path}: {len(table)} tracks, fps {table.attrs.get('fps_source')} ({fps_txt}), mode {mode.value}, "
-                f"view along {view_axis}; {len(bad)} with problems")
-            for row in bad.itertuples(index=False):
-                say(f"  track {row.track_id}: {row.casa_status}")
-            frames.append((path, table))
+            with guarded(inputs, path):
+                bar.start_file(path.name, len(tracks), "CASA")
+                try:
+                    with warnings.catch_warnings(record=True) as caught:
+                        warnings.simplefilter("always")
+                        table = run_casa(tracks, fps=fps, window_s=window_s, view_axis=axis, mode=mode.value,
+                                         thresholds={"progressive_velocity": progressive.value}, species=preset)
+                except ValueError as exc:
+                    if not inputs.batch:
+                        raise fail(f"{path}: {exc}")
+                    say(f"error: {path}: {exc} (file skipped)")
+                    inputs.failed[path] = str(exc)
+                    continue
+                for w in caught:
+                    say(f"note: {path}: {w.message}")
+                table = add_status_codes(table)
+                bad = table[table["casa_status"] != "ok"]
+                n_bad += len(bad)
+                fps_txt = f"{table['fps'].iloc[0]:g}" if len(table) else "nan"
+                say(f"{path}: {len(table)} tracks, fps {table.attrs.get('fps_source')} ({fps_txt}), mode {mode.value}, "
+                    f"view along {view_axis}; {len(bad)} with problems")
+                for row in bad.itertuples(index=False):
+                    say(f"  track {row.track_id}: {row.casa_status}")
+                frames.append((path, table))
     if inputs.exit_code == 2:
         raise typer.Exit(2)
     table = with_source(frames)

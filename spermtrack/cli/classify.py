@@ -8,7 +8,7 @@ import typer
 
 from . import _options as o
 from ._app import EXIT_OK, EXIT_PROBLEMS, app, fail, say
-from ._inputs import each_input, start, with_source
+from ._inputs import each_input, guarded, start, with_source
 from ._output import emit
 from ._progress import StageProgress
 
@@ -80,22 +80,23 @@ def classify(
     frames, n_unclassified, input_errors = [], 0, 0
     with StageProgress(len(inputs.files)) as bar:
         for path, tracks in each_input(inputs, **read):
-            bar.start_file(path.name, len(tracks), "path modes")
-            table = add_status_codes(run(tracks, classifier=clf, beat_frequency=beat, min_confidence=min_confidence,
-                                         n_jobs=jobs))
-            n_bad = int((table["mode"] == "unclassified").sum())
-            n_unclassified += n_bad
-            input_errors += sum(p.severity == "error" for p in tracks.problems)
-            say(f"{path}: {len(table)} tracks, {len(table) - n_bad} classified, {n_bad} unclassified")
-            for tid, status in zip(table["track_id"], table["mode_status"]):
-                if status != "ok":  # reasons and notes
-                    say(f"  track {tid}: {status}")
-            guessed = table[table["path_beat_frequency_source"] == "estimated"]
-            if len(guessed):
-                say(f"  note: beat frequency estimated from the track for {len(guessed)} track(s) "
-                    f"(e.g. {guessed['track_id'].iloc[0]}: {guessed['path_beat_frequency_hz'].iloc[0]:.3g} per "
-                    f"{tracks.time_unit}); give beat_frequency_hz in the sidecar or --beat-frequency")
-            frames.append((path, table))
+            with guarded(inputs, path):
+                bar.start_file(path.name, len(tracks), "path modes")
+                table = add_status_codes(run(tracks, classifier=clf, beat_frequency=beat, min_confidence=min_confidence,
+                                             n_jobs=jobs))
+                n_bad = int((table["mode"] == "unclassified").sum())
+                n_unclassified += n_bad
+                input_errors += sum(p.severity == "error" for p in tracks.problems)
+                say(f"{path}: {len(table)} tracks, {len(table) - n_bad} classified, {n_bad} unclassified")
+                for tid, status in zip(table["track_id"], table["mode_status"]):
+                    if status != "ok":  # reasons and notes
+                        say(f"  track {tid}: {status}")
+                guessed = table[table["path_beat_frequency_source"] == "estimated"]
+                if len(guessed):
+                    say(f"  note: beat frequency estimated from the track for {len(guessed)} track(s) "
+                        f"(e.g. {guessed['track_id'].iloc[0]}: {guessed['path_beat_frequency_hz'].iloc[0]:.3g} per "
+                        f"{tracks.time_unit}); give beat_frequency_hz in the sidecar or --beat-frequency")
+                frames.append((path, table))
     if inputs.exit_code == 2:
         raise typer.Exit(2)
     table = with_source(frames)

@@ -10,7 +10,7 @@ import typer
 
 from . import _options as o
 from ._app import EXIT_OK, EXIT_PROBLEMS, app, fail, say
-from ._inputs import each_input, start, with_source
+from ._inputs import each_input, guarded, start, with_source
 from ._output import emit
 from ._progress import StageProgress
 
@@ -164,24 +164,25 @@ def infer_asymmetry(
     problems = False
     with StageProgress(len(inputs.files)) as bar:
         for path, tracks in each_input(inputs, **read):
-            for p in tracks.problems:
-                say(str(p))
-            lut_name = table.path.name if table.path is not None else "(in memory)"
-            say(f"{path}: {len(tracks)} tracks; LUT {lut_name} ({', '.join(table.families)})")
-            bar.start_file(path.name, len(tracks), "observables")
-            obs = estimate(tracks, beat_frequency=beat, n_boot=n_boot, ci=ci, n_jobs=jobs, progress=bar.progress)
-            bar.stage("lookup-table inference")
-            try:
-                res = infer(obs, table, models=model, ci=ci, xi1_sign="known" if xi1_known else "unknown")
-            except ValueError as exc:
-                raise fail(str(exc))
-            problems |= bool((obs["status"] != "ok").any()) if "status" in obs else False
-            problems |= any(p.severity == "error" for p in tracks.problems)
-            if tracks.centreline is not None and not tracks.centreline.empty:
-                res = _with_measured_asymmetry(res, tracks)
-            res = add_status_codes(res)
-            frames.append((path, res if all_families else with_weights(best_rows(res), res)))
-            views.append((path, summary_table(res) if all_families else terminal_view(best_rows(res), res, False)))
+            with guarded(inputs, path):
+                for p in tracks.problems:
+                    say(str(p))
+                lut_name = table.path.name if table.path is not None else "(in memory)"
+                say(f"{path}: {len(tracks)} tracks; LUT {lut_name} ({', '.join(table.families)})")
+                bar.start_file(path.name, len(tracks), "observables")
+                obs = estimate(tracks, beat_frequency=beat, n_boot=n_boot, ci=ci, n_jobs=jobs, progress=bar.progress)
+                bar.stage("lookup-table inference")
+                try:
+                    res = infer(obs, table, models=model, ci=ci, xi1_sign="known" if xi1_known else "unknown")
+                except ValueError as exc:
+                    raise fail(str(exc))
+                problems |= bool((obs["status"] != "ok").any()) if "status" in obs else False
+                problems |= any(p.severity == "error" for p in tracks.problems)
+                if tracks.centreline is not None and not tracks.centreline.empty:
+                    res = _with_measured_asymmetry(res, tracks)
+                res = add_status_codes(res)
+                frames.append((path, res if all_families else with_weights(best_rows(res), res)))
+                views.append((path, summary_table(res) if all_families else terminal_view(best_rows(res), res, False)))
     if inputs.exit_code == 2:
         raise typer.Exit(2)
     if output is None and out_format == o.OutputFormat.table and not wide:
