@@ -173,3 +173,15 @@ def test_messages_do_not_wrap(tmp_path):
     res = invoke("casa", deep / "missing.csv")
     line = _one_line_error(res)
     assert str(deep) in line and len(line) > 120
+
+
+def test_header_only_file_and_fifo(tmp_path):
+    import os
+
+    header = tmp_path / "h.csv"
+    header.write_text("track_id,t,x,y,z\n")
+    for command in (["analyze", "--n-boot", "1"], ["classify"], ["casa"], ["infer-asymmetry", "--n-boot", "1"]):
+        assert "no tracks" in _one_line_error(invoke(command[0], header, *command[1:]))
+    fifo = tmp_path / "f.csv"
+    os.mkfifo(fifo)
+    assert "not a regular file" in _one_line_error(invoke("analyze", fifo))  # refused, never read (no hang)

@@ -65,6 +65,8 @@ def resolve_inputs(items: list[Path]) -> list[Path]:
             if not matches:
                 raise fail(f"{item}: directory holds no track files ({', '.join(TRACK_SUFFIXES)})")
         elif item.exists():
+            if not item.is_file():  # a FIFO or device would block or never end
+                raise fail(f"{item}: not a regular file")
             matches = [item]
         elif _GLOB.search(text):
             matches = [Path(p) for p in sorted(glob.glob(text)) if Path(p).is_file() and not _is_part(Path(p))]
@@ -168,7 +170,7 @@ def load_tracks(path: Path, format: str = "auto", **options: Any):
     """Read a track file or exit 2 with one line naming it."""
     try:
         return read_input(path, format=format, **options)
-    except (OSError, ValueError, KeyError, TypeError, UnicodeDecodeError) as exc:
+    except Exception as exc:  # noqa: BLE001 - whatever the importer raised, name the file
         text = str(exc)
         raise fail(text if str(path) in text else f"{path}: {text}")
 
@@ -205,6 +207,13 @@ def each_input(inputs: Inputs, format: str = "auto", **options: Any) -> Iterator
             tracks = read_input(path, format=format, **options)
         except Exception as exc:  # noqa: BLE001 - one unreadable file never stops the others
             text = str(exc) if str(path) in str(exc) else f"{path}: {exc}"
+            if not inputs.batch:
+                raise fail(text)
+            say(f"error: {text} (file skipped)")
+            inputs.failed[path] = text
+            continue
+        if len(tracks) == 0:  # e.g. a header-only file: nothing to analyse
+            text = f"{path}: no tracks (no row with a usable track_id, time and position)"
             if not inputs.batch:
                 raise fail(text)
             say(f"error: {text} (file skipped)")

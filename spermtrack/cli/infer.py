@@ -90,7 +90,7 @@ def terminal_view(best: pd.DataFrame, res: pd.DataFrame, batch: bool) -> pd.Data
                     "status": r["lut_status"]})
         rows.append(row)
     df = pd.DataFrame(rows)
-    return df if batch else df.drop(columns="source")
+    return df if batch else df.drop(columns="source", errors="ignore")
 
 
 @app.command("infer-asymmetry")
@@ -190,7 +190,7 @@ def infer_asymmetry(
         if inputs.batch:
             view = view[["source"] + [c for c in view.columns if c != "source"]]
         else:
-            view = view.drop(columns="source")
+            view = view.drop(columns="source", errors="ignore")
         emit(view, out_format, None, flex=("status",),
              title=f"asymmetry inference{'' if inputs.batch else ': ' + str(files[0])} ({ci:.0%} intervals; "
                    f"{'every family' if all_families else 'best-supported family; --all-families for the rest'})")
