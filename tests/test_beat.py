@@ -94,7 +94,7 @@ def test_psi_of_the_imported_track_against_the_simulation(tmp_path):
 def test_per_beat_rows_follow_the_cell(tmp_path):
     tracks, truth = _export(tmp_path, "xyz", dict(k=2 * np.pi, alpha=0.3, B=0.1))
     pb = per_beat(tracks)
-    assert len(pb) == 9                   # 0.5 s at 19 Hz = 9.5 beats, the partial one left out
+    assert len(pb) == 7                   # 0.5 s at 19 Hz = 9.5 beats, less those within a beat of the ends
     assert (abs(pb["beat_frequency_hz"] - 19.0) < 0.05 * 19).all()
     assert (abs(pb["roll_hz"] - truth["roll_hz"]) < 0.1 * abs(truth["roll_hz"])).all()
     assert (abs(pb["out_of_plane_ratio"] - 0.3) < 0.08).all()
@@ -151,3 +151,32 @@ def test_head_axis_from_the_junction_tangent_option():
         e3 = body_frames(arc, lab, axis_fit=fit)["e3"]
         err[fit] = np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", e3, e3_true), -1, 1))).mean()
     assert err["tangent"] < 1.5 < 3.0 < err["slope"]
+
+
+def test_immotile_cell_in_a_z_scan_has_no_beat(tmp_path):
+    from spermtrack.io.synthetic_spermq import ExportFaults, write_synthetic_spermq
+
+    from _spermq_sim import zscan_centreline
+
+    write_synthetic_spermq(zscan_centreline(), tmp_path / "z", faults=ExportFaults(), seed=0, fps=FPS)
+    tracks = read_tracks(tmp_path / "z_coordX.txt", fps=FPS)
+    row = beat_analysis(tracks).iloc[0]
+    assert row.beat_status == "no_beat" and "immotile" in row.beat_note
+    assert tracks.meta.get("beat_frequency_hz") is None       # nothing confident goes into the sidecar
+
+
+@pytest.mark.parametrize("cell", ["human", "urchin"])
+@pytest.mark.parametrize("conditioning", [None, True])
+def test_realistic_faulty_exports(tmp_path, cell, conditioning):
+    """All the faults of real exports (empty, partial, jump and late-start frames, z noise near the head)."""
+    from spermtrack.io.synthetic_spermq import ExportFaults
+
+    from _spermq_sim import swimmer_export
+
+    export, truth = swimmer_export(tmp_path, cell, faults=ExportFaults(), duration_s=1.0)
+    tracks = read_tracks(tmp_path / f"{cell}_coordX.txt", fps=FPS, conditioning=conditioning)
+    row = beat_analysis(tracks).iloc[0]
+    f = truth.meta["beat_frequency_hz"]
+    roll = truth.meta["simulation"]["exact_track_units"]["roll_per_beat_deg"] / 360 * f
+    assert row.beat_status == "ok" and abs(row.beat_frequency_hz - f) < 0.02 * f
+    assert abs(row.roll_hz - roll) < max(0.05 * abs(roll), 0.05)

@@ -4,7 +4,8 @@ Columns of :func:`beat_analysis` (one row per track; frequencies in Hz, lengths 
 
 * ``beat_frequency_hz``, ``beat_se_hz``: body-frame beat frequency and its standard error
   (spread of the estimates at the single arclengths); ``beat_status`` (``ok``, ``band_edge``,
-  ``outside_band``, ``ambiguous``, ``too_short``, ``no_signal``), ``beat_note`` (why),
+  ``outside_band``, ``ambiguous``, ``too_short``, ``no_signal``, ``no_beat`` -- an immotile or
+  drifting cell, see :func:`spermtrack.conditioning.motility_state`), ``beat_note`` (why),
   ``beat_confidence`` (0..1), ``resolution_hz`` (fps / frames), ``band_lo_hz``, ``band_hi_hz``;
 * ``roll_hz`` (signed, right-handed about the precession axis), ``roll_per_beat_deg``,
   ``roll_hz_continuous`` and ``roll_se_hz`` (unwrapped beat-plane angle), ``roll_method``,
@@ -29,7 +30,7 @@ from ..tracks import Tracks
 from .frame import AXIS_WINDOW_UM, PLANE_WINDOW_UM, body_coordinates, body_frames, centreline_array
 from .roll import continuous_roll, frame_rotations, roll_estimate
 from .shape import SMOOTH_UM, shape_signals
-from .spectrum import band_peak
+from .spectrum import band_peak, fill_gaps
 
 #: Search band [Hz] when neither the call, the sidecar's species nor a preset gives one.
 DEFAULT_BAND_HZ = (5.0, 80.0)
@@ -219,7 +220,30 @@ def beat_analysis(tracks: Tracks, *, band_hz: tuple[float, float] | None = None,
             rows.append(_cell_row(st, band, source))  # type: ignore[arg-type]
         except (ValueError, np.linalg.LinAlgError) as exc:
             rows.append({"track_id": tid, "beat_status": "no_signal", "beat_note": f"analysis failed: {exc}"})
-    return pd.DataFrame(rows)
+    out = pd.DataFrame(rows)
+    if len(out):
+        _mark_no_beat(out, tracks)
+    return out
+
+
+def _mark_no_beat(table: pd.DataFrame, tracks: Tracks) -> None:
+    """Cells whose flagellum does not change shape (the conditioning step's motility test) and whose
+    spectrum has no clear line: status no_beat. A clear line (status ok) is kept, with a note."""
+    from ..conditioning.motility import motility_state
+
+    try:
+        mot = motility_state(tracks).set_index("track_id")
+    except (ValueError, KeyError):
+        return
+    for i, tid in enumerate(table["track_id"]):
+        if tid in mot.index and mot.loc[tid, "motility"] in ("immotile", "drifting"):
+            if table.loc[i, "beat_status"] == "ok":
+                table.loc[i, "beat_note"] = (f"the motility test calls this cell {mot.loc[tid, 'motility']} "
+                                             f"({mot.loc[tid, 'reason']}), but the body-frame line is clear")
+                continue
+            table.loc[i, "beat_status"] = "no_beat"
+            table.loc[i, "beat_note"] = (f"{mot.loc[tid, 'motility']}: the flagellum does not change shape "
+                                         f"({mot.loc[tid, 'reason']}); the spectral values are noise")
 
 
 def beat_frequency(tracks: Tracks, **kw) -> pd.DataFrame:
@@ -228,6 +252,17 @@ def beat_frequency(tracks: Tracks, **kw) -> pd.DataFrame:
     cols = ["track_id", "beat_frequency_hz", "beat_se_hz", "beat_status", "beat_note", "beat_confidence",
             "resolution_hz", "band_lo_hz", "band_hi_hz"]
     return df[[c for c in cols if c in df.columns]]
+
+
+def beat_phase(signal: np.ndarray, fps: float, f: float) -> np.ndarray:
+    """Unwrapped phase [rad] of a beat signal (F,), band-passed to 0.5 f .. 1.5 f (analytic signal)."""
+    x = fill_gaps(signal[:, None])[:, 0]
+    if not np.isfinite(x).all():
+        return np.full(len(signal), np.nan)
+    x = x - x.mean()
+    freq = np.fft.fftfreq(len(x), 1.0 / fps)
+    gain = np.where((freq >= 0.5 * f) & (freq <= 1.5 * f), 2.0, 0.0)  # positive frequencies only
+    return np.unwrap(np.angle(np.fft.ifft(np.fft.fft(x) * gain)))
 
 
 def per_beat(tracks: Tracks, *, band_hz: tuple[float, float] | None = None, fps: float | None = None,
@@ -239,7 +274,9 @@ def per_beat(tracks: Tracks, *, band_hz: tuple[float, float] | None = None, fps:
     beat-plane angle), ``wavenumber_per_um``, ``amplitude_slope`` and ``amplitude_um`` (major
     amplitude at the distal end of the beat-plane window), ``mean_curvature_per_um`` (static
     asymmetry), ``out_of_plane_ratio``, ``n_frames``. Windows are cut where the body-frame beat
-    phase passes a multiple of 2 pi; the last (partial) window is not reported. The cell's beat frequency comes from
+    phase passes a multiple of 2 pi; windows that start within half a beat of the record's start
+    or end within one beat of its end are not reported (the phase of a finite record is least
+    accurate at its ends). The cell's beat frequency comes from
     :func:`beat_analysis`.
     """
     cells = beat_analysis(tracks, band_hz=band_hz, fps=fps, **kw).set_index("track_id")
@@ -248,20 +285,19 @@ def per_beat(tracks: Tracks, *, band_hz: tuple[float, float] | None = None, fps:
         f = cells.loc[tid, "beat_frequency_hz"] if tid in cells.index else np.nan
         if not np.isfinite(f):
             continue
-        phase = wave_phase(st)
+        phase = beat_phase(st.shape["tangent_angle"][:, st.signal_cols[len(st.signal_cols) // 2]], st.fps, f)
         if not np.isfinite(phase).all():
             continue
-        if phase[-1] < phase[0]:  # a wave seen travelling towards the head
-            phase = -phase
         phase = phase - phase[0]
         idx = np.floor(phase / (2 * np.pi * beats_per_window)).astype(int)
         rot, frames = frame_rotations(st.frames["e3"], st.frames["e1"])
         s = st.arc - st.arc[0]
         zeta_max = float(s.max()) - 2.0
         windows = np.unique(idx)
-        for b in windows[:-1]:  # the last window is a partial beat
+        for b in windows:
             m = np.flatnonzero(idx == b)
-            if len(m) < 4:
+            # the phase of a finite record is least accurate within about a beat of its ends
+            if len(m) < 4 or st.t[m[0]] < st.t[0] + 0.5 / f or st.t[m[-1]] > st.t[-1] - 1.0 / f:
                 continue
             tt = st.t[m]
             fb = np.polyfit(tt, phase[m], 1)[0] / (2 * np.pi)
