@@ -106,8 +106,8 @@ def infer_asymmetry(
         "--xi1-known", help="The sign of the beat-plane axis e1 matches the model's (default: unknown; psi1 "
         "enters as |psi1-90|).")] = False,
     ci: Annotated[float, typer.Option("--ci", parser=o.FRACTION, help="Interval coverage, in (0, 1).")] = 0.9,
-    n_boot: Annotated[int, typer.Option("--n-boot", parser=o.COUNT,
-                                        help="Bootstrap resamples for the psi uncertainties (>= 1).")] = 200,
+    n_boot: Annotated[int, typer.Option("--n-boot", parser=o.NON_NEGATIVE_INT,
+                                        help="Bootstrap resamples for the psi uncertainties (0: none).")] = 200,
     input_format: o.InputFormatOpt = o.InputFormat.auto,
     map: o.MapOpt = None,
     fps: o.FpsOpt = None,
