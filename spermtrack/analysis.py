@@ -20,14 +20,14 @@ if TYPE_CHECKING:  # pragma: no cover
     import pandas as pd
 
 
-def _casa_columns(tracks: Tracks, fps: float | None, window_s: float | None) -> "pd.DataFrame":
+def _casa_columns(tracks: Tracks, fps: float | None, window_s: float | None, species=None) -> "pd.DataFrame":
     """CASA columns; when no sampling rate can be found, every track says so in casa_status."""
     import pandas as pd
 
     from .casa import casa
 
     try:
-        table = casa(tracks, fps=fps, window_s=window_s)
+        table = casa(tracks, fps=fps, window_s=window_s, species=species)
     except ValueError as exc:  # e.g. no sampling rate anywhere: reported, not fatal
         table = pd.DataFrame({"track_id": tracks.track_ids, "casa_status": f"not computed: {exc}"})
     return table.drop(columns=["fps"], errors="ignore").rename(columns={"window_s": "casa_window_s"})
@@ -35,7 +35,7 @@ def _casa_columns(tracks: Tracks, fps: float | None, window_s: float | None) -> 
 
 def analyze(tracks: Tracks, beat_frequency: float | dict | None = None, n_boot: int = 200, ci: float = 0.9,
             seed: int = 0, n_jobs: int | None = 1, progress=None, fps: float | None = None,
-            casa_window_s: float | None = None, stage=None, scheduler=None) -> "pd.DataFrame":
+            casa_window_s: float | None = None, stage=None, scheduler=None, species=None) -> "pd.DataFrame":
     """All per-track observables of ``tracks``, one row per track (input order).
 
     Parameters
@@ -63,6 +63,8 @@ def analyze(tracks: Tracks, beat_frequency: float | dict | None = None, n_boot: 
         CASA averaging window [s]; default one beat period if known, else 1/6 s.
     scheduler : None, "local", str or distributed.Client
         Run on a Dask cluster (:mod:`spermtrack.parallel`), partitioned by whole tracks.
+    species : str or SpeciesPreset, optional
+        CASA class criteria (:func:`spermtrack.casa.casa`); default the sidecar's, else human.
 
     Returns
     -------
@@ -86,12 +88,12 @@ def analyze(tracks: Tracks, beat_frequency: float | dict | None = None, n_boot: 
                 pass
         return map_partitions(analyze, tracks, n_jobs=n_jobs, scheduler=scheduler, progress=progress,
                               beat_frequency=beat_frequency, n_boot=n_boot, ci=ci, seed=seed, fps=fps,
-                              casa_window_s=casa_window_s)
+                              casa_window_s=casa_window_s, species=species)
     obs = estimate(tracks, beat_frequency=beat_frequency, n_boot=n_boot, ci=ci, seed=seed, progress=progress)
     units = dict(obs.attrs.get("units", {}))
     if stage:
         stage("CASA")
-    casa_table = _casa_columns(tracks, fps, casa_window_s)
+    casa_table = _casa_columns(tracks, fps, casa_window_s, species)
     units.update(casa_table.attrs.get("units", {}))
     if stage:
         stage("path modes")
