@@ -14,6 +14,12 @@ def tiny_library(monkeypatch):
     table = pd.DataFrame({"point": [0, 1], "label": ["SR", "CR"], "feature": [0.5, 1.5]})
     monkeypatch.setattr(train, "build_library", lambda *a, **k: table)
     monkeypatch.setattr(train, "compact", lambda t: t)
+
+    class _Model:  # the fitted classifier is written next to the table; its fit is tested elsewhere
+        def save(self, path, table_sha256):
+            Path(path).write_text(table_sha256)
+
+    monkeypatch.setattr(train, "fit_training_table", lambda path: _Model())
     return table
 
 
@@ -25,6 +31,7 @@ def test_default_output_is_the_current_folder(tiny_library, tmp_path, monkeypatc
     written = tmp_path / bundled.name
     assert pd.read_csv(written, comment="#")["label"].tolist() == ["SR", "CR"]
     assert bundled.stat().st_mtime_ns == before
+    assert (tmp_path / "mode_classifier.npz").exists()  # the model goes next to the table written
 
 
 def test_explicit_output_and_replace_bundled_exclude_each_other(tmp_path):

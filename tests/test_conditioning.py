@@ -169,3 +169,24 @@ def test_2d_track_with_extra_columns():
     assert out.data["frame"].tolist() == list(range(100)) and (out.data["label"] == "L").all()
     np.testing.assert_allclose(out.data["x"], 30 * t, atol=1e-9)
     assert {p.kind: p.rows for p in out.problems} == {"jump_frame": "60", "filled_gap": "10-11,30,60"}
+
+
+def test_slow_small_amplitude_swimmers_are_not_called_immotile():
+    """The bundled kappa-model cells wiggle < 0.5 um at 50 fps but their heads spin: motile, graded."""
+    from pathlib import Path
+
+    from spermtrack.conditioning import motility_state
+    from spermtrack.io import read_tracks
+
+    tracks = read_tracks(Path(__file__).parents[1] / "examples" / "example_tracks.csv")
+    states = motility_state(tracks).set_index("track_id")
+    assert (states["motility"] == "motile").all(), states[["motility", "reason"]]
+    # the same heads held still (orientation of the first frame kept): no beat, no spin -> immotile
+    still = tracks.data.copy()
+    for c in ["qw", "qx", "qy", "qz"]:
+        still[c] = still.groupby("track_id")[c].transform("first")
+    g = still.groupby("track_id")
+    for c in ["x", "y", "z"]:
+        still[c] = g[c].transform("first") + 0.01 * (still["t"] - g["t"].transform("first"))
+    states = motility_state(Tracks(still, tracks.meta)).set_index("track_id")
+    assert (states["motility"] == "immotile").all(), states[["motility", "reason"]]

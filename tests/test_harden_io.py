@@ -77,7 +77,11 @@ def test_casa_isolates_a_failing_track(monkeypatch):
             raise np.linalg.LinAlgError("SVD did not converge")
         return real(t, index, fps)
 
+    def stacked_fails(*a, **k):  # the stacked route fails for the group: it goes track by track
+        raise np.linalg.LinAlgError("SVD did not converge")
+
     monkeypatch.setattr(driver, "_sampling_problem", flaky)
+    monkeypatch.setattr(driver, "stacked_parameters", stacked_fails)
     out = casa(tr, fps=50.0)
     st = dict(zip(out.track_id, out.casa_status))
     assert st["cell2"] == "failed: LinAlgError: SVD did not converge"

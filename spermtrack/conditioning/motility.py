@@ -6,7 +6,11 @@ removing its time average, is at least ``BEAT_MIN_UM``) or, for head-only tracks
 wiggles laterally (RMS of the x-y positions about their 0.1 s moving average at least
 ``HEAD_WIGGLE_MIN_UM``; z is left out because multifocal z is the noisiest coordinate).
 
-* ``"motile"``: it beats;
+* ``"motile"``: it beats -- or, for a head-only track whose lateral wiggle is below the floor
+  (a small-amplitude beat, or too few frames per beat to see it), the head spins (the body axis
+  that spins, xi1 with full orientation or xi3 alone, wanders more than ``HEAD_SPIN_MIN_DEG``
+  RMS about its mean direction) or the cell moves at ``DRIFT_MAX_UM_S`` or more in 3D while
+  spinning; a head track is called immotile only on positive evidence of no beat and no spin;
 * ``"immotile"``: no beat and net x-y drift below ``DRIFT_MAX_UM_S`` -- whatever it does along
   the optical axis (an immotile cell seen during a z scan moves along z only);
 * ``"drifting"``: no beat, but carried sideways at ``DRIFT_MAX_UM_S`` or more (flow);
@@ -25,6 +29,7 @@ from ..tracks import Tracks
 BEAT_MIN_UM = 1.0
 BEAT_ARC_UM = 20.0
 HEAD_WIGGLE_MIN_UM = 0.5
+HEAD_SPIN_MIN_DEG = 20.0
 DRIFT_MAX_UM_S = 5.0
 MIN_DURATION_S = 0.1
 STATES = ("motile", "immotile", "drifting", "unknown")
@@ -58,6 +63,29 @@ def _head_wiggle(t: np.ndarray, xy: np.ndarray) -> float:
     h = w // 2
     res = (xy - trend)[h:len(xy) - h]
     return float(np.sqrt((res ** 2).sum(axis=1).mean()))
+
+
+def _head_spin_deg(rows: pd.DataFrame) -> float:
+    """RMS angle (deg) of the spinning body axis about its mean direction (NaN without orientation).
+
+    A swimming cell's head rolls and precesses, so xi1 sweeps a cone or a great circle; an immotile
+    head keeps its axes (up to measurement noise of a few degrees).
+    """
+    from ..orientation import track_axes
+
+    axes = track_axes(rows)
+    if not axes:
+        return np.nan
+    v = axes.get("e1", axes["e3"])
+    v = v[np.isfinite(v).all(axis=1)]
+    if len(v) < 3:
+        return np.nan
+    mean = v.mean(axis=0)
+    norm = np.linalg.norm(mean)
+    if norm < 1e-9:  # the axis sweeps a whole great circle
+        return 90.0
+    cos = np.clip(v @ (mean / norm), -1.0, 1.0)
+    return float(np.degrees(np.sqrt(np.mean(np.arccos(cos) ** 2))))
 
 
 def motility_state(tracks: Tracks) -> pd.DataFrame:
@@ -102,6 +130,10 @@ def motility_state(tracks: Tracks) -> pd.DataFrame:
             elif rec["beat_um"] >= floor:
                 rec["motility"] = "motile"
                 rec["reason"] = f"beats ({rec['beat_source']} RMS {rec['beat_um']:.2f} um)"
+            elif rec["beat_source"] == "head" and (spin := _head_spin_deg(data.iloc[idx])) >= HEAD_SPIN_MIN_DEG:
+                rec["motility"] = "motile"
+                rec["reason"] = (f"head spins (axis RMS {spin:.0f} deg about its mean) although its lateral wiggle "
+                                 f"(RMS {rec['beat_um']:.2f} um) is below {floor:g} um")
             else:
                 state = "immotile" if rec["drift_um_s"] < DRIFT_MAX_UM_S else "drifting"
                 rec["motility"] = state
