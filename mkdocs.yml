@@ -57,18 +57,17 @@ nav:
   - Getting started: getting-started.md
   - Tutorials:
       - Your own 3D tracks: tutorials/own-tracks.md
-      # - A SpermQ-MF recording, end to end: real-recordings-conditioning.md
-      # - The flagellar beat of a SpermQ-MF recording: flagellar-beat.md
+      - A SpermQ-MF recording, end to end: flagellar-beat.md
+      - Conditioning real recordings, species presets: real-recordings-conditioning.md
       - A lookup table for your species and waveform: tutorials/lookup-table.md
       - The Python API, notebook style: tutorials/python-api.md
       - Visualisation: tutorials/visualisation.md
   - Guides:
-      # Topic pages written with each feature; uncomment an entry when its page is merged.
-      # - Command line: command-line.md
-      # - Simulator: simulator.md
+      - Command line: command-line.md
+      - Simulator: simulator.md
       # - Calibration and error model: calibration.md
-      # - Reliability: reliability.md
-      # - Large data sets and clusters: scale.md
+      - Reliability: reliability.md
+      - Large data sets and clusters: scale.md
       - File formats: file-formats.md
   - Methods: methods.md
   - Accuracy: accuracy.md
@@ -81,6 +80,8 @@ nav:
       - spermtrack.observables: api/observables.md
       - spermtrack.classify: api/classify.md
       - spermtrack.casa: api/casa.md
+      - spermtrack.conditioning, species: api/conditioning.md
+      - spermtrack.beat: api/beat.md
       - spermtrack.lut: api/lut.md
       - spermtrack.viz: api/viz.md
       - sim: api/sim.md
