@@ -13,6 +13,7 @@ from types import SimpleNamespace
 import numpy as np
 
 from . import path as _path
+from . import phase as _phase
 from . import precession as _prec
 from .bootstrap import block_weights, contract, summarize
 from .sampling import beat_blocks, block_sums, grouped_sum, phase_bins, shifted, whole_beat_window
@@ -66,11 +67,10 @@ def orientation(g: SimpleNamespace):
     Returns ``(rotates, m, n_prog, theta, n_r_prog)``: rotation detected, lag in whole beats,
     axis along the progression, roll per beat [rad] and the replicate axes.
     """
-    (B, N, R, K, J, fbins, NBF, NB, n_blocks, edges, KB, Wb, bi, reasons, vals, beats_total, to_s,
-     nan, win, prog, cell, bc_blk, fcell, fcount, axes, spb, time_unit, opts) = (
-        g.B, g.N, g.R, g.K, g.J, g.fbins, g.NBF, g.NB, g.n_blocks, g.edges, g.KB, g.Wb, g.bi,
-        g.reasons, g.vals, g.beats_total, g.to_s, g.nan, g.win, g.prog, g.cell, g.bc_blk,
-        g.fcell, g.fcount, g.axes, g.spb, g.time_unit, g.opts)
+    (B, N, R, K, J, n_blocks, edges, Wb, bi, reasons, vals, beats_total, to_s, nan, win, prog, axes, spb,
+     time_unit, opts) = (
+        g.B, g.N, g.R, g.K, g.J, g.n_blocks, g.edges, g.Wb, g.bi, g.reasons, g.vals, g.beats_total, g.to_s,
+        g.nan, g.win, g.prog, g.axes, g.spb, g.time_unit, g.opts)
     # ---------------- orientation: precession axis, roll, psi ----------------------
     rotates = np.zeros(B, bool)
     m = np.ones(B, int)
@@ -86,10 +86,9 @@ def orientation(g: SimpleNamespace):
         n1, _ = _prec.axis_from_scatter(_prec.scatter(_prec.lagged_differences(axes, L1, win)).sum(1))
         theta1, _ = _prec.stroboscopic_roll(_prec.components(axes, n1), spb, win, np.ones(B, int))
         m = _prec.best_lag_beats(np.abs(theta1), K // 2)
-        # stage 2: scatter at lag m beats, per bootstrap block
+        # stage 2: scatter at lag m beats (the start of the refinement below)
         L = np.rint(m * spb).astype(int)
-        dlag = _prec.lagged_differences(axes, L, win)
-        S = _prec.scatter(dlag).sum(1)
+        S = _prec.scatter(_prec.lagged_differences(axes, L, win)).sum(1)
         evals, evecs = np.linalg.eigh(S)
         n, eig = evecs[:, :, 0], evals
         npair = np.maximum(np.minimum(N - L, J), 1)
@@ -99,10 +98,14 @@ def orientation(g: SimpleNamespace):
         n_prog = n * sgn[:, None]
         # components of every axis on (u, w, n_prog): tilt and azimuth about n
         comp = _prec.components(axes, n_prog)  # (B, N, A, 3)
-        # roll per beat modulo 360 deg: rotation about n between pairs of many whole beats
-        # (exact for a steady swimmer), per bootstrap block
+        # roll per beat modulo 360 deg: rotation about n between pairs of many whole beats (the start),
+        # then axis and roll refined so that the co-rotating axes are periodic in the continuous beat phase
         m2 = np.maximum(K // 2, 1)
-        theta_s, prod = _prec.stroboscopic_roll(comp, spb, win, m2)
+        theta_s0, _ = _prec.stroboscopic_roll(comp, spb, win, m2)
+        pb = _phase.basis(N, spb, J)
+        n_prog, theta_s, JJn, Jrn, u_ref = _phase.refine(axes, win, pb, n_prog, theta_s0, spb, rotates)
+        theta_s = np.remainder(theta_s + np.pi, 2 * np.pi) - np.pi
+        comp = _prec.components(axes, n_prog)
         if A == 3:
             # whole turns per beat: follow the most tilted axis continuously through the beats
             sinpsi = np.sqrt(np.clip(1 - comp[..., 2] ** 2, 0, 1)).mean(1)  # (B, A)
@@ -111,48 +114,58 @@ def orientation(g: SimpleNamespace):
             L2 = np.rint(m2 * spb).astype(int)
             az_l, ok2 = shifted(az[..., None], L2)
             ok2 = ok2 & win
-            theta_c = np.where(ok2, az_l[..., 0] - az, 0.0).sum(1) / np.maximum(ok2.sum(1), 1) / m2
+            theta_c = np.where(ok2, az_l[..., 0] - az, 0.0).sum(1) / np.maximum(ok2.sum(1), 1) / (L2 / spb)
             turns = np.rint((theta_c - theta_s) / (2 * np.pi))
         else:
             # xi3 alone cannot tell them: a spin about xi3 of one turn per beat leaves xi3(t) as it
             # is (and its azimuth about n winds with the beat wobble, and is noise where xi3 nears
             # n): report the slow alias, roll in [-180, 180] deg per beat
-            turns = -np.rint(theta_s / (2 * np.pi))
+            turns = np.zeros(B)
         theta = theta_s + 2 * np.pi * turns
-        roll_blk = block_sums(np.stack([prod.real, prod.imag], -1), edges)
-        if R:
-            ang_r = np.angle(contract(Wb, roll_blk[..., 0]) + 1j * contract(Wb, roll_blk[..., 1]))
-            theta_r = (ang_r + 2 * np.pi * np.rint(((theta * m2)[:, None] - ang_r) / (2 * np.pi))) / m2[:, None]
-        # psi: beat-phase bins; noise shrinkage measured in the co-rotating frame
+        # psi: the periodic fit of xi_i . n in the continuous beat phase, averaged over the phase;
+        # noise shrinkage c_i = E[cos(noise angle)] from the residuals of the co-rotating fit
         flip = np.sign((comp[:, :, -1, 2] * win).sum(1))
         flip = np.where(flip == 0, 1, flip)
         n_psi = n_prog * flip[:, None]
-        # the frame may turn by whole turns per beat more or less (the same at whole-beat phases):
-        # per axis, the one in which it is most concentrated (a phase bin wider than one sample
-        # phase, when spb is not an integer, blurs the others; xi3 often winds the other way)
-        shrink = np.max([_prec.shrinkage(_prec.corotating_bin_sums(comp, (theta + 2 * np.pi * j) / spb, fcell, NBF),
-                                         fcount) for j in (-1, 0, 1)], axis=0)
-        fs = grouped_sum(axes.reshape(B, N, A * 3), fcell, NBF).reshape(B, NBF, A, 3)
-        # variance of every bin mean of xi.n (for the arccos bias): within-bin scatter / count
-        fsq = grouped_sum(comp[..., 2] ** 2, fcell, NBF)  # (B, NBF, A)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            fm = np.einsum("bkai,bi->bka", fs, n_prog) / fcount[..., None]
-            fvar = np.where(fcount[..., None] > 1, (fsq / fcount[..., None] - fm**2) / (fcount[..., None] - 1), 0.0)
-        fvar = np.maximum(fvar, 0.0) / shrink[:, None, :] ** 2
-        psi = _prec.tilt_angles(fs, fcount, n_psi, shrink, fvar)
+        G = pb.gram()
+        P = G.shape[-1]
+        Ginv = _phase.solve(G, np.broadcast_to(np.eye(P), G.shape).copy())
+        dof = np.maximum(J - pb.n_terms, 1)[:, None]
+        msk = win[..., None].astype(float)
+        tr_cov = np.full((B, A), np.inf)
+        for k in (-1, 0, 1):  # the frame may turn by a whole turn per beat more or less (xi3 often does)
+            y = _phase.corotating(axes, n_prog, u_ref, (theta_s + 2 * np.pi * k) / spb) * msk
+            res = _phase.project_out(pb, Ginv, y) * msk
+            rss = (res**2).sum(1)  # (B, 3A)
+            tr_cov = np.minimum(tr_cov, (rss[:, :A] + rss[:, A:2 * A] + rss[:, 2 * A:]) / dof)
+            if k == 0:
+                var_n = rss[:, 2 * A:] / dof  # noise variance of xi_i . n
+        shrink = np.sqrt(np.clip(1 - tr_cov, 0.25, 1.0))
+        xs = np.matmul(np.swapaxes(pb.X, 1, 2), (axes * msk[..., None]).reshape(B, N, A * 3)).reshape(B, P, A, 3)
+        beta = np.matmul(Ginv, xs.reshape(B, P, -1)).reshape(B, P, A, 3)
+        cos_e = np.einsum("bmp,bpai,bi->bma", pb.E, beta, n_psi) / shrink[:, None, :]
+        lev = np.einsum("bmp,bpq,bmq->bm", pb.E, Ginv, pb.E)  # variance of the fit per unit noise
+        var_e = lev[..., None] * var_n[:, None, :] / shrink[:, None, :] ** 2
+        psi = _phase.mean_arccos(cos_e, var_e, pb.w)
         if R:
-            # spread of n: per-sample influences (noise of xi.n = residual from its bin mean)
-            mu = np.einsum("bkai,bi->bka", fs, n_prog) / np.maximum(fcount, 1)[..., None]
-            resid = comp[..., 2] - mu[bi[:, None], np.where(win, fbins, 0)]
-            resid[~win] = 0.0
-            g = _prec.axis_influence(dlag, L, evecs, evals, resid * sgn[:, None, None])  # noise along n itself
-            G_blk = block_sums(g, edges)
-            n_r = n[:, None, :] + contract(Wb - 1.0, G_blk)
+            # one Gauss-Newton step per replicate from the block sums of the normal equations
+            JJ_r = contract(Wb, block_sums(JJn, edges))
+            Jr_r = contract(Wb, block_sums(Jrn, edges))
+            lam = 1e-9 * np.trace(JJ_r, axis1=-2, axis2=-1)[..., None, None] + 1e-300
+            d_r = -np.linalg.solve(JJ_r + lam * np.eye(3), Jr_r[..., None])[..., 0]  # (B, R, 3)
+            u0 = u_ref - (u_ref * n_prog).sum(-1, keepdims=True) * n_prog
+            u0 /= np.linalg.norm(u0, axis=-1, keepdims=True)
+            w0 = np.cross(n_prog, u0)
+            n_r = n_prog[:, None] + d_r[..., :1] * u0[:, None] + d_r[..., 1:2] * w0[:, None]
             n_r /= np.linalg.norm(n_r, axis=-1, keepdims=True)
-            n_r = n_r * np.sign(np.einsum("bri,bi->br", n_r, n_psi))[..., None]
-            bs_blk = grouped_sum(axes.reshape(B, N, A * 3), cell, KB * NB).reshape(B, KB, NB, A, 3)
-            psi_r = _prec.tilt_angles(contract(Wb, bs_blk), contract(Wb, bc_blk), n_r, shrink[:, None, :])
-            n_r_prog = n_r * flip[:, None, None]
+            theta_r = theta[:, None] + d_r[..., 2]
+            n_r_prog = n_r
+            # psi replicates: periodic fits from resampled blocks, with the replicate axis
+            G_blk, xs_blk = _phase_block_sums(pb.X, axes * msk[..., None], edges)
+            G_r = contract(Wb, G_blk) + (np.arange(P) >= pb.n_terms[:, None])[:, None, None, :] * np.eye(P)
+            beta_r = _phase.solve(G_r, contract(Wb, xs_blk).reshape(B, R, P, -1)).reshape(B, R, P, A, 3)
+            cos_r = np.einsum("bmp,brpai,bri->brma", pb.E, beta_r, n_r * flip[:, None, None])
+            psi_r = _phase.mean_arccos(cos_r / shrink[:, None, None, :], None, pb.w[:, None])
         else:
             psi_r = np.full((B, 0, A), np.nan)
         n_rot = np.abs(theta) * beats_total / (2 * np.pi)
@@ -194,6 +207,24 @@ def orientation(g: SimpleNamespace):
             reasons[b].append("no orientation columns: precession axis, psi and dT_rot not estimated")
 
     return rotates, m, n_prog, theta, n_r_prog
+
+
+def _phase_block_sums(X: np.ndarray, axes: np.ndarray, edges: np.ndarray):
+    """Per-block ``X^T X`` (B, KB, P, P) and ``X^T xi`` (B, KB, P, A, 3) over contiguous blocks of whole beats."""
+    B, N, P = X.shape
+    A = axes.shape[2]
+    KB = edges.shape[1] - 1
+    G = np.zeros((B, KB, P, P))
+    xs = np.zeros((B, KB, P, A, 3))
+    for b in range(B):
+        for k in range(KB):
+            s0, s1 = int(edges[b, k]), int(edges[b, k + 1])
+            if s1 > s0:
+                Xb = X[b, s0:s1]
+                G[b, k] = Xb.T @ Xb
+                xs[b, k] = (Xb.T @ axes[b, s0:s1].reshape(s1 - s0, -1)).reshape(P, A, 3)
+    return G, xs
+
 
 def path_observables(g: SimpleNamespace, rotates, m, n_prog, theta, n_r_prog) -> None:
     """Screw fit of the path, central axis, helix, average path (with bootstrap); fills ``g.vals``."""

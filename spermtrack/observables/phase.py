@@ -1,0 +1,207 @@
+"""Phase-continuous fits of beat-periodic signals (used by :mod:`.batch` for n, the roll and psi).
+
+A steady swimmer's head frame obeys ``R(t) = Rot(n, omega t) G(phi(t))`` with ``G``
+periodic in the beat phase ``phi = t / T`` and ``omega`` the roll rate about the precession
+axis n. Seen from the frame turning about n at ``omega``, every head axis is a periodic
+function of the beat phase. This module fits those periodic functions by linear least
+squares on a basis of the *continuous* beat phase, so no sample is ever assigned to a
+rounded phase bin and no lag is rounded to whole samples:
+
+* when the sample phases fall on ``p <= max_terms`` distinct values (a rational number of
+  samples per beat ``p / q``, e.g. 3.5 = 7/2), the basis is one indicator per phase node and
+  the time average of a function of the signal is the exact mean over the nodes (the
+  rectangle rule over equally spaced phases: exact for every harmonic below ``p``);
+* otherwise (the usual case at a real frame rate) the basis is a Fourier series in the beat
+  phase with as many harmonics as the sample phases resolve (at most ``(max_terms - 1) / 2``),
+  and time averages are taken on a uniform grid of phases.
+
+:func:`refine` then finds the precession axis and the roll per beat that make the co-rotating
+axes most nearly periodic (Gauss-Newton on the residual sum of squares, the periodic
+coefficients profiled out), which removes the bias that whole-sample lags leave at a
+non-integer number of samples per beat.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+MAX_TERMS = 21  # basis size cap: 10 harmonics, or 21 phase nodes
+N_EVAL = 64  # uniform phases for time averages on a Fourier basis
+
+
+@dataclass
+class PhaseBasis:
+    """Per-track periodic basis of a batch.
+
+    X : (B, N, P) basis functions at every sample (zero outside the whole-beat window).
+    E : (B, M, P) basis at the phases the time averages are taken on.
+    w : (B, M) quadrature weights of those phases (sum 1; 0 for padding).
+    n_terms : (B,) basis functions in use (P of a track; the rest are zero padding).
+    nodes : (B,) number of phase nodes (0 when the basis is a Fourier series).
+    """
+
+    X: np.ndarray
+    E: np.ndarray
+    w: np.ndarray
+    n_terms: np.ndarray
+    nodes: np.ndarray
+
+    def gram(self, weights: np.ndarray | None = None) -> np.ndarray:
+        """``X^T X`` (B, P, P), with the unused (padding) terms on a unit diagonal."""
+        X = self.X if weights is None else self.X * weights[..., None]
+        G = np.matmul(np.swapaxes(X, 1, 2), self.X)
+        P = self.X.shape[2]
+        pad = np.arange(P)[None, :] >= self.n_terms[:, None]
+        G[:, np.arange(P), np.arange(P)] += pad
+        return G
+
+
+def phase_nodes(spb: float, n: int, max_nodes: int, tol: float = 0.05) -> int:
+    """Number ``p`` of distinct sample phases when samples ``0..n-1`` fall within ``tol`` node widths of ``p`` nodes, else 0."""
+    j = np.arange(n)
+    for q in range(1, max_nodes + 1):
+        p = int(round(q * spb))
+        if p > max_nodes:
+            break
+        if p < 1:
+            continue
+        x = j / spb * p
+        if np.max(np.abs(x - np.rint(x))) < tol:
+            return p
+    return 0
+
+
+def basis(n_samples: int, spb: np.ndarray, J: np.ndarray, max_terms: int = MAX_TERMS,
+          n_eval: int = N_EVAL) -> PhaseBasis:
+    """Periodic basis of every track (B,) with ``spb`` samples per beat, over samples ``0 .. J-1``."""
+    B = len(spb)
+    j = np.arange(n_samples)
+    X = np.zeros((B, n_samples, max_terms))
+    E = np.zeros((B, max(n_eval, max_terms), max_terms))
+    w = np.zeros((B, E.shape[1]))
+    n_terms = np.zeros(B, int)
+    nodes = np.zeros(B, int)
+    for b in range(B):
+        Jb = int(J[b])
+        p = phase_nodes(float(spb[b]), Jb, max_terms)
+        if p:
+            k = np.rint(j[:Jb] / spb[b] * p).astype(int) % p
+            X[b, np.arange(Jb), k] = 1.0
+            E[b, np.arange(p), np.arange(p)] = 1.0
+            w[b, :p] = 1.0 / p
+            n_terms[b], nodes[b] = p, p
+            continue
+        phi = j[:Jb] / spb[b]
+        for H in range((max_terms - 1) // 2, 0, -1):
+            F = _fourier(phi, H)
+            s = np.linalg.svd(F / np.sqrt(Jb), compute_uv=False)
+            if Jb >= 2 * (2 * H + 1) and s[-1] > 0.2 * s[0] / np.sqrt(2):
+                break
+        X[b, :Jb, : 2 * H + 1] = F
+        E[b, :n_eval, : 2 * H + 1] = _fourier(np.arange(n_eval) / n_eval, H)
+        w[b, :n_eval] = 1.0 / n_eval
+        n_terms[b] = 2 * H + 1
+    return PhaseBasis(X, E, w, n_terms, nodes)
+
+
+def _fourier(phi: np.ndarray, H: int) -> np.ndarray:
+    cols = [np.ones_like(phi)]
+    for h in range(1, H + 1):
+        cols += [np.cos(2 * np.pi * h * phi), np.sin(2 * np.pi * h * phi)]
+    return np.stack(cols, axis=-1)
+
+
+def solve(G: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+    """``G^-1 rhs`` for (..., P, P) and (..., P, D), with a tiny ridge for safety."""
+    P = G.shape[-1]
+    tr = np.trace(G, axis1=-2, axis2=-1)[..., None, None] / P
+    return np.linalg.solve(G + 1e-10 * tr * np.eye(P), rhs)
+
+
+def project_out(pb: PhaseBasis, Ginv: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Residual of ``y`` (B, N, D) from its least-squares periodic fit (``(I - H) y``)."""
+    beta = np.matmul(Ginv, np.matmul(np.swapaxes(pb.X, 1, 2), y))
+    return y - np.matmul(pb.X, beta)
+
+
+def corotating(axes: np.ndarray, n: np.ndarray, u_ref: np.ndarray, roll_per_sample: np.ndarray) -> np.ndarray:
+    """Components (B, N, 3A) of the axes (B, N, A, 3) in the frame turning about ``n`` by ``roll_per_sample``.
+
+    The frame is ``(u, w, n)`` with ``u`` the part of ``u_ref`` perpendicular to n (smooth in n);
+    columns are ``[Re z_1..z_A, Im z_1..z_A, xi_1.n .. xi_A.n]`` with ``z = (u + i w) exp(-i roll j)``.
+    """
+    B, N, A, _ = axes.shape
+    u = u_ref - (u_ref * n).sum(-1, keepdims=True) * n
+    u /= np.linalg.norm(u, axis=-1, keepdims=True)
+    w = np.cross(n, u)
+    cu = np.einsum("bnai,bi->bna", axes, u)
+    cw = np.einsum("bnai,bi->bna", axes, w)
+    cn = np.einsum("bnai,bi->bna", axes, n)
+    z = (cu + 1j * cw) * np.exp(-1j * roll_per_sample[:, None] * np.arange(N)[None, :])[:, :, None]
+    return np.concatenate([z.real, z.imag, cn], axis=2)
+
+
+def _axis(n0: np.ndarray, u0: np.ndarray, w0: np.ndarray, p: np.ndarray) -> np.ndarray:
+    n = n0 + p[:, :1] * u0 + p[:, 1:2] * w0
+    return n / np.linalg.norm(n, axis=-1, keepdims=True)
+
+
+def refine(axes: np.ndarray, mask: np.ndarray, pb: PhaseBasis, n0: np.ndarray, theta0: np.ndarray,
+           spb: np.ndarray, active: np.ndarray, n_iter: int = 6):
+    """Precession axis and roll per beat [rad] that make the co-rotating axes most nearly periodic.
+
+    Gauss-Newton on ``|(I - H) y(n, theta)|^2`` (variable projection: the periodic fit of every
+    component is redone at each step), parameters a small tilt of ``n0`` and ``theta``.
+    ``mask`` (B, N): samples in the fit; ``active`` (B,): tracks to refine (others keep the start).
+
+    Returns ``n`` (B, 3), ``theta`` (B,), and per-sample Gauss-Newton terms for the bootstrap:
+    ``JJ`` (B, N, 3, 3) and ``Jr`` (B, N, 3) (sums over samples give the normal equations).
+    """
+    B, N, A, _ = axes.shape
+    helper = np.where(np.abs(n0[:, [0]]) < 0.9, np.array([[1.0, 0, 0]]), np.array([[0, 1.0, 0]]))
+    u0 = np.cross(helper, n0)
+    u0 /= np.linalg.norm(u0, axis=1, keepdims=True)
+    w0 = np.cross(n0, u0)
+    m = mask[..., None].astype(float)
+    G = pb.gram()
+    Ginv = solve(G, np.broadcast_to(np.eye(G.shape[-1]), G.shape).copy())
+    par = np.zeros((B, 3))
+    par[:, 2] = theta0
+    h = np.array([1e-6, 1e-6, 1e-6])
+
+    def resid(pv):
+        y = corotating(axes, _axis(n0, u0, w0, pv), u0, pv[:, 2] / spb) * m
+        return project_out(pb, Ginv, y) * m
+
+    for _ in range(n_iter):
+        r = resid(par)
+        J = np.stack([(resid(par + h[k] * np.eye(3)[k]) - r) / h[k] for k in range(3)], axis=-1)  # (B, N, D, 3)
+        JJ = np.einsum("bndk,bndl->bkl", J, J)
+        Jr = np.einsum("bndk,bnd->bk", J, r)
+        lam = 1e-9 * np.trace(JJ, axis1=1, axis2=2)[:, None, None] + 1e-300
+        step = -np.linalg.solve(JJ + lam * np.eye(3), Jr[..., None])[..., 0]
+        ok = active & np.isfinite(step).all(1) & (np.abs(step[:, :2]).max(1) < 0.2)
+        par = np.where(ok[:, None], par + step, par)
+    r = resid(par)
+    J = np.stack([(resid(par + h[k] * np.eye(3)[k]) - r) / h[k] for k in range(3)], axis=-1)
+    JJn = np.einsum("bndk,bndl->bnkl", J, J)
+    Jrn = np.einsum("bndk,bnd->bnk", J, r)
+    return _axis(n0, u0, w0, par), par[:, 2], JJn, Jrn, u0
+
+
+def mean_arccos(cosv: np.ndarray, var: np.ndarray | None, w: np.ndarray) -> np.ndarray:
+    """Weighted time average [deg] of ``arccos(cosv)`` (..., M, A) with weights ``w`` (..., M).
+
+    ``var`` (..., M, A), optional: variance of each ``cosv``; the second-order bias of the
+    arccos, ``-x v / (2 (1 - x^2)^{3/2})``, is then removed (capped at the point's own standard
+    error, and skipped where that error exceeds half the angle: there the expansion fails).
+    """
+    cosv = np.clip(cosv, -1, 1)
+    ang = np.arccos(cosv)
+    if var is not None:
+        s2 = np.maximum(1 - cosv**2, 1e-12)
+        corr = 0.5 * cosv * var / s2**1.5
+        se = np.sqrt(np.maximum(var, 0) / s2)
+        ang = ang + np.where(se < 0.5 * ang, np.clip(np.nan_to_num(corr), -se, se), 0.0)
+    return np.degrees(np.einsum("...ma,...m->...a", ang, w))
