@@ -7,13 +7,13 @@ function of the beat phase. This module fits those periodic functions by linear 
 squares on a basis of the *continuous* beat phase, so no sample is ever assigned to a
 rounded phase bin and no lag is rounded to whole samples:
 
-* when the sample phases fall on ``p <= max_terms`` distinct values (a rational number of
-  samples per beat ``p / q``, e.g. 3.5 = 7/2), the basis is one indicator per phase node and
-  the time average of a function of the signal is the exact mean over the nodes (the
-  rectangle rule over equally spaced phases: exact for every harmonic below ``p``);
-* otherwise (the usual case at a real frame rate) the basis is a Fourier series in the beat
-  phase with as many harmonics as the sample phases resolve (at most ``(max_terms - 1) / 2``),
-  and time averages are taken on a uniform grid of phases.
+* the basis is a Fourier series in the beat phase with as many harmonics as the sample
+  phases resolve (at most ``(max_terms - 1) / 2``); when the sample phases fall on only
+  ``p <= max_terms`` distinct values (a rational number of samples per beat ``p / q``, e.g.
+  3.5 = 7/2), it is the trigonometric interpolant through those ``p`` phase nodes;
+* time averages of non-linear functions of the fit (the arccos that gives psi) are taken on
+  a uniform grid of ``N_EVAL`` phases, so a tilt angle whose axis passes close to n within
+  the beat (a sharp, kinked angle curve) is averaged correctly.
 
 :func:`refine` then finds the precession axis and the roll per beat that make the co-rotating
 axes most nearly periodic (Gauss-Newton on the residual sum of squares, the periodic
@@ -38,7 +38,7 @@ class PhaseBasis:
     E : (B, M, P) basis at the phases the time averages are taken on.
     w : (B, M) quadrature weights of those phases (sum 1; 0 for padding).
     n_terms : (B,) basis functions in use (P of a track; the rest are zero padding).
-    nodes : (B,) number of phase nodes (0 when the basis is a Fourier series).
+    nodes : (B,) number of distinct sample phases (0 when the phases do not repeat).
     """
 
     X: np.ndarray
@@ -78,37 +78,38 @@ def basis(n_samples: int, spb: np.ndarray, J: np.ndarray, max_terms: int = MAX_T
     B = len(spb)
     j = np.arange(n_samples)
     X = np.zeros((B, n_samples, max_terms))
-    E = np.zeros((B, max(n_eval, max_terms), max_terms))
-    w = np.zeros((B, E.shape[1]))
+    E = np.zeros((B, n_eval, max_terms))
+    w = np.full((B, n_eval), 1.0 / n_eval)
     n_terms = np.zeros(B, int)
     nodes = np.zeros(B, int)
     for b in range(B):
         Jb = int(J[b])
-        p = phase_nodes(float(spb[b]), Jb, max_terms)
-        if p:
-            k = np.rint(j[:Jb] / spb[b] * p).astype(int) % p
-            X[b, np.arange(Jb), k] = 1.0
-            E[b, np.arange(p), np.arange(p)] = 1.0
-            w[b, :p] = 1.0 / p
-            n_terms[b], nodes[b] = p, p
-            continue
         phi = j[:Jb] / spb[b]
-        for H in range((max_terms - 1) // 2, 0, -1):
-            F = _fourier(phi, H)
-            s = np.linalg.svd(F / np.sqrt(Jb), compute_uv=False)
-            if Jb >= 2 * (2 * H + 1) and s[-1] > 0.2 * s[0] / np.sqrt(2):
-                break
-        X[b, :Jb, : 2 * H + 1] = F
-        E[b, :n_eval, : 2 * H + 1] = _fourier(np.arange(n_eval) / n_eval, H)
-        w[b, :n_eval] = 1.0 / n_eval
-        n_terms[b] = 2 * H + 1
+        p = phase_nodes(float(spb[b]), Jb, max_terms)
+        if p:  # trigonometric interpolation through the p phase nodes
+            H, nyq = (p - 1) // 2, p % 2 == 0
+            nodes[b] = p
+        else:  # as many harmonics as the sample phases resolve
+            nyq = False
+            for H in range((max_terms - 1) // 2, 0, -1):
+                s = np.linalg.svd(_fourier(phi, H) / np.sqrt(Jb), compute_uv=False)
+                if Jb >= 2 * (2 * H + 1) and s[-1] > 0.2 * s[0] / np.sqrt(2):
+                    break
+        F = _fourier(phi, H, nyq)
+        P = F.shape[1]
+        X[b, :Jb, :P] = F
+        E[b, :, :P] = _fourier(np.arange(n_eval) / n_eval, H, nyq)
+        n_terms[b] = P
     return PhaseBasis(X, E, w, n_terms, nodes)
 
 
-def _fourier(phi: np.ndarray, H: int) -> np.ndarray:
+def _fourier(phi: np.ndarray, H: int, nyquist: bool = False) -> np.ndarray:
+    """Columns 1, cos, sin of harmonics 1..H of the beat phase ``phi`` [beats] (+ cos of harmonic H + 1)."""
     cols = [np.ones_like(phi)]
     for h in range(1, H + 1):
         cols += [np.cos(2 * np.pi * h * phi), np.sin(2 * np.pi * h * phi)]
+    if nyquist:
+        cols.append(np.cos(2 * np.pi * (H + 1) * phi))
     return np.stack(cols, axis=-1)
 
 
