@@ -20,7 +20,9 @@ OFF_GRID = [(0.0, 0.37), (0.07, 0.013), (0.13, 0.21), (0.27, 0.0042), (0.38, 0.6
 
 @pytest.mark.parametrize("use_rot", [True, False])
 def test_noise_free_off_grid_recovery(table, use_rot):
-    obs = synthetic_observables(OFF_GRID, se=(0, 0, 0), dT_rot=use_rot)
+    # exact observables with a small stated error (there is no fixed 0.25 deg floor any more: with se = 0
+    # the intervals would shrink to the table's interpolation error)
+    obs = synthetic_observables(OFF_GRID, se=(0.05, 0.05, 0.05), dT_rot=use_rot)
     res = lut.infer(obs, table, models="xyz-k2pi")
     B, alpha = np.array(OFF_GRID).T
     assert np.all(np.abs(res.asymmetry - B) < 0.02)
@@ -93,7 +95,8 @@ def test_e3_only_short_tracks_and_off_table_are_reported_not_dropped(table):
     assert list(res.track_id) == ["t0", "t1", "t2", "t3"]
     assert "only the head axis (e3) is tracked" in res.lut_status[0] and res.verdict[0] == "undecided"
     assert np.isnan(res.asymmetry[0]) and np.isfinite(res.out_of_plane[0])
-    assert res.observables_used[0] == "psi3,dT_rot"
+    # e3 alone knows the roll per beat only modulo one turn: the (possibly aliased) period is not used
+    assert res.observables_used[0] == "psi3" and "dT_rot not used" in res.lut_status[0]
     assert res.lut_status[1] == "cannot decide: too short: fewer than one rotation period"
     assert np.isnan(res.asymmetry[1])
     assert res.lut_status[2].startswith("off the table") and res.verdict[2] == "undecided"

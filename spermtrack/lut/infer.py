@@ -8,16 +8,18 @@ o (alpha or tau). Each observable is interpolated by a bicubic spline in
 (a, log10 o) -- smooth, and log-spaced like the table. The measured observables y
 (psi1, psi2, psi3 in degrees, optionally the head-rotation rate 1/dT_rot in
 rotations per beat) have the covariance C estimated by `spermtrack.observables`
-(bootstrap over rotation periods), to which a model-error floor is added
-(interpolation, discretisation and the idealised waveform are not exact). The
+(block bootstrap over whole beats), to which the calibrated error model of
+:mod:`spermtrack.lut.error_model` adds what the bootstrap cannot see: the estimators'
+sampling error at few samples per beat and the table's interpolation error. The
 likelihood is Gaussian, chi2(a, o) = (y - m)^T C^-1 (y - m), evaluated on a fine
 grid over the whole table.
 
 Sign of xi1. Lab data rarely know which way +xi1 points; flipping it flips xi2 as
 well and maps (psi1, psi2) to (180 - psi1, 180 - psi2), which is also how a mirror
 (negative) asymmetry looks. With ``xi1_sign="unknown"`` (default) the likelihood is
-the equal mixture of the two readings: it depends on psi1 only through |psi1 - 90|
-(and on the relative sign of psi1 - 90 and psi2 - 90, which a flip keeps).
+the equal mixture of the two readings, -2 ln L = -2 ln((exp(-chi2/2) + exp(-chi2_f/2)) / 2),
+used as it is (no offset, no clipping): it depends on psi1 only through |psi1 - 90| (and on
+the relative sign of psi1 - 90 and psi2 - 90, which a flip keeps).
 
 Intervals are profile-likelihood intervals: {a : min_o chi2(a, o) - chi2_min <= q},
 q the chi2(1) quantile of ``ci`` (2.71 for 90 %). Profiling rather than
@@ -26,32 +28,48 @@ log-spaced out-of-plane range, over much of which (alpha -> 0) psi hardly change
 so a marginal interval would be decided by the prior rather than the data.
 
 Verdict. The evidence against a symmetric beat is the likelihood-ratio statistic
-LR = min_o chi2(0, o) - chi2_min. a = 0 is on the boundary of the parameter space,
-so under a symmetric beat LR follows the mixture 1/2 chi2(0) + 1/2 chi2(1)
-(Chernoff 1954), p = 1/2 P(chi2_1 > LR). "asymmetric" when p < ``alpha_test``
-(default 0.01, LR > 5.41); "symmetric" when not, and the upper end of the interval
+LR = min_o chi2(0, o) - chi2_min. Its distribution under a symmetric beat is not a
+textbook one: a = 0 is on the boundary of the table, and with the sign of xi1 unknown
+the mixture likelihood is flat at a = 0 (LR = 0 for most symmetric cells). So the
+reference distribution is simulated per track (``lr_reference="simulated"``, default):
+observables are drawn from the best symmetric fit with the track's covariance and LR is
+recomputed for each draw; p is the fraction of draws with LR at least the observed one.
+(``lr_reference="chi2"`` uses the asymptotic 1/2 chi2(0) + 1/2 chi2(1) of a boundary
+parameter instead.) "asymmetric" when p < ``alpha_test`` (default 0.01); "symmetric" when
+not, and the upper end of the interval
 is below ``symmetric_margin`` (default 20 % of the table's asymmetry range: B 0.1,
 kappa0 0.12); otherwise "undecided" (the data allow both a symmetric beat and a
 relevant asymmetry).
+
+Model weights. Each family's maximum likelihood (including the normalisation of its
+covariance, which holds its own interpolation error) gives the weight
+w_f = exp(-D_f / 2) / sum_g exp(-D_g / 2), D = -2 ln L_max (every family has two
+parameters, so these are also the Akaike weights), in ``family_weight``; ``best_model``
+marks the family with the largest weight (:func:`best_family`).
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
 from scipy import special, stats
 from scipy.interpolate import NearestNDInterpolator, RectBivariateSpline
 
+from ..observables.bootstrap import track_rng
+
+from .error_model import ErrorModel, load_error_model, samples_per_beat
 from .store import LUT, load
 
 PSI = ["psi1_deg", "psi2_deg", "psi3_deg"]
+PSI_MIN_SD = 1e-3  # deg: numerical safety only (noise-free input)
+RATE_MIN_REL = 1e-4
 RESULT_COLUMNS = [
     "track_id", "model", "lut_status", "asymmetry_param", "asymmetry", "asymmetry_lo", "asymmetry_hi",
     "out_of_plane_param", "out_of_plane", "out_of_plane_lo", "out_of_plane_hi", "verdict", "evidence",
     "lr_symmetric", "p_symmetric", "chi2_min", "n_observables", "gof_p", "best_model",
     "psi1_deg", "psi1_deg_se", "psi2_deg", "psi2_deg_se", "psi3_deg", "psi3_deg_se", "dT_rot_beats",
-    "observables_used",
+    "observables_used", "family_weight",
 ]
 
 
@@ -76,6 +94,12 @@ class FamilyModel:
     pred: dict
     n_failed: int
     a_range: tuple
+    interp_sd: dict = field(default_factory=dict)
+    splines: dict = field(default_factory=dict)
+
+    def predict(self, names, a: np.ndarray, log_o: np.ndarray) -> np.ndarray:
+        """Spline predictions of ``names`` on the grid ``a`` x ``log_o`` -> (len(a) * len(log_o), m)."""
+        return np.stack([self.splines[n](a, log_o).ravel() for n in names], axis=-1)
 
     def stacked(self, names: tuple) -> np.ndarray:
         """Predictions of ``names`` as one (G, m) array (cached: tracks share observable sets)."""
@@ -102,7 +126,7 @@ class FamilyModel:
         pts = np.column_stack([A.ravel(), O.ravel()])
         fa = np.linspace(g.asymmetry[0], g.asymmetry[-1], n_fine[0])
         fo = np.linspace(lo[0], lo[-1], n_fine[1])
-        pred = {}
+        pred, interp_sd, splines = {}, {}, {}
         for name, v in columns.items():
             good = ok & np.isfinite(v)
             if not good.any():
@@ -111,8 +135,31 @@ class FamilyModel:
                 v = np.where(good, v, NearestNDInterpolator(pts[good], v[good])(pts))
             spl = RectBivariateSpline(g.asymmetry, lo, v.reshape(na, no), kx=min(3, na - 1), ky=min(3, no - 1))
             pred[name] = spl(fa, fo)
+            splines[name] = spl
+            interp_sd[name] = _interpolation_error(g.asymmetry, lo, v.reshape(na, no), relative=name == "rot_rate")
         return cls(family, g.asymmetry_name, g.out_of_plane_name, fa, fo, pred, int((~ok).sum()),
-                   (float(g.asymmetry[0]), float(g.asymmetry[-1])))
+                   (float(g.asymmetry[0]), float(g.asymmetry[-1])), interp_sd, splines)
+
+
+def _interpolation_error(a: np.ndarray, lo: np.ndarray, v: np.ndarray, relative: bool = False) -> float:
+    """RMS interpolation error of the table's bicubic spline, estimated from the table itself.
+
+    The spline through every other node is compared with the values at the nodes it leaves
+    out; a cubic spline's error falls as the fourth power of the node spacing, so the full
+    table's error is that difference over 16. ``relative``: as a fraction of the value
+    (rotation rate). 0 when the table is too small to thin out.
+    """
+    if len(a) < 7 or len(lo) < 7:
+        return 0.0
+    spl = RectBivariateSpline(a[::2], lo[::2], v[::2, ::2], kx=3, ky=3)
+    err = spl(a, lo) - v
+    if relative:
+        err = err / np.maximum(np.abs(v), 1e-12)
+    left_out = np.ones(v.shape, bool)
+    left_out[::2, ::2] = False
+    e = err[left_out]
+    e = e[np.isfinite(e)]
+    return float(np.sqrt(np.mean(e**2)) / 16.0) if len(e) else 0.0
 
 
 def _profile_interval(x: np.ndarray, prof: np.ndarray, level: float) -> tuple[float, float, float]:
@@ -120,10 +167,11 @@ def _profile_interval(x: np.ndarray, prof: np.ndarray, level: float) -> tuple[fl
     k = int(np.argmin(prof))
     best = x[k]
     if 0 < k < len(x) - 1:
-        f0, f1, f2 = prof[k - 1], prof[k], prof[k + 1]
-        den = f0 - 2 * f1 + f2
-        if den > 0:
-            best = x[k] + float(np.clip(0.5 * (f0 - f2) / den, -0.5, 0.5)) * (x[1] - x[0])
+        (x0, x1, x2), (f0, f1, f2) = x[k - 1:k + 2], prof[k - 1:k + 2]
+        den = (x1 - x0) * (f1 - f2) - (x1 - x2) * (f1 - f0)
+        if den != 0:  # vertex of the parabola through the three points (any spacing)
+            v = x1 - 0.5 * ((x1 - x0) ** 2 * (f1 - f2) - (x1 - x2) ** 2 * (f1 - f0)) / den
+            best = float(np.clip(v, x0, x2))
     rel = prof - prof[k]
     inside = np.flatnonzero(rel <= level)
     i, j = inside[0], inside[-1]
@@ -134,12 +182,19 @@ def _profile_interval(x: np.ndarray, prof: np.ndarray, level: float) -> tuple[fl
 
     lo = x[0] if i == 0 else cross(i - 1, i)
     hi = x[-1] if j == len(x) - 1 else cross(j + 1, j)
-    return float(best), float(lo), float(hi)
+    return float(best), float(min(lo, best)), float(max(hi, best))
 
 
-def _measurement(row, use_rate: bool, psi_floor: float, rate_rel_floor: float, default_psi_se: float):
-    """Observed vector, covariance, names and notes for one track."""
+def _measurement(row, use_rate: bool, psi_floor: float | None, rate_rel_floor: float | None, default_psi_se: float,
+                 em: ErrorModel | None = None, family: str | None = None, interp_sd: dict | None = None):
+    """Observed vector, covariance, names and notes for one track.
+
+    With ``psi_floor`` / ``rate_rel_floor`` None the error model ``em`` gives the extra variance
+    (sampling error at the track's samples per beat, bootstrap scale, table interpolation error);
+    a number is a fixed floor added in quadrature instead.
+    """
     names, y, var, notes = [], [], [], []
+    spb = samples_per_beat(row)
     for c in PSI:
         v = float(row.get(c, np.nan))
         if np.isfinite(v):
@@ -149,7 +204,10 @@ def _measurement(row, use_rate: bool, psi_floor: float, rate_rel_floor: float, d
                 notes.append(f"{c[:4]} uncertainty unknown, assumed {default_psi_se:g} deg")
             names.append(c)
             y.append(v)
-            var.append(se**2 + psi_floor**2)
+            if psi_floor is None and em is not None:
+                var.append(em.variance(c, se, spb, family) + (interp_sd or {}).get(c, 0.0) ** 2 + PSI_MIN_SD**2)
+            else:
+                var.append(se**2 + (psi_floor or 0.0) ** 2)
     C = np.diag(var) if var else np.zeros((0, 0))
     idx = {n: i for i, n in enumerate(names)}
     for a, b in (("psi1", "psi2"), ("psi1", "psi3"), ("psi2", "psi3")):
@@ -164,32 +222,160 @@ def _measurement(row, use_rate: bool, psi_floor: float, rate_rel_floor: float, d
             names.append("rot_rate")
             y.append(rate)
             C = np.pad(C, ((0, 1), (0, 1)))
-            C[-1, -1] = (dT_se / dT**2) ** 2 + (rate_rel_floor * rate) ** 2
+            if rate_rel_floor is None and em is not None:
+                C[-1, -1] = em.variance("rot_rate", dT_se / dT**2, spb, family, rate) + \
+                    ((interp_sd or {}).get("rot_rate", 0.0) * rate) ** 2 + (RATE_MIN_REL * rate) ** 2
+            else:
+                C[-1, -1] = (dT_se / dT**2) ** 2 + ((rate_rel_floor or 0.0) * rate) ** 2
     if len(names) > 1:  # keep the covariance positive definite (bootstrap covariances may not be)
         w, V = np.linalg.eigh(C)
         C = (V * np.maximum(w, 1e-6 * w.max())) @ V.T
     return names, np.asarray(y, float), C, notes
 
 
-def _chi2_surface(fm: FamilyModel, names, y, C, xi1_sign: str) -> np.ndarray:
-    P = fm.stacked(tuple(names))                               # (G, m) predictions on the fine grid
-    shape = (fm.a.size, fm.log_o.size)
-    Winv = np.linalg.inv(np.linalg.cholesky(C)).T              # whitening: z = (y - m) @ Winv
+def _flip_jacobian(names) -> np.ndarray:
+    return np.array([-1.0 if n in ("psi1_deg", "psi2_deg") else 1.0 for n in names])
 
-    def chi2(yv, W):
-        z = (yv - P) @ W
-        return np.einsum("gi,gi->g", z, z).reshape(shape)
 
-    c = chi2(y, Winv)
+def _chi2_surfaces(P: np.ndarray, names, Y: np.ndarray, C: np.ndarray, xi1_sign: str):
+    """-2 ln L (up to a constant) on the fine grid for observations ``Y`` (K, m).
+
+    Returns ``(dev, best)`` (K, G): ``dev`` the deviance used for estimates and tests (with an
+    unknown xi1 sign the equal mixture of the two readings, unclipped), ``best`` the chi2 of
+    the better reading (for the goodness of fit). Expanded as ``|yW|^2 - 2 yW.PW + |PW|^2`` so
+    many observation vectors cost one matrix product.
+    """
+    W = np.linalg.inv(np.linalg.cholesky(C)).T  # whitening: z = (y - m) @ W
+
+    def chi2(Yv, Wv):
+        PW = P @ Wv
+        YW = Yv @ Wv
+        pp = np.einsum("gi,gi->g", PW, PW)
+        return np.maximum(np.einsum("ki,ki->k", YW, YW)[:, None] - 2 * YW @ PW.T + pp[None, :], 0.0)
+
+    c = chi2(Y, W)
     if xi1_sign == "unknown" and "psi1_deg" in names:
-        J = np.array([-1.0 if n in ("psi1_deg", "psi2_deg") else 1.0 for n in names])
-        yf = np.where(J < 0, 180.0 - y, y)
-        cf = chi2(yf, np.linalg.inv(np.linalg.cholesky(C * np.outer(J, J))).T)
+        J = _flip_jacobian(names)
+        # the flip maps psi1,2 -> 180 - psi1,2 and their covariances with psi3 change sign: W -> J W
+        cf = chi2(np.where(J < 0, 180.0 - Y, Y), J[:, None] * W)
         m = np.minimum(c, cf)
-        # equal-weight mixture of the two readings, normalised so a perfect fit of one gives ~0
-        c = m - 2.0 * np.log(0.5 * (np.exp(-(c - m) / 2) + np.exp(-(cf - m) / 2))) - 2.0 * np.log(2.0)
-        c = np.maximum(c, 0.0)
-    return c
+        dev = m - 2.0 * np.log(0.5 * (np.exp(-(c - m) / 2) + np.exp(-(cf - m) / 2)))
+        return dev, m
+    return c, c
+
+
+def _chi2_surface(fm: FamilyModel, names, y, C, xi1_sign: str) -> tuple[np.ndarray, np.ndarray]:
+    shape = (fm.a.size, fm.log_o.size)
+    dev, best = _chi2_surfaces(fm.stacked(tuple(names)), names, y[None, :], C, xi1_sign)
+    return dev[0].reshape(shape), best[0].reshape(shape)
+
+
+def _profile_at(fm: FamilyModel, names, y, C, xi1_sign, axis: int, fixed: np.ndarray, centre: np.ndarray,
+                init: np.ndarray, n: int = 9, passes: int = 3) -> np.ndarray:
+    """Profile deviance at parameter values ``fixed``: the minimum over the other parameter,
+    found on ever finer local grids of the spline about ``centre`` (start value ``init``).
+
+    ``axis=1``: ``fixed`` are asymmetries, minimised over log10 out-of-plane; ``axis=0`` the reverse.
+    """
+    other = fm.log_o if axis == 1 else fm.a
+    step = other[1] - other[0]
+    prof, c = init.astype(float).copy(), centre.astype(float).copy()
+    for _ in range(passes):
+        g = np.clip(c[:, None] + np.linspace(-step, step, n)[None, :], other[0], other[-1])  # (K, n)
+        f = np.broadcast_to(fixed[:, None], g.shape)
+        A, O = (f, g) if axis == 1 else (g, f)
+        P = np.stack([fm.splines[nm].ev(A.ravel(), O.ravel()) for nm in names], axis=-1)
+        d = _chi2_surfaces(P, names, y[None, :], C, xi1_sign)[0].reshape(g.shape)
+        k = np.argmin(d, axis=1)
+        dk = d[np.arange(len(k)), k]
+        better = dk < prof
+        prof = np.where(better, dk, prof)
+        c = np.where(better, g[np.arange(len(k)), k], c)
+        step = 2 * step / (n - 1)
+    return prof
+
+
+def _refined_profile(fm: FamilyModel, names, y, C, xi1_sign, dev: np.ndarray, axis: int,
+                     zoom: int = 41) -> tuple[np.ndarray, np.ndarray]:
+    """Profile of the deviance along one parameter, refined between fine-grid nodes.
+
+    ``axis=1``: the asymmetry profile (minimum over the out-of-plane parameter at every
+    asymmetry), ``axis=0`` the out-of-plane one. The grid's step in the profiled-out
+    parameter, and near the minimum in the profiled one, would otherwise inflate or
+    quantise the profile of precise tracks. Returns the parameter values (the fine-grid
+    nodes plus ``zoom`` points within two steps of the minimum) and the profile there.
+    """
+    x = fm.a if axis == 1 else fm.log_o
+    other = fm.log_o if axis == 1 else fm.a
+    arg = other[np.argmin(dev, axis=axis)]
+    prof = _profile_at(fm, names, y, C, xi1_sign, axis, x, arg, dev.min(axis=axis))
+    k = int(np.argmin(prof))
+    h = x[1] - x[0]
+    xs = np.clip(np.linspace(x[k] - 2 * h, x[k] + 2 * h, zoom), x[0], x[-1])
+    init = np.interp(xs, x, prof) + np.inf
+    cs = arg[np.clip(np.rint((xs - x[0]) / h).astype(int), 0, len(x) - 1)]
+    ps = _profile_at(fm, names, y, C, xi1_sign, axis, xs, cs, init)
+    xx = np.concatenate([x, xs])
+    pp = np.concatenate([prof, ps])
+    order = np.argsort(xx, kind="stable")
+    xx, pp = xx[order], pp[order]
+    keep = np.r_[True, np.diff(xx) > 1e-12]
+    return xx[keep], pp[keep]
+
+
+def _zoom_min(fm: FamilyModel, names, y, C, xi1_sign, dev: np.ndarray, which: int = 0,
+              n: int = 15, passes: int = 3) -> tuple[float, float, float]:
+    """Minimum of the deviance between the fine-grid nodes: the spline evaluated on ever finer
+    local grids about the grid minimum. Returns ``(dev_min, a, log_o)``.
+
+    ``which``: 0 = the deviance used for the estimates, 1 = the better reading (goodness of fit).
+    The fine grid's spacing would otherwise leave a residual of up to half a step in every
+    observable (tenths of a degree), which precise tracks would read as misfit.
+    """
+    i, j = np.unravel_index(int(np.argmin(dev)), dev.shape)
+    da, do = fm.a[1] - fm.a[0], fm.log_o[1] - fm.log_o[0]
+    a0, o0, best = fm.a[i], fm.log_o[j], float(dev[i, j])
+    for _ in range(passes):
+        ag = np.clip(a0 + np.linspace(-da, da, n), fm.a[0], fm.a[-1])
+        og = np.clip(o0 + np.linspace(-do, do, n), fm.log_o[0], fm.log_o[-1])
+        d = _chi2_surfaces(fm.predict(names, ag, og), names, y[None, :], C, xi1_sign)[which][0]
+        k = int(np.argmin(d))
+        if d[k] < best:
+            best, a0, o0 = float(d[k]), ag[k // n], og[k % n]
+        da, do = 2 * da / (n - 1), 2 * do / (n - 1)
+    return best, float(a0), float(o0)
+
+
+def _null_p_value(fm: FamilyModel, names, y, C, xi1_sign, prof_a0: np.ndarray, lr: float, rng,
+                  n_max: int, chunk: int = 100, thin: int = 2) -> tuple[float, int]:
+    """Simulated p-value of ``lr`` under a symmetric beat: draws about the best symmetric fit.
+
+    Draws come in chunks of ``chunk`` until the answer is clear (10 draws at least as large,
+    or none and ``lr`` beyond 1.5 times the largest drawn) or ``n_max`` draws are used.
+    Returns ``(p, n_draws)`` with ``p = (1 + k) / (1 + n)``.
+    """
+    P = fm.stacked(tuple(names))
+    na, no = fm.a.size, fm.log_o.size
+    y0 = P.reshape(na, no, -1)[0, int(np.argmin(prof_a0))]
+    Pt = P.reshape(na, no, -1)[::thin, ::thin]  # optionally a coarser grid
+    na, no = Pt.shape[:2]
+    P = Pt.reshape(na * no, -1)
+    d_obs = _chi2_surfaces(P, names, y[None, :], C, xi1_sign)[0].reshape(na, no)
+    lr = float(d_obs[0].min() - d_obs.min())
+    L = np.linalg.cholesky(C)
+    k = n = 0
+    top = 0.0
+    while n < n_max:
+        Y = y0[None, :] + rng.standard_normal((chunk, len(y0))) @ L.T
+        dev, _ = _chi2_surfaces(P, names, Y, C, xi1_sign)
+        dev = dev.reshape(chunk, na, no)
+        lr_null = dev[:, 0].min(axis=1) - dev.reshape(chunk, -1).min(axis=1)
+        k += int((lr_null >= lr - 1e-9).sum())
+        n += chunk
+        top = max(top, float(lr_null.max()))
+        if k >= 10 or (k == 0 and lr > 1.5 * top):
+            break
+    return (1 + k) / (1 + n), n
 
 
 def _used(names, xi1_sign) -> str:
@@ -205,10 +391,11 @@ def _used(names, xi1_sign) -> str:
 
 
 def infer(observables: pd.DataFrame, lut: LUT | str | None = None, models=None, *, ci: float = 0.9,
-          xi1_sign: str = "unknown", use_dT_rot: str | bool = "auto", model_sigma_deg: float = 0.25,
-          dT_rot_rel_sigma: float = 0.1, default_psi_se_deg: float = 3.0, alpha_test: float = 0.01,
+          xi1_sign: str = "unknown", use_dT_rot: str | bool = "auto", model_sigma_deg: float | None = None,
+          dT_rot_rel_sigma: float | None = None, default_psi_se_deg: float = 3.0, alpha_test: float = 0.01,
           symmetric_margin: float | None = None, gof_threshold: float = 1e-3,
-          n_fine: tuple[int, int] = (81, 97)) -> pd.DataFrame:
+          n_fine: tuple[int, int] = (81, 97), error_model: ErrorModel | str | None = None,
+          lr_reference: str = "simulated", n_null: int = 2000, seed: int = 0) -> pd.DataFrame:
     """Infer waveform asymmetry per track and model family from measured observables.
 
     Parameters
@@ -229,12 +416,13 @@ def infer(observables: pd.DataFrame, lut: LUT | str | None = None, models=None, 
     use_dT_rot : "auto", True or False
         Use the head-rotation period as an extra observable. "auto": when the beat frequency came
         from the file's metadata (``beat_frequency_source == "meta"``), so ``dT_rot_beats`` is not
-        an estimate built on an estimate.
-    model_sigma_deg : float
-        Model-error floor added (in quadrature) to each psi uncertainty, deg (0.25: the size of
-        the biases of the psi estimators on simulated tracks, so intervals are not over-confident).
-    dT_rot_rel_sigma : float
-        Relative model-error floor on the rotation rate.
+        an estimate built on an estimate. Never for e3-only tracks: their roll per beat is known
+        only modulo one turn, so the period may be an alias.
+    model_sigma_deg : float, optional
+        Fixed model-error floor added (in quadrature) to each psi uncertainty, deg. None (default):
+        the calibrated error model gives the extra uncertainty instead.
+    dT_rot_rel_sigma : float, optional
+        Fixed relative floor on the rotation rate; None: the error model.
     default_psi_se_deg : float
         psi uncertainty assumed when the observables give none (said in ``lut_status``).
     alpha_test : float
@@ -245,6 +433,14 @@ def infer(observables: pd.DataFrame, lut: LUT | str | None = None, models=None, 
         Goodness-of-fit p-value below which the data are reported "off the table" for that family.
     n_fine : (int, int)
         Fine-grid size (asymmetry x log out-of-plane) the likelihood is evaluated on.
+    error_model : ErrorModel or path, optional
+        Calibrated error model (:mod:`spermtrack.lut.error_model`); None: the one shipped.
+    lr_reference : {"simulated", "chi2"}
+        Reference distribution of the symmetric-beat test (see module notes).
+    n_null : int
+        Most draws per track and family for the simulated reference (fewer when clear early).
+    seed : int
+        Seed of the simulated reference (each track's draws depend on ``seed`` and its id).
 
     Returns
     -------
@@ -253,13 +449,18 @@ def infer(observables: pd.DataFrame, lut: LUT | str | None = None, models=None, 
         in 1/L) and ``out_of_plane`` (alpha, or tau in 1/L), each with ``_lo/_hi`` (profile
         interval at ``ci``), ``verdict`` ("symmetric" | "asymmetric" | "undecided"), ``evidence``
         (plain text), ``lr_symmetric`` / ``p_symmetric`` (test of asymmetry = 0), ``chi2_min``,
-        ``gof_p``, ``best_model`` (family that fits this track best), the psi used (deg) and
-        ``observables_used``. ``lut_status`` is "ok" or a plain-language reason.
+        ``gof_p``, ``best_model`` (the family with the largest weight), the psi used (deg),
+        ``observables_used`` and ``family_weight`` (likelihood weight of the family among those
+        fitted to the track; NaN where the family could not be fitted). ``lut_status`` is "ok" or
+        a plain-language reason.
     """
     if xi1_sign not in ("unknown", "known"):
         raise ValueError("xi1_sign must be 'unknown' or 'known'")
+    if lr_reference not in ("simulated", "chi2"):
+        raise ValueError("lr_reference must be 'simulated' or 'chi2'")
     if not isinstance(lut, LUT):
         lut = load(lut)
+    em = error_model if isinstance(error_model, ErrorModel) else load_error_model(error_model)
     families = select_families(lut, models)
     fms = {f: FamilyModel.from_lut(lut, f, n_fine) for f in families}
     level = float(stats.chi2.ppf(ci, 1))
@@ -268,19 +469,42 @@ def infer(observables: pd.DataFrame, lut: LUT | str | None = None, models=None, 
     for row in observables.to_dict(orient="records"):
         track_rows = []
         for fam, fm in fms.items():
+            rng = track_rng(seed, f"{row.get('track_id')}|{fam}")
             track_rows.append(_infer_one(row, fm, xi1_sign, use_dT_rot, model_sigma_deg, dT_rot_rel_sigma,
-                                         default_psi_se_deg, level, lr_crit, symmetric_margin, gof_threshold))
-        chis = np.array([r["chi2_min"] for r in track_rows], float)
-        best = int(np.nanargmin(chis)) if np.isfinite(chis).any() else -1
+                                         default_psi_se_deg, level, lr_crit, symmetric_margin, gof_threshold,
+                                         em, lr_reference, n_null, alpha_test, rng))
+        dev = np.array([r.pop("_deviance") for r in track_rows], float)
+        w = family_weights(dev)
+        best = int(np.nanargmax(w)) if np.isfinite(w).any() else -1
         for i, r in enumerate(track_rows):
             r["best_model"] = i == best
+            r["family_weight"] = w[i]
         rows.extend(track_rows)
     out = pd.DataFrame(rows, columns=RESULT_COLUMNS)
     out.attrs["units"] = {"asymmetry": "B: -, kappa0: 1/L", "out_of_plane": "alpha: -, tau: 1/L",
                           "psi1_deg": "deg", "psi2_deg": "deg", "psi3_deg": "deg", "dT_rot_beats": "beat"}
     out.attrs["lut"] = {"path": str(lut.path) if lut.path else None, "content_hash": lut.meta.get("content_hash"),
-                        "ci": ci, "alpha_test": alpha_test}
+                        "ci": ci, "alpha_test": alpha_test, "lr_reference": lr_reference,
+                        "error_model": None if model_sigma_deg is not None else em.meta}
     return out
+
+
+def family_weights(deviance: np.ndarray) -> np.ndarray:
+    """Likelihood (Akaike) weights ``exp(-D/2) / sum exp(-D/2)`` of families with deviances ``D`` (NaN: not fitted)."""
+    d = np.asarray(deviance, float)
+    ok = np.isfinite(d)
+    w = np.full(d.shape, np.nan)
+    if ok.any():
+        e = np.exp(-0.5 * (d[ok] - d[ok].min()))
+        w[ok] = e / e.sum()
+    return w
+
+
+def best_family(results: pd.DataFrame) -> pd.DataFrame:
+    """One row per track: the family with the largest ``family_weight`` (the first row where none was fitted)."""
+    w = results["family_weight"].fillna(-1.0)
+    idx = w.groupby(results["track_id"], sort=False).idxmax()
+    return results.loc[idx.to_numpy()].reset_index(drop=True)
 
 
 def select_families(lut: LUT, models) -> list[str]:
@@ -299,8 +523,10 @@ def select_families(lut: LUT, models) -> list[str]:
 
 
 def _infer_one(row, fm: FamilyModel, xi1_sign, use_dT_rot, psi_floor, rate_floor, default_se, level, lr_crit,
-               symmetric_margin, gof_threshold) -> dict:
+               symmetric_margin, gof_threshold, em=None, lr_reference="chi2", n_null=2000, alpha_test=0.01,
+               rng=None) -> dict:
     out = {c: np.nan for c in RESULT_COLUMNS}
+    out["_deviance"] = np.nan
     out.update({"track_id": row.get("track_id"), "model": fm.family, "asymmetry_param": fm.a_name,
                 "out_of_plane_param": fm.o_name, "verdict": "undecided", "evidence": "", "observables_used": ""})
     for c in PSI:
@@ -309,7 +535,9 @@ def _infer_one(row, fm: FamilyModel, xi1_sign, use_dT_rot, psi_floor, rate_floor
     out["dT_rot_beats"] = row.get("dT_rot_beats", np.nan)
     obs_status = str(row.get("status", "ok"))
     use_rate = (use_dT_rot is True) or (use_dT_rot == "auto" and row.get("beat_frequency_source") == "meta")
-    names, y, C, notes = _measurement(row, use_rate, psi_floor, rate_floor, default_se)
+    e3_only = row.get("orientation") == "e3"
+    use_rate = use_rate and not e3_only  # e3 alone gives the roll per beat modulo one turn: maybe an alias
+    names, y, C, notes = _measurement(row, use_rate, psi_floor, rate_floor, default_se, em, fm.family, fm.interp_sd)
     names_ok = [n for n in names if n in fm.pred]
     if len(names_ok) < len(names):
         keep = [i for i, n in enumerate(names) if n in fm.pred]
@@ -321,18 +549,24 @@ def _infer_one(row, fm: FamilyModel, xi1_sign, use_dT_rot, psi_floor, rate_floor
         return out
     out["observables_used"] = _used(names, xi1_sign)
     out["n_observables"] = len(names)
-    chi2 = _chi2_surface(fm, names, y, C, xi1_sign)
-    prof_a = chi2.min(axis=1)
-    prof_o = chi2.min(axis=0)
-    a_hat, a_lo, a_hi = _profile_interval(fm.a, prof_a, level)
-    lo_hat, lo_lo, lo_hi = _profile_interval(fm.log_o, prof_o, level)
-    cmin = float(chi2.min())
+    chi2, best_reading = _chi2_surface(fm, names, y, C, xi1_sign)
+    xa, prof_a = _refined_profile(fm, names, y, C, xi1_sign, chi2, axis=1)
+    xo, prof_o = _refined_profile(fm, names, y, C, xi1_sign, chi2, axis=0)
+    a_hat, a_lo, a_hi = _profile_interval(xa, prof_a, level)
+    lo_hat, lo_lo, lo_hi = _profile_interval(xo, prof_o, level)
+    cmin = float(min(prof_a.min(), prof_o.min()))
+    out["_deviance"] = cmin + float(np.linalg.slogdet(C)[1])
+    gof_chi2 = _zoom_min(fm, names, y, C, xi1_sign, best_reading, which=1)[0]
     out.update(asymmetry=a_hat, asymmetry_lo=a_lo, asymmetry_hi=a_hi,
-               out_of_plane=10**lo_hat, out_of_plane_lo=10**lo_lo, out_of_plane_hi=10**lo_hi, chi2_min=cmin)
+               out_of_plane=10**lo_hat, out_of_plane_lo=10**lo_lo, out_of_plane_hi=10**lo_hi, chi2_min=gof_chi2)
     dof = len(names) - 2
-    out["gof_p"] = float(special.chdtrc(dof, cmin)) if dof > 0 else np.nan
-    lr = float(prof_a[0] - cmin) if fm.a[0] == 0 else np.nan
+    out["gof_p"] = float(special.chdtrc(dof, gof_chi2)) if dof > 0 else np.nan
+    lr = float(max(prof_a[0] - cmin, 0.0)) if fm.a[0] == 0 else np.nan
     p = float(0.5 * special.chdtrc(1, lr)) if lr > 0 else 1.0 if np.isfinite(lr) else np.nan
+
+    if lr_reference == "simulated" and np.isfinite(lr) and has_psi12:
+        p, _ = _null_p_value(fm, names, y, C, xi1_sign, chi2[0], lr,
+                             rng if rng is not None else np.random.default_rng(0), n_null)
     out["lr_symmetric"], out["p_symmetric"] = lr, p
     margin = symmetric_margin if symmetric_margin is not None else 0.2 * (fm.a_range[1] - fm.a_range[0])
     status = []
@@ -342,9 +576,12 @@ def _infer_one(row, fm: FamilyModel, xi1_sign, use_dT_rot, psi_floor, rate_floor
         out.update(asymmetry=np.nan, asymmetry_lo=np.nan, asymmetry_hi=np.nan, lr_symmetric=np.nan,
                    p_symmetric=np.nan)
         lr = np.nan
-        what = "only the head axis (e3) is tracked" if row.get("orientation") == "e3" else "psi1/psi2 not estimable"
+        what = "only the head axis (e3) is tracked" if e3_only else "psi1/psi2 not estimable"
         status.append(f"cannot decide: {what}, so only psi3 is known; the asymmetry needs psi1/psi2, i.e. the "
                       "full head orientation (e1 or quaternions)")
+        if e3_only:
+            status.append("dT_rot not used: with e3 alone the roll per beat is known only modulo one turn (the "
+                          "period may be an alias); the out-of-plane interval rests on psi3 alone")
     elif obs_status != "ok":
         status.append(f"observables: {obs_status}")
     if np.isfinite(out["gof_p"]) and out["gof_p"] < gof_threshold:
@@ -356,7 +593,7 @@ def _infer_one(row, fm: FamilyModel, xi1_sign, use_dT_rot, psi_floor, rate_floor
         notes.append(f"{fm.a_name} at the table edge {fm.a[-1]:g}")
     decided = has_psi12 and not any(s.startswith("off the table") for s in status)
     if decided and np.isfinite(lr):
-        if lr > lr_crit:
+        if (p < alpha_test) if lr_reference == "simulated" else (lr > lr_crit):
             out["verdict"] = "asymmetric"
         elif a_hi <= margin:
             out["verdict"] = "symmetric"
