@@ -6,7 +6,7 @@ then made from every simulation at random frame rates, noise levels and duration
 through :func:`spermtrack.observables.estimate` and :func:`spermtrack.lut.infer`, and
 compared with the simulator's exact values. :func:`coverage_table` and :func:`test_table`
 summarise the records; :func:`error_model_records` feeds
-:func:`spermtrack.lut.error_model.fit_error_model`. ``examples/calibration.py`` is the
+:func:`spermtrack.observables.error_model.fit_error_model`. ``examples/calibration.py`` is the
 command-line front end.
 """
 from __future__ import annotations
@@ -56,10 +56,11 @@ def random_conditions(n: int, rng: np.random.Generator, spb=(3.0, 20.0), sigma_d
 
 
 def run(cells: list[dict], sims: list, conditions: pd.DataFrame, table: LUT, n_boot: int = 200,
-        infer: bool = True, orientation: str = "full", **infer_kw) -> pd.DataFrame:
+        infer: bool = True, orientation: str = "full", calibrated: bool = True, **infer_kw) -> pd.DataFrame:
     """Estimate and infer every cell under every condition; one record per track.
 
-    ``orientation="e3"`` keeps only the head axis. Columns: the condition, the truth
+    ``orientation="e3"`` keeps only the head axis; ``calibrated=False`` gives the raw bootstrap
+    errors (to fit the error model). Columns: the condition, the truth
     (``model``, ``asymmetry_true``, ``out_of_plane_true``, ``exact_*``), the estimates
     (``psi*``, ``_se``, ``_lo``, ``_hi``, ``dT_rot_beats(_se)``, ``status``) and, with
     ``infer``, the inference of the cell's own family (``asymmetry``, ``_lo``, ``_hi``,
@@ -80,7 +81,7 @@ def run(cells: list[dict], sims: list, conditions: pd.DataFrame, table: LUT, n_b
             e3 = rotations_from_quaternions(d[["qw", "qx", "qy", "qz"]].to_numpy()).as_matrix()[:, :, 2]
             d = d.drop(columns=["qw", "qx", "qy", "qz"]).assign(e3x=e3[:, 0], e3y=e3[:, 1], e3z=e3[:, 2])
             tr = type(tr)(d, tr.meta)
-        obs = estimate(tr, n_boot=n_boot)
+        obs = estimate(tr, n_boot=n_boot, calibrated=calibrated)
         truth = truth_table(tr).set_index("track_id").loc[obs.track_id].reset_index()
         rec = pd.concat([obs.reset_index(drop=True), truth.drop(columns=["track_id"])], axis=1)
         for k, v in c._asdict().items():
@@ -100,13 +101,13 @@ def run(cells: list[dict], sims: list, conditions: pd.DataFrame, table: LUT, n_b
 
 
 def _band(spb: pd.Series) -> pd.Series:
-    return pd.cut(spb, SPB_BANDS, right=False).astype(str)
+    return pd.cut(spb, SPB_BANDS, right=False, labels=[f"{a:g}-{b:.0f}" for a, b in zip(SPB_BANDS[:-1], SPB_BANDS[1:])])
 
 
 def coverage_table(rec: pd.DataFrame) -> pd.DataFrame:
     """Coverage of the intervals of psi1..3 (observables) and of the asymmetry (inference) per samples-per-beat band."""
     rows = []
-    for band, g in rec.groupby(_band(rec.spb), sort=True):
+    for band, g in rec.groupby(_band(rec.spb), sort=True, observed=True):
         row = {"samples/beat": band, "tracks": len(g)}
         for k in PSI:
             ok = g[k + "_lo"].notna()
@@ -123,7 +124,7 @@ def coverage_table(rec: pd.DataFrame) -> pd.DataFrame:
 def test_table(rec: pd.DataFrame, alpha: float = 0.01, b_power: float = 0.1) -> pd.DataFrame:
     """False-positive rate of "asymmetric" at asymmetry 0 and power at asymmetry >= ``b_power`` (B) per band."""
     rows = []
-    for band, g in rec.groupby(_band(rec.spb), sort=True):
+    for band, g in rec.groupby(_band(rec.spb), sort=True, observed=True):
         sym = g[g.asymmetry_true == 0]
         asy = g[(g.model == "xyz") & (g.asymmetry_true >= b_power)]
         rows.append({"samples/beat": band, "symmetric tracks": len(sym),

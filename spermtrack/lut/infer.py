@@ -8,9 +8,10 @@ o (alpha or tau). Each observable is interpolated by a bicubic spline in
 (a, log10 o) -- smooth, and log-spaced like the table. The measured observables y
 (psi1, psi2, psi3 in degrees, optionally the head-rotation rate 1/dT_rot in
 rotations per beat) have the covariance C estimated by `spermtrack.observables`
-(block bootstrap over whole beats), to which the calibrated error model of
-:mod:`spermtrack.lut.error_model` adds what the bootstrap cannot see: the estimators'
-sampling error at few samples per beat and the table's interpolation error. The
+(block bootstrap over whole beats, calibrated by simulation: the estimators' sampling
+error at few samples per beat is included, :mod:`spermtrack.observables.error_model`), to
+which the table's own interpolation error is added (estimated from the table: the spline
+through every other node against the nodes left out). The
 likelihood is Gaussian, chi2(a, o) = (y - m)^T C^-1 (y - m), evaluated on a fine
 grid over the whole table.
 
@@ -58,7 +59,6 @@ from scipy.interpolate import NearestNDInterpolator, RectBivariateSpline
 
 from ..observables.bootstrap import track_rng
 
-from .error_model import ErrorModel, load_error_model, samples_per_beat
 from .store import LUT, load
 
 PSI = ["psi1_deg", "psi2_deg", "psi3_deg"]
@@ -186,15 +186,15 @@ def _profile_interval(x: np.ndarray, prof: np.ndarray, level: float) -> tuple[fl
 
 
 def _measurement(row, use_rate: bool, psi_floor: float | None, rate_rel_floor: float | None, default_psi_se: float,
-                 em: ErrorModel | None = None, family: str | None = None, interp_sd: dict | None = None):
+                 interp_sd: dict | None = None):
     """Observed vector, covariance, names and notes for one track.
 
-    With ``psi_floor`` / ``rate_rel_floor`` None the error model ``em`` gives the extra variance
-    (sampling error at the track's samples per beat, bootstrap scale, table interpolation error);
-    a number is a fixed floor added in quadrature instead.
+    The variance of each observable is its standard error squared plus the table's
+    interpolation error ``interp_sd`` squared; ``psi_floor`` / ``rate_rel_floor`` (when not None)
+    add a fixed floor in quadrature as well.
     """
     names, y, var, notes = [], [], [], []
-    spb = samples_per_beat(row)
+    isd = interp_sd or {}
     for c in PSI:
         v = float(row.get(c, np.nan))
         if np.isfinite(v):
@@ -204,10 +204,7 @@ def _measurement(row, use_rate: bool, psi_floor: float | None, rate_rel_floor: f
                 notes.append(f"{c[:4]} uncertainty unknown, assumed {default_psi_se:g} deg")
             names.append(c)
             y.append(v)
-            if psi_floor is None and em is not None:
-                var.append(em.variance(c, se, spb, family) + (interp_sd or {}).get(c, 0.0) ** 2 + PSI_MIN_SD**2)
-            else:
-                var.append(se**2 + (psi_floor or 0.0) ** 2)
+            var.append(se**2 + (psi_floor or 0.0) ** 2 + isd.get(c, 0.0) ** 2 + PSI_MIN_SD**2)
     C = np.diag(var) if var else np.zeros((0, 0))
     idx = {n: i for i, n in enumerate(names)}
     for a, b in (("psi1", "psi2"), ("psi1", "psi3"), ("psi2", "psi3")):
@@ -222,11 +219,8 @@ def _measurement(row, use_rate: bool, psi_floor: float | None, rate_rel_floor: f
             names.append("rot_rate")
             y.append(rate)
             C = np.pad(C, ((0, 1), (0, 1)))
-            if rate_rel_floor is None and em is not None:
-                C[-1, -1] = em.variance("rot_rate", dT_se / dT**2, spb, family, rate) + \
-                    ((interp_sd or {}).get("rot_rate", 0.0) * rate) ** 2 + (RATE_MIN_REL * rate) ** 2
-            else:
-                C[-1, -1] = (dT_se / dT**2) ** 2 + ((rate_rel_floor or 0.0) * rate) ** 2
+            rel2 = (rate_rel_floor or 0.0) ** 2 + isd.get("rot_rate", 0.0) ** 2 + RATE_MIN_REL**2
+            C[-1, -1] = (dT_se / dT**2) ** 2 + rel2 * rate**2
     if len(names) > 1:  # keep the covariance positive definite (bootstrap covariances may not be)
         w, V = np.linalg.eigh(C)
         C = (V * np.maximum(w, 1e-6 * w.max())) @ V.T
@@ -283,8 +277,8 @@ def _profile_at(fm: FamilyModel, names, y, C, xi1_sign, axis: int, fixed: np.nda
     for _ in range(passes):
         g = np.clip(c[:, None] + np.linspace(-step, step, n)[None, :], other[0], other[-1])  # (K, n)
         f = np.broadcast_to(fixed[:, None], g.shape)
-        A, O = (f, g) if axis == 1 else (g, f)
-        P = np.stack([fm.splines[nm].ev(A.ravel(), O.ravel()) for nm in names], axis=-1)
+        Ag, Og = (f, g) if axis == 1 else (g, f)
+        P = np.stack([fm.splines[nm].ev(Ag.ravel(), Og.ravel()) for nm in names], axis=-1)
         d = _chi2_surfaces(P, names, y[None, :], C, xi1_sign)[0].reshape(g.shape)
         k = np.argmin(d, axis=1)
         dk = d[np.arange(len(k)), k]
@@ -394,8 +388,8 @@ def infer(observables: pd.DataFrame, lut: LUT | str | None = None, models=None, 
           xi1_sign: str = "unknown", use_dT_rot: str | bool = "auto", model_sigma_deg: float | None = None,
           dT_rot_rel_sigma: float | None = None, default_psi_se_deg: float = 3.0, alpha_test: float = 0.01,
           symmetric_margin: float | None = None, gof_threshold: float = 1e-3,
-          n_fine: tuple[int, int] = (81, 97), error_model: ErrorModel | str | None = None,
-          lr_reference: str = "simulated", n_null: int = 2000, seed: int = 0) -> pd.DataFrame:
+          n_fine: tuple[int, int] = (81, 97), lr_reference: str = "simulated", n_null: int = 2000,
+          seed: int = 0) -> pd.DataFrame:
     """Infer waveform asymmetry per track and model family from measured observables.
 
     Parameters
@@ -420,9 +414,10 @@ def infer(observables: pd.DataFrame, lut: LUT | str | None = None, models=None, 
         only modulo one turn, so the period may be an alias.
     model_sigma_deg : float, optional
         Fixed model-error floor added (in quadrature) to each psi uncertainty, deg. None (default):
-        the calibrated error model gives the extra uncertainty instead.
+        none (the observables' standard errors are calibrated; the table's interpolation error is
+        always added).
     dT_rot_rel_sigma : float, optional
-        Fixed relative floor on the rotation rate; None: the error model.
+        Fixed relative floor on the rotation rate (None: none).
     default_psi_se_deg : float
         psi uncertainty assumed when the observables give none (said in ``lut_status``).
     alpha_test : float
@@ -433,8 +428,6 @@ def infer(observables: pd.DataFrame, lut: LUT | str | None = None, models=None, 
         Goodness-of-fit p-value below which the data are reported "off the table" for that family.
     n_fine : (int, int)
         Fine-grid size (asymmetry x log out-of-plane) the likelihood is evaluated on.
-    error_model : ErrorModel or path, optional
-        Calibrated error model (:mod:`spermtrack.lut.error_model`); None: the one shipped.
     lr_reference : {"simulated", "chi2"}
         Reference distribution of the symmetric-beat test (see module notes).
     n_null : int
@@ -460,7 +453,7 @@ def infer(observables: pd.DataFrame, lut: LUT | str | None = None, models=None, 
         raise ValueError("lr_reference must be 'simulated' or 'chi2'")
     if not isinstance(lut, LUT):
         lut = load(lut)
-    em = error_model if isinstance(error_model, ErrorModel) else load_error_model(error_model)
+
     families = select_families(lut, models)
     fms = {f: FamilyModel.from_lut(lut, f, n_fine) for f in families}
     level = float(stats.chi2.ppf(ci, 1))
@@ -472,7 +465,7 @@ def infer(observables: pd.DataFrame, lut: LUT | str | None = None, models=None, 
             rng = track_rng(seed, f"{row.get('track_id')}|{fam}")
             track_rows.append(_infer_one(row, fm, xi1_sign, use_dT_rot, model_sigma_deg, dT_rot_rel_sigma,
                                          default_psi_se_deg, level, lr_crit, symmetric_margin, gof_threshold,
-                                         em, lr_reference, n_null, alpha_test, rng))
+                                         lr_reference, n_null, alpha_test, rng))
         dev = np.array([r.pop("_deviance") for r in track_rows], float)
         w = family_weights(dev)
         best = int(np.nanargmax(w)) if np.isfinite(w).any() else -1
@@ -485,7 +478,7 @@ def infer(observables: pd.DataFrame, lut: LUT | str | None = None, models=None, 
                           "psi1_deg": "deg", "psi2_deg": "deg", "psi3_deg": "deg", "dT_rot_beats": "beat"}
     out.attrs["lut"] = {"path": str(lut.path) if lut.path else None, "content_hash": lut.meta.get("content_hash"),
                         "ci": ci, "alpha_test": alpha_test, "lr_reference": lr_reference,
-                        "error_model": None if model_sigma_deg is not None else em.meta}
+                        "model_sigma_deg": model_sigma_deg}
     return out
 
 
@@ -523,7 +516,7 @@ def select_families(lut: LUT, models) -> list[str]:
 
 
 def _infer_one(row, fm: FamilyModel, xi1_sign, use_dT_rot, psi_floor, rate_floor, default_se, level, lr_crit,
-               symmetric_margin, gof_threshold, em=None, lr_reference="chi2", n_null=2000, alpha_test=0.01,
+               symmetric_margin, gof_threshold, lr_reference="chi2", n_null=2000, alpha_test=0.01,
                rng=None) -> dict:
     out = {c: np.nan for c in RESULT_COLUMNS}
     out["_deviance"] = np.nan
@@ -537,7 +530,7 @@ def _infer_one(row, fm: FamilyModel, xi1_sign, use_dT_rot, psi_floor, rate_floor
     use_rate = (use_dT_rot is True) or (use_dT_rot == "auto" and row.get("beat_frequency_source") == "meta")
     e3_only = row.get("orientation") == "e3"
     use_rate = use_rate and not e3_only  # e3 alone gives the roll per beat modulo one turn: maybe an alias
-    names, y, C, notes = _measurement(row, use_rate, psi_floor, rate_floor, default_se, em, fm.family, fm.interp_sd)
+    names, y, C, notes = _measurement(row, use_rate, psi_floor, rate_floor, default_se, fm.interp_sd)
     names_ok = [n for n in names if n in fm.pred]
     if len(names_ok) < len(names):
         keep = [i for i, n in enumerate(names) if n in fm.pred]

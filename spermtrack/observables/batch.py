@@ -16,6 +16,7 @@ from . import path as _path
 from . import phase as _phase
 from . import precession as _prec
 from .bootstrap import block_weights, contract, summarize
+from .error_model import default_error_model
 from .sampling import beat_blocks, block_sums, grouped_sum, phase_bins, shifted, whole_beat_window
 
 PSI = ["psi1_deg", "psi2_deg", "psi3_deg"]
@@ -170,16 +171,27 @@ def orientation(g: SimpleNamespace):
             psi_r = np.full((B, 0, A), np.nan)
         n_rot = np.abs(theta) * beats_total / (2 * np.pi)
         names = PSI if A == 3 else ["psi3_deg"]
-        stats = {name: summarize(psi[:, a], psi_r[:, :, a], opts.ci, n_blocks) if R else (nan,) * 3
+        stats: dict = {name: summarize(psi[:, a], psi_r[:, :, a], opts.ci, n_blocks) if R else (nan,) * 3
                  for a, name in enumerate(names)}
         dT = 360.0 / np.degrees(np.abs(theta))
         dT_se = summarize(dT, 360.0 / np.degrees(np.abs(theta_r)), opts.ci, n_blocks)[0] if R else nan
+        grow = np.ones((B, A))
+        if R and opts.calibrated:
+            # calibrated by simulation: bootstrap scale and the sampling error at this many samples per beat
+            em = default_error_model()
+            for a, name in enumerate(names):
+                se0 = stats[name][0]
+                stats[name] = em.inflate(name, psi[:, a], *stats[name], spb)
+                with np.errstate(invalid="ignore", divide="ignore"):
+                    grow[:, a] = np.where(se0 > 0, stats[name][0] / se0, 1.0)
+            dT_se = np.sqrt(em.variance("rot_rate", dT_se, spb, dT))
         if A == 3 and R:
             cv = np.full((B, 3), np.nan)
             for q, (i, k) in enumerate([(0, 1), (0, 2), (1, 2)]):
                 xi = psi_r[:, :, i] - np.nanmean(psi_r[:, :, i], axis=1, keepdims=True)
                 xk = psi_r[:, :, k] - np.nanmean(psi_r[:, :, k], axis=1, keepdims=True)
                 cv[:, q] = np.nanmean(xi * xk, axis=1) * R / max(R - 1, 1) * n_blocks / np.maximum(n_blocks - 1, 1)
+                cv[:, q] *= grow[:, i] * grow[:, k]
         for b in range(B):
             v = vals[b]
             if not rotates[b]:
@@ -191,8 +203,9 @@ def orientation(g: SimpleNamespace):
                      dT_rot_beats=dT[b], dT_rot_beats_se=dT_se[b], dT_rot_s=dT[b] * to_s[b],
                      dT_rot_s_se=dT_se[b] * to_s[b])
             if A == 1:
-                reasons[b].append("only e3 known: psi3 only (psi1, psi2 need the full orientation); dT_rot is the "
-                                   "slow alias (roll per beat known modulo 360 deg)")
+                reasons[b].append("only e3 known: psi3 only (psi1, psi2 and so the waveform asymmetry need the full "
+                                  "orientation); dT_rot is the slow alias (roll per beat known modulo 360 deg: a fast "
+                                  "rotator's true period is not knowable from e3)")
             if n_rot[b] < 1:
                 reasons[b].append(f"fewer than one rotation ({n_rot[b]:.2f}): psi not estimated")
                 continue
@@ -204,7 +217,8 @@ def orientation(g: SimpleNamespace):
                 v.update(cov_psi1_psi2=cv[b, 0], cov_psi1_psi3=cv[b, 1], cov_psi2_psi3=cv[b, 2])
     else:
         for b in range(B):
-            reasons[b].append("no orientation columns: precession axis, psi and dT_rot not estimated")
+            reasons[b].append("no orientation columns: precession axis, psi and dT_rot not estimated (path "
+                              "observables only; the waveform needs the head orientation)")
 
     return rotates, m, n_prog, theta, n_r_prog
 

@@ -46,6 +46,7 @@ class Options:
     gap_factor: float = 1.5
     batch_size: int = 64
     n_jobs: int = 1
+    calibrated: bool = True
 
 
 def column_units(length: str = "um", time: str = "s") -> dict[str, str]:
@@ -97,7 +98,10 @@ def estimate(tracks: Tracks, beat_frequency: float | dict | pd.Series | None = N
         estimates: one per sample phase), ``max_bins`` (48 bins inside bootstrap blocks), ``max_blocks``
         (40 bootstrap blocks), ``gap_factor`` (1.5: a time step longer than this times
         the median is a gap), ``batch_size`` (64 tracks per array batch), ``n_jobs``
-        (1; worker processes over batches, 0 or None = all available cores).
+        (1; worker processes over batches, 0 or None = all available cores), ``calibrated``
+        (True: standard errors and intervals of psi and dT_rot include the bootstrap scale and
+        the sampling error measured on simulated tracks, :mod:`spermtrack.observables.error_model`;
+        False: the raw block bootstrap).
 
     Returns
     -------
