@@ -34,7 +34,9 @@ textbook one: a = 0 is on the boundary of the table, and with the sign of xi1 un
 the mixture likelihood is flat at a = 0 (LR = 0 for most symmetric cells). So the
 reference distribution is simulated per track (``lr_reference="simulated"``, default):
 observables are drawn from the best symmetric fit with the track's covariance and LR is
-recomputed for each draw; p is the fraction of draws with LR at least the observed one.
+recomputed for each draw; p is the fraction of draws with LR at least the observed one. This
+is done where the asymptotic p (below) is under 0.1, i.e. wherever it can decide the verdict;
+above that the asymptotic p is reported (a check by simulation finds the two agree there).
 (``lr_reference="chi2"`` uses the asymptotic 1/2 chi2(0) + 1/2 chi2(1) of a boundary
 parameter instead.) "asymmetric" when p < ``alpha_test`` (default 0.01); "symmetric" when
 not, and the upper end of the interval
@@ -64,6 +66,7 @@ from .store import LUT, load
 PSI = ["psi1_deg", "psi2_deg", "psi3_deg"]
 PSI_MIN_SD = 1e-3  # deg: numerical safety only (noise-free input)
 RATE_MIN_REL = 1e-4
+SIMULATE_BELOW = 0.1  # simulate the reference where the asymptotic p is below this (where the verdict is made)
 RESULT_COLUMNS = [
     "track_id", "model", "lut_status", "asymmetry_param", "asymmetry", "asymmetry_lo", "asymmetry_hi",
     "out_of_plane_param", "out_of_plane", "out_of_plane_lo", "out_of_plane_hi", "verdict", "evidence",
@@ -557,7 +560,7 @@ def _infer_one(row, fm: FamilyModel, xi1_sign, use_dT_rot, psi_floor, rate_floor
     lr = float(max(prof_a[0] - cmin, 0.0)) if fm.a[0] == 0 else np.nan
     p = float(0.5 * special.chdtrc(1, lr)) if lr > 0 else 1.0 if np.isfinite(lr) else np.nan
 
-    if lr_reference == "simulated" and np.isfinite(lr) and has_psi12:
+    if lr_reference == "simulated" and np.isfinite(lr) and has_psi12 and p < SIMULATE_BELOW:
         p, _ = _null_p_value(fm, names, y, C, xi1_sign, chi2[0], lr,
                              rng if rng is not None else np.random.default_rng(0), n_null)
     out["lr_symmetric"], out["p_symmetric"] = lr, p
