@@ -51,6 +51,10 @@ def noise_free(cells, sims, table, spbs=(3.0, 3.5, 4.5, 6.4, 5.137, 9.3, 17.0)) 
     return rec
 
 
+def _max_abs(v: pd.Series) -> float:
+    return float(np.nanmax(np.abs(v)))
+
+
 def figure(rec: pd.DataFrame, path: str) -> None:
     import matplotlib
 
@@ -113,8 +117,7 @@ def main(argv=None) -> None:
     print(f"{n_cells} cells ({t_sim:.0f} s simulation) x {n_cond} conditions = {len(rec)} tracks, {wall:.0f} s "
           "(2 shared cores)\n")
     print("Noise-free |psi error| [deg], max over cells:\n")
-    print(markdown(nf.groupby("spb")[["err_psi1", "err_psi2", "err_psi3"]].agg(lambda v: np.nanmax(np.abs(v)))
-                   .reset_index()))
+    print(markdown(nf.groupby("spb")[["err_psi1", "err_psi2", "err_psi3"]].agg(_max_abs).reset_index()))
     print("\nCoverage of the 90 % intervals:\n")
     print(markdown(cal.coverage_table(rec)))
     print("\nSymmetric-beat test at alpha = 0.01:\n")

@@ -35,8 +35,7 @@ def held_out_cells(n: int, rng: np.random.Generator, table: LUT, p_symmetric: fl
         g = table.grid(FAMILY_OF[model])
         a_max = g.asymmetry[-1]
         lo = np.log10(g.out_of_plane)
-        lo_range = (lo[0] + 0.4 * (lo[-1] - lo[0]), lo[-1] - 0.05 * (lo[-1] - lo[0]))
-        o = 10 ** rng.uniform(*lo_range)
+        o = 10 ** rng.uniform(lo[0] + 0.4 * (lo[-1] - lo[0]), lo[-1] - 0.05 * (lo[-1] - lo[0]))
         if np.min(np.abs(np.log(g.out_of_plane / o))) < 0.03:
             o *= 0.93
         a = 0.0 if rng.random() < p_symmetric else rng.uniform(0.05, 0.9) * a_max
@@ -49,9 +48,11 @@ def held_out_cells(n: int, rng: np.random.Generator, table: LUT, p_symmetric: fl
 def random_conditions(n: int, rng: np.random.Generator, spb=(3.0, 20.0), sigma_deg=(1.0, 5.0),
                       duration_s=(2.0, 20.0), beat_hz=(10.0, 25.0), noise_pos_um: float = 0.2) -> pd.DataFrame:
     """``n`` recording conditions: samples per beat log-uniform, noise, duration (log-uniform), beat."""
-    return pd.DataFrame({"spb": np.exp(rng.uniform(*np.log(spb), n)), "sigma_deg": rng.uniform(*sigma_deg, n),
-                         "duration_s": np.exp(rng.uniform(*np.log(duration_s), n)),
-                         "beat_hz": rng.uniform(*beat_hz, n), "noise_pos_um": noise_pos_um,
+    lspb, ldur = np.log(np.asarray(spb, float)), np.log(np.asarray(duration_s, float))
+    return pd.DataFrame({"spb": np.exp(rng.uniform(lspb[0], lspb[1], n)),
+                         "sigma_deg": rng.uniform(sigma_deg[0], sigma_deg[1], n),
+                         "duration_s": np.exp(rng.uniform(ldur[0], ldur[1], n)),
+                         "beat_hz": rng.uniform(beat_hz[0], beat_hz[1], n), "noise_pos_um": noise_pos_um,
                          "seed": rng.integers(0, 2**31, n)})
 
 
@@ -70,10 +71,10 @@ def run(cells: list[dict], sims: list, conditions: pd.DataFrame, table: LUT, n_b
     from .infer import infer as infer_fn
 
     out = []
-    for c in conditions.itertuples(index=False):
-        tr = simulate_cells(cells, fps=c.spb * c.beat_hz, duration_s=c.duration_s, beat_hz=c.beat_hz,
-                            noise_pos_um=c.noise_pos_um, noise_orient_deg=c.sigma_deg, seed=int(c.seed),
-                            simulations=sims)
+    for c in conditions.to_dict(orient="records"):
+        tr = simulate_cells(cells, fps=float(c["spb"]) * float(c["beat_hz"]), duration_s=float(c["duration_s"]),
+                            beat_hz=float(c["beat_hz"]), noise_pos_um=float(c["noise_pos_um"]),
+                            noise_orient_deg=float(c["sigma_deg"]), seed=int(c["seed"]), simulations=sims)
         if orientation == "e3":
             from ..orientation import rotations_from_quaternions
 
@@ -84,7 +85,7 @@ def run(cells: list[dict], sims: list, conditions: pd.DataFrame, table: LUT, n_b
         obs = estimate(tr, n_boot=n_boot, calibrated=calibrated)
         truth = truth_table(tr).set_index("track_id").loc[obs.track_id].reset_index()
         rec = pd.concat([obs.reset_index(drop=True), truth.drop(columns=["track_id"])], axis=1)
-        for k, v in c._asdict().items():
+        for k, v in c.items():
             rec[k] = v
         if infer:
             parts = []
