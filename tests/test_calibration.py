@@ -62,6 +62,9 @@ def test_psi_intervals_cover_at_few_samples_per_beat(sims):
     assert 0.78 <= hits.mean() <= 0.99, hits.mean()
     z = np.concatenate([((rec[k] - rec["exact_" + k]) / rec[k + "_se"]).to_numpy() for k in cal.PSI])
     assert 0.7 < np.std(z) < 1.4  # standard errors match the spread of the errors
+    # and so does the rotation period's (it was ~20x too small with whole-sample lags)
+    zt = (rec.dT_rot_beats - rec.exact_dT_rot_beats) / rec.dT_rot_beats_se
+    assert 0.6 < np.std(zt) < 1.6, np.std(zt)
 
 
 def test_symmetric_test_reference_distribution_by_simulation(table, rng):
