@@ -268,11 +268,12 @@ def _chi2_surface(fm: FamilyModel, names, y, C, xi1_sign: str) -> tuple[np.ndarr
 
 
 def _profile_at(fm: FamilyModel, names, y, C, xi1_sign, axis: int, fixed: np.ndarray, centre: np.ndarray,
-                init: np.ndarray, n: int = 9, passes: int = 3) -> np.ndarray:
+                init: np.ndarray, n: int = 9, passes: int = 3, which: int = 0) -> np.ndarray:
     """Profile deviance at parameter values ``fixed``: the minimum over the other parameter,
     found on ever finer local grids of the spline about ``centre`` (start value ``init``).
 
     ``axis=1``: ``fixed`` are asymmetries, minimised over log10 out-of-plane; ``axis=0`` the reverse.
+    ``which``: 0 = the deviance used for the estimates, 1 = the better reading (goodness of fit).
     """
     other = fm.log_o if axis == 1 else fm.a
     step = other[1] - other[0]
@@ -282,7 +283,7 @@ def _profile_at(fm: FamilyModel, names, y, C, xi1_sign, axis: int, fixed: np.nda
         f = np.broadcast_to(fixed[:, None], g.shape)
         Ag, Og = (f, g) if axis == 1 else (g, f)
         P = np.stack([fm.splines[nm].ev(Ag.ravel(), Og.ravel()) for nm in names], axis=-1)
-        d = _chi2_surfaces(P, names, y[None, :], C, xi1_sign)[0].reshape(g.shape)
+        d = _chi2_surfaces(P, names, y[None, :], C, xi1_sign)[which][0].reshape(g.shape)
         k = np.argmin(d, axis=1)
         dk = d[np.arange(len(k)), k]
         better = dk < prof
@@ -293,7 +294,7 @@ def _profile_at(fm: FamilyModel, names, y, C, xi1_sign, axis: int, fixed: np.nda
 
 
 def _refined_profile(fm: FamilyModel, names, y, C, xi1_sign, dev: np.ndarray, axis: int,
-                     zoom: int = 41) -> tuple[np.ndarray, np.ndarray]:
+                     zoom: int = 41, which: int = 0) -> tuple[np.ndarray, np.ndarray]:
     """Profile of the deviance along one parameter, refined between fine-grid nodes.
 
     ``axis=1``: the asymmetry profile (minimum over the out-of-plane parameter at every
@@ -305,42 +306,19 @@ def _refined_profile(fm: FamilyModel, names, y, C, xi1_sign, dev: np.ndarray, ax
     x = fm.a if axis == 1 else fm.log_o
     other = fm.log_o if axis == 1 else fm.a
     arg = other[np.argmin(dev, axis=axis)]
-    prof = _profile_at(fm, names, y, C, xi1_sign, axis, x, arg, dev.min(axis=axis))
+    prof = _profile_at(fm, names, y, C, xi1_sign, axis, x, arg, dev.min(axis=axis), which=which)
     k = int(np.argmin(prof))
     h = x[1] - x[0]
     xs = np.clip(np.linspace(x[k] - 2 * h, x[k] + 2 * h, zoom), x[0], x[-1])
     init = np.interp(xs, x, prof) + np.inf
     cs = arg[np.clip(np.rint((xs - x[0]) / h).astype(int), 0, len(x) - 1)]
-    ps = _profile_at(fm, names, y, C, xi1_sign, axis, xs, cs, init)
+    ps = _profile_at(fm, names, y, C, xi1_sign, axis, xs, cs, init, which=which)
     xx = np.concatenate([x, xs])
     pp = np.concatenate([prof, ps])
     order = np.argsort(xx, kind="stable")
     xx, pp = xx[order], pp[order]
     keep = np.r_[True, np.diff(xx) > 1e-12]
     return xx[keep], pp[keep]
-
-
-def _zoom_min(fm: FamilyModel, names, y, C, xi1_sign, dev: np.ndarray, which: int = 0,
-              n: int = 15, passes: int = 3) -> tuple[float, float, float]:
-    """Minimum of the deviance between the fine-grid nodes: the spline evaluated on ever finer
-    local grids about the grid minimum. Returns ``(dev_min, a, log_o)``.
-
-    ``which``: 0 = the deviance used for the estimates, 1 = the better reading (goodness of fit).
-    The fine grid's spacing would otherwise leave a residual of up to half a step in every
-    observable (tenths of a degree), which precise tracks would read as misfit.
-    """
-    i, j = np.unravel_index(int(np.argmin(dev)), dev.shape)
-    da, do = fm.a[1] - fm.a[0], fm.log_o[1] - fm.log_o[0]
-    a0, o0, best = fm.a[i], fm.log_o[j], float(dev[i, j])
-    for _ in range(passes):
-        ag = np.clip(a0 + np.linspace(-da, da, n), fm.a[0], fm.a[-1])
-        og = np.clip(o0 + np.linspace(-do, do, n), fm.log_o[0], fm.log_o[-1])
-        d = _chi2_surfaces(fm.predict(names, ag, og), names, y[None, :], C, xi1_sign)[which][0]
-        k = int(np.argmin(d))
-        if d[k] < best:
-            best, a0, o0 = float(d[k]), ag[k // n], og[k % n]
-        da, do = 2 * da / (n - 1), 2 * do / (n - 1)
-    return best, float(a0), float(o0)
 
 
 def _null_p_value(fm: FamilyModel, names, y, C, xi1_sign, prof_a0: np.ndarray, lr: float, rng,
@@ -552,7 +530,7 @@ def _infer_one(row, fm: FamilyModel, xi1_sign, use_dT_rot, psi_floor, rate_floor
     lo_hat, lo_lo, lo_hi = _profile_interval(xo, prof_o, level)
     cmin = float(min(prof_a.min(), prof_o.min()))
     out["_deviance"] = cmin + float(np.linalg.slogdet(C)[1])
-    gof_chi2 = _zoom_min(fm, names, y, C, xi1_sign, best_reading, which=1)[0]
+    gof_chi2 = float(_refined_profile(fm, names, y, C, xi1_sign, best_reading, axis=1, which=1)[1].min())
     out.update(asymmetry=a_hat, asymmetry_lo=a_lo, asymmetry_hi=a_hi,
                out_of_plane=10**lo_hat, out_of_plane_lo=10**lo_lo, out_of_plane_hi=10**lo_hi, chi2_min=gof_chi2)
     dof = len(names) - 2
