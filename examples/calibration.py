@@ -42,7 +42,8 @@ def markdown(df: pd.DataFrame) -> str:
                      + ["| " + " | ".join(r) + " |" for r in fmt])
 
 
-def noise_free(cells, sims, table, spbs=(3.0, 3.5, 4.5, 6.4, 5.137, 9.3, 17.0)) -> pd.DataFrame:
+def noise_free(cells, sims, table, spbs=tuple(sorted(set(SPB_NODES) | {3.25, 3.5, 4.5, 5.137, 6.4, 9.3, 17.0}))
+               ) -> pd.DataFrame:
     cond = pd.DataFrame({"spb": spbs, "sigma_deg": 0.0, "duration_s": 10.0, "beat_hz": 10.0, "noise_pos_um": 0.0,
                          "seed": 1})
     rec = cal.run(cells, sims, cond, table, n_boot=0, infer=False)
