@@ -35,8 +35,9 @@ the mixture likelihood is flat at a = 0 (LR = 0 for most symmetric cells). So th
 reference distribution is simulated per track (``lr_reference="simulated"``, default):
 observables are drawn from the best symmetric fit with the track's covariance and LR is
 recomputed for each draw; p is the fraction of draws with LR at least the observed one. This
-is done where the asymptotic p (below) is under 0.1, i.e. wherever it can decide the verdict;
-above that the asymptotic p is reported (a check by simulation finds the two agree there).
+is done where the asymptotic p (below) is under 0.1, i.e. wherever it can decide the verdict,
+and where the fine grid resolves the track's likelihood; otherwise the asymptotic p is
+reported (a check by simulation finds the two agree above 0.1).
 (``lr_reference="chi2"`` uses the asymptotic 1/2 chi2(0) + 1/2 chi2(1) of a boundary
 parameter instead.) "asymmetric" when p < ``alpha_test`` (default 0.01); "symmetric" when
 not, and the upper end of the interval
@@ -322,7 +323,7 @@ def _refined_profile(fm: FamilyModel, names, y, C, xi1_sign, dev: np.ndarray, ax
 
 
 def _null_p_value(fm: FamilyModel, names, y, C, xi1_sign, prof_a0: np.ndarray, lr: float, rng,
-                  n_max: int, chunk: int = 100, thin: int = 2) -> tuple[float, int]:
+                  n_max: int, chunk: int = 100, thin: int = 1) -> tuple[float, int]:
     """Simulated p-value of ``lr`` under a symmetric beat: draws about the best symmetric fit.
 
     Draws come in chunks of ``chunk`` until the answer is clear (10 draws at least as large,
@@ -336,7 +337,12 @@ def _null_p_value(fm: FamilyModel, names, y, C, xi1_sign, prof_a0: np.ndarray, l
     na, no = Pt.shape[:2]
     P = Pt.reshape(na * no, -1)
     d_obs = _chi2_surfaces(P, names, y[None, :], C, xi1_sign)[0].reshape(na, no)
-    lr = float(d_obs[0].min() - d_obs.min())
+    lr_grid = float(d_obs[0].min() - d_obs.min())
+    if abs(lr_grid - lr) > max(1.0, 0.1 * lr):
+        # the grid does not resolve this track's likelihood (a very precise observable, e.g. dT_rot):
+        # grid-based draws would not be comparable; the asymptotic reference is used
+        return float(0.5 * special.chdtrc(1, lr)), 0
+    lr = lr_grid
     L = np.linalg.cholesky(C)
     k = n = 0
     top = 0.0
