@@ -12,8 +12,8 @@ Modules: :mod:`.grid` (grids), :mod:`.build` (parallel build, resume), :mod:`.po
 """
 from .build import DEFAULT_TRACK, build
 from .grid import Grid, default_grids, parse_axis, parse_k
-from .infer import infer
+from .infer import best_family, infer
 from .store import LUT, LUTError, default_lut_path, load
 
 __all__ = ["Grid", "default_grids", "parse_axis", "parse_k", "build", "DEFAULT_TRACK", "LUT", "LUTError",
-           "load", "default_lut_path", "infer"]
+           "load", "default_lut_path", "infer", "best_family"]
