@@ -34,6 +34,7 @@ from spermtrack.observables.error_model import fit_error_model
 from spermtrack.lut.synthetic import simulate
 
 SPB_NODES = [3.0, 3.5, 4.0, 5.0, 6.5, 8.0, 11.0, 15.0, 20.0]
+BEATS_NODES = [30.0, 60.0, 120.0, 250.0]
 
 
 def markdown(df: pd.DataFrame) -> str:
@@ -109,7 +110,8 @@ def main(argv=None) -> None:
             raw = cal.run(cells, sims, cond, table, infer=False, calibrated=False)
             recs = pd.concat([cal.error_model_records(nf, True), cal.error_model_records(raw, False)])
             em = fit_error_model(recs, SPB_NODES, meta={"n_cells": n_cells, "n_conditions": n_cond, "seed": a.seed,
-                                                        "n_tracks": len(raw), "command": "examples/calibration.py"})
+                                                        "n_tracks": len(raw), "command": "examples/calibration.py"},
+                                 beats_nodes=BEATS_NODES)
             em.save(a.write_error_model)
             print(f"error model ({len(raw)} noisy tracks, {time.time() - t0:.0f} s): {a.write_error_model}")
             return

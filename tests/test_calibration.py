@@ -118,6 +118,16 @@ def test_error_model_round_trip_and_fit(tmp_path):
     em.save(tmp_path / "em.json")
     back = load_error_model(tmp_path / "em.json")
     assert back.variance("psi3_deg", 0.5, 5.0) == pytest.approx(em.variance("psi3_deg", 0.5, 5.0))
+    # a duration term: short tracks (few blocks to resample) with a larger spread get a further scale
+    short = pd.DataFrame({"obs": "psi3_deg", "spb": 10.0, "err": rng.normal(0, 2.0, 400), "se": 1.0,
+                          "noise_free": False, "beats": 20.0})
+    long_ = noisy.assign(beats=200.0)
+    emb = fit_error_model(pd.concat([rec.assign(beats=100.0), long_, short]), [3.0, 10.0], beats_nodes=[20.0, 200.0])
+    g_short, g_long = emb.beats_scale["psi3_deg"]
+    assert g_long == pytest.approx(1.0, abs=0.1) and g_short > 1.1
+    assert emb.variance("psi3_deg", 1.0, 10.0, n_beats=20.0) > emb.variance("psi3_deg", 1.0, 10.0, n_beats=200.0)
+    emb.save(tmp_path / "emb.json")
+    assert load_error_model(tmp_path / "emb.json").beats_scale == emb.beats_scale
     shipped = load_error_model()
     assert isinstance(shipped, ErrorModel) and shipped.variance("psi1_deg", 0.0, 3.0) >= 0.0
 

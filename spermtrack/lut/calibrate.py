@@ -136,7 +136,7 @@ def test_table(rec: pd.DataFrame, alpha: float = 0.01, b_power: float = 0.1) -> 
 
 
 def error_model_records(rec: pd.DataFrame, noise_free: bool) -> pd.DataFrame:
-    """Long records (``obs``, ``spb``, ``err``, ``se``, ``noise_free``) for :func:`~.error_model.fit_error_model`."""
+    """Long records (``obs``, ``spb``, ``err``, ``se``, ``beats``, ``noise_free``) for ``fit_error_model``."""
     parts = []
     for k in PSI:
         parts.append(pd.DataFrame({"obs": k, "spb": rec.spb, "err": rec[k] - rec["exact_" + k], "se": rec[k + "_se"]}))
@@ -145,5 +145,6 @@ def error_model_records(rec: pd.DataFrame, noise_free: bool) -> pd.DataFrame:
         parts.append(pd.DataFrame({"obs": "rot_rate", "spb": rec.spb, "err": (rate - rate_x) / rate_x,
                                    "se": rec.dT_rot_beats_se / rec.dT_rot_beats}))
     out = pd.concat(parts, ignore_index=True)
+    out["beats"] = np.tile((rec.duration * rec.beat_frequency_hz).to_numpy(), len(parts))
     out["noise_free"] = noise_free
     return out

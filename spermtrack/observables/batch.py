@@ -181,10 +181,10 @@ def orientation(g: SimpleNamespace):
             em = default_error_model()
             for a, name in enumerate(names):
                 se0 = stats[name][0]
-                stats[name] = em.inflate(name, psi[:, a], *stats[name], spb)
+                stats[name] = em.inflate(name, psi[:, a], *stats[name], spb, beats_total)
                 with np.errstate(invalid="ignore", divide="ignore"):
                     grow[:, a] = np.where(se0 > 0, stats[name][0] / se0, 1.0)
-            dT_se = np.sqrt(em.variance("rot_rate", dT_se, spb, dT))
+            dT_se = np.sqrt(em.variance("rot_rate", dT_se, spb, dT, beats_total))
         if A == 3 and R:
             cv = np.full((B, 3), np.nan)
             for q, (i, k) in enumerate([(0, 1), (0, 2), (1, 2)]):

@@ -64,12 +64,17 @@ class ErrorModel:
         Observable -> bootstrap scale at each node (>= 1).
     meta : dict
         Provenance (number of simulated cells, conditions, command).
+    beats, beats_scale : ndarray, dict, optional
+        Track-duration nodes (in beats) and, per observable, a further bootstrap scale (>= 1) at
+        each (short tracks have few blocks to resample), interpolated in log(beats).
     """
 
     spb: np.ndarray
     sampling: dict
     se_scale: dict
     meta: dict = field(default_factory=dict)
+    beats: np.ndarray | None = None
+    beats_scale: dict = field(default_factory=dict)
 
     def _at(self, table: dict, name: str, spb, default: float):
         spb = np.asarray(spb, float)
@@ -79,7 +84,7 @@ class ErrorModel:
             v = np.interp(np.log(spb), np.log(self.spb), np.asarray(table[name], float))
         return np.where(np.isfinite(spb), v, default)
 
-    def variance(self, name: str, se, spb, value=1.0):
+    def variance(self, name: str, se, spb, value=1.0, n_beats=None):
         """Total variance of observable ``name`` with bootstrap error ``se`` at ``spb`` samples per beat.
 
         Arrays broadcast. For ``rot_rate`` (and ``dT_rot``) the sampling term is relative and
@@ -88,13 +93,17 @@ class ErrorModel:
         rel = np.abs(value) if name == "rot_rate" else 1.0
         spb = np.asarray(spb, float)
         s = np.maximum(self._at(self.se_scale, name, spb, 1.0), 1.0)
+        if n_beats is not None and self.beats is not None and name in self.beats_scale:
+            with np.errstate(invalid="ignore", divide="ignore"):
+                g = np.interp(np.log(np.asarray(n_beats, float)), np.log(self.beats), self.beats_scale[name])
+            s = s * np.where(np.isfinite(g), np.maximum(g, 1.0), 1.0)
         samp = self._at(self.sampling, name, spb, 0.0) * rel
         return (s * np.asarray(se, float)) ** 2 + samp**2
 
-    def inflate(self, name: str, point, se, lo, hi, spb):
+    def inflate(self, name: str, point, se, lo, hi, spb, n_beats=None):
         """Calibrated ``(se, lo, hi)`` from bootstrap ones: the interval widened about ``point`` by the same factor."""
         se = np.asarray(se, float)
-        total = np.sqrt(self.variance(name, se, spb, point))
+        total = np.sqrt(self.variance(name, se, spb, point, n_beats))
         with np.errstate(invalid="ignore", divide="ignore"):
             f = np.where(se > 0, total / se, 1.0)
         gap = np.where(se > 0, 0.0, total * 1.6448536269514722)  # no bootstrap spread: a normal interval
@@ -104,6 +113,8 @@ class ErrorModel:
         return {"spb": [float(v) for v in self.spb],
                 "sampling": {k: [float(x) for x in v] for k, v in self.sampling.items()},
                 "se_scale": {k: [float(x) for x in v] for k, v in self.se_scale.items()},
+                "beats": None if self.beats is None else [float(v) for v in self.beats],
+                "beats_scale": {k: [float(x) for x in v] for k, v in self.beats_scale.items()},
                 "meta": self.meta}
 
     def save(self, path: str | Path) -> None:
@@ -111,7 +122,9 @@ class ErrorModel:
 
     @classmethod
     def from_dict(cls, d: dict) -> "ErrorModel":
-        return cls(np.asarray(d["spb"], float), d["sampling"], d["se_scale"], d.get("meta", {}))
+        beats = d.get("beats")
+        return cls(np.asarray(d["spb"], float), d["sampling"], d["se_scale"], d.get("meta", {}),
+                   None if beats is None else np.asarray(beats, float), d.get("beats_scale", {}))
 
 
 def load_error_model(path: str | Path | None = None) -> ErrorModel:
@@ -130,7 +143,8 @@ def samples_per_beat(row: dict) -> float:
     return fps / f if np.isfinite(f) and f > 0 else fps
 
 
-def fit_error_model(records: pd.DataFrame, spb_nodes, meta: dict | None = None, min_records: int = 60) -> ErrorModel:
+def fit_error_model(records: pd.DataFrame, spb_nodes, meta: dict | None = None, min_records: int = 60,
+                    beats_nodes=None) -> ErrorModel:
     """Error model from calibration records.
 
     Parameters
@@ -142,6 +156,9 @@ def fit_error_model(records: pd.DataFrame, spb_nodes, meta: dict | None = None, 
     spb_nodes : sequence of float
         Nodes: each node's value comes from the records between the geometric midpoints to its
         neighbours (``se_scale``: widened to twice that until ``min_records`` noisy records).
+    beats_nodes : sequence of float, optional
+        Track-duration nodes (beats; needs a ``beats`` column): the remaining spread of the
+        scaled errors per duration band gives ``beats_scale``.
 
     Notes
     -----
@@ -167,7 +184,22 @@ def fit_error_model(records: pd.DataFrame, spb_nodes, meta: dict | None = None, 
         pooled = _z_spread(r[~r.noise_free], 0.0, 10)
         sampling[name] = samp
         scale[name] = [max(1.0, v if np.isfinite(v) else (pooled if np.isfinite(pooled) else 1.0)) for v in sc]
-    return ErrorModel(nodes, sampling, scale, meta or {})
+    em = ErrorModel(nodes, sampling, scale, meta or {})
+    if beats_nodes is not None and "beats" in records:
+        bn = np.asarray(beats_nodes, float)
+        blo = np.r_[0.0, np.sqrt(bn[:-1] * bn[1:])]
+        bhi = np.r_[np.sqrt(bn[:-1] * bn[1:]), np.inf]
+        em.beats, em.beats_scale = bn, {}
+        for name in OBSERVABLES:
+            r = records[(records.obs == name) & ~records.noise_free]
+            se_cal = np.sqrt(em.variance(name, r.se.to_numpy(), r.spb.to_numpy(), 1.0))
+            rr = r.assign(se=se_cal)
+            out = []
+            for a, b in zip(blo, bhi):
+                v = _z_spread(rr[(rr.beats >= a) & (rr.beats < b)], 0.0, min_records)
+                out.append(max(1.0, v) if np.isfinite(v) else 1.0)
+            em.beats_scale[name] = out
+    return em
 
 
 def _z_spread(noisy: pd.DataFrame, samp: float, min_records: int) -> float:
