@@ -65,7 +65,7 @@ nav:
   - Guides:
       - Command line: command-line.md
       - Simulator: simulator.md
-      # - Calibration and error model: calibration.md
+      - Calibration and error model: calibration.md
       - Reliability: reliability.md
       - Large data sets and clusters: scale.md
       - File formats: file-formats.md
