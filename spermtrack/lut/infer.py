@@ -330,7 +330,8 @@ def _null_p_value(fm: FamilyModel, names, y, C, xi1_sign, prof_a0: np.ndarray, l
 
     Draws come in chunks of ``chunk`` until the answer is clear (10 draws at least as large,
     or none and ``lr`` beyond 1.5 times the largest drawn) or ``n_max`` draws are used.
-    Returns ``(p, n_draws)`` with ``p = (1 + k) / (1 + n)``.
+    Returns ``(p, n_draws)`` with ``p = (1 + k) / (1 + n)`` for ``k`` draws at least as large; with
+    none, the asymptotic tail probability where it is below that bound ``1 / (1 + n)``.
     """
     P = fm.stacked(tuple(names))
     na, no = fm.a.size, fm.log_o.size
@@ -358,6 +359,10 @@ def _null_p_value(fm: FamilyModel, names, y, C, xi1_sign, prof_a0: np.ndarray, l
         top = max(top, float(lr_null.max()))
         if k >= 10 or (k == 0 and lr > 1.5 * top):
             break
+    if k == 0:
+        # no draw reached lr: the draws only bound p below 1 / (1 + n) (0.0099 after 100 draws, right at
+        # the usual 1 % level); the asymptotic tail, far out where lr lies, is the better estimate
+        return min(1.0 / (1 + n), float(0.5 * special.chdtrc(1, lr))), n
     return (1 + k) / (1 + n), n
 
 
