@@ -7,11 +7,16 @@ first one that is not ``ok``; text no rule knows becomes ``"other"``.
 """
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import re
 
-import pandas as pd
 
 #: code -> what it means (the rules below map the prose onto these).
+if TYPE_CHECKING:  # loaded on first use: `spermtrack --help` must not pay for them
+    import pandas as pd
+
+
 CODES: dict[str, str] = {
     "ok": "computed; the status may still carry a note after 'ok;'",
     "too_short": "too few samples or whole beats in the track (or window)",

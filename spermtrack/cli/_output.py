@@ -21,12 +21,15 @@ import sys
 import tempfile
 from collections.abc import Iterable, Iterator
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import pandas as pd
 
 from ._app import _console, fail, safe, say
 from ._options import OutputFormat
+
+if TYPE_CHECKING:  # loaded on first use: `spermtrack --help` must not pay for them
+    import pandas as pd
+
 
 TABLE_SUFFIXES = (".csv", ".parquet", ".pq", ".json")
 #: Width used when stdout is not a terminal and COLUMNS is not set.
@@ -83,6 +86,7 @@ def atomic_path(target: Path) -> Iterator[Path]:
 
 
 def _clean(v: Any) -> Any:
+    import pandas as pd
     if hasattr(v, "item") and not isinstance(v, (list, dict, str)):
         try:
             v = v.item()
@@ -129,6 +133,7 @@ def write_table(df: pd.DataFrame, output: Path, command: str | None = None) -> N
 
 
 def _cell(v: Any, digits: int) -> str:
+    import pandas as pd
     if v is None or v is pd.NA:
         return ""
     if isinstance(v, float):
@@ -169,6 +174,7 @@ def print_table(df: pd.DataFrame, title: str | None = None, wide: bool = False, 
                 flex: tuple[str, ...] = ()) -> None:
     """A terminal table on stdout: no cell wraps (but the prose ``flex`` columns); columns that do
     not fit are named on stderr."""
+    import pandas as pd
     from rich.table import Table
 
     cells = pd.DataFrame({c: [_cell(v, digits) for v in df[c]] for c in df.columns}, columns=df.columns)

@@ -6,7 +6,6 @@ import shlex
 import sys
 from pathlib import Path
 
-import numpy as np
 import typer
 
 from . import _options as o
@@ -104,6 +103,8 @@ def build_lut(
                 grids.append(Grid("kappa", kappa0=parse_axis(kappa0), tau=parse_axis(tau)))
             else:
                 raise ValueError(f"--model must be xyz, kappa or 'xyz,kappa', got {m!r}")
+        import numpy as np
+
         for g in grids:  # every axis value and the wavenumber must be finite numbers
             for name, value in vars(g).items():
                 arr = np.asarray(value) if isinstance(value, (int, float, np.ndarray, list, tuple)) else None

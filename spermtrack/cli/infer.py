@@ -2,10 +2,8 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
-import numpy as np
-import pandas as pd
 import typer
 
 from . import _options as o
@@ -15,10 +13,15 @@ from ._output import emit
 from ._progress import StageProgress
 
 
+if TYPE_CHECKING:  # loaded on first use: `spermtrack --help` must not pay for them
+    import pandas as pd
+
+
 def best_rows(res: pd.DataFrame) -> pd.DataFrame:
     """One row per track: the best-supported family (highest ``family_weight`` when the inference
     gives weights, else its ``best_model``), or, when no family could be fitted, the track's first
     row, whose ``lut_status`` says why (a track is never dropped)."""
+    import pandas as pd
     if res.empty:
         return res
     if "family_weight" in res.columns:
@@ -39,6 +42,7 @@ def best_rows(res: pd.DataFrame) -> pd.DataFrame:
 
 
 def _interval(name: object, v: float, lo: float, hi: float) -> str:
+    import numpy as np
     if not np.isfinite(v):
         return ""
     return f"{name}={v:.2g} [{lo:.2g}, {hi:.2g}]"
@@ -46,6 +50,7 @@ def _interval(name: object, v: float, lo: float, hi: float) -> str:
 
 def weights_text(res: pd.DataFrame) -> dict:
     """track_id -> "family weight, ..." (largest first), when the inference gives weights."""
+    import numpy as np
     if "family_weight" not in res.columns:
         return {}
     out = {}
@@ -67,6 +72,7 @@ def with_weights(best: pd.DataFrame, res: pd.DataFrame) -> pd.DataFrame:
 
 def terminal_view(best: pd.DataFrame, res: pd.DataFrame, batch: bool) -> pd.DataFrame:
     """The one-row-per-track terminal table: family, verdict, asymmetry with interval, weights, status."""
+    import pandas as pd
     weights = weights_text(res)
     rows = []
     for r in best.to_dict(orient="records"):

@@ -4,7 +4,6 @@ from __future__ import annotations
 from enum import Enum
 from typing import Annotated
 
-import pandas as pd
 import typer
 
 from . import _options as o
@@ -93,6 +92,8 @@ def validate(
         raise typer.Exit(2)
     fmt = o.OutputFormat.json if as_json else out_format
     # the file column says which input each problem is from
+    import pandas as pd
+
     frame = pd.concat(frames, ignore_index=True) if len(frames) > 1 else (frames[0] if frames else problems_frame([]))
     if len(frame) or fmt != o.OutputFormat.table or output is not None:
         flex: tuple[str, ...] = ()
