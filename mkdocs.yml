@@ -1,6 +1,5 @@
 site_name: spermtrack
 site_description: 3D sperm-tracking analysis — path modes, spinning-top head rotation, waveform-asymmetry inference, 2D vs 3D CASA
-repo_url: https://github.com/spermtrack/spermtrack
 edit_uri: ""
 strict: true
 docs_dir: docs

@@ -25,7 +25,7 @@ import os
 import sys
 from collections import deque
 from contextlib import contextmanager
-from typing import Any, Callable, Iterable, Iterator, TypeVar
+from typing import Any, Callable, Iterable, Iterator, Sequence, TypeVar
 
 T = TypeVar("T")
 R = TypeVar("R")
@@ -172,6 +172,29 @@ def map_tasks(fn: Callable[[T], R], tasks: Iterable[T], n_jobs: int | None = 1, 
             shutdown_pool()  # interrupted or broken: no half-busy workers are kept
         raise
     return results
+
+
+def imap_completed(fn: Callable[[T], R], tasks: Sequence[T], n_jobs: int | None = None) -> Iterator[tuple[int, Any]]:
+    """``(index, future)`` of each ``fn(task)`` as it finishes, on this process's worker pool.
+
+    For work that records each result as soon as it arrives (a lookup-table build journals every
+    point, so an interrupted build resumes). ``future.result()`` returns the value or raises the
+    task's exception (``BrokenProcessPool`` when the workers stopped); the pool is dropped then.
+    Unfinished tasks are cancelled when the caller stops iterating.
+    """
+    from concurrent.futures import as_completed
+    from concurrent.futures.process import BrokenProcessPool
+
+    ex = _pool(n_workers(n_jobs, len(tasks)))
+    futures = {ex.submit(fn, t): i for i, t in enumerate(tasks)}
+    try:
+        for fut in as_completed(futures):
+            if isinstance(fut.exception(), BrokenProcessPool):
+                shutdown_pool()
+            yield futures[fut], fut
+    finally:
+        for fut in futures:
+            fut.cancel()
 
 
 _POOL: tuple[int, Any] | None = None

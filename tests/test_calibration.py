@@ -14,7 +14,7 @@ from spermtrack.lut import calibrate as cal
 from spermtrack.observables.error_model import ErrorModel, fit_error_model, load_error_model
 from spermtrack.lut.infer import best_family
 from spermtrack.lut.synthetic import simulate
-from tests._lut_helpers import synthetic_observables
+from _lut_helpers import synthetic_observables
 
 needs_lut = pytest.mark.skipif(not lut.default_lut_path().exists(), reason="default LUT not built yet")
 
@@ -34,7 +34,7 @@ def sims():
 @pytest.fixture(scope="module")
 def table():
     grids = [lut.Grid("xyz", k=2 * np.pi, B=np.linspace(0, .5, 11), alpha=np.geomspace(1e-3, 1, 25))]
-    return lut.build(grids, output=None, workers=1, point_function="tests._lut_helpers:standin_point", progress=False)
+    return lut.build(grids, output=None, workers=1, point_function="_lut_helpers:standin_point", progress=False)
 
 
 @needs_lut
@@ -90,7 +90,7 @@ def test_power_with_simulated_reference(table, rng):
 
 def test_family_weights_and_best_family(rng):
     grids = [lut.Grid("xyz", k=k, B=np.linspace(0, .5, 11), alpha=np.geomspace(1e-3, 1, 25)) for k in (np.pi, 2 * np.pi)]
-    t2 = lut.build(grids, output=None, workers=1, point_function="tests._lut_helpers:standin_point", progress=False)
+    t2 = lut.build(grids, output=None, workers=1, point_function="_lut_helpers:standin_point", progress=False)
     obs = synthetic_observables([(0.2, 0.3), (0.1, 0.05)], se=(0.3, 0.3, 0.3), rng=rng)
     res = lut.infer(obs, t2)
     w = res.groupby("track_id").family_weight.sum()

@@ -10,9 +10,7 @@ Random bytes, random tables, random sidecars and random track ids go through ``v
   table; the analyses: a row of the results table, whatever its status);
 * the input files are unchanged on disk.
 
-Bounded examples by default; ``-m slow`` runs the long profile. Cases whose guarantee needs
-the CLI boundary (markup-safe messages, argument validation) of branch ``cli`` are marked
-``xfail(strict=False)`` with the reason "needs the CLI boundary from branch cli".
+Bounded examples by default; ``-m slow`` runs the long profile.
 """
 from __future__ import annotations
 
@@ -28,13 +26,12 @@ from hypothesis import strategies as st
 from typer.testing import CliRunner
 
 from spermtrack.cli import app
-from tests.test_fuzz_importers import cells, ids, random_bytes, sidecars, valid_rows
+from test_fuzz_importers import cells, ids, random_bytes, sidecars, valid_rows
 
 # default run: few examples and no shrinking (a failure still shows its example), to stay within seconds
 FAST = settings(max_examples=3, deadline=None, suppress_health_check=list(HealthCheck), database=None,
                 phases=[Phase.explicit, Phase.reuse, Phase.generate])
 LONG = settings(max_examples=150, deadline=None, suppress_health_check=list(HealthCheck), database=None)
-NEEDS_CLI = pytest.mark.xfail(reason="needs the CLI boundary from branch cli", strict=False)
 
 COMMANDS = {
     "validate": lambda f, o: ["validate", str(f), "--format", "csv"],
@@ -145,8 +142,8 @@ def test_cli_random_tables_keep_every_valid_track_long(tmp_path_factory, command
 
 
 # ---------------------------------------------------------------- random ids (markup, control characters)
-# validate (--format csv) and convert print ids without markup already; the others render rich tables
-ID_COMMANDS = [c if c in ("validate", "convert") else pytest.param(c, marks=NEEDS_CLI) for c in COMMANDS]
+# every command prints ids literally (no markup, control characters escaped): a table, csv or messages
+ID_COMMANDS = list(COMMANDS)
 
 
 @pytest.mark.parametrize("command", ID_COMMANDS)

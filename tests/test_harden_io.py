@@ -17,7 +17,7 @@ from spermtrack import Tracks
 from spermtrack.io import read_tracks, validate, write_tracks
 from spermtrack.io.matlab import mat_decompressed_bytes
 from spermtrack.limits import MAX_JSON_DEPTH, json_depth, positive_finite
-from tests._io_helpers import helix_frame, helix_tracks, trackmate_xml
+from _io_helpers import helix_frame, helix_tracks, trackmate_xml
 
 
 def kinds(problems, severity=None):

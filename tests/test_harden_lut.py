@@ -17,7 +17,7 @@ from spermtrack import lut
 from spermtrack.lut.build import LINE_HASH, journal_path
 from spermtrack.lut.store import LUTError, content_hash, metadata_key, write_lut
 
-STANDIN = "tests._lut_helpers:standin_point"
+STANDIN = "_lut_helpers:standin_point"
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -136,14 +136,15 @@ def test_killing_the_build_parent_ends_its_workers(tmp_path):
     out = tmp_path / "k.parquet"
     code = ("import sys\n"
             "from spermtrack import lut\n"
-            "from tests.test_harden_lut import small_grids\n"
+            "from test_harden_lut import small_grids\n"
             "if __name__ == '__main__':\n"
             "    lut.build(small_grids(), output=sys.argv[1], workers=2, progress=False,\n"
-            "              settings={'sleep_s': 2.0}, point_function='tests._lut_helpers:slow_standin_point')\n")
+            "              settings={'sleep_s': 2.0}, point_function='_lut_helpers:slow_standin_point')\n")
     script = tmp_path / "run.py"
     script.write_text(code)
     proc = subprocess.Popen([sys.executable, str(script), str(out)], cwd=ROOT,
-                            env={**os.environ, "PYTHONPATH": str(ROOT)})
+                            env={**os.environ, "PYTHONPATH": str(ROOT / "tests") + os.pathsep
+                                 + os.environ.get("PYTHONPATH", "")})
     kids: list[int] = []
     try:
         deadline = time.time() + 60

@@ -171,31 +171,22 @@ def _iter_local(todo: list[dict], settings: dict, fname: str, workers: int):
         for p in todo:
             yield run_point(p, settings, fname)
         return
-    import multiprocessing as mp
-    from concurrent.futures import ProcessPoolExecutor, as_completed
     from concurrent.futures.process import BrokenProcessPool
+    from functools import partial
 
-    from .._workers import watch_parent
+    from ..parallel import imap_completed
 
-    # spawn: no fork of a parent that may hold BLAS/rich threads; workers exit when the parent dies
-    with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"), initializer=watch_parent,
-                             initargs=(os.getpid(),)) as ex:
-        futures = {ex.submit(run_point, p, settings, fname): p for p in todo}
+    # the package's one local pool (spawned workers, one BLAS thread, exit when this process dies)
+    for i, fut in imap_completed(partial(run_point, settings=settings, point_function=fname), todo, workers):
         try:
-            for fut in as_completed(futures):
-                try:
-                    rec = fut.result()
-                except BrokenProcessPool as exc:  # infrastructure, not the point: stop (resume later)
-                    raise RuntimeError(f"the local worker pool broke ({exc}); the points finished so far are in "
-                                       "the journal: run the build again to resume. (Running from stdin? Worker "
-                                       "processes re-import the main script: use a file or workers=1.)") from exc
-                except Exception as exc:  # the point could not be sent or returned
-                    rec = {**futures[fut], "status": "failed", "error": f"{type(exc).__name__}: {exc}",
-                           "elapsed_s": math.nan}
-                yield rec
-        finally:
-            for fut in futures:
-                fut.cancel()
+            rec = fut.result()
+        except BrokenProcessPool as exc:  # infrastructure, not the point: stop (resume later)
+            raise RuntimeError(f"the local worker pool broke ({exc}); the points finished so far are in "
+                               "the journal: run the build again to resume. (Running from stdin? Worker "
+                               "processes re-import the main script: use a file or workers=1.)") from exc
+        except Exception as exc:  # the point could not be sent or returned
+            rec = {**todo[i], "status": "failed", "error": f"{type(exc).__name__}: {exc}", "elapsed_s": math.nan}
+        yield rec
 
 
 def _iter_dask(todo: list[dict], settings: dict, fname: str, scheduler):
