@@ -203,3 +203,11 @@ def test_an_unexpected_error_in_one_file_of_a_batch_skips_only_that_file(tmp_pat
     assert res.exit_code == 1, res.output
     assert [r["track_id"] for r in json.loads(res.stdout)] == ["cell01", "cell02"]
     assert f"error: {b}: RuntimeError: boom (file skipped)" in res.stderr
+
+
+def test_terminal_names_the_files_of_a_batch_briefly():
+    from spermtrack.cli._output import display_sources
+
+    assert display_sources(["/lab/day1/a.csv", "/lab/day1/b.csv", "/lab/day1/a.csv"]) == ["a.csv", "b.csv", "a.csv"]
+    # the same file name in two folders: the paths below their common folder
+    assert display_sources(["/lab/day1/a.csv", "/lab/day2/a.csv"]) == ["day1/a.csv", "day2/a.csv"]

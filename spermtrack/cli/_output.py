@@ -170,6 +170,22 @@ def fit_columns(cells: pd.DataFrame, width: int, keep: int = 1, flex: tuple[str,
     return shown, dropped
 
 
+def display_sources(paths) -> list[str]:
+    """Short names of input files for a terminal table: the file names when they tell the files
+    apart, else the paths below their common folder (csv/json/-o keep the paths as given)."""
+    import os
+
+    text = ["" if p is None else str(p) for p in paths]
+    distinct = sorted(set(text))
+    if len({os.path.basename(t) for t in distinct}) == len(distinct):
+        return [os.path.basename(t) for t in text]
+    try:
+        root = os.path.commonpath([os.path.dirname(t) or "." for t in distinct])
+    except ValueError:  # mixed absolute and relative paths
+        return text
+    return [os.path.relpath(t, root) if t else t for t in text]
+
+
 def print_table(df: pd.DataFrame, title: str | None = None, wide: bool = False, digits: int = 4,
                 flex: tuple[str, ...] = ()) -> None:
     """A terminal table on stdout: no cell wraps (but the prose ``flex`` columns); columns that do
@@ -178,6 +194,8 @@ def print_table(df: pd.DataFrame, title: str | None = None, wide: bool = False, 
     from rich.table import Table
 
     cells = pd.DataFrame({c: [_cell(v, digits) for v in df[c]] for c in df.columns}, columns=df.columns)
+    if "source" in cells.columns:  # a batch: long folder paths would crowd out the results
+        cells["source"] = display_sources(df["source"])
     width = terminal_width()
     dropped: list[str] = []
     if wide:
