@@ -267,3 +267,61 @@ def species_preset(species: Species | None, band: tuple[float, float] | None = N
             raise fail("--species custom needs --beat-band LO,HI [Hz]")
         return sp.custom_species(beat_band_hz=band)
     return sp.get_species(species.value)
+
+
+#: The parameter names of the shared import/conditioning/species/beat options (as the commands spell them).
+READ_PARAMETERS = ("map", "fps", "units", "time_units", "pixel_size_um", "head_axis_forward", "condition",
+                   "jump_threshold", "max_gap_frames", "smooth_hz", "smooth_beats", "trace_start_tolerance_um",
+                   "species", "beat_band", "band", "beat_frequency", "beat_hz")
+
+
+class ReadOptions:
+    """The checked import, conditioning, species and beat options of one command run.
+
+    Attributes
+    ----------
+    conditioning : ConditioningSettings, None or :data:`AUTO`
+        See :func:`conditioning_settings`.
+    beat_band : (lo, hi) or None
+        Beat search band [Hz] (``--beat-band``, or its old spelling ``--band``).
+    species : SpeciesPreset or None
+        See :func:`species_preset`.
+    beat_frequency : float or None
+        ``--beat-frequency`` [Hz] (or its old spelling ``--beat-hz``).
+    imports : dict
+        The ``read_tracks`` keyword arguments the user gave (:func:`import_options`).
+    """
+
+    def __init__(self, params: Any) -> None:
+        missing = [k for k in READ_PARAMETERS if k not in params]
+        if missing:  # a command without the whole option group: a programming error
+            raise TypeError(f"read_options: the command lacks the parameters {', '.join(missing)}")
+        p = {k: params[k] for k in READ_PARAMETERS}
+        self.conditioning = conditioning_settings(p["condition"], p["jump_threshold"], p["max_gap_frames"],
+                                                  p["smooth_hz"], p["smooth_beats"], p["trace_start_tolerance_um"])
+        self.beat_band = parse_band(either(p["beat_band"], p["band"], "--beat-band", "--band"))
+        self.species = species_preset(p["species"], self.beat_band)
+        self.beat_frequency = either(p["beat_frequency"], p["beat_hz"], "--beat-frequency", "--beat-hz")
+        self.imports = import_options(p["map"], p["fps"], p["units"], p["time_units"], p["pixel_size_um"],
+                                      p["head_axis_forward"], self.beat_frequency)
+
+    @property
+    def read_kwargs(self) -> dict:
+        """Keyword arguments of ``_inputs.read_input`` / ``_inputs.start`` (besides the format)."""
+        return {"conditioning": self.conditioning, "species": self.species, "beat_band": self.beat_band,
+                **self.imports}
+
+    @property
+    def defaults(self) -> bool:
+        """True when no import, conditioning, species or band option was given (a file is read as it is)."""
+        return not self.imports and self.conditioning in (None, AUTO) and self.species is None \
+            and self.beat_band is None
+
+
+def read_options(params: Any) -> ReadOptions:
+    """Check the shared read options of a command, given its parameters by name.
+
+    Called first thing in a command as ``read_options(locals())`` (the parameters named in
+    :data:`READ_PARAMETERS`); every bad value exits 2 with one line naming the option.
+    """
+    return ReadOptions(params)

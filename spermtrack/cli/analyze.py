@@ -66,18 +66,14 @@ def analyze(
     from ..status import add_status_codes
     from ..windows import analyze_windows
 
-    cond = o.conditioning_settings(condition, jump_threshold, max_gap_frames, smooth_hz, smooth_beats,
-                                   trace_start_tolerance_um)
-    band_hz = o.parse_band(o.either(beat_band, band, "--beat-band", "--band"))
-    preset = o.species_preset(species, band_hz)
-    beat = o.either(beat_frequency, beat_hz, "--beat-frequency", "--beat-hz")
+    ro = o.read_options(locals())
+    preset, beat = ro.species, ro.beat_frequency
     jobs = o.either(jobs, workers, "--jobs", "--workers")
     if per_beat and window_beats is not None and window_beats != 1:
         raise fail(f"--per-beat is --window-beats 1; got --window-beats {window_beats:g} too")
     n_win = 1.0 if per_beat else window_beats
     inputs, read = start(files, input_format, output,
-                         conditioning=cond, species=preset, beat_band=band_hz,
-                         **o.import_options(map, fps, units, time_units, pixel_size_um, head_axis_forward, beat))
+                         **ro.read_kwargs)
     frames, n_import_errors = [], 0
     with StageProgress(len(inputs.files)) as bar:
         for path, tracks in each_input(inputs, **read):

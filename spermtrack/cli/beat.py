@@ -108,19 +108,14 @@ def beat(
     from ..beat import per_beat as run_per_beat
     from ..status import add_status_codes
 
-    cond = o.conditioning_settings(condition, jump_threshold, max_gap_frames, smooth_hz, smooth_beats,
-                                   trace_start_tolerance_um)
-    band_hz = o.parse_band(o.either(beat_band, band, "--beat-band", "--band"))
-    preset = o.species_preset(species, band_hz)
-    beat_f = o.either(beat_frequency, beat_hz, "--beat-frequency", "--beat-hz")
+    ro = o.read_options(locals())
     windows: dict[str, Any] = {"axis_window_um": parse_range(axis_window, "--axis-window"),
                "plane_window_um": parse_range(plane_window, "--plane-window")}
-    inputs, read = start(files, input_format, output, conditioning=cond, species=preset, beat_band=band_hz,
-                         **o.import_options(map, fps, units, time_units, pixel_size_um, head_axis_forward, beat_f))
+    inputs, read = start(files, input_format, output, **ro.read_kwargs)
     if (kymographs is not None or movie is not None) and inputs.batch:
         raise fail("--kymographs and --movie take one input file")
     check_output(movie, inputs.all_inputs(), (".mp4",), what="--movie")
-    kw: dict[str, Any] = {"band_hz": band_hz, **windows}
+    kw: dict[str, Any] = {"band_hz": ro.beat_band, **windows}
     frames, n_bad = [], 0
     with StageProgress(len(inputs.files)) as bar:
         for path, tracks in each_input(inputs, **read):

@@ -101,16 +101,12 @@ def casa(
     from ..casa.driver import CLASS_COLUMNS
     from ..status import add_status_codes
 
-    cond = o.conditioning_settings(condition, jump_threshold, max_gap_frames, smooth_hz, smooth_beats,
-                                   trace_start_tolerance_um)
-    band_hz = o.parse_band(o.either(beat_band, band, "--beat-band", "--band"))
-    preset = o.species_preset(species, band_hz)
-    beat = o.either(beat_frequency, beat_hz, "--beat-frequency", "--beat-hz")
+    ro = o.read_options(locals())
+    preset, beat = ro.species, ro.beat_frequency
     axis = parse_view_axis(view_axis)
     # --fps is an import option (time = frame / fps) and the CASA sampling rate
     inputs, read = start(files, input_format, output,
-                         conditioning=cond, species=preset, beat_band=band_hz,
-                         **o.import_options(map, fps, units, time_units, pixel_size_um, head_axis_forward, beat))
+                         **ro.read_kwargs)
     frames, n_bad = [], 0
     with StageProgress(len(inputs.files)) as bar:
         for path, tracks in each_input(inputs, **read):

@@ -63,15 +63,11 @@ def classify(
     from ..classify.model import default_classifier
     from ..status import add_status_codes
 
-    cond = o.conditioning_settings(condition, jump_threshold, max_gap_frames, smooth_hz, smooth_beats,
-                                   trace_start_tolerance_um)
-    band_hz = o.parse_band(o.either(beat_band, band, "--beat-band", "--band"))
-    preset = o.species_preset(species, band_hz)
-    beat = o.either(beat_frequency, beat_hz, "--beat-frequency", "--beat-hz")
+    ro = o.read_options(locals())
+    beat = ro.beat_frequency
     jobs = o.either(jobs, workers, "--jobs", "--workers")
     inputs, read = start(files, input_format, output,
-                         conditioning=cond, species=preset, beat_band=band_hz,
-                         **o.import_options(map, fps, units, time_units, pixel_size_um, head_axis_forward, beat))
+                         **ro.read_kwargs)
     if training_table is not None and not training_table.is_file():
         raise fail(f"--training-table {training_table}: no such file")
     try:

@@ -47,19 +47,14 @@ def convert(
     """
     from ..io import write_tracks
 
-    cond = o.conditioning_settings(condition, jump_threshold, max_gap_frames, smooth_hz, smooth_beats,
-                                   trace_start_tolerance_um)
-    band_hz = o.parse_band(o.either(beat_band, band, "--beat-band", "--band"))
-    preset = o.species_preset(species, band_hz)
-    beat = o.either(beat_frequency, beat_hz, "--beat-frequency", "--beat-hz")
+    ro = o.read_options(locals())
     paths = resolve_inputs([file])
     if len(paths) != 1:
         raise fail(f"{file}: convert takes one track file, this names {len(paths)}")
     path = paths[0]
     check_output(output, input_files(path), (".csv", ".parquet", ".pq"))
     tracks = load_tracks(path, format=input_format.value,
-                         conditioning=cond, species=preset, beat_band=band_hz,
-                         **o.import_options(map, fps, units, time_units, pixel_size_um, head_axis_forward, beat))
+                         **ro.read_kwargs)
     with atomic_path(output) as tmp:
         write_tracks(tracks, tmp)
     say(f"wrote {len(tracks)} tracks, {len(tracks.data)} rows ({tracks.meta.get('source_format')}) "

@@ -146,18 +146,14 @@ def infer_asymmetry(
 
     if all_families and best_only:
         raise fail("--best and --all-families exclude each other")
-    cond = o.conditioning_settings(condition, jump_threshold, max_gap_frames, smooth_hz, smooth_beats,
-                                   trace_start_tolerance_um)
-    band_hz = o.parse_band(o.either(beat_band, band, "--beat-band", "--band"))
-    preset = o.species_preset(species, band_hz)
-    beat = o.either(beat_frequency, beat_hz, "--beat-frequency", "--beat-hz")
+    ro = o.read_options(locals())
+    beat = ro.beat_frequency
     try:
         table = load(lut_path)
     except (LUTError, FileNotFoundError, ValueError, KeyError) as exc:
         raise fail(f"--lut: {exc}")
     inputs, read = start(files, input_format, output,
-                         conditioning=cond, species=preset, beat_band=band_hz,
-                         **o.import_options(map, fps, units, time_units, pixel_size_um, head_axis_forward, beat))
+                         **ro.read_kwargs)
     from ..analysis import infer_asymmetry
     from ..lut.compat import head_mismatch
     from ..lut.infer import summary_table

@@ -59,18 +59,12 @@ def validate(
     from ..io import validate as run_validate
     from ..problems import problems_frame
 
-    cond = o.conditioning_settings(condition, jump_threshold, max_gap_frames, smooth_hz, smooth_beats,
-                                   trace_start_tolerance_um)
-    band_hz = o.parse_band(o.either(beat_band, band, "--beat-band", "--band"))
-    preset = o.species_preset(species, band_hz)
-    beat = o.either(beat_frequency, beat_hz, "--beat-frequency", "--beat-hz")
-    opts = o.import_options(map, fps, units, time_units, pixel_size_um, head_axis_forward, beat)
-    inputs, read = start(files, input_format, output, conditioning=cond, species=preset, beat_band=band_hz, **opts)
+    ro = o.read_options(locals())
+    inputs, read = start(files, input_format, output, **ro.read_kwargs)
     frames, counts = [], {"error": 0, "warning": 0, "info": 0}
     for path in inputs.files:
         try:
-            if _format_of(path, read["format"]) == "canonical" and not opts and cond in (None, o.AUTO) \
-                    and preset is None and band_hz is None:
+            if _format_of(path, read["format"]) == "canonical" and ro.defaults:
                 problems = run_validate(path, chunksize=chunksize)  # streamed: memory bounded
             else:
                 problems = run_validate(read_input(path, **read))

@@ -80,11 +80,8 @@ def view(
     output = o.either(output, report, "-o", "--report")
     if rrd is None:
         raise fail("--rrd OUT.rrd is required (the recording to write)")
-    cond = o.conditioning_settings(condition, jump_threshold, max_gap_frames, smooth_hz, smooth_beats,
-                                   trace_start_tolerance_um)
-    band_hz = o.parse_band(o.either(beat_band, band, "--beat-band", "--band"))
-    preset = o.species_preset(species, band_hz)
-    beat = o.either(beat_frequency, beat_hz, "--beat-frequency", "--beat-hz")
+    ro = o.read_options(locals())
+    beat = ro.beat_frequency
     paths = resolve_inputs([file])
     if len(paths) != 1:
         raise fail(f"{file}: view takes one track file, this names {len(paths)}")
@@ -94,8 +91,7 @@ def view(
     if output is not None and output.absolute() == rrd.absolute():
         raise fail(f"-o {output}: is the recording (--rrd)")
     data = load_tracks(paths[0], format=input_format.value,
-                       conditioning=cond, species=preset, beat_band=band_hz,
-                       **o.import_options(map, fps, units, time_units, pixel_size_um, head_axis_forward, beat))
+                       **ro.read_kwargs)
     if tracks:
         wanted = [t.strip() for t in tracks.split(",") if t.strip()]
         missing = [t for t in wanted if t not in set(data.track_ids)]
