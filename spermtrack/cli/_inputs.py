@@ -97,6 +97,28 @@ def input_files(path: Path) -> list[Path]:
     return [f for f in files if f.exists()]
 
 
+def source_names(paths: list[Path]) -> list[str]:
+    """A short name per input for files written per source: the file's stem (a SpermQ-MF set's
+    common prefix, ``sample`` for ``sample_coordX.txt``), led by its folders where two stems are alike.
+
+    The names are distinct and safe as file names and entity-path parts (``[A-Za-z0-9._-]``).
+    """
+    def safe(text: str) -> str:
+        return re.sub(r"[^A-Za-z0-9._-]+", "_", text).strip("_") or "input"
+
+    stems = [(_spermq_key(p) or p.with_suffix("")).name for p in paths]
+    parts = [list(p.resolve().parent.parts) for p in paths]
+    names = [safe(s) for s in stems]
+    depth = 0
+    while len(set(names)) < len(names) and depth < max((len(q) for q in parts), default=0):
+        depth += 1
+        names = [safe("_".join(q[len(q) - depth:] + [s])) if names.count(n) > 1 else n
+                 for q, s, n in zip(parts, stems, names)]
+    if len(set(names)) < len(names):  # the same name at every depth: number them
+        names = [f"{n}_{i + 1}" for i, n in enumerate(names)]
+    return names
+
+
 def _format_of(path: Path, fmt: str) -> str:
     from ..io import detect_format
 

@@ -15,7 +15,7 @@ import typer
 
 from . import _options as o
 from ._app import EXIT_OK, EXIT_PROBLEMS, app, fail, say
-from ._inputs import each_input, guarded, start, with_source
+from ._inputs import Inputs, each_input, guarded, source_names, start, with_source
 from ._output import atomic_path, check_output, emit
 from ._progress import StageProgress
 
@@ -58,6 +58,39 @@ def _with_fits(table, tracks, fit: str, kw: dict):
     return table
 
 
+def _movies(tracks, path: Path, movie: Path, movie_dir: bool, prefix: str, every: int, inputs: Inputs) -> int:
+    """The movies of one input: OUT.mp4 (its first cell with a centreline) or one per cell in a folder.
+
+    A cell that cannot be drawn is reported on stderr and counted (returned; the command exits 1);
+    the others are written. With one input and OUT.mp4 a failure exits 2.
+    """
+    from ..viz.centreline import centreline_arrays, file_part, movie_from_tracks
+
+    cells = list(centreline_arrays(tracks))
+    if not movie_dir:
+        if len(cells) > 1:
+            say(f"note: --movie {movie}: the movie shows {cells[0]} only ({len(cells)} cells with a centreline; "
+                "--movie FOLDER writes one per cell)")
+        cells, targets = cells[:1], [movie]
+    else:
+        movie.mkdir(parents=True, exist_ok=True)
+        targets = [movie / f"{prefix}{file_part(tid)}.mp4" for tid in cells]
+    n_failed = 0
+    for tid, target in zip(cells, targets):
+        try:
+            with atomic_path(target) as tmp:
+                info = movie_from_tracks(tracks, tmp, track_id=tid, every=every)
+        except (OSError, ValueError) as exc:
+            text = f"{path}: track {tid}: no movie ({target}: {exc})"
+            if not inputs.batch and not movie_dir:
+                raise fail(text)
+            say(f"error: {text}")
+            n_failed += 1
+            continue
+        say(f"wrote {target} ({info['frames']} frames)")
+    return n_failed
+
+
 @app.command()
 def beat(
     files: o.Files,
@@ -83,10 +116,14 @@ def beat(
     fit: Annotated[FitModel | None, typer.Option(
         "--fit", help="Waveform-model fit (columns xyz_*, kappa_*).")] = None,
     kymographs: Annotated[Path | None, typer.Option(
-        "--kymographs", help="Write body-frame kymograph PNGs into this folder, created if missing "
-                          "(one input file).")] = None,
+        "--kymographs", help="Write body-frame kymograph PNGs into this folder, created if missing: "
+                          "<track>_kymograph.png, with several inputs <source>_<track>_kymograph.png.")] = None,
     movie: Annotated[Path | None, typer.Option(
-        "--movie", help="Write an MP4 of the recorded cell, lab and body frame (one input file).")] = None,
+        "--movie", help="MP4 of the recorded cell, lab and body frame: OUT.mp4 (one input, its first cell with a "
+                        "centreline), or a folder (created if missing): one movie per cell, <track>.mp4, with several "
+                        "inputs <source>_<track>.mp4.")] = None,
+    movie_every: Annotated[int, typer.Option(
+        "--movie-every", parser=o.COUNT, help="Draw every N-th recorded frame in the movies.")] = 1,
     axis_window: Annotated[str, typer.Option("--axis-window", help="Arc window LO:HI [um] of the head-axis fit.")
                            ] = "2.5:10",
     plane_window: Annotated[str, typer.Option("--plane-window", help="Arc window LO:HI [um] of the beat plane.")
@@ -112,9 +149,15 @@ def beat(
     windows: dict[str, Any] = {"axis_window_um": parse_range(axis_window, "--axis-window"),
                "plane_window_um": parse_range(plane_window, "--plane-window")}
     inputs, read = start(files, input_format, output, **ro.read_kwargs)
-    if (kymographs is not None or movie is not None) and inputs.batch:
-        raise fail("--kymographs and --movie take one input file")
-    check_output(movie, inputs.all_inputs(), (".mp4",), what="--movie")
+    movie_dir = movie is not None and movie.suffix.lower() != ".mp4"
+    if movie is not None and not movie_dir:
+        if inputs.batch:
+            raise fail(f"--movie {movie}: {len(inputs.files)} inputs give one movie per cell: name a folder")
+        check_output(movie, inputs.all_inputs(), (".mp4",), what="--movie")
+    for folder, what in ((kymographs, "--kymographs"), (movie if movie_dir else None, "--movie")):
+        if folder is not None and folder.exists() and not folder.is_dir():
+            raise fail(f"{what} {folder}: is a file; name a folder")
+    prefixes = dict(zip(inputs.files, [f"{n}_" if inputs.batch else "" for n in source_names(inputs.files)]))
     kw: dict[str, Any] = {"band_hz": ro.beat_band, **windows}
     frames, n_bad = [], 0
     with StageProgress(len(inputs.files)) as bar:
@@ -144,17 +187,10 @@ def beat(
                 if kymographs is not None:
                     from ..viz.centreline import kymograph_pngs
 
-                    for p in kymograph_pngs(kymo(tracks, **windows), kymographs):
+                    for p in kymograph_pngs(kymo(tracks, **windows), kymographs, prefix=prefixes[path]):
                         say(f"wrote {p}")
                 if movie is not None:
-                    from ..viz.centreline import movie_from_tracks
-
-                    try:
-                        with atomic_path(movie) as tmp:
-                            info = movie_from_tracks(tracks, tmp)
-                    except (OSError, ValueError) as exc:
-                        raise fail(f"{movie}: {exc}")
-                    say(f"wrote {movie} ({info['frames']} frames)")
+                    n_bad += _movies(tracks, path, movie, movie_dir, prefixes[path], movie_every, inputs)
                 frames.append((path, add_status_codes(table)))
     if inputs.exit_code == 2:
         raise typer.Exit(2)

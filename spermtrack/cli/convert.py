@@ -1,22 +1,39 @@
-"""``spermtrack convert FILE -o OUT``: any importer -> canonical table + sidecar."""
+"""``spermtrack convert FILES -o OUT``: any importer -> canonical table + sidecar, one per input.
+
+One input: ``-o OUT.csv|.parquet`` (or ``-o DIR``). Several inputs (files, a directory, a glob):
+``-o DIR``, one canonical table per input named by its source (``DIR/<name>.csv``, ``--to
+parquet``), because a canonical table has one sidecar (fps, units, beat frequency) and one
+centreline: recordings of different cameras or settings stay apart, and ``analyze DIR`` reads
+them back as a batch with a ``source`` column.
+"""
 from __future__ import annotations
 
+from enum import Enum
 from pathlib import Path
 from typing import Annotated
 
 import typer
 
 from . import _options as o
-from ._app import EXIT_OK, EXIT_PROBLEMS, app, fail, say
-from ._inputs import input_files, load_tracks, resolve_inputs
+from ._app import EXIT_OK, EXIT_PROBLEMS, EXIT_USAGE, app, fail, say
+from ._inputs import Inputs, each_input, resolve_inputs, source_names
 from ._output import atomic_path, check_output
+from ._progress import StageProgress
+
+
+class TableSuffix(str, Enum):
+    csv = "csv"
+    parquet = "parquet"
 
 
 @app.command()
 def convert(
-    file: Annotated[Path, typer.Argument(help="Input track file (any importable format; one file).")],
-    output: Annotated[Path, typer.Option("-o", "--output",
-                                         help="Canonical output: .csv or .parquet (+ OUT.meta.json sidecar).")],
+    files: o.Files,
+    output: Annotated[Path, typer.Option(
+        "-o", "--output", help="Canonical output: .csv or .parquet (+ OUT.meta.json sidecar) for one input; an "
+        "existing directory: one table per input, DIR/<source>.csv (--to).")],
+    to: Annotated[TableSuffix, typer.Option("--to", help="Table format of the files written into -o DIR.")
+                  ] = TableSuffix.csv,
     input_format: o.InputFormatOpt = o.InputFormat.auto,
     map: o.MapOpt = None,
     fps: o.FpsOpt = None,
@@ -37,29 +54,54 @@ def convert(
     beat_hz: o.BeatHzAlias = None,
     jobs: o.JobsOpt = 0,
 ) -> None:
-    """Import a track file into a canonical table and sidecar.
+    """Import track files into canonical tables and sidecars.
 
-    FILE is written as the canonical track table OUT and OUT.meta.json.
+    One input: written as the canonical track table OUT and OUT.meta.json. Several inputs (or
+    -o an existing directory): one table per input, DIR/<source>.csv (or .parquet with --to
+    parquet), <source> the file's stem (a SpermQ-MF set's common prefix), led by its folder
+    where two stems are alike.
 
-    Rows the importer could not use and repairs it made are listed on stderr. The output is
-    written atomically and never onto the input. Exit 0 when everything was imported, 1 when
-    some rows were not used, 2 when FILE cannot be read or OUT cannot be written.
+    Rows the importer could not use and repairs it made are listed on stderr. Every output is
+    written atomically and never onto an input. An unreadable input among several is reported
+    and skipped. Exit 0 when everything was imported, 1 when some rows were not used or some
+    input could not be read, 2 when no input can be read or OUT cannot be written.
     """
     from ..io import write_tracks
 
     ro = o.read_options(locals())
-    paths = resolve_inputs([file])
-    if len(paths) != 1:
-        raise fail(f"{file}: convert takes one track file, this names {len(paths)}")
-    path = paths[0]
-    check_output(output, input_files(path), (".csv", ".parquet", ".pq"))
-    tracks = load_tracks(path, format=input_format.value,
-                         **ro.read_kwargs)
-    with atomic_path(output) as tmp:
-        write_tracks(tracks, tmp)
-    say(f"wrote {len(tracks)} tracks, {len(tracks.data)} rows ({tracks.meta.get('source_format')}) "
-        f"to {output} (+ {output.name}.meta.json)")
-    for p in tracks.problems:
-        say(str(p))
-    n_err = sum(p.severity == "error" for p in tracks.problems)
-    raise typer.Exit(EXIT_PROBLEMS if n_err else EXIT_OK)
+    inputs = Inputs(resolve_inputs(files))
+    if output.is_dir():
+        targets = [output / f"{name}.{to.value}" for name in source_names(inputs.files)]
+    elif inputs.batch:
+        raise fail(f"-o {output}: {len(inputs.files)} inputs are converted one table each: give -o an existing "
+                   "directory (a canonical table holds one recording: one sidecar, one fps and units)")
+    else:
+        targets = [output]
+    for target in targets:
+        check_output(target, inputs.all_inputs(), (".csv", ".parquet", ".pq"))
+    target_of = dict(zip(inputs.files, targets))
+    n_err = 0
+    with StageProgress(len(inputs.files)) as bar:
+        for path, tracks in each_input(inputs, format=input_format.value, **ro.read_kwargs):
+            bar.start_file(path.name, len(tracks), "convert")
+            target = target_of[path]
+            try:
+                with atomic_path(target) as tmp:
+                    write_tracks(tracks, tmp)
+            except (OSError, ValueError) as exc:
+                text = f"{target}: cannot write ({exc})"
+                if not inputs.batch:
+                    raise fail(text)
+                say(f"error: {text} (file skipped)")
+                inputs.failed[path] = text
+                continue
+            say(f"{path}: wrote {len(tracks)} tracks, {len(tracks.data)} rows ({tracks.meta.get('source_format')}) "
+                f"to {target} (+ {target.name}.meta.json)")
+            for p in tracks.problems:
+                say(str(p))
+            n_err += sum(p.severity == "error" for p in tracks.problems)
+    if inputs.failed:
+        say(f"{len(inputs.failed)} of {len(inputs.files)} inputs not converted: {', '.join(str(p) for p in inputs.failed)}")
+    if inputs.exit_code == EXIT_USAGE:
+        raise typer.Exit(EXIT_USAGE)
+    raise typer.Exit(EXIT_PROBLEMS if n_err or inputs.failed else EXIT_OK)

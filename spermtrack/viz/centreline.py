@@ -83,12 +83,16 @@ def movie_from_tracks(tracks: Tracks, path: str | Path, track_id: str | None = N
                                rows["t"].to_numpy(float)[sel], fps=fps, **kwargs)
 
 
-def _safe(name: str) -> str:
+def file_part(name: str) -> str:
+    """``name`` safe as a file name: runs of characters other than ``[A-Za-z0-9._-]`` become ``_``."""
     return re.sub(r"[^A-Za-z0-9._-]+", "_", name) or "track"
 
 
-def kymograph_pngs(kymographs: pd.DataFrame, folder: str | Path, *, dpi: int = 120) -> list[Path]:
-    """One PNG per track (``<folder>/<track_id>_kymograph.png``) from :func:`spermtrack.beat.kymographs`.
+def kymograph_pngs(kymographs: pd.DataFrame, folder: str | Path, *, dpi: int = 120, prefix: str = "") -> list[Path]:
+    """One PNG per track (``<folder>/<prefix><track_id>_kymograph.png``) from :func:`spermtrack.beat.kymographs`.
+
+    ``prefix`` (e.g. the source file's name and ``_``) keeps the PNGs of several inputs apart;
+    characters other than ``[A-Za-z0-9._-]`` in the name become ``_``.
 
     Panels: in-plane curvature [1/um] (signed, towards +xi1 positive), out-of-plane angle [deg],
     torsion [1/um] (colour range clipped at the 2nd and 98th percentiles: torsion is noisy where
@@ -121,7 +125,7 @@ def kymograph_pngs(kymographs: pd.DataFrame, folder: str | Path, *, dpi: int = 1
             fig.colorbar(m, ax=ax, shrink=0.85)
         axes[0].set_ylabel("time [s]")
         fig.suptitle(f"{tid}: body-frame kymographs")
-        out = folder / f"{_safe(str(tid))}_kymograph.png"
+        out = folder / f"{file_part(prefix + str(tid))}_kymograph.png"
         fig.savefig(out, dpi=dpi)
         plt.close(fig)
         written.append(out)
