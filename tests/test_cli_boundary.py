@@ -46,7 +46,8 @@ def test_output_into_missing_directory_or_onto_directory(tmp_path):
     path = example_copy(tmp_path, n_tracks=1, seconds=2)
     assert "does not exist" in _one_line_error(invoke("casa", path, "-o", tmp_path / "nope" / "out.csv"))
     assert "is a directory" in _one_line_error(invoke("casa", path, "-o", tmp_path))
-    assert "is a directory" in _one_line_error(invoke("convert", path, "-o", tmp_path))
+    # convert -o DIR writes DIR/<stem>.csv: here that is the input itself, refused
+    assert "would overwrite the input" in _one_line_error(invoke("convert", path, "-o", tmp_path))
     assert not (tmp_path / "nope").exists()
 
 

@@ -35,10 +35,9 @@ def test_track_commands_take_the_shared_options(name):
         missing = [n for n in names if n not in opts]
         assert not missing, f"{name} lacks the {group} options {missing}"
     assert set(OUTPUT) <= opts
-    if name not in ("convert", "view"):
-        cmd = get_command(app).commands[name]  # type: ignore[attr-defined]
-        files = [p for p in cmd.params if p.name == "files"][0]
-        assert files.nargs == -1  # several files, directories or globs
+    cmd = get_command(app).commands[name]  # type: ignore[attr-defined]
+    files = [p for p in cmd.params if p.name == "files"][0]
+    assert files.nargs == -1  # several files, directories or globs
 
 
 def test_the_shared_options_are_parsed_alike(tmp_path):

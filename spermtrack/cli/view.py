@@ -1,4 +1,8 @@
-"""``spermtrack view FILE --rrd OUT.rrd``: a rerun recording of tracks and its per-track report."""
+"""``spermtrack view FILES --rrd OUT.rrd``: a rerun recording of tracks and its per-track report.
+
+Several inputs (files, a directory, a glob) go into one recording, each below its own entity
+path (``/world/<source>/<track>/...``, <source> the file's stem); the report has a ``source`` column.
+"""
 from __future__ import annotations
 
 from pathlib import Path
@@ -8,7 +12,7 @@ import typer
 
 from . import _options as o
 from ._app import EXIT_OK, EXIT_PROBLEMS, app, fail, say
-from ._inputs import input_files, load_tracks, resolve_inputs
+from ._inputs import Inputs, each_input, guarded, resolve_inputs, source_names
 from ._output import atomic_path, check_output, emit
 
 
@@ -25,12 +29,13 @@ def _optional_table(name: str, compute):
 
 @app.command()
 def view(
-    file: Annotated[Path, typer.Argument(help="Track file (canonical CSV/Parquet or any importer; one file).")],
+    files: o.Files,
     rrd: Annotated[Path | None, typer.Option(
         "--rrd", help="Recording to write (.rrd); open it with `rerun OUT.rrd`.")] = None,
     output: o.OutputOpt = None,
     report: Annotated[Path | None, typer.Option("--report", hidden=True, help="Deprecated: -o.")] = None,
-    tracks: Annotated[str | None, typer.Option("--tracks", help="Comma-separated track ids (default: all).")] = None,
+    tracks: Annotated[str | None, typer.Option(
+        "--tracks", help="Comma-separated track ids (default: all; several inputs: each id in at least one).")] = None,
     input_format: o.InputFormatOpt = o.InputFormat.auto,
     map: o.MapOpt = None,
     fps: o.FpsOpt = None,
@@ -70,9 +75,10 @@ def view(
     """Rerun recording of tracks (--rrd), with a report.
 
     Head paths (colour = time, labelled with the path mode), body-frame arrows, orientation
-    orbits on a sphere with the precession axis, psi / speed / CASA time series, default
-    layout. Prints one row per track (viz_status). Exit 0 all drawn, 1 some tracks had
-    problems, 2 bad arguments or unreadable file.
+    orbits on a sphere with the precession axis, psi / speed / CASA time series, the imported
+    centreline (lab and body frame), default layout. Several inputs: one recording, each input
+    below /world/<source>/... Prints one row per track (viz_status; source with several inputs).
+    Exit 0 all drawn, 1 some tracks or inputs had problems, 2 bad arguments or no readable input.
     """
     if output is not None and output.suffix.lower() == ".rrd" and rrd is None:
         say(f"note: -o {output}: the recording is now --rrd (-o is the report table); writing it as --rrd")
@@ -82,28 +88,76 @@ def view(
         raise fail("--rrd OUT.rrd is required (the recording to write)")
     ro = o.read_options(locals())
     beat = ro.beat_frequency
-    paths = resolve_inputs([file])
-    if len(paths) != 1:
-        raise fail(f"{file}: view takes one track file, this names {len(paths)}")
-    ins = input_files(paths[0])
+    inputs = Inputs(resolve_inputs(files))
+    ins = inputs.all_inputs()
     check_output(rrd, ins, (".rrd",), what="--rrd")
     check_output(output, ins + [rrd])
     if output is not None and output.absolute() == rrd.absolute():
         raise fail(f"-o {output}: is the recording (--rrd)")
-    data = load_tracks(paths[0], format=input_format.value,
-                       **ro.read_kwargs)
-    if tracks:
-        wanted = [t.strip() for t in tracks.split(",") if t.strip()]
-        missing = [t for t in wanted if t not in set(data.track_ids)]
-        if missing:
-            raise fail(f"{file}: no track(s) {', '.join(missing)} (the file has {len(data)} tracks: "
-                       f"{', '.join(data.track_ids[:10])}{', ...' if len(data) > 10 else ''})")
-        data = data.subset(wanted)
+    wanted = [t.strip() for t in tracks.split(",") if t.strip()] if tracks else []
+    names = dict(zip(inputs.files, source_names(inputs.files)))
+    sources, found, n_err = [], set(), 0
+    for path, data in each_input(inputs, format=input_format.value, **ro.read_kwargs):
+        with guarded(inputs, path):
+            if wanted:
+                here = [t for t in wanted if t in set(data.track_ids)]
+                found.update(here)
+                if not inputs.batch and len(here) < len(wanted):
+                    missing = [t for t in wanted if t not in here]
+                    raise fail(f"{path}: no track(s) {', '.join(missing)} (the file has {len(data)} tracks: "
+                               f"{', '.join(data.track_ids[:10])}{', ...' if len(data) > 10 else ''})")
+                if not here:
+                    say(f"note: {path}: none of the --tracks ids (not drawn)")
+                    continue
+                data = data.subset(here)
+            sources.append((path, _source(names[path], data, beat, jobs, observables, casa, modes)))
+            n_err += sum(p.severity == "error" for p in data.problems)
+    if wanted and inputs.batch and (missing := [t for t in wanted if t not in found]):
+        raise fail(f"--tracks: no input has track(s) {', '.join(missing)}")
+    if inputs.exit_code == 2:
+        raise typer.Exit(2)
+    if not sources:
+        raise fail("nothing to draw")
 
-    obs_table = casa_table = None
+    from ..status import add_status_codes
+    from ..viz import log_sources, log_tracks
+
+    try:
+        with atomic_path(rrd) as tmp:
+            if inputs.batch:
+                result = log_sources([s for _, s in sources], tmp, arrow_length=arrow_length,
+                                     recording_name=rrd.stem, max_tracks=max_tracks, detail_tracks=detail_tracks)
+                by_name = {s.name: str(path) for path, s in sources}
+                result = result.assign(source=result["source"].map(by_name))
+                result = result[[c for c in result.columns if c != "source"] + ["source"]]
+            else:
+                s = sources[0][1]
+                result = log_tracks(s.tracks, tmp, s.observables, s.casa, modes=s.modes, arrow_length=arrow_length,
+                                    recording_name=files[0].name, centreline=s.centreline or None,
+                                    max_tracks=max_tracks, detail_tracks=detail_tracks)
+    except OSError as exc:
+        raise fail(f"{rrd}: cannot write the recording ({exc})")
+    say(f"wrote {rrd} ({len(result)} tracks{f' from {len(sources)} inputs' if inputs.batch else ''}); "
+        f"open it with: rerun {rrd}")
+    result = add_status_codes(result)
+    if inputs.batch and output is None and out_format == o.OutputFormat.table:
+        from ._output import display_sources
+
+        result = result.assign(source=display_sources(result["source"]))
+        result = result[["source"] + [c for c in result.columns if c != "source"]]  # the terminal: which input first
+    emit(result, out_format, output, title=f"rerun recording {rrd}", wide=wide, command="view")
+    bad = ~result["viz_status"].str.startswith("ok")
+    raise typer.Exit(EXIT_PROBLEMS if bool(bad.any()) or n_err or inputs.failed else EXIT_OK)
+
+
+def _source(name: str, data, beat: float | None, jobs: int, observables: bool, casa: bool, modes: bool):
+    """One input of the recording with the result tables asked for (each optional one may fail: said why)."""
+    from importlib import import_module
+
+    from ..viz import RecordingSource, centreline_arrays
+
+    obs_table = casa_table = mode_table = None
     if observables:
-        from importlib import import_module
-
         obs_table = _optional_table("observables", lambda: import_module("spermtrack.observables").estimate(
             data, beat_frequency=beat, n_jobs=jobs))
     if obs_table is None and data.meta.get("simulation"):
@@ -111,32 +165,11 @@ def view(
 
         obs_table = exact_observables(data)
     if casa:
-        from importlib import import_module
-
         casa_table = _optional_table("CASA", lambda: import_module("spermtrack.casa").casa(data))
-
-    mode_table = None
     if modes:
-        from importlib import import_module
-
         mode_table = _optional_table("path modes", lambda: import_module("spermtrack.classify").classify(
             data, beat_frequency=beat, n_jobs=jobs))
-
-    from ..status import add_status_codes
-    from ..viz import centreline_arrays, log_tracks
-
-    try:
-        with atomic_path(rrd) as tmp:
-            result = log_tracks(data, tmp, obs_table, casa_table, modes=mode_table, arrow_length=arrow_length,
-                                recording_name=file.name, centreline=centreline_arrays(data) or None,
-                                max_tracks=max_tracks, detail_tracks=detail_tracks)
-    except OSError as exc:
-        raise fail(f"{rrd}: cannot write the recording ({exc})")
-    say(f"wrote {rrd} ({len(result)} tracks); open it with: rerun {rrd}")
-    emit(add_status_codes(result), out_format, output, title=f"rerun recording {rrd}", wide=wide, command="view")
-    bad = ~result["viz_status"].str.startswith("ok")
-    n_err = sum(p.severity == "error" for p in data.problems)
-    raise typer.Exit(EXIT_PROBLEMS if bool(bad.any()) or n_err else EXIT_OK)
+    return RecordingSource(name, data, obs_table, casa_table, mode_table, centreline_arrays(data) or None)
 
 
 # --- `spermtrack simulate --rrd OUT.rrd --movie OUT.mp4` (the options live in simulate.py) ----------

@@ -11,6 +11,8 @@ log_tracks(tracks, path, observables=None, casa=None, ...)
     by time, body-frame arrows, orientation orbits on a unit sphere with the precession
     axis, psi / speed / CASA time series, a default blueprint; for simulations also the
     flagellum and head surface in the lab and body frames.
+log_sources([RecordingSource(name, tracks, ...), ...], path)
+    One recording of several inputs, each below its own entity path (``/world/NAME/TID``).
 log_simulation(simulation, path, beats=..., ...)
     The same for a :class:`sim.Simulation` (track + centreline).
 read_rrd(path) / rrd_summary(path)
@@ -31,6 +33,8 @@ import importlib
 _LAZY = {
     "log_tracks": "rerun_log",
     "log_simulation": "rerun_log",
+    "log_sources": "rerun_log",
+    "RecordingSource": "rerun_log",
     "read_rrd": "rrd",
     "rrd_summary": "rrd",
     "default_blueprint": "rerun_log",

@@ -33,6 +33,10 @@ Entity layout (``TID`` is the escaped track id)
                                track's head, one colour per track (per path mode with ``modes``)
 ``/world/population/paths``    static LineStrips3D: every track's path, decimated
 
+A recording of several inputs (:func:`log_sources`) puts each input's entities below its
+name: ``/world/NAME/TID/path``, ``/plots/psi/NAME/TID/psi1``, ``/summary/NAME/TID``,
+``/world/NAME/population/heads``.
+
 With many tracks (more than ``detail_tracks``, default 100) every track goes into the two
 population entities (one ``send_columns`` and one static log for all of them) and an evenly
 spaced sample of ``detail_tracks`` tracks also gets the per-track entities; ``max_tracks``
@@ -44,6 +48,7 @@ shown by the viewer as a duration) and ``sample`` (row number within the track).
 from __future__ import annotations
 
 import uuid
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Mapping, Sequence
 
@@ -244,10 +249,11 @@ def _markdown(track_id: str, rows: dict[str, pd.Series | None], units: dict) -> 
 class _Logger:
     """Sends one track's entities to an open recording stream (columnar)."""
 
-    def __init__(self, rec, timeline: str):
+    def __init__(self, rec, timeline: str, prefix: str = ""):
         self.rr = _rr()
         self.rec = rec
         self.timeline = timeline
+        self.prefix = prefix  # "" or "SOURCE/": the entity-path part of an input of a batch
         self.entities: list[str] = []
 
     def index(self, t: np.ndarray, sample: np.ndarray):
@@ -279,7 +285,7 @@ def _log_one(lg: _Logger, tid: str, rows: pd.DataFrame, tracks: Tracks, obs_row,
              arrow_length: float, max_path_segments: int, centreline: np.ndarray | None,
              head_semi_axes: Sequence[float] | None) -> dict:
     rr = lg.rr
-    ep = entity_part(tid)
+    ep = lg.prefix + entity_part(tid)
     t_all = rows["t"].to_numpy(float)
     pos_all = np.array(Tracks.positions(rows), float)
     notes = []
@@ -540,26 +546,46 @@ def log_tracks(tracks: Tracks, path: str | Path, observables: pd.DataFrame | Non
     """
     rr = _rr()
     path = Path(path)
-    ids = tracks.track_ids
-    if track_ids is not None:
-        wanted = [str(t) for t in track_ids]
-        missing = [t for t in wanted if t not in set(ids)]
-        if missing:
-            raise ValueError(f"track ids not in the table: {', '.join(missing)} (have: {', '.join(ids[:10])}"
-                             f"{', ...' if len(ids) > 10 else ''})")
-        ids = wanted
     centreline = dict(centreline or {})
-    timeline = timeline_name(tracks)
-    arrow_length = default_arrow_length(tracks) if arrow_length is None else float(arrow_length)
-
+    _wanted_ids(tracks, track_ids)  # unknown ids: ValueError before any file is written
     rec = rr.RecordingStream(application_id, recording_id=str(uuid.uuid4()))
-    bp = default_blueprint(timeline, body_frame=bool(centreline)) if blueprint else None
+    bp = default_blueprint(timeline_name(tracks), body_frame=bool(centreline)) if blueprint else None
     rec.save(str(path), default_blueprint=bp)
     if recording_name:
         rec.send_recording_name(recording_name)
-    lg = _Logger(rec, timeline)
+    try:
+        lg = _Logger(rec, timeline_name(tracks))
+        _log_statics(lg)
+        return _log_into(lg, tracks, observables, casa, modes, track_ids, centreline, head_semi_axes, arrow_length,
+                         max_path_segments, max_tracks, detail_tracks)
+    finally:
+        rec.flush()
+        rec.disconnect()
+
+
+def _wanted_ids(tracks: Tracks, track_ids: Sequence[str] | None) -> list[str]:
+    ids = tracks.track_ids
+    if track_ids is None:
+        return list(ids)
+    wanted = [str(t) for t in track_ids]
+    missing = [t for t in wanted if t not in set(ids)]
+    if missing:
+        raise ValueError(f"track ids not in the table: {', '.join(missing)} (have: {', '.join(ids[:10])}"
+                         f"{', ...' if len(ids) > 10 else ''})")
+    return wanted
+
+
+def _log_statics(lg: _Logger) -> None:
+    rr = lg.rr
     lg.static("/sphere/grid", rr.LineStrips3D(_sphere_grid(), colors=[90, 90, 90], radii=rr.Radius.ui_points(0.5)))
     lg.static("/world", rr.ViewCoordinates.RIGHT_HAND_Z_UP)
+
+
+def _log_into(lg: _Logger, tracks: Tracks, observables, casa, modes, track_ids, centreline, head_semi_axes,
+              arrow_length, max_path_segments, max_tracks, detail_tracks) -> pd.DataFrame:
+    """The tracks' entities into an open recording (below ``lg.prefix``); the report table."""
+    ids = _wanted_ids(tracks, track_ids)
+    arrow_length = default_arrow_length(tracks) if arrow_length is None else float(arrow_length)
     report = []
     by_id = dict(iter(tracks))
     drawn, left_out = sample_tracks(ids, max_tracks)
@@ -572,20 +598,15 @@ def log_tracks(tracks: Tracks, path: str | Path, observables: pd.DataFrame | Non
         report += [{"track_id": tid, "viz_status": overview[tid][0], "n_samples": len(by_id[tid]),
                     "n_drawn": overview[tid][1], "n_oriented": 0, "entities": 2}
                    for tid in drawn if tid not in chosen]
-    try:
-        for tid in detailed:
-            rows = by_id[tid]
-            before = len(lg.entities)
-            try:
-                res = _log_one(lg, tid, rows, tracks, obs_rows.get(tid), casa_rows.get(tid), mode_rows.get(tid),
-                               arrow_length,
-                               max_path_segments, centreline.get(tid), head_semi_axes)
-            except Exception as exc:  # a failing track never stops the others; the reason is reported
-                res = {"viz_status": f"failed: {type(exc).__name__}: {exc}", "n_drawn": 0, "n_oriented": 0}
-            report.append({"track_id": tid, "n_samples": len(rows), "entities": len(set(lg.entities[before:])), **res})
-    finally:
-        rec.flush()
-        rec.disconnect()
+    for tid in detailed:
+        rows = by_id[tid]
+        before = len(lg.entities)
+        try:
+            res = _log_one(lg, tid, rows, tracks, obs_rows.get(tid), casa_rows.get(tid), mode_rows.get(tid),
+                           arrow_length, max_path_segments, centreline.get(tid), head_semi_axes)
+        except Exception as exc:  # a failing track never stops the others; the reason is reported
+            res = {"viz_status": f"failed: {type(exc).__name__}: {exc}", "n_drawn": 0, "n_oriented": 0}
+        report.append({"track_id": tid, "n_samples": len(rows), "entities": len(set(lg.entities[before:])), **res})
     why = f"left out: the recording draws {len(drawn)} of {len(ids)} tracks (max_tracks={max_tracks})"
     report += [{"track_id": tid, "viz_status": why, "n_samples": len(by_id[tid]), "n_drawn": 0, "n_oriented": 0,
                 "entities": 0} for tid in left_out]
@@ -595,6 +616,65 @@ def log_tracks(tracks: Tracks, path: str | Path, observables: pd.DataFrame | Non
         out = out.sort_values("track_id", key=lambda c: c.map(order), kind="stable").reset_index(drop=True)
     return out
 
+
+
+@dataclass
+class RecordingSource:
+    """One input of a batch recording (:func:`log_sources`): its tracks and optional result tables.
+
+    ``name`` becomes the entity-path part above the track ids (``/world/NAME/TID/...``,
+    ``/plots/psi/NAME/TID/...``, ``/summary/NAME/TID``); the other fields are those of
+    :func:`log_tracks`.
+    """
+
+    name: str
+    tracks: Tracks
+    observables: pd.DataFrame | None = None
+    casa: pd.DataFrame | None = None
+    modes: pd.DataFrame | None = None
+    centreline: Mapping[str, np.ndarray] | None = None
+
+
+def log_sources(sources: Sequence[RecordingSource], path: str | Path, *, arrow_length: float | None = None,
+                max_path_segments: int = 64, blueprint: bool = True, max_tracks: int | None = None,
+                detail_tracks: int | None = DETAIL_TRACKS, application_id: str = "spermtrack",
+                recording_name: str | None = None) -> pd.DataFrame:
+    """One rerun recording of several inputs, each below its own entity path (``/world/NAME/TID``).
+
+    Every source is drawn as :func:`log_tracks` draws one table (same entities, prefixed by
+    ``name``; its population overview at ``/world/NAME/population``); ``max_tracks`` and
+    ``detail_tracks`` apply per source. Sources in seconds and in beats go onto their own
+    timelines (``time``, ``beats``).
+
+    Returns
+    -------
+    DataFrame
+        ``source`` (the name), then :data:`REPORT_COLUMNS`, one row per track of every source.
+    """
+    rr = _rr()
+    names = [s.name for s in sources]
+    if len(set(names)) != len(names):
+        raise ValueError(f"source names must be distinct, got {names}")
+    rec = rr.RecordingStream(application_id, recording_id=str(uuid.uuid4()))
+    timeline = timeline_name(sources[0].tracks) if sources else "time"
+    body = any(s.centreline for s in sources)
+    rec.save(str(Path(path)), default_blueprint=default_blueprint(timeline, body_frame=body) if blueprint else None)
+    if recording_name:
+        rec.send_recording_name(recording_name)
+    reports = []
+    try:
+        _log_statics(_Logger(rec, timeline))
+        for s in sources:
+            lg = _Logger(rec, timeline_name(s.tracks), prefix=entity_part(s.name) + "/")
+            rep = _log_into(lg, s.tracks, s.observables, s.casa, s.modes, None, dict(s.centreline or {}), None,
+                            arrow_length, max_path_segments, max_tracks, detail_tracks)
+            reports.append(rep.assign(source=s.name)[["source", *REPORT_COLUMNS]])
+    finally:
+        rec.flush()
+        rec.disconnect()
+    if not reports:
+        return pd.DataFrame(columns=["source", *REPORT_COLUMNS])
+    return pd.concat(reports, ignore_index=True)
 
 def _log_population(lg: _Logger, tracks: Tracks, ids: Sequence[str], max_path_points: int = POPULATION_PATH_POINTS,
                     mode_rows: "_Rows | None" = None) -> dict[str, tuple[str, int]]:
@@ -631,14 +711,14 @@ def _log_population(lg: _Logger, tracks: Tracks, ids: Sequence[str], max_path_po
     if good.any():
         order = np.flatnonzero(good)[np.argsort(t[good], kind="stable")]
         times, per_time = np.unique(t[order], return_counts=True)
-        lg.columns("/world/population/heads", [rr.TimeColumn(lg.timeline, duration=times)],
+        lg.columns(f"/world/{lg.prefix}population/heads", [rr.TimeColumn(lg.timeline, duration=times)],
                    rr.Points3D.columns(positions=pos[order], colors=colour[track_of_row[order]]).partition(per_time))
         strips, strip_colours = [], []
         for k in chosen[n_good[chosen] > 0]:
             rows = np.flatnonzero(good[starts[k]:starts[k] + counts[k]]) + starts[k]
             strips.append(pos[rows[::max(1, -(-len(rows) // max_path_points))]])
             strip_colours.append(colour[k])
-        lg.static("/world/population/paths", rr.LineStrips3D(strips, colors=np.array(strip_colours),
+        lg.static(f"/world/{lg.prefix}population/paths", rr.LineStrips3D(strips, colors=np.array(strip_colours),
                                                              radii=rr.Radius.ui_points(0.75)))
     out = {}
     for k, name in zip(chosen, ids):
