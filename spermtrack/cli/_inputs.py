@@ -218,6 +218,14 @@ class Inputs:
     def all_inputs(self) -> list[Path]:
         return [f for p in self.files for f in input_files(p)]
 
+    def skip(self, path: Path, text: str) -> None:
+        """An input that cannot be used: with several, report it on stderr and record it (exit 1
+        later); with one, exit 2 at once with ``text``."""
+        if not self.batch:
+            raise fail(text)
+        say(f"error: {text} (file skipped)")
+        self.failed[path] = text
+
 
 def each_input(inputs: Inputs, format: str = "auto", **options: Any) -> Iterator[tuple[Path, Any]]:
     """``(path, tracks)`` for every readable input; unreadable ones are reported and skipped.
@@ -229,17 +237,11 @@ def each_input(inputs: Inputs, format: str = "auto", **options: Any) -> Iterator
             tracks = read_input(path, format=format, **options)
         except Exception as exc:
             text = str(exc) if str(path) in str(exc) else f"{path}: {exc}"
-            if not inputs.batch:
-                raise fail(text)
-            say(f"error: {text} (file skipped)")
-            inputs.failed[path] = text
+            inputs.skip(path, text)
             continue
         if len(tracks) == 0:  # e.g. a header-only file: nothing to analyse
             text = f"{path}: no tracks (no row with a usable track_id, time and position)"
-            if not inputs.batch:
-                raise fail(text)
-            say(f"error: {text} (file skipped)")
-            inputs.failed[path] = text
+            inputs.skip(path, text)
             continue
         yield path, tracks
 

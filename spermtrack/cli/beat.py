@@ -167,10 +167,7 @@ def beat(
                 if tracks.centreline is None or tracks.centreline.empty:
                     text = (f"{path}: no flagellum centreline (spermtrack beat needs a SpermQ-MF export or a table "
                             "converted from one)")
-                    if not inputs.batch:
-                        raise fail(text)
-                    say(f"error: {text} (file skipped)")
-                    inputs.failed[path] = text
+                    inputs.skip(path, text)
                     continue
                 try:
                     cells = beat_analysis(tracks, **kw)

@@ -119,10 +119,7 @@ def casa(
                                          thresholds={"progressive_velocity": progressive.value}, species=preset,
                                          n_jobs=jobs, scheduler=scheduler)
                 except ValueError as exc:
-                    if not inputs.batch:
-                        raise fail(f"{path}: {exc}")
-                    say(f"error: {path}: {exc} (file skipped)")
-                    inputs.failed[path] = str(exc)
+                    inputs.skip(path, f"{path}: {exc}")
                     continue
                 for w in caught:
                     say(f"note: {path}: {w.message}")

@@ -89,11 +89,7 @@ def convert(
                 with atomic_path(target) as tmp:
                     write_tracks(tracks, tmp)
             except (OSError, ValueError) as exc:
-                text = f"{target}: cannot write ({exc})"
-                if not inputs.batch:
-                    raise fail(text)
-                say(f"error: {text} (file skipped)")
-                inputs.failed[path] = text
+                inputs.skip(path, f"{target}: cannot write ({exc})")
                 continue
             say(f"{path}: wrote {len(tracks)} tracks, {len(tracks.data)} rows ({tracks.meta.get('source_format')}) "
                 f"to {target} (+ {target.name}.meta.json)")
