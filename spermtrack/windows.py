@@ -199,27 +199,31 @@ def _head_phase(rows: pd.DataFrame, f: float) -> tuple[np.ndarray, np.ndarray] |
     Of the three body-frame velocity components, the one with the most power in 0.5 f .. 1.5 f.
     """
     from .beat.analysis import beat_phase
-    from .orientation import track_rotations
+    from .orientation import E1_COLUMNS, E3_COLUMNS, QUAT_COLUMNS, orientation_kind, track_rotations
 
     rows = rows.sort_values("t")
+    kind = orientation_kind(rows)
+    if kind not in ("quaternion", "directors"):
+        return None
     t = rows["t"].to_numpy(float)
     pos = Tracks.positions(rows)
-    ok = np.isfinite(t) & np.isfinite(pos).all(axis=1)
-    if ok.sum() < 2 * MIN_PHASE_SAMPLES:
+    ocols = list(QUAT_COLUMNS) if kind == "quaternion" else [*E3_COLUMNS, *E1_COLUMNS]
+    v = np.gradient(pos, t, axis=0)
+    # rows with a velocity and an orientation (a missing one is bridged by the phase's gap filling)
+    good = np.isfinite(t) & np.isfinite(v).all(axis=1) & np.isfinite(rows[ocols].to_numpy(float)).all(axis=1)
+    if good.sum() < 2 * MIN_PHASE_SAMPLES:
         return None
     try:
-        rot = track_rotations(rows)
-    except ValueError:
+        rot = track_rotations(rows[good])
+    except ValueError:  # e.g. a zero quaternion
         return None
     if rot is None:
         return None
-    dt = float(np.median(np.diff(t[ok])))
+    dt = float(np.median(np.diff(t[np.isfinite(t)])))
     if not dt > 0:
         return None
-    v = np.gradient(pos, t, axis=0)
-    with np.errstate(invalid="ignore"):
-        body = rot.inv().apply(np.where(np.isfinite(v), v, 0.0))
-    body[~np.isfinite(v).all(axis=1)] = np.nan
+    body = np.full_like(v, np.nan)
+    body[good] = rot.inv().apply(v[good])
     fps = 1.0 / dt
     best, power = None, -1.0
     for k in range(3):
@@ -234,7 +238,9 @@ def _head_phase(rows: pd.DataFrame, f: float) -> tuple[np.ndarray, np.ndarray] |
             best, power = k, pk
     if best is None or not power > 0:
         return None
-    return t, beat_phase(body[:, best], fps, f)
+    phase = beat_phase(body[:, best], fps, f)
+    phase[~good] = np.nan  # the slope is fitted to measured samples only
+    return t, phase
 
 
 def window_beat_frequencies(tracks: Tracks, table: pd.DataFrame) -> pd.DataFrame:

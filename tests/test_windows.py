@@ -48,6 +48,19 @@ def test_each_window_measures_its_own_beat_frequency():
     np.testing.assert_allclose(res.loc[inside, "psi3_deg"], tracks.meta["truth_psi3_deg"], atol=0.1)
 
 
+def test_missing_orientation_rows_are_bridged():
+    tracks = _speed_change_track()
+    data = tracks.data.copy()
+    data.loc[100:103, ["qw", "qx", "qy", "qz"]] = np.nan  # 4 frames without a head axis
+    data.loc[400, "x"] = np.nan
+    holed = Tracks(data, dict(tracks.meta))
+    _, table = split_windows(holed, n_beats=3, beat_frequency=22.0)
+    own = window_beat_frequencies(holed, table)
+    assert (own["window_beat_frequency_source"] == "head phase").all()
+    first = own[own["t_end"] < 0.55]
+    np.testing.assert_allclose(first["window_beat_frequency_hz"], 20.0, rtol=0.02)
+
+
 def test_positions_only_keep_the_track_frequency_and_say_so():
     tracks = _speed_change_track()
     data = tracks.data.drop(columns=["qw", "qx", "qy", "qz"])
