@@ -79,9 +79,11 @@ def test_view_several_inputs_one_recording_per_source_paths(tmp_path):
 def test_beat_kymographs_and_movies_per_source_and_track(exports, tmp_path):
     root, paths = exports
     ky, mv = tmp_path / "ky", tmp_path / "mv"
-    res = invoke("beat", *paths, "--fps", "500", "--kymographs", ky, "--movie", mv, "--movie-every", "20",
+    plain = example_copy(tmp_path, "plain.csv", n_tracks=1, seconds=1)  # no centreline: reported, the others go on
+    res = invoke("beat", *paths, plain, "--fps", "500", "--kymographs", ky, "--movie", mv, "--movie-every", "20",
                  "--format", "csv")
-    assert res.exit_code == 0, res.output
+    assert res.exit_code == 1, res.output
+    assert "plain.csv: no flagellum centreline" in res.stderr and "file skipped" in res.stderr
     assert sorted(p.name for p in ky.iterdir()) == ["a_human_human_kymograph.png", "b_human_human_kymograph.png"]
     assert sorted(p.name for p in mv.iterdir()) == ["a_human_human.mp4", "b_human_human.mp4"]
     assert all(p.stat().st_size > 1000 for p in [*ky.iterdir(), *mv.iterdir()])

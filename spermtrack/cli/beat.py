@@ -174,8 +174,9 @@ def beat(
                     table = run_per_beat(tracks, **kw) if per_beat else cells
                     if fit and not per_beat:
                         table = _with_fits(table, tracks, fit.value, kw)
-                except ValueError as exc:
-                    raise fail(f"{path}: {exc}")
+                except ValueError as exc:  # one input's failure never stops a batch
+                    inputs.skip(path, f"{path}: {exc}")
+                    continue
                 bad = cells[cells["beat_status"] != "ok"]
                 n_bad += len(bad)
                 say(f"{path}: {len(cells)} cells, {len(cells) - len(bad)} with a confident beat")

@@ -182,8 +182,9 @@ def infer_asymmetry(
                                        progress=bar.progress)
                         bar.stage("lookup-table inference")
                         res = infer(obs, table, models=model, ci=ci, xi1_sign=xi1_sign)
-                except ValueError as exc:
-                    raise fail(str(exc))
+                except ValueError as exc:  # one input's failure never stops a batch
+                    inputs.skip(path, str(exc) if str(path) in str(exc) else f"{path}: {exc}")
+                    continue
                 problems |= bool((obs["status"] != "ok").any()) if "status" in obs else False
                 problems |= any(p.severity == "error" for p in tracks.problems)
                 if tracks.centreline is not None and not tracks.centreline.empty:
