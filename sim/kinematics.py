@@ -100,24 +100,42 @@ class PeriodicVelocities:
 # ---------------------------------------------------------------------------------------------
 # integration
 # ---------------------------------------------------------------------------------------------
+#: The constant linear map (U, Omega) -> the 3x4 matrix [U | [Omega]x] (row-major, 12 entries),
+#: so that the whole right-hand side is one product R @ [U | [Omega]x].
+_RHS_MAP = np.zeros((12, 6))
+for _r in range(3):
+    _RHS_MAP[4 * _r, _r] = 1.0
+for _r, _c, _w, _sign in ((0, 1, 2, -1.0), (0, 2, 1, 1.0), (1, 0, 2, 1.0), (1, 2, 0, -1.0),
+                          (2, 0, 1, -1.0), (2, 1, 0, 1.0)):
+    _RHS_MAP[4 * _r + 1 + _c, 3 + _w] = _sign  # [Omega]x[r, c] = sign * Omega[w]
+
+
 def _rhs(velocity: VelocityFunction):
-    fast = getattr(velocity, "at", None)
-    out = np.empty(12)
+    """Right-hand side of ``dx/dt = R U_b``, ``dR/dt = R [Omega_b]x`` for the 12-vector (x, R)."""
+    if isinstance(velocity, PeriodicVelocities):
+        # the trigonometric coefficients mapped once onto [U | [Omega]x]: per call one cos, one
+        # sin, two mat-vecs and one 3x3 @ 3x4 product
+        A, B, k = _RHS_MAP @ velocity._A, _RHS_MAP @ velocity._B, velocity._k
+
+        def fast(t, y):
+            kt = k * t
+            m = (A @ np.cos(kt) + B @ np.sin(kt)).reshape(3, 4)
+            P = y[3:].reshape(3, 3) @ m
+            out = np.empty(12)
+            out[:3] = P[:, 0]
+            out[3:].reshape(3, 3)[:] = P[:, 1:]
+            return out
+
+        return fast
 
     def f(t, y):
-        if fast is not None:
-            v = fast(t)
-        else:
-            U, Om = velocity(t)
-            v = np.concatenate([np.ravel(U), np.ravel(Om)])
-        R = y[3:].reshape(3, 3)
-        _, _, _, w0, w1, w2 = v.tolist()
-        # dR/dt = R [Omega_b]x : columns of R are the directors xi_i in lab coordinates
-        # (np.cross is ~10x slower than this product for one 3-vector)
-        wx = np.array(((0.0, -w2, w1), (w2, 0.0, -w0), (-w1, w0, 0.0)))
-        out[:3] = R @ v[:3]
-        out[3:] = (R @ wx).ravel()
-        return out.copy()
+        U, Om = velocity(t)
+        m = (_RHS_MAP @ np.concatenate([np.ravel(U), np.ravel(Om)])).reshape(3, 4)
+        P = y[3:].reshape(3, 3) @ m
+        out = np.empty(12)
+        out[:3] = P[:, 0]
+        out[3:].reshape(3, 3)[:] = P[:, 1:]
+        return out
 
     return f
 
@@ -139,14 +157,109 @@ class Motion:
         return y[:, :3], Rotation.from_matrix(y[:, 3:].reshape(-1, 3, 3))
 
 
+#: Chebyshev-Lobatto nodes per panel of the spectral one-beat integration
+CHEB_NODES = 16
+#: Largest |(U, Omega)| h on a panel of width h (the Picard iteration contracts by about this factor)
+CHEB_STEP = 0.25
+
+
+def _chebyshev_matrices(K: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Nodes x_j = -cos(pi j / (K-1)) on [-1, 1], the map from nodal values to Chebyshev
+    coefficients, and the integration matrix (values at the nodes of the integral from -1)."""
+    from numpy.polynomial import chebyshev as C
+
+    x = -np.cos(np.pi * np.arange(K) / (K - 1))
+    V = C.chebvander(x, K - 1)  # V[j, k] = T_k(x_j)
+    to_coef = np.linalg.inv(V)
+    Vint = np.column_stack([C.chebval(x, C.chebint(np.eye(K)[k], lbnd=-1.0)) for k in range(K)])
+    return x, to_coef, Vint @ to_coef
+
+
+class ChebyshevMotion:
+    """Dense one-beat solution as piecewise Chebyshev interpolants: ``self(t)`` -> (12, n) state
+    [x, R row-major] at phases ``t`` (the interface of scipy's ``OdeSolution``)."""
+
+    def __init__(self, edges: np.ndarray, coef: np.ndarray) -> None:
+        self.edges = edges  # (P + 1,) panel boundaries [rad]
+        self.coef = coef    # (P, K, 12) Chebyshev coefficients per panel
+
+    def __call__(self, t) -> np.ndarray:
+        t = np.atleast_1d(np.asarray(t, float))
+        P, K, _ = self.coef.shape
+        p = np.clip(np.searchsorted(self.edges, t, side="right") - 1, 0, P - 1)
+        a, b = self.edges[p], self.edges[p + 1]
+        x = (2 * t - a - b) / (b - a)
+        T = np.empty((t.size, K))
+        T[:, 0] = 1.0
+        if K > 1:
+            T[:, 1] = x
+        for k in range(2, K):
+            T[:, k] = 2 * x * T[:, k - 1] - T[:, k - 2]
+        out = np.empty((t.size, 12))
+        for q in np.unique(p):
+            sel = p == q
+            out[sel] = T[sel] @ self.coef[q]
+        return out.T
+
+
+def _integrate_chebyshev(velocity: "PeriodicVelocities", t_end: float, max_iter: int = 200):
+    """Spectral integration of the one-beat motion from the trigonometric velocities.
+
+    The motion g' = g [Omega, U] is linear in g: on each of P panels the fundamental solution
+    from the identity is found by Picard iteration on K Chebyshev-Lobatto nodes (spectral
+    collocation, every panel at once), and the panels are composed, g(t) = g(a_p) Phi_p(t).
+    P is set so that the highest harmonic of the velocities spans at most half a period and
+    |(U, Omega)| h <= CHEB_STEP on every panel: the interpolants are then accurate to rounding
+    (1e-15 against DOP853 at 1e-13). Returns None when the iteration does not converge.
+    """
+    K = CHEB_NODES
+    x, to_coef, Q = _chebyshev_matrices(K)
+    probe = np.linspace(0.0, t_end, 8 * velocity.n_phases + 1)
+    U, Om = velocity(probe)
+    vmax = float(np.sqrt((U * U).sum(1) + (Om * Om).sum(1)).max())
+    P = int(max(velocity.n_phases, np.ceil(t_end * vmax / CHEB_STEP), 4))
+    edges = np.linspace(0.0, t_end, P + 1)
+    h = edges[1] - edges[0]
+    tn = (edges[:-1, None] + (x[None, :] + 1.0) * (h / 2)).ravel()  # (P K,)
+    U, Om = velocity(tn)
+    m = (np.hstack([U, Om]) @ _RHS_MAP.T).reshape(P, K, 3, 4)  # [U | [Omega]x] at the nodes
+    Qh = Q * (h / 2)
+    Z0 = np.zeros((3, 4))
+    Z0[:, 1:] = np.eye(3)
+    Z = np.broadcast_to(Z0, (P, K, 3, 4)).copy()
+    for _ in range(max_iter):
+        F = (Z[..., 1:] @ m).reshape(P, K, 12)
+        Zn = (Z0.ravel() + Qh @ F).reshape(P, K, 3, 4)
+        delta = float(np.abs(Zn - Z).max())
+        Z = Zn
+        if delta < 1e-15 * max(1.0, float(np.abs(Z[..., 0]).max())):
+            break
+    else:
+        return None
+    # compose the panels: g(t) = g(a_p) Phi_p(t)
+    Rs, xs = np.eye(3), np.zeros(3)
+    out = np.empty((P, K, 12))
+    for q in range(P):
+        Rq, xq = Z[q, :, :, 1:], Z[q, :, :, 0]
+        out[q, :, :3] = xs + xq @ Rs.T
+        Rg = Rs @ Rq
+        out[q, :, 3:] = Rg.reshape(K, 9)
+        Rs, xs = Rg[-1], out[q, -1, :3].copy()
+    coef = np.einsum("kj,pjc->pkc", to_coef, out)
+    return ChebyshevMotion(edges, coef), P * K
+
+
 def integrate_motion(velocity: VelocityFunction, t_end: float = TWO_PI, rtol: float = RTOL,
                      atol: float = ATOL) -> Motion:
-    """Integrate ``dx/dt = R U_b(t)``, ``dR/dt = R [Omega_b(t)]x`` from ``g(0) = identity``.
+    """Integrate ``dx/dt = R U_b``, ``dR/dt = R [Omega_b]x`` from ``g(0) = identity``.
 
     Parameters
     ----------
     velocity : callable
         ``velocity(t) -> (U_b (3,), Omega_b (3,))`` at beat phase ``t`` [rad]; body frame.
+        A :class:`PeriodicVelocities` is integrated spectrally (:class:`ChebyshevMotion`:
+        piecewise Chebyshev collocation, accurate to rounding); any other function with
+        DOP853.
     t_end : float
         End phase [rad] (``2*pi`` for one beat).
     rtol, atol : float
@@ -157,6 +270,10 @@ def integrate_motion(velocity: VelocityFunction, t_end: float = TWO_PI, rtol: fl
     Motion
         Dense solution; ``motion(t) -> (x (n,3) [L], Rotation)``.
     """
+    if isinstance(velocity, PeriodicVelocities):
+        spectral = _integrate_chebyshev(velocity, float(t_end))
+        if spectral is not None:
+            return Motion(spectral[0], float(t_end), spectral[1])
     y0 = np.concatenate([np.zeros(3), np.eye(3).ravel()])
     sol = solve_ivp(_rhs(velocity), (0.0, float(t_end)), y0, method="DOP853", rtol=rtol, atol=atol,
                     dense_output=True)

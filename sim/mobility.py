@@ -28,6 +28,10 @@ from .waveforms import Waveform
 
 TWO_PI = 2 * np.pi
 
+#: Phases assembled and solved together by :meth:`MobilitySolver.velocities` (the arrays of one
+#: chunk stay in cache; the result does not depend on it).
+PHASE_CHUNK = 1
+
 __all__ = ["BodyVelocity", "MobilitySolver", "rigid_resistance", "resistance_matrix",
            "refinement_study"]
 
@@ -63,11 +67,11 @@ class BodyVelocity:
 
 
 def _skew(v: np.ndarray) -> np.ndarray:
-    """(n, 3) vectors → (n, 3, 3) matrices with skew(v) @ w = v × w."""
-    z = np.zeros(len(v))
-    return np.stack([np.stack([z, -v[:, 2], v[:, 1]], -1),
-                     np.stack([v[:, 2], z, -v[:, 0]], -1),
-                     np.stack([-v[:, 1], v[:, 0], z], -1)], axis=1)
+    """(..., 3) vectors → (..., 3, 3) matrices with skew(v) @ w = v × w."""
+    z = np.zeros(v.shape[:-1])
+    return np.stack([np.stack([z, -v[..., 2], v[..., 1]], -1),
+                     np.stack([v[..., 2], z, -v[..., 0]], -1),
+                     np.stack([-v[..., 1], v[..., 0], z], -1)], axis=-2)
 
 
 def _owners(force: np.ndarray, quad: np.ndarray) -> np.ndarray:
@@ -93,9 +97,9 @@ class _Owned:
         self.starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
         self.key = owner[self.index].tobytes() + self.index.tobytes()
 
-    def reduce(self, values: np.ndarray) -> np.ndarray:
-        """Sum owner-sorted per-quadrature-point values onto their force points."""
-        return np.add.reduceat(values, self.starts, axis=0)
+    def reduce(self, values: np.ndarray, axis: int = 0) -> np.ndarray:
+        """Sum owner-sorted per-quadrature-point values (along ``axis``) onto their force points."""
+        return np.add.reduceat(values, self.starts, axis=axis)
 
 
 class _HeadBlock:
@@ -117,14 +121,17 @@ class _HeadBlock:
 
 
 def _rigid_columns(x: np.ndarray) -> np.ndarray:
-    """(3n, 6) columns of U and Ω in the no-slip rows of points ``x``: −U − Ω × x."""
-    return np.concatenate([-np.tile(np.eye(3), (len(x), 1)), _skew(x).reshape(-1, 3)], axis=1)
+    """(..., 3n, 6) columns of U and Ω in the no-slip rows of points ``x`` (..., n, 3): −U − Ω × x."""
+    batch, n = x.shape[:-2], x.shape[-2]
+    eye = np.broadcast_to(-np.eye(3), batch + (n, 3, 3)).reshape(batch + (3 * n, 3))
+    return np.concatenate([eye, _skew(x).reshape(batch + (3 * n, 3))], axis=-1)
 
 
 def _constraint_rows(W: np.ndarray, Y: np.ndarray) -> np.ndarray:
-    """(6, 3n) force- and torque-free rows: Σ W_j f_j and Σ Y_j × f_j."""
-    top = (np.eye(3)[:, None, :] * W[None, :, None]).reshape(3, -1)
-    return np.vstack([top, _skew(Y).transpose(1, 0, 2).reshape(3, -1)])
+    """(..., 6, 3n) force- and torque-free rows: Σ W_j f_j and Σ Y_j × f_j (W (..., n), Y (..., n, 3))."""
+    batch, n = W.shape[:-1], W.shape[-1]
+    top = (np.eye(3)[:, None, :] * W[..., None, :, None]).reshape(batch + (3, 3 * n))
+    return np.concatenate([top, np.swapaxes(_skew(Y), -3, -2).reshape(batch + (3, 3 * n))], axis=-2)
 
 
 class _BlasOneThread:
@@ -258,16 +265,28 @@ class MobilitySolver:
         and ``quad_weights`` (Qf,) [L, or 1 for ``weights="none"``], in the order of
         :attr:`s_force` / :attr:`s_quad` — positions include the junction.
         """
+        return {k: v[0] for k, v in self.flagellum_phases(np.array([float(t)])).items()}
+
+    def flagellum_phases(self, phases) -> dict:
+        """:meth:`flagellum` at every phase of ``phases`` (M,): the same keys, each array with a
+        leading phase axis (M, ...).  Uses the waveform's ``sample(s, phases)`` when it has one
+        (all phases in one vectorised evaluation), else its ``centreline``/``velocity`` per phase."""
+        phases = np.atleast_1d(np.asarray(phases, dtype=float))
         Nf, Qf = self.disc.flag_force, self.disc.flag_quad
         area = self.disc.weights == "area"
         # the quadrature-cell edges are only needed for chord-length weights
         s_pos = self._s_all if area else self._s_all[:Nf + Qf]
-        pos = self.waveform.centreline(s_pos, t) + self.junction
-        # the velocity at the same parameters lets a waveform reuse its arclength inversion
-        vel = self.waveform.velocity(s_pos, t)[:Nf]
-        xf, Xq = pos[:Nf], pos[Nf:Nf + Qf]
-        w = np.linalg.norm(np.diff(pos[Nf + Qf:], axis=0), axis=1) if area else np.ones(Qf)
-        return {"force_points": xf, "force_velocity": vel, "quad_points": Xq, "quad_weights": w}
+        sample = getattr(self.waveform, "sample", None)
+        if callable(sample):
+            pos, vel = (np.asarray(a, float) for a in sample(s_pos, phases))
+        else:  # the velocity at the same parameters lets a waveform reuse its arclength inversion
+            pos = np.stack([np.asarray(self.waveform.centreline(s_pos, t), float) for t in phases])
+            vel = np.stack([np.asarray(self.waveform.velocity(s_pos, t), float) for t in phases])
+        pos = pos + self.junction
+        xf, Xq = pos[:, :Nf], pos[:, Nf:Nf + Qf]
+        w = (np.linalg.norm(np.diff(pos[:, Nf + Qf:], axis=1), axis=-1) if area
+             else np.ones((phases.size, Qf)))
+        return {"force_points": xf, "force_velocity": vel[:, :Nf], "quad_points": Xq, "quad_weights": w}
 
     def _owner(self, fl: dict) -> np.ndarray:
         """Owner (force-point index, head first) of every quadrature point, head first."""
@@ -276,44 +295,57 @@ class MobilitySolver:
         return _owners(np.vstack([self.head_points, fl["force_points"]]),
                        np.vstack([self.head_quad, fl["quad_points"]]))
 
-    def _blocks(self, t: float):
-        """The phase-dependent blocks, the constant head block and the rest of the geometry."""
-        fl = self.flagellum(t)
+    def _head_block(self, oh: _Owned, quad_points: np.ndarray, quad_weights: np.ndarray) -> _HeadBlock:
+        """The constant head block of the head ownership ``oh`` (cached by its owners)."""
+        head = self._heads.get(oh.key)
+        if head is None:
+            if len(self._heads) > 16:
+                self._heads.clear()
+            Xq = np.vstack([self.head_quad, quad_points])
+            wq = np.concatenate([self.head_weights, quad_weights])
+            head = self._heads[oh.key] = _HeadBlock(self.head_points, Xq, wq, oh, self.disc.eps)
+        return head
+
+    def _blocks(self, phases: np.ndarray, fl: dict | None = None):
+        """The phase-dependent blocks at ``phases`` (M,) (leading phase axis), the constant head
+        block and the flagellum geometry ``fl`` (:meth:`flagellum_phases`, computed if None).
+        With ``assignment="global"`` the owners change with the phase, so only one phase at a
+        time is accepted."""
+        fl = self.flagellum_phases(phases) if fl is None else fl
         eps = self.disc.eps
         if self._global:
-            oh, of = self._split(self._owner(fl))
-            Xq = np.vstack([self.head_quad, fl["quad_points"]])
-            wq = np.concatenate([self.head_weights, fl["quad_weights"]])
-            Xf, wf = Xq[of.index], wq[of.index]
+            if len(phases) != 1:  # pragma: no cover - callers pass one phase
+                raise ValueError("assignment='global' assembles one phase at a time")
+            oh, of = self._split(self._owner({k: v[0] for k, v in fl.items()}))
+            Xq = np.vstack([self.head_quad, fl["quad_points"][0]])
+            wq = np.concatenate([self.head_weights, fl["quad_weights"][0]])
+            Xf, wf = Xq[of.index][None], wq[of.index][None]
             Xh, wh = Xq[oh.index], wq[oh.index]
         else:  # fixed owners: the head's sorted quadrature points never change
             oh, of = self._fixed
             Xh, wh = self._head_sorted
             fi = of.index - len(self.head_quad)
-            Xf, wf = fl["quad_points"][fi], fl["quad_weights"][fi]
-        head = self._heads.get(oh.key)
-        if head is None:
-            if len(self._heads) > 16:
-                self._heads.clear()
-            Xq = np.vstack([self.head_quad, fl["quad_points"]])
-            wq = np.concatenate([self.head_weights, fl["quad_weights"]])
-            head = self._heads[oh.key] = _HeadBlock(self.head_points, Xq, wq, oh, eps)
+            Xf, wf = fl["quad_points"][:, fi], fl["quad_weights"][:, fi]
+        head = self._head_block(oh, fl["quad_points"][0], fl["quad_weights"][0])
         xf = fl["force_points"]
         nh = 3 * self.n_head
         # head and flagellum rows against the flagellum's quadrature points in one block
-        to_flag = nn_block(np.vstack([self.head_points, xf]), Xf, wf, of.starts, eps)
+        rows = np.concatenate([np.broadcast_to(self.head_points, (len(xf),) + self.head_points.shape), xf], axis=1)
+        to_flag = nn_block(rows, Xf, wf, of.starts, eps)
+        Wf = of.reduce(wf, axis=1)
         blocks = {
-            "hf": to_flag[:nh],  # head rows, flagellum columns
+            "hf": to_flag[:, :nh],  # head rows, flagellum columns
             "fh": nn_block(xf, Xh, wh, oh.starts, eps),
-            "ff": to_flag[nh:],
+            "ff": to_flag[:, nh:],
             "Rf": _rigid_columns(xf),
-            "Cf": _constraint_rows(of.reduce(wf), of.reduce(wf[:, None] * Xf)),
+            "Cf": _constraint_rows(Wf, of.reduce(wf[..., None] * Xf, axis=1)),
         }
-        return fl, head, blocks, of.reduce(wf)
+        return fl, head, blocks, Wf
 
     def system(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """The dense linear system (A, b) at phase ``t``; unknowns [f (point-major), U, Ω]."""
-        fl, head, B, _ = self._blocks(float(t))
+        fl, head, B, _ = self._blocks(np.array([float(t)]))
+        B = {k: v[0] for k, v in B.items()}
         nh = 3 * self.n_head
         n = self.n_unknowns
         A = np.zeros((n, n))
@@ -326,10 +358,53 @@ class MobilitySolver:
         A[n - 6:, :nh] = head.C
         A[n - 6:, nh:n - 6] = B["Cf"]
         b = np.zeros(n)
-        b[nh:n - 6] = fl["force_velocity"].ravel()
+        b[nh:n - 6] = fl["force_velocity"][0].ravel()
         return A, b
 
     # ------------------------------------------------------------------ solve
+    def _solve_phases(self, phases: np.ndarray, forces: bool = False, fl: dict | None = None):
+        """Solve at every phase of ``phases`` (M,) at once (per-part owners) or one by one (global).
+
+        The head block is eliminated by its Schur complement: with r = [f_flagellum, U, Ω],
+        S = A_rr − A_rh A_hh⁻¹ A_hr and b_h = 0, so S x_r = b_r and
+        x_h = −A_hh⁻¹ (A_hf f_f + A_hR (U, Ω)).  Returns (x_r (M, 3Nf + 6), x_h (M, 3Nh) or
+        None, flagellum geometry, head block, Wf (M, Nf)).  ``fl``: the geometry at ``phases``
+        if already computed.
+        """
+        if self._global and len(phases) > 1:
+            fl = self.flagellum_phases(phases) if fl is None else fl
+            parts = [self._solve_phases(phases[i:i + 1], forces, {k: v[i:i + 1] for k, v in fl.items()})
+                     for i in range(len(phases))]
+            x_r = np.concatenate([p[0] for p in parts])
+            x_h = np.concatenate([p[1] for p in parts]) if forces else None
+            fl = {k: np.concatenate([p[2][k] for p in parts]) for k in parts[0][2]}
+            return x_r, x_h, fl, None, np.concatenate([p[4] for p in parts])
+        with self._blas:
+            fl, head, B, Wf = self._blocks(phases, fl)
+            M, nh = len(phases), 3 * self.n_head
+            nf = B["ff"].shape[-1]
+            P = (B["fh"].reshape(-1, nh) @ head.inv).reshape(M, nf, nh)  # A_fh A_hh⁻¹, one product
+            HR = np.concatenate([B["hf"], np.broadcast_to(head.R, (M,) + head.R.shape)], axis=-1)
+            S = np.empty((M, nf + 6, nf + 6))
+            S[:, :nf, :nf] = B["ff"]
+            S[:, :nf, nf:] = B["Rf"]
+            S[:, :nf] -= P @ HR
+            S[:, nf:, :nf] = B["Cf"] - head.C_inv @ B["hf"]
+            S[:, nf:, nf:] = -head.C_inv_R
+            rhs = np.zeros((M, nf + 6, 1))
+            rhs[:, :nf, 0] = fl["force_velocity"].reshape(M, nf)
+            x_r = np.linalg.solve(S, rhs)[..., 0]
+            x_h = None
+            if forces:
+                x_h = -(head.inv @ (B["hf"] @ x_r[:, :nf, None]) + head.inv_R @ x_r[:, nf:, None])[..., 0]
+        bad = ~np.all(np.isfinite(x_r), axis=1)
+        if forces:
+            bad |= ~np.all(np.isfinite(x_h), axis=1)
+        if bad.any():
+            raise FloatingPointError(f"mobility solve at t={phases[bad].tolist()} gave non-finite values "
+                                     f"({self.waveform!r}, {self.disc!r})")
+        return x_r, x_h, fl, head, Wf
+
     def solve(self, t: float) -> BodyVelocity:
         """Solve the mobility problem at beat phase ``t`` [rad].
 
@@ -338,25 +413,14 @@ class MobilitySolver:
         BodyVelocity
             Body-frame U [L/rad], Ω [1/rad], per-point forces on the fluid and the force points.
         """
-        with self._blas:
-            fl, head, B, Wf = self._blocks(float(t))
-            # Schur complement on r = [f_flagellum, U, Ω]: S = A_rr − A_rh A_hh⁻¹ A_hr, b_h = 0
-            P_f = B["fh"] @ head.inv                          # (3Nf, 3Nh)
-            S = np.block([[B["ff"] - P_f @ B["hf"], B["Rf"] - P_f @ head.R],
-                          [B["Cf"] - head.C_inv @ B["hf"], -head.C_inv_R]])
-            rhs = np.concatenate([fl["force_velocity"].ravel(), np.zeros(6)])
-            x_r = la.solve(S, rhs, check_finite=False)
-            x_h = -(head.inv @ (B["hf"] @ x_r[:-6]) + head.inv_R @ x_r[-6:])
-        sol = np.concatenate([x_h, x_r])
-        if not np.all(np.isfinite(sol)):
-            raise FloatingPointError(f"mobility solve at t={t} gave non-finite values "
-                                     f"({self.waveform!r}, {self.disc!r})")
+        x_r, x_h, fl, head, Wf = self._solve_phases(np.array([float(t)]), forces=True)
+        sol = np.concatenate([x_h[0], x_r[0]])
         N = self.n_force
         f = sol[:3 * N].reshape(N, 3)
-        W = np.concatenate([head.W, Wf])
+        W = np.concatenate([head.W, Wf[0]])
         return BodyVelocity(t=float(t), U=sol[3 * N:3 * N + 3].copy(),
                             Omega=sol[3 * N + 3:].copy(), forces=f * W[:, None],
-                            points=np.vstack([self.head_points, fl["force_points"]]),
+                            points=np.vstack([self.head_points, fl["force_points"][0]]),
                             force_density=f)
 
     def velocities(self, phases) -> tuple[np.ndarray, np.ndarray]:
@@ -376,17 +440,24 @@ class MobilitySolver:
         U = np.empty((phases.size, 3))
         Om = np.empty((phases.size, 3))
         R = self._half_beat_symmetry()
-        done: dict[int, int] = {}  # phase (mod 2π, in units of 1e-9 rad) -> row already solved
+        # a phase half a beat after one met earlier is that solution rotated (no solve)
+        back = np.full(phases.size, -1)
+        done: dict[int, int] = {}  # phase (mod 2π, in units of 1e-9 rad) -> first row with it
+        for m, t in enumerate(phases):
+            if R is not None:
+                back[m] = done.get(int(round(((t - np.pi) % TWO_PI) * 1e9)), -1)
+            done.setdefault(int(round((t % TWO_PI) * 1e9)), m)
+        solve = np.flatnonzero(back < 0)
+        # the geometry of every phase in one vectorised evaluation; the assembly and solve in
+        # chunks of phases whose arrays stay in cache
+        fl = self.flagellum_phases(phases[solve])
         with self._blas:
-            for m, t in enumerate(phases):
-                key = int(round((t % TWO_PI) * 1e9))
-                back = done.get(int(round(((t - np.pi) % TWO_PI) * 1e9))) if R is not None else None
-                if back is not None:  # half a beat later: the rotated solution, no solve
-                    U[m], Om[m] = R @ U[back], R @ Om[back]
-                else:
-                    bv = self.solve(t)
-                    U[m], Om[m] = bv.U, bv.Omega
-                done.setdefault(key, m)
+            for lo in range(0, solve.size, PHASE_CHUNK):
+                idx = solve[lo:lo + PHASE_CHUNK]
+                x_r = self._solve_phases(phases[idx], fl={k: v[lo:lo + PHASE_CHUNK] for k, v in fl.items()})[0]
+                U[idx], Om[idx] = x_r[:, -6:-3], x_r[:, -3:]
+        for m in np.flatnonzero(back >= 0):  # in order: a source row is always filled first
+            U[m], Om[m] = R @ U[back[m]], R @ Om[back[m]]
         return U, Om
 
     def _half_beat_symmetry(self) -> np.ndarray | None:

@@ -227,6 +227,8 @@ class Simulation:
         self.waveform, self.head, self.disc = waveform, head, disc
         self.n_phases = n_phases
         self.method = method
+        #: the solver's quadrature status (``Discretisation.quadrature_status``), None: not known
+        self.quadrature: dict | None = None
         self.exact, self.screw = exact_observables(motion, Screw.from_motion(motion), mean_velocities)
 
     # ---- construction ---------------------------------------------------------------------
@@ -311,7 +313,8 @@ class Simulation:
             "head": _jsonable(self.head),
             "discretisation": _jsonable(self.disc),
             # "ok" or "coarse": is the quadrature spacing fine enough for eps (sim.Discretisation)
-            "quadrature": (self.disc.quadrature_status(self.head)
+            "quadrature": (self.quadrature if self.quadrature is not None
+                           else self.disc.quadrature_status(self.head)
                            if hasattr(self.disc, "quadrature_status") else None),
             # the kappa-model is parametrised by arclength by construction
             "length_convention": params.get("length_convention",
@@ -364,6 +367,9 @@ def simulate(waveform, head=None, disc=None, n_phases: int | None = None, method
         solver = MobilitySolver(waveform, head=head, disc=disc)
     head = head if head is not None else getattr(solver, "head", None)
     disc = disc if disc is not None else getattr(solver, "disc", None)
-    return Simulation.from_velocities(solver.velocities, n_phases=n_phases, method=method,
-                                      direct_beats=direct_beats, waveform=waveform, head=head,
-                                      disc=disc)
+    res = Simulation.from_velocities(solver.velocities, n_phases=n_phases, method=method,
+                                     direct_beats=direct_beats, waveform=waveform, head=head,
+                                     disc=disc)
+    if disc is getattr(solver, "disc", None) and head is getattr(solver, "head", None):
+        res.quadrature = getattr(solver, "quadrature", None)
+    return res

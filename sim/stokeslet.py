@@ -54,11 +54,11 @@ def nn_block(x: np.ndarray, X: np.ndarray, w: np.ndarray, starts: np.ndarray,
 
     Parameters
     ----------
-    x : (n, 3) array
+    x : (..., n, 3) array
         Field (force) points [L].
-    X : (Q, 3) array
+    X : (..., Q, 3) array
         Quadrature points, **sorted by owner** (all points owned by force point 0 first, ...).
-    w : (Q,) array
+    w : (..., Q) array
         Quadrature weights (area or length elements) [L² or L].
     starts : (N,) int array
         Index of the first quadrature point owned by each force point (every force point must
@@ -68,14 +68,26 @@ def nn_block(x: np.ndarray, X: np.ndarray, w: np.ndarray, starts: np.ndarray,
 
     Returns
     -------
-    (3n, 3N) array
+    (..., 3n, 3N) array
         Velocity at ``x`` per unit force density at the N force points: entry [3i+a, 3j+b] is
         Σ_{q owned by j} G_ε(x_i, X_q)_ab w_q.  Equivalent to
-        ``stokeslet_matrix(x, X) @ kron(diag(w) ν, I3)``, without forming ν.
+        ``stokeslet_matrix(x, X) @ kron(diag(w) ν, I3)``, without forming ν.  Leading
+        dimensions (e.g. beat phases) broadcast between ``x``, ``X`` and ``w``.
     """
-    # Work on contiguous (n, Q) arrays, one per component, and reduce each over the owner groups
-    # along the last axis: the isotropic part and the six distinct r_a r_b terms.
-    d = [x[:, a, None] - X[None, :, a] for a in range(3)]
+    # Pad every owner group to the largest group size g (the padding repeats a point of the
+    # group with weight 0) and work on (..., g, n, N) arrays, one per component: each owner's
+    # sum is then a sum over the leading axis (contiguous (n, N) slices), far cheaper than
+    # np.add.reduceat over many short segments.  The isotropic part and the six distinct
+    # r_a r_b terms are reduced.
+    x, X, w = np.asarray(x, float), np.asarray(X, float), np.asarray(w, float)
+    starts = np.asarray(starts)
+    Q, N, n = X.shape[-2], len(starts), x.shape[-2]
+    counts = np.diff(np.append(starts, Q))
+    k = np.arange(int(counts.max()))[:, None]
+    idx = starts[None, :] + np.minimum(k, counts[None, :] - 1)  # (g, N)
+    Xp = X[..., idx, :]  # (..., g, N, 3)
+    wp = np.where(k < counts[None, :], w[..., idx], 0.0) * (1.0 / (8 * np.pi))  # (..., g, N)
+    d = [x[..., None, :, None, a] - Xp[..., :, None, :, a] for a in range(3)]  # (..., g, n, N)
     e2 = eps * eps
     dist = d[0] * d[0]
     dist += d[1] * d[1]
@@ -83,23 +95,22 @@ def nn_block(x: np.ndarray, X: np.ndarray, w: np.ndarray, starts: np.ndarray,
     dist += e2
     inv = np.sqrt(dist)
     inv *= dist
-    inv *= 8 * np.pi
-    np.divide(w[None, :], inv, out=inv)
+    np.divide(wp[..., :, None, :], inv, out=inv)  # w / (8 pi (r^2 + eps^2)^(3/2))
     dist += e2
     dist *= inv
-    n, N = x.shape[0], len(starts)
-    out = np.empty((n, 3, N, 3))
-    iso = np.add.reduceat(dist, starts, axis=1)  # (n, N)
+    batch = dist.shape[:-3]
+    out = np.empty(batch + (n, 3, N, 3))
+    iso = dist.sum(axis=-3)  # (..., n, N)
     for a in range(3):
         da = d[a] * inv
         for b in range(a, 3):
-            red = np.add.reduceat(da * d[b], starts, axis=1)
-            out[:, a, :, b] = red
+            red = (da * d[b]).sum(axis=-3)
+            if b == a:
+                red += iso
+            out[..., :, a, :, b] = red
             if b != a:
-                out[:, b, :, a] = red
-            else:
-                out[:, a, :, a] += iso
-    return out.reshape(3 * n, 3 * N)
+                out[..., :, b, :, a] = red
+    return out.reshape(batch + (3 * n, 3 * N))
 
 
 _PAIRS = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))

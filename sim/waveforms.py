@@ -165,7 +165,8 @@ class XYZWaveform:
     def _integral(self, f, z, t, table=None):
         """∫₀^z f(z', t) dz' for each z ≥ 0 (composite Gauss–Legendre, vectorised).
 
-        ``table`` is the cumulative integral at the panel edges (from :meth:`_panel_table`)."""
+        ``z`` is (M, P) and ``t`` (M,): one row of ζ values per phase. ``table`` is the
+        cumulative integral at the panel edges (from :meth:`_panel_table`), (M, panels + 1)."""
         x, w = self._gl
         h = 1.0 / self._panels
         if table is None:
@@ -173,47 +174,92 @@ class XYZWaveform:
         i = np.minimum((z / h).astype(int), self._panels - 1)
         lo = i * h
         width = z - lo
-        nodes = lo[:, None] + width[:, None] * x[None, :]
-        return table[i] + width * (f(nodes, t) @ w)
+        nodes = lo[..., None] + width[..., None] * x
+        return np.take_along_axis(table, i, axis=1) + width * (f(nodes, t[:, None, None]) @ w)
 
     def _panel_table(self, f, t):
+        """Cumulative ∫₀ f dζ at the panel edges, (M, panels + 1) for phases ``t`` (M,)."""
         x, w = self._gl
         h = 1.0 / self._panels
         nodes = (np.arange(self._panels)[:, None] + x[None, :]) * h
-        return np.concatenate([[0.0], np.cumsum(h * (f(nodes, t) @ w))])
+        vals = f(np.broadcast_to(nodes, (t.size,) + nodes.shape), t[:, None, None]) @ w
+        table = np.zeros((t.size, self._panels + 1))
+        np.cumsum(h * vals, axis=1, out=table[:, 1:])
+        return table
 
     def arclength(self, zeta: np.ndarray, t: float) -> np.ndarray:
         """Arclength σ(ζ, t) from the junction to axial coordinate ``zeta`` ∈ [0, 1], in units of L."""
         zeta = np.asarray(zeta, dtype=float)
-        return self._integral(self._speed, zeta.ravel(), t).reshape(zeta.shape)
+        return self._integral(self._speed, zeta.reshape(1, -1), np.array([float(t)]))[0].reshape(zeta.shape)
+
+    def _zeta(self, s: np.ndarray, phases: np.ndarray) -> np.ndarray:
+        """ζ(s, t) for 1-D ``s`` (P,) at ``phases`` (M,): (M, P), Newton to 1e-14."""
+        if s.size and (s.min() < 0.0 or s.max() > 1.0):
+            raise ValueError(f"{self!r}: flagellum parameter s must lie in [0, 1] "
+                             f"(got {s.min():.6g} .. {s.max():.6g})")
+        if self.length_convention == "zeta":
+            return np.broadcast_to(s, (phases.size, s.size)).copy()
+        table = self._panel_table(self._speed, phases)
+        edges = np.linspace(0.0, 1.0, self._panels + 1)
+        # σ ≥ ζ, so ζ(s ≤ 1) ≤ 1 lies inside the table
+        z = np.stack([np.interp(s, row, edges) for row in table]) if s.size else np.zeros((phases.size, 0))
+        tt = phases[:, None]
+        for _ in range(30):
+            dz = (self._integral(self._speed, z, phases, table) - s) / self._speed(z, tt)
+            z = np.clip(z - dz, 0.0, 1.0)
+            # quadratic convergence: after a correction below 1e-9 the error is ~C 1e-18
+            # (C = |sigma''| / (2 sigma') = O(k^2 amplitude)), far below 1e-14
+            if np.max(np.abs(dz), initial=0.0) < 1e-9:
+                break
+        else:  # pragma: no cover - Newton on a smooth increasing function converges here
+            raise RuntimeError(f"{self!r}: arclength inversion did not converge at t={phases}")
+        return z
 
     def zeta_of_s(self, s: np.ndarray, t: float) -> np.ndarray:
         """Axial coordinate ζ(s, t) of the point at arclength ``s`` (Newton, tolerance 1e-14).
 
         In the ``"zeta"`` convention this is ``s`` itself."""
         s = np.asarray(s, dtype=float)
-        if s.size and (s.min() < 0.0 or s.max() > 1.0):
-            raise ValueError(f"{self!r}: flagellum parameter s must lie in [0, 1] "
-                             f"(got {s.min():.6g} .. {s.max():.6g})")
-        if self.length_convention == "zeta":
-            return s.copy()
         key = (s.tobytes(), float(t))
         if self._last_zeta is not None and self._last_zeta[0] == key:
             return self._last_zeta[1].copy()
-        flat = s.ravel()
-        table = self._panel_table(self._speed, t)
-        edges = np.linspace(0.0, 1.0, self._panels + 1)
-        z = np.interp(flat, table, edges)  # σ ≥ ζ, so ζ(s ≤ 1) ≤ 1 lies inside the table
-        for _ in range(30):
-            dz = (self._integral(self._speed, z, t, table) - flat) / self._speed(z, t)
-            z = np.clip(z - dz, 0.0, 1.0)
-            if np.max(np.abs(dz), initial=0.0) < 1e-14:
-                break
-        else:  # pragma: no cover - Newton on a smooth increasing function converges here
-            raise RuntimeError(f"{self!r}: arclength inversion did not converge at t={t}")
-        z = z.reshape(s.shape)
+        z = self._zeta(s.ravel(), np.array([float(t)]))[0].reshape(s.shape)
         self._last_zeta = (key, z)  # centreline and velocity at the same (s, t) share it
         return z.copy()
+
+    def _velocity_at(self, z: np.ndarray, phases: np.ndarray) -> np.ndarray:
+        """Material velocity at fixed s of the points at ζ = ``z`` (M, P), phases (M,)."""
+        tt = phases[:, None]
+        v = self._r_t(z, tt)
+        if self.length_convention == "arclength":
+            def dspeed_dt(zz, t3):
+                rz = self._r_z(zz, t3)
+                return np.einsum("...i,...i->...", rz, self._r_zt(zz, t3)) / np.linalg.norm(rz, axis=-1)
+
+            sigma_t = self._integral(dspeed_dt, z, phases)
+            z_t = -sigma_t / self._speed(z, tt)
+            v = v + self._r_z(z, tt) * z_t[..., None]
+        return v
+
+    def sample(self, s: np.ndarray, phases: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Centreline and material velocity at many phases at once.
+
+        Parameters
+        ----------
+        s : (P,) array
+            Flagellum parameters in [0, 1].
+        phases : (M,) array
+            Beat phases [rad].
+
+        Returns
+        -------
+        positions, velocities : (M, P, 3) arrays
+            As :meth:`centreline` [L] and :meth:`velocity` [L/rad] at each phase.
+        """
+        s = np.asarray(s, dtype=float).ravel()
+        phases = np.atleast_1d(np.asarray(phases, dtype=float))
+        z = self._zeta(s, phases)
+        return self._r(z, phases[:, None]), self._velocity_at(z, phases)
 
     def centreline(self, s: np.ndarray, t: float) -> np.ndarray:
         s = np.asarray(s, dtype=float)
@@ -222,17 +268,7 @@ class XYZWaveform:
     def velocity(self, s: np.ndarray, t: float) -> np.ndarray:
         s = np.asarray(s, dtype=float)
         z = self.zeta_of_s(s, t)
-        v = self._r_t(z, t)
-        if self.length_convention == "arclength":
-            def dspeed_dt(zz, tt):
-                rz = self._r_z(zz, tt)
-                return np.einsum("...i,...i->...", rz, self._r_zt(zz, tt)) / np.linalg.norm(rz, axis=-1)
-
-            flat = z.ravel()
-            sigma_t = self._integral(dspeed_dt, flat, t).reshape(z.shape)
-            z_t = -sigma_t / self._speed(z, t)
-            v = v + self._r_z(z, t) * z_t[..., None]
-        return v
+        return self._velocity_at(z.reshape(1, -1), np.array([float(t)]))[0].reshape(z.shape + (3,))
 
 
 class KappaWaveform:
@@ -339,20 +375,40 @@ class KappaWaveform:
             self._cache.popitem(last=False)
         return coeff
 
-    def _evaluate(self, s: np.ndarray, t: float, derivative: bool) -> np.ndarray:
+    def _evaluate(self, s: np.ndarray, t, derivative: bool) -> np.ndarray:
+        """Interpolated positions (``derivative`` False) or velocities at phase(s) ``t``:
+        (P, 3) for a scalar ``t``, (M, P, 3) for an (M,) array."""
         s = np.asarray(s, dtype=float)
         c = self._coefficients(s)
         m = np.arange(c.shape[0])
+        tt = np.atleast_1d(np.asarray(t, dtype=float))[:, None]
         if derivative:
-            e = 1j * m * np.exp(1j * m * t)
-            e[-1] = 0.0  # the Nyquist mode has no well-defined derivative (and is ~0 anyway)
+            e = 1j * m * np.exp(1j * m * tt)
+            e[:, -1] = 0.0  # the Nyquist mode has no well-defined derivative (and is ~0 anyway)
         else:
-            e = np.exp(1j * m * t)
-            e[-1] = np.cos(m[-1] * t)  # Nyquist: the real cosine interpolant
-        return np.real(np.einsum("m,mpc->pc", e, c))
+            e = np.exp(1j * m * tt)
+            e[:, -1] = np.cos(m[-1] * tt[:, 0])  # Nyquist: the real cosine interpolant
+        out = np.real(np.einsum("tm,mpc->tpc", e, c))
+        return out[0] if np.ndim(t) == 0 else out
+
+    def half_beat_symmetry(self) -> np.ndarray | None:
+        """Rotation R with shape(t + π) = R shape(t), if any: for κ0 = 0 (any torsion) the
+        rotation by π about ξ3, else None.
+
+        With κ0 = 0, κ(s, t + π) = −κ(s, t). The Frenet frame (T, −N, −B) of a curve with
+        curvature κ and torsion τ is a Frenet frame of curvature −κ and the same τ, starting
+        from (e3, −e1, −e2) = R (e3, e1, e2); so the curve of −κ from (e3, e1, e2) is R times
+        the curve of κ.
+        """
+        return np.diag([-1.0, -1.0, 1.0]) if self.kappa0 == 0.0 else None
+
+    def sample(self, s: np.ndarray, phases: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Centreline and material velocity at many phases at once, (M, P, 3) each [L, L/rad]."""
+        phases = np.atleast_1d(np.asarray(phases, dtype=float))
+        return self._evaluate(s, phases, False), self._evaluate(s, phases, True)
 
     def centreline(self, s: np.ndarray, t: float) -> np.ndarray:
-        return self._evaluate(s, t, derivative=False)
+        return self._evaluate(s, float(t), derivative=False)
 
     def velocity(self, s: np.ndarray, t: float) -> np.ndarray:
-        return self._evaluate(s, t, derivative=True)
+        return self._evaluate(s, float(t), derivative=True)

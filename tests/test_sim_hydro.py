@@ -315,12 +315,12 @@ def test_half_beat_symmetry_halves_the_solves_and_matches_solving():
     solver = sim.MobilitySolver(wf)
     ph = np.linspace(0, 2 * np.pi, 8, endpoint=False)
     calls = []
-    orig = solver.solve
-    solver.solve = lambda t: calls.append(t) or orig(t)
+    orig = solver._solve_phases
+    solver._solve_phases = lambda t, *a, **k: calls.extend(t) or orig(t, *a, **k)
     U, Om = solver.velocities(ph)
     assert len(calls) == 4
     for m in (4, 5, 7):
-        bv = orig(ph[m])
+        bv = solver.solve(ph[m])
         assert np.allclose(U[m], bv.U, rtol=0, atol=1e-12 * np.abs(U).max())
         assert np.allclose(Om[m], bv.Omega, rtol=0, atol=1e-12 * np.abs(Om).max())
     # an asymmetric beat has no such symmetry: every phase is solved
