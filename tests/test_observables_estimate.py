@@ -20,7 +20,8 @@ CONTRACT_COLUMNS = (
 def test_columns_follow_contract():
     psi = [f"{p}{s}" for p in ("psi1_deg", "psi2_deg", "psi3_deg") for s in ("", "_se", "_lo", "_hi")]
     path = ["dT_rot_beats", "dT_rot_s", "dT_tra_beats", "dT_tra_s", "gamma_deg", "helix_radius",
-            "average_path_radius", "wiggle_amplitude", "pitch", "progressive_speed", "kappa_swim"]
+            "average_path_radius", "wiggle_amplitude", "pitch", "progressive_speed", "kappa_swim",
+            "path_torsion"]
     expected = CONTRACT_COLUMNS + psi + ["cov_psi1_psi2", "cov_psi1_psi3", "cov_psi2_psi3"] + \
         [f"{p}{s}" for p in path for s in ("", "_se")]
     assert COLUMNS == expected

@@ -303,10 +303,10 @@ def path_observables(g: SimpleNamespace, rotates, m, n_prog, theta, n_r_prog) ->
         return env, wig, np.hypot(hbar[..., 0], hbar[..., 1])
 
     helix_r, wiggle, avg_r = radii(fst, fcount)
-    kappa = _path.swim_curvature(avg_r, pitch, straight)
+    kappa, torsion = _path.swim_curvature_torsion(avg_r, pitch, rho, straight)
     path_pts = dict(dT_tra_beats=dT_tra, dT_tra_s=dT_tra * to_s, gamma_deg=gamma, helix_radius=helix_r,
                     average_path_radius=avg_r, wiggle_amplitude=wiggle, pitch=pitch, progressive_speed=speed,
-                    kappa_swim=kappa)
+                    kappa_swim=kappa, path_torsion=torsion)
     path_se = {k: nan for k in path_pts}
     if R:
         # a sample enters two lagged pairs (as start and as end): resample each sample's noise,
@@ -333,9 +333,10 @@ def path_observables(g: SimpleNamespace, rotates, m, n_prog, theta, n_r_prog) ->
         speed_r = adv_r / (Lp / fps)[:, None]
         gamma_r = _angle_deg(a_r * s_al[..., None], n_r_prog)
         h_r, w_r, r_r = radii(contract(Wb, cst), contract(Wb, bc_blk))
+        k_r, tor_r = _path.swim_curvature_torsion(r_r, pitch_r, rho_r, straight[:, None])
         reps = dict(dT_tra_beats=dT_tra_r, dT_tra_s=dT_tra_r * to_s[:, None], gamma_deg=gamma_r, helix_radius=h_r,
                     average_path_radius=r_r, wiggle_amplitude=w_r, pitch=pitch_r, progressive_speed=speed_r,
-                    kappa_swim=_path.swim_curvature(r_r, pitch_r, straight[:, None]))
+                    kappa_swim=k_r, path_torsion=tor_r)
         for k in path_pts:
             path_se[k] = summarize(path_pts[k], reps[k], opts.ci, n_blocks)[0]
     for b in range(B):

@@ -24,7 +24,7 @@ from .batch import PSI
 from .sampling import whole_beat_window
 
 PATH = ["dT_rot_beats", "dT_rot_s", "dT_tra_beats", "dT_tra_s", "gamma_deg", "helix_radius",
-        "average_path_radius", "wiggle_amplitude", "pitch", "progressive_speed", "kappa_swim"]
+        "average_path_radius", "wiggle_amplitude", "pitch", "progressive_speed", "kappa_swim", "path_torsion"]
 COLUMNS = (["track_id", "status", "orientation", "n_samples", "duration", "fps", "beat_frequency_hz",
             "beat_frequency_source", "n_rotations", "nx", "ny", "nz"]
            + [f"{p}{s}" for p in PSI for s in ("", "_se", "_lo", "_hi")]
@@ -63,7 +63,8 @@ def column_units(length: str = "um", time: str = "s") -> dict[str, str]:
         u[c] = "deg^2"
     per = {"dT_rot_beats": "beat", "dT_rot_s": "s", "dT_tra_beats": "beat", "dT_tra_s": "s", "gamma_deg": "deg",
            "helix_radius": length, "average_path_radius": length, "wiggle_amplitude": length, "pitch": length,
-           "progressive_speed": f"{length}/{time}", "kappa_swim": f"1/{length}"}
+           "progressive_speed": f"{length}/{time}", "kappa_swim": f"1/{length}",
+           "path_torsion": f"1/{length}"}
     for p, v in per.items():
         u[p] = u[p + "_se"] = v
     return u

@@ -27,7 +27,9 @@ read off:
 * ``pitch``: advance along the axis per revolution of the head centre (inf without rotation);
 * ``kappa_swim``: curvature of the average path (a helix of radius ``average_path_radius``
   and ``pitch``): ``R / (R^2 + (pitch / 2 pi)^2)``, ``1 / R`` for planar circular swimming and
-  0 for straight swimming.
+  0 for straight swimming;
+* ``path_torsion``: torsion of the average path, ``sign(roll) (pitch / 2 pi) / (R^2 + (pitch /
+  2 pi)^2)`` (right-handed positive), 0 for planar circular and for straight swimming.
 """
 from __future__ import annotations
 
@@ -137,15 +139,48 @@ def screw(R: np.ndarray, t: np.ndarray, straight_deg: float = 0.05):
     return axis, angle, advance, point, straight
 
 
+def swim_curvature_torsion(average_path_radius, pitch, turn, straight):
+    """Curvature and torsion [1/length] of the average path, a helix of radius R and pitch p.
+
+    With c = p / 2 pi (advance per radian of revolution, signed along the axis):
+    ``kappa_swim = R / (R^2 + c^2)`` and ``path_torsion = sign(turn) c / (R^2 + c^2)``,
+    i.e. R w^2 / (R^2 w^2 + v^2) and w v / (R^2 w^2 + v^2) for a helix turning by w while
+    advancing v (the simulator's exact values, ``sim.simulate.helix_curvature_torsion``);
+    torsion positive for a right-handed helix. Planar circular swimming (p = 0) gives 1 / R
+    and 0, straight swimming (``straight`` or p = inf) 0 and 0.
+
+    Parameters
+    ----------
+    average_path_radius : array_like
+        R [length].
+    pitch : array_like
+        Advance along the central axis per revolution of the average path [length], signed
+        like the advance (inf without revolution).
+    turn : array_like
+        Revolution per beat about the central axis [rad], signed (right-handed about the axis
+        the advance is measured along); only its sign is used.
+    straight : array_like of bool
+        No rotation: curvature and torsion 0.
+
+    Returns
+    -------
+    kappa, torsion : arrays [1/length]
+    """
+    r = np.abs(np.asarray(average_path_radius, float))
+    c = np.asarray(pitch, float) / (2 * np.pi)
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        den = r * r + c * c
+        inf = np.isinf(c)
+        k = np.where(inf, 0.0, r / den)
+        tau = np.where(inf, 0.0, np.sign(np.asarray(turn, float)) * c / den)
+    return np.where(straight, 0.0, k), np.where(straight, 0.0, tau)
+
+
 def swim_curvature(average_path_radius, pitch, straight, planar_tol: float = 0.05):
     """kappa_swim [1/length]: curvature of the average path, a helix of radius R and pitch p.
 
     kappa = R / (R^2 + (p / 2 pi)^2): ``1 / R`` for planar circular swimming (p = 0), 0 for
     straight swimming, continuous in between (the simulator's exact value). ``planar_tol`` is
-    kept for compatibility and unused.
+    kept for compatibility and unused. See :func:`swim_curvature_torsion`.
     """
-    r = np.abs(np.asarray(average_path_radius, float))
-    c = np.asarray(pitch, float) / (2 * np.pi)
-    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
-        k = np.where(np.isinf(c), 0.0, r / (r * r + c * c))
-    return np.where(straight, 0.0, k)
+    return swim_curvature_torsion(average_path_radius, pitch, 1.0, straight)[0]

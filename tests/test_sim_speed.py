@@ -1,0 +1,137 @@
+"""The fast LUT-point path gives the same numbers as the straightforward one (issue 12, item 5).
+
+* all phases of a beat assembled from one vectorised geometry evaluation and solved with the
+  owner-padded nearest-neighbour blocks == one ``solve`` per phase;
+* the half-beat symmetry (xyz B = 0, kappa-model kappa0 = 0 with any torsion) == solving every
+  phase, to 1e-9;
+* the spectral (Chebyshev-Picard) one-beat integration == DOP853 at tight tolerance;
+* a LUT point's observables and CASA columns == the values of the code before these changes
+  (spermtrack 8ba8d59: per-phase assembly with reduceat, DOP853), to 1e-9 relative.
+"""
+import warnings
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+import sim
+from sim.kinematics import PeriodicVelocities, _rhs, integrate_motion
+
+TWO_PI = 2 * np.pi
+PHASES = TWO_PI * np.arange(16) / 16
+
+
+def _rel(a, b):
+    return np.abs(np.asarray(a) - np.asarray(b)).max() / np.abs(np.asarray(b)).max()
+
+
+@pytest.mark.parametrize("layout", ["default", "legacy", "nearest"])
+def test_all_phase_velocities_equal_one_solve_per_phase(layout):
+    disc = {"default": None, "legacy": sim.Discretisation.legacy(),
+            "nearest": sim.Discretisation.nearest()}[layout]
+    solver = sim.MobilitySolver(sim.XYZWaveform(k=TWO_PI, B=0.2, alpha=0.5), disc=disc)
+    U, Om = solver.velocities(PHASES)
+    one = [solver.solve(t) for t in PHASES]
+    assert _rel(U, [b.U for b in one]) < 1e-12
+    assert _rel(Om, [b.Omega for b in one]) < 1e-12
+    # and the single-phase solve is the dense system's solution
+    A, b = solver.system(PHASES[3])
+    x = np.linalg.solve(A, b)
+    assert _rel(x[-6:-3], one[3].U) < 1e-9 and _rel(x[-3:], one[3].Omega) < 1e-9
+
+
+@pytest.mark.parametrize("wf", [sim.XYZWaveform(k=3 * np.pi, B=0.0, alpha=0.3),
+                                sim.KappaWaveform(kappa0=0.0, tau=0.0),
+                                sim.KappaWaveform(kappa0=0.0, tau=1.0),
+                                sim.KappaWaveform(kappa0=0.0, tau=8.0, k=3 * np.pi)],
+                         ids=["xyz-B0", "kappa-planar", "kappa-tau1", "kappa-tau8"])
+def test_half_beat_symmetry_equals_the_full_solve(wf):
+    # kappa(s, t + pi) = -kappa(s, t) for kappa0 = 0: the Frenet frame (T, -N, -B) of the curve
+    # has curvature -kappa and the same torsion, and starts from R (e3, e1, e2) with R the
+    # rotation by pi about xi3 -- so shape(t + pi) = R shape(t) for every torsion
+    R = wf.half_beat_symmetry()
+    np.testing.assert_array_equal(R, np.diag([-1.0, -1.0, 1.0]))
+    s = np.linspace(0, 1, 41)
+    for t in (0.3, 2.0):
+        np.testing.assert_allclose(wf.centreline(s, t + np.pi), wf.centreline(s, t) @ R.T, atol=1e-11)
+    solver = sim.MobilitySolver(wf)
+    solved = []
+    orig = solver._solve_phases
+    solver._solve_phases = lambda t, *a, **k: solved.extend(t) or orig(t, *a, **k)
+    U, Om = solver.velocities(PHASES)
+    assert len(solved) == len(PHASES) // 2
+    full = [solver.solve(t) for t in PHASES]
+    assert _rel(U, [b.U for b in full]) < 1e-9
+    assert _rel(Om, [b.Omega for b in full]) < 1e-9
+
+
+def test_no_half_beat_symmetry_with_curvature_bias_or_shift():
+    assert sim.KappaWaveform(kappa0=0.3, tau=0.5).half_beat_symmetry() is None
+    assert sim.XYZWaveform(B=0.2, alpha=0.5).half_beat_symmetry() is None
+
+
+@pytest.mark.parametrize("wf", [sim.XYZWaveform(k=TWO_PI, B=0.2, alpha=0.5),
+                                sim.XYZWaveform(k=np.pi, B=0.1, alpha=0.2, length_convention="zeta"),
+                                sim.KappaWaveform(kappa0=0.3, tau=0.5)], ids=["xyz", "xyz-zeta", "kappa"])
+def test_vectorised_sample_equals_pointwise_shape(wf):
+    s = np.linspace(0, 1, 57)
+    P, V = wf.sample(s, PHASES[:5])
+    for i, t in enumerate(PHASES[:5]):
+        np.testing.assert_allclose(P[i], wf.centreline(s, t), rtol=0, atol=1e-14)
+        np.testing.assert_allclose(V[i], wf.velocity(s, t), rtol=0, atol=1e-13)
+
+
+@pytest.mark.parametrize("wf", [sim.XYZWaveform(k=TWO_PI, B=0.2, alpha=0.5),
+                                sim.XYZWaveform(k=3 * np.pi, B=0.5, alpha=1.0),
+                                sim.KappaWaveform(kappa0=0.3, tau=0.5)], ids=["xyz", "xyz-strong", "kappa"])
+def test_spectral_one_beat_integration_equals_dop853(wf):
+    U, Om = sim.MobilitySolver(wf).velocities(TWO_PI * np.arange(32) / 32)
+    iv = PeriodicVelocities(U, Om)
+    motion = integrate_motion(iv)
+    y0 = np.concatenate([np.zeros(3), np.eye(3).ravel()])
+    ref = solve_ivp(_rhs(iv), (0, TWO_PI), y0, method="DOP853", rtol=1e-13, atol=1e-15, dense_output=True)
+    t = np.linspace(0, TWO_PI, 777)
+    assert np.abs(motion.solution(t) - ref.sol(t)).max() < 1e-11
+
+
+# Observables of two LUT points computed with spermtrack 8ba8d59 (before the fast path)
+BEFORE = {
+    "xyz": ({"model": "xyz", "k": TWO_PI, "asymmetry": 0.2, "out_of_plane": 0.5,
+             "length_convention": "arclength"},
+            {"psi1_deg": 87.84549492694664, "psi2_deg": 89.93931614433572, "psi3_deg": 6.703221049808325,
+             "dT_rot_beats": 1.331209374283399, "dT_tra_beats": 4.019238214991919,
+             "progressive_speed": 0.0246954060495901, "helix_radius": 0.04237028340627357,
+             "average_path_radius": 0.03115402489489169, "wiggle_amplitude": 0.012016466147501221,
+             "pitch": 0.09925671972925515, "kappa_swim": 25.53347573545497,
+             "path_torsion": -12.947199036333837, "roll_per_beat_deg": -270.43078793956886,
+             "casa_VCL_3d": 103.54988959712644, "casa_VSL_3d": 22.22657570924575,
+             "casa_VAP_3d": 46.02182177746653, "casa_ALH_mean_3d": 1.0116478508646163,
+             "casa_BCF_3d": 70.12658227848101, "casa_VCL_2d": 69.81799836817618,
+             "casa_VAP_2d": 35.198456492717, "casa_ALH_max_2d": 1.3422389520779228,
+             "casa_LIN_2d": 0.3183490848537268}),
+    "kappa": ({"model": "kappa", "k": TWO_PI, "asymmetry": 0.3, "out_of_plane": 0.5},
+              {"psi1_deg": 82.83953515055188, "psi2_deg": 88.70393752497041, "psi3_deg": 8.489681189525982,
+               "dT_rot_beats": 12.251651050808551, "dT_tra_beats": 12.251651050808551,
+               "progressive_speed": 0.005776539074992472, "helix_radius": 0.03318394859463544,
+               "average_path_radius": 0.014278488315778593, "wiggle_amplitude": 0.019492932601898324,
+               "pitch": 0.07077214102816817, "kappa_swim": 43.170427008309744,
+               "path_torsion": 34.05544658754001, "roll_per_beat_deg": -29.383794764236427,
+               "casa_VCL_3d": 69.51016737518935, "casa_VSL_3d": 5.198966479591802,
+               "casa_VAP_3d": 9.49575637320868, "casa_ALH_mean_3d": 1.680372906078883,
+               "casa_BCF_3d": 37.9746835443038, "casa_VCL_2d": 46.69634667734497,
+               "casa_VAP_2d": 7.555964318770916, "casa_ALH_max_2d": 1.6970756688217763,
+               "casa_LIN_2d": 0.11133399956939104}),
+}
+
+
+@pytest.mark.parametrize("name", sorted(BEFORE))
+def test_lut_point_unchanged_by_the_fast_path(name):
+    from spermtrack.lut.build import DEFAULT_TRACK
+    from spermtrack.lut.point import simulate_point
+
+    task, before = BEFORE[name]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        out = simulate_point(task, {"casa": True, "track": dict(DEFAULT_TRACK), "n_phases": 32})
+    for k, v in before.items():
+        assert out[k] == pytest.approx(v, rel=1e-9), k
