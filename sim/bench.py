@@ -3,8 +3,11 @@
 At the default resolution (136 force / 700 quadrature points, M = DEFAULT_N_PHASES)
 for the xyz-model (k = 2 pi, B = 0.2, alpha = 0.5) it reports
 
-* ``solve_ms``: one mobility solve (assembly + dense LU solve), median (``_best``: fastest);
-* ``beat_s``: the M solves of one beat;
+* ``solve_ms``: one mobility solve (``MobilitySolver.solve``: assembly, Schur complement, forces),
+  median (``_best``: fastest);
+* ``beat_s``: the M solves of one beat (``MobilitySolver.velocities``: the geometry of all phases
+  in one evaluation, then assembly and solve phase by phase); ``beat_solve_ms`` = ``beat_s`` per
+  solve, the per-solve cost inside a point;
 * ``point_s``: one full parameter point -- solver set-up, M solves, one-beat integration, screw
   decomposition and exact observables (what a lookup-table point costs), median and best;
 * ``one_beat_1000_beats_s``: a full point plus a 1000-beat trajectory at 50 samples per beat;
@@ -14,6 +17,9 @@ for the xyz-model (k = 2 pi, B = 0.2, alpha = 0.5) it reports
   its CASA track); ``floor_point_s``: M dense LU factorisations of the full system (what the
   solves alone would cost without the Schur complement); ``*_cpu_*``: CPU time of this process
   (meaningful on a shared machine); ``default_lut_2cores_s``: 1,100 LUT points on 2 cores;
+  ``non_solve_point_s``: ``point_s`` less ``beat_s`` (set-up, integration, observables);
+* ``before``: the same figures measured for spermtrack 8ba8d59 (before the fast path) on the
+  development machine (recorded, not measured by this run);
 * ``--convergence``: the discretisation study of :func:`sim.convergence.convergence_study`;
 * ``lu_gflops``: achieved rate of the dense factorisation of the mobility system (one BLAS
   thread, as the solver runs), against ``peak_gflops_1thread`` / ``peak_gflops_all``: numpy's own
@@ -39,6 +45,11 @@ TWO_PI = 2 * np.pi
 
 
 _BEST: dict = {}
+
+#: Figures of spermtrack 8ba8d59 (per-phase assembly with reduceat, DOP853 one-beat integration),
+#: measured with this script's measurements on the development machine (docs/performance.md).
+BEFORE = {"commit": "8ba8d59", "solve_cpu_ms": None, "beat_cpu_s": None, "point_cpu_s": None,
+          "lut_point_cpu_s": None, "floor_point_cpu_s": None, "default_lut_2cores_s": None}
 
 
 _CPU: dict = {}
@@ -76,7 +87,7 @@ def run(repeats: int = 5, direct_beats: int = 2) -> dict:
     phases = TWO_PI * np.arange(M) / M
     solver.solve(0.1)  # warm up
     solve_s = _median_time(lambda: solver.solve(0.37), max(20, 4 * repeats), "solve")
-    beat_s = _median_time(lambda: solver.velocities(phases), max(1, repeats // 2))
+    beat_s = _median_time(lambda: solver.velocities(phases), max(3, repeats), "beat")
     setup_s = _median_time(lambda: MobilitySolver(wf), repeats)
     point_s = _median_time(lambda: simulate(XYZWaveform(k=TWO_PI, B=0.2, alpha=0.5)), repeats, "point")
 
@@ -114,6 +125,9 @@ def run(repeats: int = 5, direct_beats: int = 2) -> dict:
         "solve_ms_best": 1e3 * _BEST["solve"],
         "solve_cpu_ms": 1e3 * _CPU["solve"],
         "beat_s": beat_s,
+        "beat_cpu_s": _CPU["beat"],
+        "beat_solve_ms": 1e3 * beat_s / M,
+        "non_solve_point_s": point_s - beat_s,
         "solver_setup_s": setup_s,
         "point_s": point_s,
         "point_s_best": _BEST["point"],
@@ -137,6 +151,7 @@ def run(repeats: int = 5, direct_beats: int = 2) -> dict:
         "peak_gflops_all": _matmul_gflops(threads=None),
         "cpu_count": os.cpu_count(),
         "blas": [{k: d.get(k) for k in ("internal_api", "version", "num_threads")} for d in threadpool_info()],
+        "before": dict(BEFORE),
         "note": "wall-clock on this machine; on a shared machine figures are inflated by contention "
                 "(the *_cpu_* figures are this process's CPU time)",
     }
@@ -167,7 +182,8 @@ def main(argv: list[str] | None = None) -> int:
     rows = [
         ("mobility solve", f"{res['solve_ms']:.2f} ms median, {res['solve_ms_best']:.2f} ms best "
                            f"({res['n_unknowns']} unknowns; LU {res['lu_ms']:.2f} ms)"),
-        ("one beat (M solves)", f"{res['beat_s']:.3f} s (M = {res['n_phases']})"),
+        ("one beat (M solves)", f"{res['beat_s']:.3f} s (M = {res['n_phases']}; "
+                                f"{res['beat_solve_ms']:.2f} ms per solve)"),
         ("solver set-up", f"{res['solver_setup_s']:.3f} s"),
         ("full parameter point", f"{res['point_s']:.3f} s median, {res['point_s_best']:.3f} s best, "
                                  f"{res['point_cpu_s']:.3f} s CPU"),

@@ -13,6 +13,7 @@ only the blocks involving the flagellum are rebuilt at each phase.
 from __future__ import annotations
 
 import warnings
+from collections import OrderedDict
 from dataclasses import dataclass
 
 import numpy as np
@@ -102,6 +103,12 @@ class _Owned:
         return np.add.reduceat(values, self.starts, axis=axis)
 
 
+#: Head blocks shared between solvers (key: head semi-axes and orientation, discretisation,
+#: head owners); at most ``_HEAD_BLOCKS_MAX`` kept, least recently used dropped.
+_HEAD_BLOCKS: "OrderedDict[tuple, _HeadBlock]" = OrderedDict()
+_HEAD_BLOCKS_MAX = 8
+
+
 class _HeadBlock:
     """Everything about the head rows and head-owned columns that does not change over the beat:
     the head–head block's inverse and its products with the constant rows and columns."""
@@ -134,8 +141,21 @@ def _constraint_rows(W: np.ndarray, Y: np.ndarray) -> np.ndarray:
     return np.concatenate([top, np.swapaxes(_skew(Y), -3, -2).reshape(batch + (3, 3 * n))], axis=-2)
 
 
+_CONTROLLER: list = []
+
+
+def _blas_controller():
+    """One ``ThreadpoolController`` per process (scanning the loaded libraries, which
+    ``threadpool_limits`` does on every call, costs about 1 ms; a limit from the controller 10 us)."""
+    if not _CONTROLLER:
+        from threadpoolctl import ThreadpoolController
+
+        _CONTROLLER.append(ThreadpoolController())
+    return _CONTROLLER[0]
+
+
 class _BlasOneThread:
-    """Re-entrant ``threadpool_limits(1)``: the system is too small for threaded BLAS to pay."""
+    """Re-entrant one-thread BLAS limit: the system is too small for threaded BLAS to pay."""
 
     def __init__(self):
         self._depth = 0
@@ -143,7 +163,7 @@ class _BlasOneThread:
 
     def __enter__(self):
         if self._depth == 0:
-            self._ctx = threadpool_limits(limits=1, user_api="blas")
+            self._ctx = _blas_controller().limit(limits=1, user_api="blas")
             self._ctx.__enter__()
         self._depth += 1
         return self
@@ -219,7 +239,8 @@ class MobilitySolver:
             self._head_sorted = (self.head_quad[hi], self.head_weights[hi])
         self._check_distinct_force_points()
         self._blas = _BlasOneThread()
-        self._heads: dict[bytes, _HeadBlock] = {}
+        orient = None if h.orientation is None else tuple(h.orientation.as_quat().tolist())
+        self._head_key = (h.a1, h.a2, h.a3, orient, d)
         self.quadrature = d.quadrature_status(h)
         if self.quadrature["status"] != "ok":
             warnings.warn(
@@ -296,14 +317,19 @@ class MobilitySolver:
                        np.vstack([self.head_quad, fl["quad_points"]]))
 
     def _head_block(self, oh: _Owned, quad_points: np.ndarray, quad_weights: np.ndarray) -> _HeadBlock:
-        """The constant head block of the head ownership ``oh`` (cached by its owners)."""
-        head = self._heads.get(oh.key)
+        """The constant head block of the head ownership ``oh``, cached by the head, the
+        discretisation and the owners (shared by every solver of the same head: a lookup-table
+        build makes one solver per point)."""
+        key = (self._head_key, oh.key)
+        head = _HEAD_BLOCKS.get(key)
         if head is None:
-            if len(self._heads) > 16:
-                self._heads.clear()
             Xq = np.vstack([self.head_quad, quad_points])
             wq = np.concatenate([self.head_weights, quad_weights])
-            head = self._heads[oh.key] = _HeadBlock(self.head_points, Xq, wq, oh, self.disc.eps)
+            head = _HEAD_BLOCKS[key] = _HeadBlock(self.head_points, Xq, wq, oh, self.disc.eps)
+            while len(_HEAD_BLOCKS) > _HEAD_BLOCKS_MAX:
+                _HEAD_BLOCKS.popitem(last=False)
+        else:
+            _HEAD_BLOCKS.move_to_end(key)
         return head
 
     def _blocks(self, phases: np.ndarray, fl: dict | None = None):

@@ -67,18 +67,29 @@ def _resolve(name: str) -> Callable:
     return obj
 
 
+_CONTROLLER: list = []
+
+
+def _controller():
+    """The worker's ``ThreadpoolController``, made once: ``threadpool_limits`` rescans the loaded
+    libraries on every call (about 1 ms, a hundredth of a point)."""
+    if not _CONTROLLER:
+        from threadpoolctl import ThreadpoolController
+
+        _CONTROLLER.append(ThreadpoolController())
+    return _CONTROLLER[0]
+
+
 def run_point(point: dict, settings: dict, point_function: str = DEFAULT_POINT_FUNCTION) -> dict:
     """Evaluate one grid point on a worker: returns the point, its observables and status.
 
     Runs under one BLAS thread. Never raises for a failing simulation: the error type and
     message are returned in ``error`` with ``status = "failed"``.
     """
-    from threadpoolctl import threadpool_limits
-
     t0 = time.perf_counter()
     out = dict(point)
     try:
-        with threadpool_limits(limits=1):
+        with _controller().limit(limits=1):
             values = _resolve(point_function)(point, settings)
         out.update(values)
         out["status"], out["error"] = "ok", ""
