@@ -48,8 +48,12 @@ _BEST: dict = {}
 
 #: Figures of spermtrack 8ba8d59 (per-phase assembly with reduceat, DOP853 one-beat integration),
 #: measured with this script's measurements on the development machine (docs/performance.md).
-BEFORE = {"commit": "8ba8d59", "solve_cpu_ms": None, "beat_cpu_s": None, "point_cpu_s": None,
-          "lut_point_cpu_s": None, "floor_point_cpu_s": None, "default_lut_2cores_s": None}
+BEFORE = {"commit": "8ba8d59", "solve_cpu_ms": 6.71, "beat_cpu_s": 0.123, "point_cpu_s": 0.178,
+          "lut_point_cpu_s": 0.183, "lut_point_kappa_cpu_s": 0.155, "floor_point_cpu_s": 0.051,
+          "default_lut_2cores_s": 101.0,
+          "measured": "2026-12-21, 2 shared cores at load average 11, medians of 3 runs alternating "
+                      "with the current code (its figures under the same load: solve 2.9-4.3 ms, "
+                      "beat 0.076-0.107 s, LUT point 0.087-0.126 s)"}
 
 
 _CPU: dict = {}

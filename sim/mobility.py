@@ -255,7 +255,9 @@ class MobilitySolver:
         """Two force points in one place give two equal no-slip rows: a singular system.  It
         happens when the flagellum's first point sits on the junction (``flag_points="ends"``)
         and the head grid has a point there (odd ``head_force_n``)."""
-        xf = self.waveform.centreline(self.s_force[:1], 0.0) + self.junction
+        # the whole flagellum at phase 0, not its first point alone: a waveform that caches its
+        # shape per parameter set (the kappa-model) then integrates it once for the solves too
+        xf = self.flagellum(0.0)["force_points"][:1]
         d = np.linalg.norm(self.head_points - xf, axis=1).min()
         if d < 1e-6 * self.disc.eps:
             raise ValueError(
@@ -424,7 +426,7 @@ class MobilitySolver:
             if forces:
                 x_h = -(head.inv @ (B["hf"] @ x_r[:, :nf, None]) + head.inv_R @ x_r[:, nf:, None])[..., 0]
         bad = ~np.all(np.isfinite(x_r), axis=1)
-        if forces:
+        if x_h is not None:
             bad |= ~np.all(np.isfinite(x_h), axis=1)
         if bad.any():
             raise FloatingPointError(f"mobility solve at t={phases[bad].tolist()} gave non-finite values "
@@ -482,7 +484,7 @@ class MobilitySolver:
                 idx = solve[lo:lo + PHASE_CHUNK]
                 x_r = self._solve_phases(phases[idx], fl={k: v[lo:lo + PHASE_CHUNK] for k, v in fl.items()})[0]
                 U[idx], Om[idx] = x_r[:, -6:-3], x_r[:, -3:]
-        for m in np.flatnonzero(back >= 0):  # in order: a source row is always filled first
+        for m in np.flatnonzero(back >= 0).tolist():  # in order: a source row is filled first
             U[m], Om[m] = R @ U[back[m]], R @ Om[back[m]]
         return U, Om
 
