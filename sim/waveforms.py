@@ -32,6 +32,12 @@ class Waveform(Protocol):
     ----------
     name : str
         Short model name, recorded in simulation metadata.
+
+    Notes
+    -----
+    Optional: ``sample(s, phases) -> (positions (M, P, 3), velocities (M, P, 3))``, the
+    centreline and velocity at every phase at once (the built-in models have it);
+    ``sim.MobilitySolver`` then evaluates a beat's geometry in one call instead of one per phase.
     """
 
     name: str
