@@ -12,6 +12,7 @@ only the blocks involving the flagellum are rebuilt at each phase.
 """
 from __future__ import annotations
 
+import threading
 import warnings
 from collections import OrderedDict
 from dataclasses import dataclass
@@ -107,6 +108,7 @@ class _Owned:
 #: head owners); at most ``_HEAD_BLOCKS_MAX`` kept, least recently used dropped.
 _HEAD_BLOCKS: "OrderedDict[tuple, _HeadBlock]" = OrderedDict()
 _HEAD_BLOCKS_MAX = 8
+_HEAD_BLOCKS_LOCK = threading.Lock()
 
 
 class _HeadBlock:
@@ -323,15 +325,18 @@ class MobilitySolver:
         discretisation and the owners (shared by every solver of the same head: a lookup-table
         build makes one solver per point)."""
         key = (self._head_key, oh.key)
-        head = _HEAD_BLOCKS.get(key)
-        if head is None:
-            Xq = np.vstack([self.head_quad, quad_points])
-            wq = np.concatenate([self.head_weights, quad_weights])
-            head = _HEAD_BLOCKS[key] = _HeadBlock(self.head_points, Xq, wq, oh, self.disc.eps)
+        with _HEAD_BLOCKS_LOCK:
+            head = _HEAD_BLOCKS.get(key)
+            if head is not None:
+                _HEAD_BLOCKS.move_to_end(key)
+                return head
+        Xq = np.vstack([self.head_quad, quad_points])
+        wq = np.concatenate([self.head_weights, quad_weights])
+        head = _HeadBlock(self.head_points, Xq, wq, oh, self.disc.eps)
+        with _HEAD_BLOCKS_LOCK:  # threads of one process (a Dask worker) share the cache
+            _HEAD_BLOCKS[key] = head
             while len(_HEAD_BLOCKS) > _HEAD_BLOCKS_MAX:
                 _HEAD_BLOCKS.popitem(last=False)
-        else:
-            _HEAD_BLOCKS.move_to_end(key)
         return head
 
     def _blocks(self, phases: np.ndarray, fl: dict | None = None):
