@@ -6,8 +6,8 @@ for the xyz-model (k = 2 pi, B = 0.2, alpha = 0.5) it reports
 * ``solve_ms``: one mobility solve (``MobilitySolver.solve``: assembly, Schur complement, forces),
   median (``_best``: fastest);
 * ``beat_s``: the M solves of one beat (``MobilitySolver.velocities``: the geometry of all phases
-  in one evaluation, then assembly and solve phase by phase); ``beat_solve_ms`` = ``beat_s`` per
-  solve, the per-solve cost inside a point;
+  in one evaluation, then assembly and solve phase by phase); ``beat_solve_cpu_ms``: its CPU
+  time per solve, the per-solve cost inside a point;
 * ``point_s``: one full parameter point -- solver set-up, M solves, one-beat integration, screw
   decomposition and exact observables (what a lookup-table point costs), median and best;
 * ``one_beat_1000_beats_s``: a full point plus a 1000-beat trajectory at 50 samples per beat;
@@ -17,7 +17,8 @@ for the xyz-model (k = 2 pi, B = 0.2, alpha = 0.5) it reports
   its CASA track); ``floor_point_s``: M dense LU factorisations of the full system (what the
   solves alone would cost without the Schur complement); ``*_cpu_*``: CPU time of this process
   (meaningful on a shared machine); ``default_lut_2cores_s``: 1,100 LUT points on 2 cores;
-  ``non_solve_point_s``: ``point_s`` less ``beat_s`` (set-up, integration, observables);
+  ``non_solve_point_cpu_s``: the CPU time of a point less that of its beat (set-up,
+  integration, observables);
 * ``before``: the same figures measured for spermtrack 8ba8d59 (before the fast path) on the
   development machine (recorded, not measured by this run);
 * ``--convergence``: the discretisation study of :func:`sim.convergence.convergence_study`;
@@ -130,12 +131,12 @@ def run(repeats: int = 5, direct_beats: int = 2) -> dict:
         "solve_cpu_ms": 1e3 * _CPU["solve"],
         "beat_s": beat_s,
         "beat_cpu_s": _CPU["beat"],
-        "beat_solve_ms": 1e3 * beat_s / M,
-        "non_solve_point_s": point_s - beat_s,
+        "beat_solve_cpu_ms": 1e3 * _CPU["beat"] / M,
         "solver_setup_s": setup_s,
         "point_s": point_s,
         "point_s_best": _BEST["point"],
         "point_cpu_s": _CPU["point"],
+        "non_solve_point_cpu_s": _CPU["point"] - _CPU["beat"],
         "lut_point_s": lut_point_s,
         "lut_point_cpu_s": _CPU["lut_point"],
         # the floor: what the M solves of a point would cost as dense LU factorisations alone
@@ -187,7 +188,7 @@ def main(argv: list[str] | None = None) -> int:
         ("mobility solve", f"{res['solve_ms']:.2f} ms median, {res['solve_ms_best']:.2f} ms best "
                            f"({res['n_unknowns']} unknowns; LU {res['lu_ms']:.2f} ms)"),
         ("one beat (M solves)", f"{res['beat_s']:.3f} s (M = {res['n_phases']}; "
-                                f"{res['beat_solve_ms']:.2f} ms per solve)"),
+                                f"{res['beat_solve_cpu_ms']:.2f} ms CPU per solve)"),
         ("solver set-up", f"{res['solver_setup_s']:.3f} s"),
         ("full parameter point", f"{res['point_s']:.3f} s median, {res['point_s_best']:.3f} s best, "
                                  f"{res['point_cpu_s']:.3f} s CPU"),
