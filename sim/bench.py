@@ -3,8 +3,11 @@
 At the default resolution (136 force / 700 quadrature points, M = DEFAULT_N_PHASES)
 for the xyz-model (k = 2 pi, B = 0.2, alpha = 0.5) it reports
 
-* ``solve_ms``: one mobility solve (assembly + dense LU solve), median (``_best``: fastest);
-* ``beat_s``: the M solves of one beat;
+* ``solve_ms``: one mobility solve (``MobilitySolver.solve``: assembly, Schur complement, forces),
+  median (``_best``: fastest);
+* ``beat_s``: the M solves of one beat (``MobilitySolver.velocities``: the geometry of all phases
+  in one evaluation, then assembly and solve phase by phase); ``beat_solve_cpu_ms``: its CPU
+  time per solve, the per-solve cost inside a point;
 * ``point_s``: one full parameter point -- solver set-up, M solves, one-beat integration, screw
   decomposition and exact observables (what a lookup-table point costs), median and best;
 * ``one_beat_1000_beats_s``: a full point plus a 1000-beat trajectory at 50 samples per beat;
@@ -14,6 +17,10 @@ for the xyz-model (k = 2 pi, B = 0.2, alpha = 0.5) it reports
   its CASA track); ``floor_point_s``: M dense LU factorisations of the full system (what the
   solves alone would cost without the Schur complement); ``*_cpu_*``: CPU time of this process
   (meaningful on a shared machine); ``default_lut_2cores_s``: 1,100 LUT points on 2 cores;
+  ``non_solve_point_cpu_s``: the CPU time of a point less that of its beat (set-up,
+  integration, observables);
+* ``before``: the same figures measured for spermtrack 8ba8d59 (before the fast path) on the
+  development machine (recorded, not measured by this run);
 * ``--convergence``: the discretisation study of :func:`sim.convergence.convergence_study`;
 * ``lu_gflops``: achieved rate of the dense factorisation of the mobility system (one BLAS
   thread, as the solver runs), against ``peak_gflops_1thread`` / ``peak_gflops_all``: numpy's own
@@ -39,6 +46,15 @@ TWO_PI = 2 * np.pi
 
 
 _BEST: dict = {}
+
+#: Figures of spermtrack 8ba8d59 (per-phase assembly with reduceat, DOP853 one-beat integration),
+#: measured with this script's measurements on the development machine (docs/performance.md).
+BEFORE = {"commit": "8ba8d59", "solve_cpu_ms": 6.71, "beat_cpu_s": 0.123, "point_cpu_s": 0.178,
+          "lut_point_cpu_s": 0.183, "lut_point_kappa_cpu_s": 0.155, "floor_point_cpu_s": 0.051,
+          "default_lut_2cores_s": 101.0,
+          "measured": "2026-12-21, 2 shared cores at load average 11, medians of 3 runs alternating "
+                      "with the current code (its figures under the same load: solve 2.9-4.3 ms, "
+                      "beat 0.076-0.107 s, LUT point 0.087-0.126 s)"}
 
 
 _CPU: dict = {}
@@ -76,7 +92,7 @@ def run(repeats: int = 5, direct_beats: int = 2) -> dict:
     phases = TWO_PI * np.arange(M) / M
     solver.solve(0.1)  # warm up
     solve_s = _median_time(lambda: solver.solve(0.37), max(20, 4 * repeats), "solve")
-    beat_s = _median_time(lambda: solver.velocities(phases), max(1, repeats // 2))
+    beat_s = _median_time(lambda: solver.velocities(phases), max(3, repeats), "beat")
     setup_s = _median_time(lambda: MobilitySolver(wf), repeats)
     point_s = _median_time(lambda: simulate(XYZWaveform(k=TWO_PI, B=0.2, alpha=0.5)), repeats, "point")
 
@@ -114,10 +130,13 @@ def run(repeats: int = 5, direct_beats: int = 2) -> dict:
         "solve_ms_best": 1e3 * _BEST["solve"],
         "solve_cpu_ms": 1e3 * _CPU["solve"],
         "beat_s": beat_s,
+        "beat_cpu_s": _CPU["beat"],
+        "beat_solve_cpu_ms": 1e3 * _CPU["beat"] / M,
         "solver_setup_s": setup_s,
         "point_s": point_s,
         "point_s_best": _BEST["point"],
         "point_cpu_s": _CPU["point"],
+        "non_solve_point_cpu_s": _CPU["point"] - _CPU["beat"],
         "lut_point_s": lut_point_s,
         "lut_point_cpu_s": _CPU["lut_point"],
         # the floor: what the M solves of a point would cost as dense LU factorisations alone
@@ -137,6 +156,7 @@ def run(repeats: int = 5, direct_beats: int = 2) -> dict:
         "peak_gflops_all": _matmul_gflops(threads=None),
         "cpu_count": os.cpu_count(),
         "blas": [{k: d.get(k) for k in ("internal_api", "version", "num_threads")} for d in threadpool_info()],
+        "before": dict(BEFORE),
         "note": "wall-clock on this machine; on a shared machine figures are inflated by contention "
                 "(the *_cpu_* figures are this process's CPU time)",
     }
@@ -167,7 +187,8 @@ def main(argv: list[str] | None = None) -> int:
     rows = [
         ("mobility solve", f"{res['solve_ms']:.2f} ms median, {res['solve_ms_best']:.2f} ms best "
                            f"({res['n_unknowns']} unknowns; LU {res['lu_ms']:.2f} ms)"),
-        ("one beat (M solves)", f"{res['beat_s']:.3f} s (M = {res['n_phases']})"),
+        ("one beat (M solves)", f"{res['beat_s']:.3f} s (M = {res['n_phases']}; "
+                                f"{res['beat_solve_cpu_ms']:.2f} ms CPU per solve)"),
         ("solver set-up", f"{res['solver_setup_s']:.3f} s"),
         ("full parameter point", f"{res['point_s']:.3f} s median, {res['point_s_best']:.3f} s best, "
                                  f"{res['point_cpu_s']:.3f} s CPU"),
