@@ -165,7 +165,9 @@ def orientation(g: SimpleNamespace):
             G_blk, xs_blk = _phase_block_sums(pb.X, axes * msk[..., None], edges)
             G_r = contract(Wb, G_blk) + (np.arange(P) >= pb.n_terms[:, None])[:, None, None, :] * np.eye(P)
             beta_r = _phase.solve(G_r, contract(Wb, xs_blk).reshape(B, R, P, -1)).reshape(B, R, P, A, 3)
-            cos_r = np.einsum("bmp,brpai,bri->brma", pb.E, beta_r, n_r * flip[:, None, None])
+            # (E beta) . n, contracted over the axis components first: (B, R, P, A), then the phases
+            bn = np.matmul(beta_r.reshape(B, R, P * A, 3), (n_r * flip[:, None, None])[..., None]).reshape(B, R, P, A)
+            cos_r = np.matmul(pb.E[:, None], bn)  # (B, R, M, A)
             psi_r = _phase.mean_arccos(cos_r / shrink[:, None, None, :], None, pb.w[:, None])
         else:
             psi_r = np.full((B, 0, A), np.nan)

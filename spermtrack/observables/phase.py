@@ -133,14 +133,27 @@ def corotating(axes: np.ndarray, n: np.ndarray, u_ref: np.ndarray, roll_per_samp
     columns are ``[Re z_1..z_A, Im z_1..z_A, xi_1.n .. xi_A.n]`` with ``z = (u + i w) exp(-i roll j)``.
     """
     B, N, A, _ = axes.shape
-    u = u_ref - (u_ref * n).sum(-1, keepdims=True) * n
+    return corotating_many(axes, n[None], u_ref, roll_per_sample[None]).reshape(B, N, 3 * A)
+
+
+def corotating_many(axes: np.ndarray, n: np.ndarray, u_ref: np.ndarray, roll_per_sample: np.ndarray) -> np.ndarray:
+    """:func:`corotating` for ``S`` frames at once: ``n`` (S, B, 3), ``roll_per_sample`` (S, B) -> (B, N, 3, A, S).
+
+    ``[..., 0, :, s]``, ``[..., 1, :, s]``, ``[..., 2, :, s]`` are ``Re z``, ``Im z`` and ``xi.n`` of
+    frame ``s``. Three matrix products give the components of every axis on the ``S`` vectors
+    u, w and n, and the turn ``exp(-i roll j)`` is applied as its cosine and sine.
+    """
+    B, N, A, _ = axes.shape
+    S = n.shape[0]
+    u = u_ref[None] - (u_ref[None] * n).sum(-1, keepdims=True) * n
     u /= np.linalg.norm(u, axis=-1, keepdims=True)
     w = np.cross(n, u)
-    cu = np.einsum("bnai,bi->bna", axes, u)
-    cw = np.einsum("bnai,bi->bna", axes, w)
-    cn = np.einsum("bnai,bi->bna", axes, n)
-    z = (cu + 1j * cw) * np.exp(-1j * roll_per_sample[:, None] * np.arange(N)[None, :])[:, :, None]
-    return np.concatenate([z.real, z.imag, cn], axis=2)
+    flat = axes.reshape(B, N * A, 3)
+    cu, cw, cn = (np.matmul(flat, np.moveaxis(v, 0, 2)).reshape(B, N, A, S) for v in (u, w, n))
+    ang = np.moveaxis(roll_per_sample, 0, 1)[:, None, :] * np.arange(N)[None, :, None]  # (B, N, S)
+    c = np.cos(ang)[:, :, None, :]
+    s = np.sin(ang)[:, :, None, :]
+    return np.stack([cu * c + cw * s, cw * c - cu * s, cn], axis=2)
 
 
 def _axis(n0: np.ndarray, u0: np.ndarray, w0: np.ndarray, p: np.ndarray) -> np.ndarray:
@@ -171,23 +184,29 @@ def refine(axes: np.ndarray, mask: np.ndarray, pb: PhaseBasis, n0: np.ndarray, t
     par[:, 2] = theta0
     h = np.array([1e-6, 1e-6, 1e-6])
 
-    def resid(pv):
-        y = corotating(axes, _axis(n0, u0, w0, pv), u0, pv[:, 2] / spb) * m
-        return project_out(pb, Ginv, y) * m
+    steps = np.eye(3)[None] * h[None, :, None]  # the finite-difference steps, (1, 3, 3)
+
+    def resid_and_jacobian(pv):
+        """Residual (B, N, D) at ``pv`` and its forward-difference Jacobian (B, N, D, 3), in one pass."""
+        sets = np.concatenate([pv[None], pv[None] + np.moveaxis(steps, 1, 0)], axis=0)  # (4, B, 3)
+        n_s = np.stack([_axis(n0, u0, w0, p) for p in sets])
+        y = corotating_many(axes, n_s, u0, sets[..., 2] / spb[None]) * m[..., None, None]  # (B, N, 3, A, 4)
+        res = project_out(pb, Ginv, y.reshape(B, N, -1)).reshape(B, N, 3 * A, 4) * m[..., None]
+        r = res[..., 0]
+        return r, (res[..., 1:] - r[..., None]) / h
 
     for _ in range(n_iter):
-        r = resid(par)
-        J = np.stack([(resid(par + h[k] * np.eye(3)[k]) - r) / h[k] for k in range(3)], axis=-1)  # (B, N, D, 3)
-        JJ = np.einsum("bndk,bndl->bkl", J, J)
-        Jr = np.einsum("bndk,bnd->bk", J, r)
+        r, J = resid_and_jacobian(par)
+        Jf = J.reshape(B, -1, 3)
+        JJ = np.matmul(np.swapaxes(Jf, 1, 2), Jf)
+        Jr = np.matmul(np.swapaxes(Jf, 1, 2), r.reshape(B, -1, 1))[..., 0]
         lam = 1e-9 * np.trace(JJ, axis1=1, axis2=2)[:, None, None] + 1e-300
         step = -np.linalg.solve(JJ + lam * np.eye(3), Jr[..., None])[..., 0]
         ok = active & np.isfinite(step).all(1) & (np.abs(step[:, :2]).max(1) < 0.2)
         par = np.where(ok[:, None], par + step, par)
-    r = resid(par)
-    J = np.stack([(resid(par + h[k] * np.eye(3)[k]) - r) / h[k] for k in range(3)], axis=-1)
-    JJn = np.einsum("bndk,bndl->bnkl", J, J)
-    Jrn = np.einsum("bndk,bnd->bnk", J, r)
+    r, J = resid_and_jacobian(par)
+    JJn = np.matmul(np.swapaxes(J, 2, 3), J)
+    Jrn = np.matmul(np.swapaxes(J, 2, 3), r[..., None])[..., 0]
     return _axis(n0, u0, w0, par), par[:, 2], JJn, Jrn, u0
 
 
