@@ -5,7 +5,7 @@ beat frequency in the sidecar, full orientation without it (estimated per track)
 axis e3 only, and positions only. Within them: tracks of different lengths (batches of
 different sizes), a track with NaN rows, a track too short to analyse, a planar beat (no
 rotation), a fast rotator, and sampling rates giving repeating sample phases (10 and 4.5
-samples per beat) and non-repeating ones (13.7). The reference values of
+samples per beat) and non-repeating ones (13.7); and 8 equal-length noisy copies of one swimmer (one batch). The reference values of
 :func:`spermtrack.analysis.analyze` on these tables are stored in
 ``tests/data/fast_equivalence_reference.parquet`` (``python tests/_equivalence_helpers.py``
 rewrites it; do so only for a deliberate change of the results).
@@ -45,7 +45,10 @@ def mixed_tables() -> dict[str, Tracks]:
     est = [(25, 1200, 0.2, None), (-40, 1200, 0.2, None), (60, 600, 0.1, None)]
     e3 = [(25, 1000, 0.2, None), (40, 1000, 0.2, None), (-60, 500, 0.2, "nan"), (30, 10, 0.2, None)]
     pos = [(25, 900, 0.2, None), (40, 900, 0.2, None), (-20, 300, 0.2, None)]
+    from test_observables_bench import make_population
+
     return {
+        "equal_length": make_population(8, n_frames=600, seed=3),
         "quaternion": Tracks(pd.concat(_frames(full, 100.0, "full", "q"), ignore_index=True),
                              {"fps": 100.0, "beat_frequency_hz": 10.0, "units": units}),
         "estimated_beat": Tracks(pd.concat(_frames(est, 137.0, "full", "f"), ignore_index=True),

@@ -4,8 +4,14 @@ The reference table ``tests/data/fast_equivalence_reference.parquet`` was writte
 before the speed work (issue 16, item 1) from the mixed population of
 ``tests/_equivalence_helpers.py`` (full orientation with and without a known beat frequency,
 e3 only, positions only; NaN rows, short tracks, a planar beat, a fast rotator, repeating and
-non-repeating sample phases). Text, integer and boolean columns must be equal exactly, float
-columns to 1e-9 relative (NaN and inf in the same places).
+non-repeating sample phases; one batch of 8 equal-length tracks). Text, integer and boolean columns must be equal exactly, float
+columns to 1e-9 relative (NaN and inf in the same places), except the columns that come from
+the Gauss-Newton refinement of the precession axis (:func:`spermtrack.observables.phase.refine`):
+its Jacobian is a forward difference with steps of 1e-6, so round-off of 1e-16 in the residuals
+is 1e-10 in the Jacobian, and those columns are defined only to a few 1e-9 relative. Measured on
+the earlier code itself: moving every input coordinate by one unit in the last place (24 tracks
+x 2,000 frames) changed gamma_deg by up to 4.9e-9 relative, cov_psi1_psi2 by 2.2e-9, the
+precession axis by 6e-11 and the standard errors by up to 4e-10. Those columns get 2e-8.
 """
 import numpy as np
 import pandas as pd
@@ -13,13 +19,16 @@ import pandas as pd
 from _equivalence_helpers import REFERENCE, analyze_all
 
 RTOL = 1e-9
+#: Columns downstream of the finite-difference refinement, and their tolerance (see above).
+REFINED = {"nx", "ny", "nz", "gamma_deg", "gamma_deg_se", "cov_psi1_psi2", "cov_psi1_psi3", "cov_psi2_psi3"}
+RTOL_REFINED = 2e-8
 
 
 def test_analyze_matches_the_reference_column_by_column():
     ref = pd.read_parquet(REFERENCE)
     new = analyze_all()
     assert list(new.columns) == list(ref.columns)
-    assert len(new) == len(ref) == 17
+    assert len(new) == len(ref) == 25
     assert (ref["status"] == "ok").sum() >= 6  # the reference analyses real tracks, not only failures
     bad = []
     for c in ref.columns:
@@ -28,7 +37,8 @@ def test_analyze_matches_the_reference_column_by_column():
             x, y = a.to_numpy(float), b.to_numpy(float)
             same_special = (np.isnan(x) == np.isnan(y)).all() and (np.isinf(x) == np.isinf(y)).all()
             fin = np.isfinite(x) & np.isfinite(y)
-            close = np.abs(x[fin] - y[fin]) <= RTOL * np.maximum(np.abs(x[fin]), 1e-12)
+            rtol = RTOL_REFINED if (c in REFINED or c.endswith(("_se", "_lo", "_hi"))) else RTOL
+            close = np.abs(x[fin] - y[fin]) <= rtol * np.maximum(np.abs(x[fin]), 1e-12)
             if not (same_special and close.all() and (x[np.isinf(x)] == y[np.isinf(x)]).all()):
                 worst = np.max(np.abs(x[fin] - y[fin]) / np.maximum(np.abs(x[fin]), 1e-12), initial=0.0)
                 bad.append(f"{c}: max relative difference {worst:.3g}, NaN/inf places same: {same_special}")

@@ -47,6 +47,10 @@ class PhaseBasis:
     n_terms: np.ndarray
     nodes: np.ndarray
 
+    def take(self, rows) -> "PhaseBasis":
+        """The basis of the tracks ``rows`` (an index or slice along the batch)."""
+        return PhaseBasis(self.X[rows], self.E[rows], self.w[rows], self.n_terms[rows], self.nodes[rows])
+
     def gram(self, weights: np.ndarray | None = None) -> np.ndarray:
         """``X^T X`` (B, P, P), with the unused (padding) terms on a unit diagonal."""
         X = self.X if weights is None else self.X * weights[..., None]
@@ -132,33 +136,45 @@ def corotating(axes: np.ndarray, n: np.ndarray, u_ref: np.ndarray, roll_per_samp
     The frame is ``(u, w, n)`` with ``u`` the part of ``u_ref`` perpendicular to n (smooth in n);
     columns are ``[Re z_1..z_A, Im z_1..z_A, xi_1.n .. xi_A.n]`` with ``z = (u + i w) exp(-i roll j)``.
     """
-    B, N, A, _ = axes.shape
-    return corotating_many(axes, n[None], u_ref, roll_per_sample[None]).reshape(B, N, 3 * A)
+    y = corotating_many(sample_last(axes), n[None], u_ref, roll_per_sample[None])  # (B, 1, 3A, N)
+    return np.swapaxes(y[:, 0], 1, 2)
 
 
-def corotating_many(axes: np.ndarray, n: np.ndarray, u_ref: np.ndarray, roll_per_sample: np.ndarray) -> np.ndarray:
-    """:func:`corotating` for ``S`` frames at once: ``n`` (S, B, 3), ``roll_per_sample`` (S, B) -> (B, N, 3, A, S).
+def sample_last(axes: np.ndarray) -> np.ndarray:
+    """Head axes (B, N, A, 3) laid out as (B, 3, A, N), samples last, for :func:`corotating_many`."""
+    return np.ascontiguousarray(np.transpose(axes, (0, 3, 2, 1)))
 
-    ``[..., 0, :, s]``, ``[..., 1, :, s]``, ``[..., 2, :, s]`` are ``Re z``, ``Im z`` and ``xi.n`` of
-    frame ``s``. Three matrix products give the components of every axis on the ``S`` vectors
-    u, w and n, and the turn ``exp(-i roll j)`` is applied as its cosine and sine.
+
+def corotating_many(axes_t: np.ndarray, n: np.ndarray, u_ref: np.ndarray, roll_per_sample: np.ndarray) -> np.ndarray:
+    """:func:`corotating` for ``S`` frames at once, samples last: (B, S, 3A, N).
+
+    ``axes_t`` (B, 3, A, N) from :func:`sample_last`, ``n`` (S, B, 3), ``roll_per_sample`` (S, B);
+    ``[:, s, :, j]`` is :func:`corotating`'s row ``j`` for frame ``s``. One matrix product gives the
+    components of every axis on the 3 S frame vectors, the turn ``exp(-i roll j)`` is applied as
+    its cosine and sine, and every elementwise step runs along the samples.
     """
-    B, N, A, _ = axes.shape
+    B, _, A, N = axes_t.shape
     S = n.shape[0]
     u = u_ref[None] - (u_ref[None] * n).sum(-1, keepdims=True) * n
     u /= np.linalg.norm(u, axis=-1, keepdims=True)
     w = np.cross(n, u)
-    flat = axes.reshape(B, N * A, 3)
-    cu, cw, cn = (np.matmul(flat, np.moveaxis(v, 0, 2)).reshape(B, N, A, S) for v in (u, w, n))
-    ang = np.moveaxis(roll_per_sample, 0, 1)[:, None, :] * np.arange(N)[None, :, None]  # (B, N, S)
+    frames = np.moveaxis(np.stack([u, w, n]), 2, 0)  # (B, 3 [u w n], S, 3)
+    comp = np.matmul(frames.reshape(B, 3 * S, 3), axes_t.reshape(B, 3, A * N)).reshape(B, 3, S, A, N)
+    ang = roll_per_sample.T[:, :, None] * np.arange(N)  # (B, S, N)
     c = np.cos(ang)[:, :, None, :]
     s = np.sin(ang)[:, :, None, :]
-    return np.stack([cu * c + cw * s, cw * c - cu * s, cn], axis=2)
+    cu, cw, cn = comp[:, 0], comp[:, 1], comp[:, 2]  # (B, S, A, N)
+    return np.concatenate([cu * c + cw * s, cw * c - cu * s, cn], axis=2)
 
 
 def _axis(n0: np.ndarray, u0: np.ndarray, w0: np.ndarray, p: np.ndarray) -> np.ndarray:
     n = n0 + p[:, :1] * u0 + p[:, 1:2] * w0
     return n / np.linalg.norm(n, axis=-1, keepdims=True)
+
+
+#: Tracks refined together: the per-sample work arrays of a few tracks stay in the CPU cache
+#: (each track is refined on its own, so the result does not depend on it).
+REFINE_CHUNK = 4
 
 
 def refine(axes: np.ndarray, mask: np.ndarray, pb: PhaseBasis, n0: np.ndarray, theta0: np.ndarray,
@@ -173,40 +189,51 @@ def refine(axes: np.ndarray, mask: np.ndarray, pb: PhaseBasis, n0: np.ndarray, t
     ``JJ`` (B, N, 3, 3) and ``Jr`` (B, N, 3) (sums over samples give the normal equations).
     """
     B, N, A, _ = axes.shape
+    if B > REFINE_CHUNK:
+        parts = [refine(axes[c:c + REFINE_CHUNK], mask[c:c + REFINE_CHUNK], pb.take(slice(c, c + REFINE_CHUNK)),
+                        n0[c:c + REFINE_CHUNK], theta0[c:c + REFINE_CHUNK], spb[c:c + REFINE_CHUNK],
+                        active[c:c + REFINE_CHUNK], n_iter) for c in range(0, B, REFINE_CHUNK)]
+        return tuple(np.concatenate(x) for x in zip(*parts))
     helper = np.where(np.abs(n0[:, [0]]) < 0.9, np.array([[1.0, 0, 0]]), np.array([[0, 1.0, 0]]))
     u0 = np.cross(helper, n0)
     u0 /= np.linalg.norm(u0, axis=1, keepdims=True)
     w0 = np.cross(n0, u0)
-    m = mask[..., None].astype(float)
+    m = mask[:, None, None, :].astype(float)  # (B, 1, 1, N)
     G = pb.gram()
     Ginv = solve(G, np.broadcast_to(np.eye(G.shape[-1]), G.shape).copy())
     par = np.zeros((B, 3))
     par[:, 2] = theta0
     h = np.array([1e-6, 1e-6, 1e-6])
-
-    steps = np.eye(3)[None] * h[None, :, None]  # the finite-difference steps, (1, 3, 3)
+    steps = np.eye(3) * h[:, None]  # the finite-difference steps, one per row
+    axes_t = sample_last(axes)
+    X, XT, GinvT = pb.X, np.ascontiguousarray(np.swapaxes(pb.X, 1, 2)), np.swapaxes(Ginv, 1, 2)
 
     def resid_and_jacobian(pv):
-        """Residual (B, N, D) at ``pv`` and its forward-difference Jacobian (B, N, D, 3), in one pass."""
-        sets = np.concatenate([pv[None], pv[None] + np.moveaxis(steps, 1, 0)], axis=0)  # (4, B, 3)
+        """Residual (B, D, N) at ``pv`` and its forward-difference Jacobian (B, 3, D, N), in one pass."""
+        sets = np.concatenate([pv[None], pv[None] + steps[:, None, :]], axis=0)  # (4, B, 3)
         n_s = np.stack([_axis(n0, u0, w0, p) for p in sets])
-        y = corotating_many(axes, n_s, u0, sets[..., 2] / spb[None]) * m[..., None, None]  # (B, N, 3, A, 4)
-        res = project_out(pb, Ginv, y.reshape(B, N, -1)).reshape(B, N, 3 * A, 4) * m[..., None]
-        r = res[..., 0]
-        return r, (res[..., 1:] - r[..., None]) / h
+        y = corotating_many(axes_t, n_s, u0, sets[..., 2] / spb[None]) * m  # (B, 4, D, N)
+        yf = y.reshape(B, -1, N)
+        res = (yf - np.matmul(np.matmul(np.matmul(yf, X), GinvT), XT)).reshape(y.shape) * m  # (I - H) y
+        r = res[:, 0]
+        return r, (res[:, 1:] - r[:, None]) / h[None, :, None, None]
 
     for _ in range(n_iter):
         r, J = resid_and_jacobian(par)
-        Jf = J.reshape(B, -1, 3)
-        JJ = np.matmul(np.swapaxes(Jf, 1, 2), Jf)
-        Jr = np.matmul(np.swapaxes(Jf, 1, 2), r.reshape(B, -1, 1))[..., 0]
+        Jf = J.reshape(B, 3, -1)
+        JJ = np.matmul(Jf, np.swapaxes(Jf, 1, 2))
+        Jr = np.matmul(Jf, r.reshape(B, -1, 1))[..., 0]
         lam = 1e-9 * np.trace(JJ, axis1=1, axis2=2)[:, None, None] + 1e-300
         step = -np.linalg.solve(JJ + lam * np.eye(3), Jr[..., None])[..., 0]
         ok = active & np.isfinite(step).all(1) & (np.abs(step[:, :2]).max(1) < 0.2)
         par = np.where(ok[:, None], par + step, par)
     r, J = resid_and_jacobian(par)
-    JJn = np.matmul(np.swapaxes(J, 2, 3), J)
-    Jrn = np.matmul(np.swapaxes(J, 2, 3), r[..., None])[..., 0]
+    # per-sample terms: sums over the components d of J_k J_l and J_k r
+    JJn = np.empty((B, N, 3, 3))
+    for k in range(3):
+        for q in range(k, 3):
+            JJn[:, :, k, q] = JJn[:, :, q, k] = (J[:, k] * J[:, q]).sum(1)
+    Jrn = np.moveaxis((J * r[:, None]).sum(2), 1, 2)
     return _axis(n0, u0, w0, par), par[:, 2], JJn, Jrn, u0
 
 
