@@ -134,13 +134,15 @@ def orientation(g: SimpleNamespace):
         dof = np.maximum(J - pb.n_terms, 1)[:, None]
         msk = win[..., None].astype(float)
         tr_cov = np.full((B, A), np.inf)
-        for k in (-1, 0, 1):  # the frame may turn by a whole turn per beat more or less (xi3 often does)
-            y = _phase.corotating(axes, n_prog, u_ref, (theta_s + 2 * np.pi * k) / spb) * msk
-            res = _phase.project_out(pb, Ginv, y) * msk
-            rss = (res**2).sum(1)  # (B, 3A)
+        # the frame may turn by a whole turn per beat more or less (xi3 often does): k = -1, 0, 1
+        rolls = np.stack([(theta_s + 2 * np.pi * k) / spb for k in (-1, 0, 1)])
+        msk_t = win[:, None, None, :].astype(float)
+        y = _phase.corotating_many(_phase.sample_last(axes), np.broadcast_to(n_prog, (3, B, 3)), u_ref, rolls) * msk_t
+        res = _phase.project_out_last(pb, Ginv, y.reshape(B, -1, N)).reshape(y.shape) * msk_t
+        rss_k = (res**2).sum(-1)  # (B, 3 [k], 3A)
+        for rss in (rss_k[:, 0], rss_k[:, 1], rss_k[:, 2]):
             tr_cov = np.minimum(tr_cov, (rss[:, :A] + rss[:, A:2 * A] + rss[:, 2 * A:]) / dof)
-            if k == 0:
-                var_n = rss[:, 2 * A:] / dof  # noise variance of xi_i . n
+        var_n = rss_k[:, 1, 2 * A:] / dof  # noise variance of xi_i . n (k = 0)
         shrink = np.sqrt(np.clip(1 - tr_cov, 0.25, 1.0))
         xs = np.matmul(np.swapaxes(pb.X, 1, 2), (axes * msk[..., None]).reshape(B, N, A * 3)).reshape(B, P, A, 3)
         beta = np.matmul(Ginv, xs.reshape(B, P, -1)).reshape(B, P, A, 3)

@@ -46,7 +46,7 @@ class Options:
     max_blocks: int = 40
     max_fine_bins: int = 1024
     gap_factor: float = 1.5
-    batch_size: int = 64
+    batch_size: int = 16
     n_jobs: int = 1
     calibrated: bool = True
 

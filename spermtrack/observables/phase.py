@@ -130,6 +130,12 @@ def project_out(pb: PhaseBasis, Ginv: np.ndarray, y: np.ndarray) -> np.ndarray:
     return y - np.matmul(pb.X, beta)
 
 
+def project_out_last(pb: PhaseBasis, Ginv: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """:func:`project_out` for samples last: residual of ``y`` (B, D, N) from its periodic fit."""
+    fit = np.matmul(np.matmul(np.matmul(y, pb.X), np.swapaxes(Ginv, 1, 2)), np.swapaxes(pb.X, 1, 2))
+    return y - fit
+
+
 def corotating(axes: np.ndarray, n: np.ndarray, u_ref: np.ndarray, roll_per_sample: np.ndarray) -> np.ndarray:
     """Components (B, N, 3A) of the axes (B, N, A, 3) in the frame turning about ``n`` by ``roll_per_sample``.
 
@@ -206,15 +212,13 @@ def refine(axes: np.ndarray, mask: np.ndarray, pb: PhaseBasis, n0: np.ndarray, t
     h = np.array([1e-6, 1e-6, 1e-6])
     steps = np.eye(3) * h[:, None]  # the finite-difference steps, one per row
     axes_t = sample_last(axes)
-    X, XT, GinvT = pb.X, np.ascontiguousarray(np.swapaxes(pb.X, 1, 2)), np.swapaxes(Ginv, 1, 2)
 
     def resid_and_jacobian(pv):
         """Residual (B, D, N) at ``pv`` and its forward-difference Jacobian (B, 3, D, N), in one pass."""
         sets = np.concatenate([pv[None], pv[None] + steps[:, None, :]], axis=0)  # (4, B, 3)
         n_s = np.stack([_axis(n0, u0, w0, p) for p in sets])
         y = corotating_many(axes_t, n_s, u0, sets[..., 2] / spb[None]) * m  # (B, 4, D, N)
-        yf = y.reshape(B, -1, N)
-        res = (yf - np.matmul(np.matmul(np.matmul(yf, X), GinvT), XT)).reshape(y.shape) * m  # (I - H) y
+        res = project_out_last(pb, Ginv, y.reshape(B, -1, N)).reshape(y.shape) * m  # (I - H) y
         r = res[:, 0]
         return r, (res[:, 1:] - r[:, None]) / h[None, :, None, None]
 
