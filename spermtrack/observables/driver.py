@@ -32,6 +32,10 @@ COLUMNS = (["track_id", "status", "orientation", "n_samples", "duration", "fps",
            + [f"{p}{s}" for p in PATH for s in ("", "_se")])
 
 MIN_SAMPLES = 16
+#: Samples per array batch when ``batch_size`` is 0 (auto): the per-sample work arrays of a batch
+#: then stay in the CPU cache (16 tracks of 2,000 frames), at most :data:`MAX_BATCH_TRACKS` tracks.
+BATCH_SAMPLES = 32_768
+MAX_BATCH_TRACKS = 64
 
 
 @dataclass(frozen=True)
@@ -46,7 +50,7 @@ class Options:
     max_blocks: int = 40
     max_fine_bins: int = 1024
     gap_factor: float = 1.5
-    batch_size: int = 16
+    batch_size: int = 0
     n_jobs: int = 1
     calibrated: bool = True
 
@@ -99,7 +103,8 @@ def estimate(tracks: Tracks, beat_frequency: float | dict | pd.Series | None = N
         ``min_samples_per_beat`` (3), ``max_fine_bins`` (1024 beat-phase bins for the point
         estimates: one per sample phase), ``max_bins`` (48 bins inside bootstrap blocks), ``max_blocks``
         (40 bootstrap blocks), ``gap_factor`` (1.5: a time step longer than this times
-        the median is a gap), ``batch_size`` (64 tracks per array batch), ``n_jobs``
+        the median is a gap), ``batch_size`` (tracks per array batch; 0, the default: about
+        :data:`BATCH_SAMPLES` samples, at most 64 tracks; the results do not depend on it), ``n_jobs``
         (1; worker processes over batches, 0 or None = all available cores), ``calibrated``
         (True: standard errors and intervals of psi and dT_rot include the bootstrap scale and
         the sampling error measured on simulated tracks, :mod:`spermtrack.observables.error_model`;
@@ -164,7 +169,8 @@ def estimate(tracks: Tracks, beat_frequency: float | dict | pd.Series | None = N
     work = []
     for N in np.unique(counts):
         members = np.flatnonzero(counts == N)
-        work += [members[c0:c0 + opts.batch_size] for c0 in range(0, len(members), opts.batch_size)]
+        size = opts.batch_size or int(np.clip(BATCH_SAMPLES // N, 1, MAX_BATCH_TRACKS))
+        work += [members[c0:c0 + size] for c0 in range(0, len(members), size)]
     global _SHARED
     _SHARED = dict(ids=ids, starts=starts, t=t_all, pos=pos_all, orient=orient_all, f=f_track, tu=tu, opts=opts,
                    planar_input=planar_input)

@@ -166,9 +166,11 @@ def corotating_many(axes_t: np.ndarray, n: np.ndarray, u_ref: np.ndarray, roll_p
     w = np.cross(n, u)
     frames = np.moveaxis(np.stack([u, w, n]), 2, 0)  # (B, 3 [u w n], S, 3)
     comp = np.matmul(frames.reshape(B, 3 * S, 3), axes_t.reshape(B, 3, A * N)).reshape(B, 3, S, A, N)
-    ang = roll_per_sample.T[:, :, None] * np.arange(N)  # (B, S, N)
-    c = np.cos(ang)[:, :, None, :]
-    s = np.sin(ang)[:, :, None, :]
+    # the turn of each distinct roll once (refine's axis tilts share the roll of the start)
+    rolls, which = np.unique(roll_per_sample, axis=0, return_inverse=True)
+    ang = rolls.T[:, :, None] * np.arange(N)  # (B, S', N)
+    c = np.cos(ang)[:, which.ravel(), None, :]
+    s = np.sin(ang)[:, which.ravel(), None, :]
     cu, cw, cn = comp[:, 0], comp[:, 1], comp[:, 2]  # (B, S, A, N)
     return np.concatenate([cu * c + cw * s, cw * c - cu * s, cn], axis=2)
 

@@ -62,7 +62,11 @@ def lagged_roll_products(comp: np.ndarray, lag: np.ndarray, use: np.ndarray) -> 
 
     z = comp[..., 0] + 1j * comp[..., 1]  # (B, N, A)
     later, valid = shifted(z, lag)
-    return np.where(valid & use, (np.conj(z) * later).sum(-1), 0.0)
+    prod = np.conj(z) * later
+    total = prod[..., 0]  # the sum over the axes, in order (the same sums as .sum(-1), faster for few axes)
+    for a in range(1, prod.shape[-1]):
+        total = total + prod[..., a]
+    return np.where(valid & use, total, 0.0)
 
 
 def stroboscopic_roll(comp: np.ndarray, spb: np.ndarray, use: np.ndarray, m_final: np.ndarray):
