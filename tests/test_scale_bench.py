@@ -71,7 +71,9 @@ def test_bench_analyze_end_to_end_with_stages(tmp_path):
 
     Prints the wall and CPU time of reading the Parquet file, the observables, CASA, the path
     modes and of the whole :func:`~spermtrack.analysis.analyze` in one process and with
-    ``SPERMTRACK_BENCH_JOBS`` workers (default all cores); the issue's goal is 60 s on 2 cores.
+    ``SPERMTRACK_BENCH_JOBS`` workers (default all cores; their CPU time too), the CPU time per
+    track and the ratio of the whole analysis to the observables alone, and the load average
+    (the machine may be shared); the issue's goal is 60 s on 2 cores.
     """
     import os
 
@@ -83,10 +85,14 @@ def test_bench_analyze_end_to_end_with_stages(tmp_path):
     default_classifier()
     lines = []
 
+    stage_cpu = {}
+    cpu_start = time.process_time()
+
     def timed(name, fn):
         w0, c0 = time.perf_counter(), time.process_time()
         out = fn()
-        lines.append(f"{name:<28} {time.perf_counter() - w0:7.1f} s wall {time.process_time() - c0:7.1f} s CPU")
+        stage_cpu[name] = time.process_time() - c0
+        lines.append(f"{name:<28} {time.perf_counter() - w0:7.1f} s wall {stage_cpu[name]:7.1f} s CPU")
         return out
 
     tracks = timed("read", lambda: read_tracks(path))
@@ -94,8 +100,21 @@ def test_bench_analyze_end_to_end_with_stages(tmp_path):
     timed("CASA", lambda: casa(tracks))
     timed("path modes", lambda: classify(tracks))
     one = timed("analyze, one process", lambda: analyze(tracks))
+    from spermtrack.parallel import shutdown_pool
+
+    c0 = os.times()
     many = timed(f"analyze, n_jobs={jobs}", lambda: analyze(tracks, n_jobs=jobs))
-    print(f"\n{n} tracks x 2000 frames (CPU: this process only; workers not counted)\n" + "\n".join(lines))
+    shutdown_pool()  # the workers' CPU time is counted once they have exited
+    c1 = os.times()
+    workers_cpu = c1.children_user - c0.children_user + c1.children_system - c0.children_system
+    lines.append(f"{'  of which the workers':<28} {'':>7}        {workers_cpu:7.1f} s CPU")
+    per_track = 1e3 * (time.process_time() - cpu_start) / n
+    print(f"\n{n} tracks x 2000 frames (CPU: this process, and the workers where said); load average "
+          f"{os.getloadavg()[0]:.1f}\n" + "\n".join(lines)
+          + f"\nobservables {1e3 * stage_cpu['observables'] / n:.1f} ms CPU per track; analyze in one process "
+          f"{1e3 * stage_cpu['analyze, one process'] / n:.1f} ms CPU per track, "
+          f"{stage_cpu['analyze, one process'] / stage_cpu['observables']:.2f} x the observables alone")
+    assert per_track > 0
     assert len(one) == n and (obs["status"] == "ok").all()
     import pandas as pd
 
