@@ -93,7 +93,18 @@ def continuous_quaternions(rot: Rotation, groups: np.ndarray | None = None) -> n
     track ids of a sorted table) every group is made continuous on its own, in one pass.
     """
     q = rot.as_quat(scalar_first=True)
+    return q * continuity_signs(q, groups)[:, None]
+
+
+def continuity_signs(q: np.ndarray, groups: np.ndarray | None = None) -> np.ndarray:
+    """``+1``/``-1`` per sample that makes the quaternions ``q`` sign-continuous (see :func:`continuous_quaternions`).
+
+    ``q`` is ``(n, 4)`` (either component order: only dot products of consecutive rows are
+    used). The first sample of each group keeps its sign; ``groups`` are labels (any type, each
+    group's samples contiguous), e.g. integer codes of the track ids of a sorted table.
+    """
     n = len(q)
+    signs = np.ones(n)
     if n > 1:
         step_flip = np.einsum("ij,ij->i", q[1:], q[:-1]) < 0  # between samples i and i + 1
         start = np.zeros(n, bool)
@@ -105,8 +116,8 @@ def continuous_quaternions(rot: Rotation, groups: np.ndarray | None = None) -> n
             start[1:] = new_group
         parity = np.concatenate([[0], np.cumsum(step_flip)])
         first = np.maximum.accumulate(np.where(start, np.arange(n), 0))  # first sample of each one's group
-        q = q * np.where((parity - parity[first]) % 2 == 1, -1.0, 1.0)[:, None]
-    return q
+        signs[(parity - parity[first]) % 2 == 1] = -1.0
+    return signs
 
 
 def rotation_columns(rot: Rotation) -> pd.DataFrame:

@@ -155,7 +155,7 @@ def finalize_tracks(df: pd.DataFrame, meta: dict, problems: list[Problem] | None
     """
     problems = list(problems or [])
     where = f"{file}: " if file else ""
-    df = df.copy()
+    df = df.copy(deep=False)  # copy-on-write (pandas >= 3): columns are copied only when changed
     if "_row" not in df.columns:
         df["_row"] = np.arange(len(df))
     if e2 is not None:  # travels with its rows through removal and sorting
@@ -193,7 +193,8 @@ def finalize_tracks(df: pd.DataFrame, meta: dict, problems: list[Problem] | None
             if bad.any():  # only cells that failed to parse are looked at as text
                 bad[bad] = (raw[bad].astype(str).str.strip() != "").to_numpy()
         report_rows(problems, df, bad, "not_a_number", f"non-numeric value in column {col!r}", file=file, column=col)
-        df[col] = num.astype("float64")
+        if num.dtype != np.float64 or num is not raw:
+            df[col] = num.astype("float64")
     lf = 1.0 if canonical_units else length_factor(length_unit, pixel_size_um, where=where)
     tf = 1.0 if canonical_units else time_factor(time_unit, fps, where=where)
     for col in ("x", "y", "z"):
@@ -210,18 +211,20 @@ def finalize_tracks(df: pd.DataFrame, meta: dict, problems: list[Problem] | None
         report_rows(problems, df, m & ~missing, "missing_value", f"empty/NaN {col!r}: row not used", file=file, column=col)
         missing |= m
     df = df[~missing]
-    # order (before orientation: sign continuity runs in time order)
-    order = df.sort_values(["track_id", "t"], kind="stable").index
-    if not (order == df.index).all():
+    # order (before orientation: sign continuity runs in time order); ids coded in sorted order
+    codes = pd.factorize(df["track_id"], sort=True)[0]
+    t = df["t"].to_numpy(float)
+    dc = np.diff(codes)
+    if not ((dc > 0) | ((dc == 0) & (np.diff(t) >= 0))).all():
         problems.append(Problem("rows_reordered", "rows were not sorted by track and time; sorted on import",
                                 severity="info", file=file))
-        df = df.loc[order]
-    tid, t = df["track_id"].to_numpy(), df["t"].to_numpy(float)
-    dup = np.r_[False, (tid[1:] == tid[:-1]) & (t[1:] == t[:-1])]
+        order = np.lexsort((t, codes))  # stable: repeated times keep the order of the file
+        df, codes, t = df.iloc[order], codes[order], t[order]
+    dup = np.r_[False, (codes[1:] == codes[:-1]) & (t[1:] == t[:-1])]
     report_rows(problems, df, dup, "duplicate_time", "time repeats within the track (rows kept as written; "
                 "analyses need increasing times)", file=file, column="t")
     # orientation
-    df = repair_quaternions(df, problems, file)
+    df = repair_quaternions(df, problems, file, track_codes=codes)
     df = repair_directors(df, problems, file, e2=df[E2_TMP].to_numpy(float, copy=True) if e2 is not None else None)
     if head_axis_forward:
         df = flip_head_axis(df)

@@ -19,7 +19,7 @@ import numpy as np
 import pandas as pd
 from scipy.spatial.transform import Rotation
 
-from ..orientation import E1_COLUMNS, E3_COLUMNS, QUAT_COLUMNS, continuous_quaternions
+from ..orientation import E1_COLUMNS, E3_COLUMNS, QUAT_COLUMNS, continuity_signs
 from ..problems import Problem
 from ..schema import tolerances
 
@@ -45,8 +45,14 @@ def polar_rotation(mat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return u @ vt, np.sign(np.linalg.det(mat))
 
 
-def repair_quaternions(df: pd.DataFrame, problems: list[Problem], file: str | None = None) -> pd.DataFrame:
-    """Normalise quaternions, make their sign continuous per track, report what was changed."""
+def repair_quaternions(df: pd.DataFrame, problems: list[Problem], file: str | None = None,
+                       track_codes: np.ndarray | None = None) -> pd.DataFrame:
+    """Normalise quaternions, make their sign continuous per track, report what was changed.
+
+    ``track_codes``: one integer per row naming its track (faster than comparing the id texts);
+    default the ``track_id`` column. The input frame is not modified; a clean table comes back
+    as it is (no copy).
+    """
     if not _has(df, QUAT_COLUMNS):
         return df
     tol = tolerances()
@@ -69,14 +75,14 @@ def repair_quaternions(df: pd.DataFrame, problems: list[Problem], file: str | No
     flips = np.zeros(len(q), bool)
     idx = np.flatnonzero(use)  # rows are sorted by track and time here: each track's rows are contiguous
     if len(idx) > 1:
-        cont = continuous_quaternions(Rotation.from_quat(out[idx], scalar_first=True),
-                                      groups=df["track_id"].to_numpy()[idx])
-        flips[idx] = np.einsum("ij,ij->i", cont, out[idx]) < 0
+        groups = df["track_id"] if track_codes is None else track_codes
+        flips[idx] = continuity_signs(out[idx], groups=np.asarray(groups)[idx]) < 0
     out[flips] = -out[flips]
     _report(problems, df, flips, "quaternion_sign", "quaternion sign flipped to make it continuous in time "
             "(same rotation)", "info", file, "qw")
-    df = df.copy()
-    df[QUAT_COLUMNS] = out
+    if fix.any() or flips.any() or not use.all():
+        df = df.copy(deep=False)  # copy-on-write: the caller's frame is left as it was
+        df[QUAT_COLUMNS] = out
     return df
 
 
@@ -94,9 +100,9 @@ def repair_directors(df: pd.DataFrame, problems: list[Problem], file: str | None
     ``e2 . (e3 x e1) > 0`` when ``e2`` is given. Rows within 1e-6 are kept as they are.
     """
     tol = tolerances()
-    df = df.copy()
     if not _has(df, E3_COLUMNS):
         return df
+    df = df.copy(deep=False)  # copy-on-write: the caller's frame is left as it was
     e3 = df[E3_COLUMNS].to_numpy(float, copy=True)
     if not _has(df, E1_COLUMNS):
         ok = np.isfinite(e3).all(axis=1)
@@ -147,7 +153,7 @@ def flip_head_axis(df: pd.DataFrame) -> pd.DataFrame:
     Full orientations are composed with a half turn about xi1 (xi1 kept, xi2 and xi3 reversed);
     e3-only columns are negated.
     """
-    df = df.copy()
+    df = df.copy(deep=False)
     half_turn = Rotation.from_rotvec([np.pi, 0.0, 0.0])
     if _has(df, QUAT_COLUMNS):
         q = df[QUAT_COLUMNS].to_numpy(float, copy=True)
