@@ -107,6 +107,83 @@ def analyze(tracks: Tracks, beat_frequency: float | dict | None = None, n_boot: 
     return table
 
 
+def analyze_partitions(parts, n_jobs: int | None = 1, scheduler=None, progress=None, stage=None,
+                       **kwargs) -> "tuple[pd.DataFrame, list]":
+    """:func:`analyze` of a file read partition by partition (:func:`spermtrack.io.iter_tracks`).
+
+    The partitions are read one at a time and analysed in this process or, with ``n_jobs`` > 1,
+    by worker processes, each taking the next partition when it is free (at most two partitions
+    per worker are held at a time); on a Dask cluster (``scheduler``) every partition is read
+    first. Every track is computed on its own, so the table equals :func:`analyze` of the whole
+    file when its sampling rate is known (sidecar or ``fps=``); otherwise each partition finds
+    it in its own timestamps.
+
+    Parameters
+    ----------
+    parts : TrackPartitions
+        From :func:`spermtrack.io.iter_tracks` (any iterable of :class:`~spermtrack.Tracks`
+        with ``len()`` works).
+    n_jobs, scheduler
+        Worker processes or a Dask cluster (:mod:`spermtrack.parallel`).
+    progress : callable, optional
+        ``progress(tracks_done, n_tracks)``.
+    stage : callable, optional
+        ``stage(name)`` as in :func:`analyze` (in one process only).
+    **kwargs
+        The other arguments of :func:`analyze` (``beat_frequency``, ``n_boot``, ``fps``, ...).
+
+    Returns
+    -------
+    (table, problems)
+        The :func:`analyze` table (tracks in id order, as :func:`analyze` of the whole file
+        gives them) and the import problems: ``parts.problems``, then each partition's.
+    """
+    from .parallel import _run_partition, concat_parts, map_tasks, n_workers
+
+    problems = list(getattr(parts, "problems", []))
+    n_tracks = getattr(parts, "n_tracks", None)
+    n_parts = len(parts)
+    tables: list = []
+    if scheduler is None and n_workers(n_jobs, n_parts) <= 1:
+        done = 0
+        for part in parts:
+            problems.extend(part.problems)
+            total = n_tracks or len(part)
+
+            def tell(d: int, _t: int, base: int = done, total: int = total) -> None:
+                if progress is not None:
+                    progress(base + d, total)
+
+            tables.append(analyze(part, progress=tell, stage=stage, **kwargs))
+            done += len(part)
+    else:
+        def tasks():
+            for part in parts:
+                problems.extend(part.problems)
+                yield analyze, part, kwargs
+
+        def tell(d: int, total: int) -> None:
+            if progress is not None and n_tracks:
+                progress(n_tracks if d == total else n_tracks * d // total, n_tracks)
+
+        tables = map_tasks(_run_partition, tasks(), n_jobs=n_jobs, scheduler=scheduler, progress=tell, total=n_parts)
+    if not tables:
+        return analyze(_empty_like(parts), **kwargs), problems
+    table = concat_parts(tables)
+    if not getattr(parts, "in_order", True):  # the order of analyze() of the whole file: by track id
+        attrs = table.attrs
+        table = table.sort_values("track_id", kind="stable").reset_index(drop=True)
+        table.attrs = attrs
+    return table, problems
+
+
+def _empty_like(parts) -> Tracks:
+    import pandas as pd
+
+    return Tracks(pd.DataFrame({"track_id": pd.Series([], dtype="str"), "t": [], "x": [], "y": []}),
+                  dict(getattr(parts, "meta", {})))
+
+
 def _infer_part(task: tuple) -> tuple:
     tracks, lut, estimate_options, infer_options = task
     from .lut import infer

@@ -1,7 +1,8 @@
 """Reading, writing and validating track files (the only place that knows file formats).
 
 ``read_tracks(path, format="auto", **options) -> Tracks`` and ``write_tracks(tracks, path)``;
-``validate(tracks_or_path) -> list[Problem]``. One importer per module:
+``validate(tracks_or_path) -> list[Problem]``; ``iter_tracks(path, rows_per_partition=...)``
+reads a large file as partitions of whole tracks (memory of one partition, :mod:`.stream`). One importer per module:
 
 ==================  ===========================================  =========================
 format              files                                        function
@@ -17,11 +18,12 @@ format              files                                        function
 
 See ``data_schema/README.md`` for the canonical format.
 """
-from .canonical import read_canonical, read_sidecar, sidecar_path, write_tracks
+from .canonical import read_canonical, read_sidecar, sidecar_path, write_partitions, write_tracks
 from .generic import from_dataframe, read_generic
 from .matlab import read_mat
 from .read import FORMATS, detect_format, read_tracks
 from .spermq import read_spermq
+from .stream import TrackPartitions, iter_tracks
 from .trackmate_csv import read_trackmate_csv
 from .trackmate_xml import read_trackmate_xml
 from .trackpy import from_trackpy, read_trackpy
@@ -29,4 +31,5 @@ from .validate import validate
 
 __all__ = ["read_tracks", "write_tracks", "validate", "detect_format", "FORMATS", "read_canonical",
            "read_sidecar", "sidecar_path", "read_generic", "from_dataframe", "read_trackmate_csv",
-           "read_trackmate_xml", "read_trackpy", "from_trackpy", "read_mat", "read_spermq"]
+           "read_trackmate_xml", "read_trackpy", "from_trackpy", "read_mat", "read_spermq",
+           "iter_tracks", "TrackPartitions", "write_partitions"]

@@ -105,20 +105,12 @@ def read_canonical(path: str | Path, *, head_axis_forward: bool = False, fps: fl
     fps : float, optional
         Frame rate to record in the sidecar (overrides the sidecar's value).
     """
-    from .finalize import finalize_tracks
-
     path = Path(path)
     problems: list[Problem] = []
     check_regular_file(path, "track")
     df = read_canonical_frame(path, problems)
-    meta = read_sidecar(path, problems)
-    meta.setdefault("source_file", str(path))
-    if fps is not None:
-        meta["fps"] = positive_finite(fps, "fps", f"{path}: ")
-    canon = set(track_columns())
-    extra = [c for c in df.columns if c not in canon and c != "_row"]
-    tracks = finalize_tracks(df, meta, problems, file=str(path), source_format="canonical",
-                             canonical_units=True, head_axis_forward=head_axis_forward, keep_columns=extra)
+    meta = canonical_meta(path, problems, fps)
+    tracks = finalize_canonical(df, meta, problems, path, head_axis_forward=head_axis_forward)
     cl = meta.get("centreline_file")
     if cl:
         cl_path = path.with_name(cl)
@@ -128,6 +120,27 @@ def read_canonical(path: str | Path, *, head_axis_forward: bool = False, fps: fl
             tracks.problems.append(Problem("missing_centreline", f"sidecar names centreline file {cl!r}, "
                                            "which does not exist", severity="warning", file=str(path)))
     return tracks
+
+
+def canonical_meta(path: Path, problems: list[Problem], fps: float | None = None) -> dict:
+    """The sidecar of a canonical table as its reader uses it (``source_file``; ``fps`` overriding)."""
+    meta = read_sidecar(path, problems)
+    meta.setdefault("source_file", str(path))
+    if fps is not None:
+        meta["fps"] = positive_finite(fps, "fps", f"{path}: ")
+    return meta
+
+
+def finalize_canonical(df: pd.DataFrame, meta: dict, problems: list[Problem], path: Path, *,
+                       head_axis_forward: bool = False, check_lookalike_ids: bool = True) -> Tracks:
+    """A raw canonical table (or one partition of it, with its file rows in ``_row``) -> Tracks."""
+    from .finalize import finalize_tracks
+
+    canon = set(track_columns())
+    extra = [c for c in df.columns if c not in canon and c != "_row"]
+    return finalize_tracks(df, meta, problems, file=str(path), source_format="canonical", canonical_units=True,
+                           head_axis_forward=head_axis_forward, keep_columns=extra,
+                           check_lookalike_ids=check_lookalike_ids)
 
 
 def _json_default(o):
@@ -171,31 +184,93 @@ def write_tracks(tracks: Tracks, path: str | Path) -> Path:
     renamed once complete, so an interrupted write never leaves a truncated table or sidecar.
     """
     path = Path(path)
-    canon = [c for c in track_columns() if c in tracks.data.columns]
-    extra = [c for c in tracks.data.columns if c not in canon]
-    df = tracks.data[canon + extra]
-    meta = dict(tracks.meta)
+    df = _ordered(tracks.data)
     centreline = getattr(tracks, "centreline", None)
-    meta.pop("centreline_file", None)
-    if centreline is not None:
-        meta["centreline_file"] = centreline_path(path).name
-    # serialised first: metadata that cannot be written fails before any file is touched
-    side_text = json.dumps(strict_json(meta), indent=2, default=_json_default, allow_nan=False)
+    side_text = _sidecar_text(tracks.meta, path, centreline is not None)
     with _atomic(path) as tmp:
-        if path.suffix.lower() in (".parquet", ".pq"):
+        if _is_parquet(path):
             df.to_parquet(tmp, index=False)
         else:
-            # a carriage return in an id is not quoted by pandas' minimal quoting: quote every text cell then
-            cr = df["track_id"].astype(str).str.contains("\r", regex=False).any() if len(df) else False
-            df.to_csv(tmp, index=False,  # shortest repr that round-trips: lossless
-                      
-                      quoting=csv.QUOTE_NONNUMERIC if cr else csv.QUOTE_MINIMAL)
+            df.to_csv(tmp, index=False, quoting=_csv_quoting(df["track_id"]))
     if centreline is not None:
         with _atomic(centreline_path(path)) as tmp:
             centreline.to_parquet(tmp, index=False)
     with _atomic(sidecar_path(path)) as tmp:
         tmp.write_text(side_text, encoding="utf-8")
     return path
+
+
+def _is_parquet(path: Path) -> bool:
+    return path.suffix.lower() in (".parquet", ".pq")
+
+
+def _ordered(data: pd.DataFrame) -> pd.DataFrame:
+    """Columns in schema order, non-canonical ones after them."""
+    canon = [c for c in track_columns() if c in data.columns]
+    return data[canon + [c for c in data.columns if c not in canon]]
+
+
+def _csv_quoting(track_ids) -> int:
+    """A carriage return in an id is not quoted by pandas' minimal quoting: quote every text cell then."""
+    cr = any("\r" in str(t) for t in pd.unique(pd.Series(track_ids, dtype=object))) if len(track_ids) else False
+    return csv.QUOTE_NONNUMERIC if cr else csv.QUOTE_MINIMAL
+
+
+def _sidecar_text(meta: dict, path: Path, centreline: bool) -> str:
+    """The sidecar as strict JSON, serialised before any file is written (unserialisable metadata fails first)."""
+    meta = dict(meta)
+    meta.pop("centreline_file", None)
+    if centreline:
+        meta["centreline_file"] = centreline_path(path).name
+    return json.dumps(strict_json(meta), indent=2, default=_json_default, allow_nan=False)
+
+
+def write_partitions(parts, path: str | Path) -> tuple[int, int, list[Problem]]:
+    """Write the partitions of :func:`~spermtrack.io.iter_tracks` as one canonical table + sidecar.
+
+    The file is written one partition at a time (memory of one partition) and holds what
+    :func:`write_tracks` writes for the whole table when ``parts.in_order`` (tracks in id order;
+    Parquet row groups of one partition each); written atomically as :func:`write_tracks`. Not
+    for tracks with a centreline.
+
+    Returns
+    -------
+    (n_tracks, n_rows, problems)
+        Tracks and rows written, and every problem found while reading (``parts.problems``
+        first, then those of each partition).
+    """
+    path = Path(path)
+    problems = list(parts.problems)
+    side_text = _sidecar_text(parts.meta, path, False)
+    quoting = _csv_quoting(parts.track_ids)
+    n_tracks = n_rows = 0
+    with _atomic(path) as tmp:
+        writer = None
+        try:
+            for i, part in enumerate(parts):
+                problems.extend(part.problems)
+                df = _ordered(part.data)
+                n_tracks, n_rows = n_tracks + len(part), n_rows + len(df)
+                if _is_parquet(path):
+                    import pyarrow as pa
+                    import pyarrow.parquet as pq
+
+                    if writer is None:
+                        table = pa.Table.from_pandas(df, preserve_index=False)
+                        writer = pq.ParquetWriter(tmp, table.schema)
+                    else:
+                        table = pa.Table.from_pandas(df, schema=writer.schema, preserve_index=False)
+                    writer.write_table(table)
+                else:
+                    df.to_csv(tmp, index=False, quoting=quoting, mode="w" if i == 0 else "a", header=i == 0)
+        finally:
+            if writer is not None:
+                writer.close()
+        if not tmp.exists():  # no partition: a header-only table
+            raise ValueError(f"{parts.path}: no rows to write")
+    with _atomic(sidecar_path(path)) as tmp:
+        tmp.write_text(side_text, encoding="utf-8")
+    return n_tracks, n_rows, problems
 
 
 @contextlib.contextmanager

@@ -63,7 +63,19 @@ def _id_text(v) -> str | None:
     return text if text.strip() else None
 
 
-def _clean_track_ids(df: pd.DataFrame, problems: list[Problem], file: str | None) -> pd.DataFrame:
+def lookalike_ids(texts, file: str | None) -> list[Problem]:
+    """``ambiguous_track_id`` warnings for ids that differ only in blanks or in how a number is written."""
+    looks: dict[str, list[str]] = {}
+    for t in dict.fromkeys(t for t in texts if t is not None):
+        looks.setdefault(_id_key(t), []).append(t)
+    return [Problem("ambiguous_track_id", f"track ids {same!r} differ only in blanks or in how a number "
+                    "is written: kept as distinct tracks (ids are used exactly as written)",
+                    severity="warning", file=file, column="track_id")
+            for same in looks.values() if len(same) > 1]
+
+
+def _clean_track_ids(df: pd.DataFrame, problems: list[Problem], file: str | None,
+                     check_lookalikes: bool = True) -> pd.DataFrame:
     """Track ids as text exactly as written; empty ones removed (reported); look-alikes reported.
 
     Only an empty (or all-blank) cell is a missing id: ``NA``, ``null``, ``None``, ``nan`` are
@@ -83,13 +95,8 @@ def _clean_track_ids(df: pd.DataFrame, problems: list[Problem], file: str | None
         # distinct cells can give one text (e.g. 1 and "1" in an object column): grouped by text, as written
         names = np.array(texts + [None], dtype=object)
         df["track_id"] = pd.Series(names[codes[~no_tid]], index=df.index, dtype="str")
-    looks: dict[str, list[str]] = {}
-    for t in dict.fromkeys(t for t in texts if t is not None):
-        looks.setdefault(_id_key(t), []).append(t)
-    for same in (v for v in looks.values() if len(v) > 1):
-        problems.append(Problem("ambiguous_track_id", f"track ids {same!r} differ only in blanks or in how a number "
-                                "is written: kept as distinct tracks (ids are used exactly as written)",
-                                severity="warning", file=file, column="track_id"))
+    if check_lookalikes:
+        problems.extend(lookalike_ids(texts, file))
     return df
 
 
@@ -125,7 +132,8 @@ def finalize_tracks(df: pd.DataFrame, meta: dict, problems: list[Problem] | None
                     length_unit: str | None = "um", pixel_size_um: float | None = None,
                     time_unit: str | None = "s", fps: float | None = None,
                     head_axis_forward: bool = False, e2: np.ndarray | None = None,
-                    keep_columns: list[str] | None = None, canonical_units: bool = False) -> Tracks:
+                    keep_columns: list[str] | None = None, canonical_units: bool = False,
+                    check_lookalike_ids: bool = True) -> Tracks:
     """Convert an importer's raw table (source units) into canonical :class:`Tracks`.
 
     Parameters
@@ -152,6 +160,9 @@ def finalize_tracks(df: pd.DataFrame, meta: dict, problems: list[Problem] | None
     canonical_units : bool
         The table is already canonical (um/s, or L/beat for simulations, as ``meta["units"]``
         says): no conversion, the sidecar's units are kept.
+    check_lookalike_ids : bool
+        Report look-alike track ids (``ambiguous_track_id``); off for one partition of a
+        streamed file, whose ids are checked all together (:func:`spermtrack.io.iter_tracks`).
     """
     problems = list(problems or [])
     where = f"{file}: " if file else ""
@@ -204,7 +215,7 @@ def finalize_tracks(df: pd.DataFrame, meta: dict, problems: list[Problem] | None
         df["t"] = df["t"] * tf
     _refuse_unusable_numbers(df, problems, file)
     # rows without a required value cannot be used: removed and reported
-    df = _clean_track_ids(df, problems, file)
+    df = _clean_track_ids(df, problems, file, check_lookalike_ids)
     missing = np.zeros(len(df), bool)
     for col in [c for c in required_columns() if c != "track_id"]:
         m = df[col].isna().to_numpy()
