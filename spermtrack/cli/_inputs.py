@@ -7,6 +7,9 @@
   and ``--units`` apply to every format (a canonical file keeps its sidecar).
 * :func:`each_input` reads them one by one, reporting an unreadable file on stderr and going
   on with the others (the command then exits 1).
+* :func:`stream_input`: a canonical file of at least :data:`STREAM_MIN_BYTES` as partitions of
+  whole tracks read one at a time (:func:`spermtrack.io.iter_tracks`), for the commands that
+  work track by track (``analyze``, ``convert``).
 """
 from __future__ import annotations
 
@@ -26,6 +29,11 @@ from ._app import EXIT_PROBLEMS, EXIT_USAGE, fail, say
 TRACK_SUFFIXES = (".csv", ".tsv", ".txt", ".parquet", ".pq", ".xml", ".mat")
 _SPERMQ = re.compile(r"_coord[XYZ]\.txt$", re.IGNORECASE)
 _GLOB = re.compile(r"[*?\[]")
+#: Canonical files at least this large (bytes) are read partition by partition by ``analyze`` and
+#: ``convert`` (about 2 x 10^6 rows of Parquet, 10^6 of CSV): memory of one partition.
+STREAM_MIN_BYTES = 128 * 2**20
+#: Rows per partition of a streamed file.
+STREAM_ROWS = 500_000
 
 
 def _is_part(path: Path) -> bool:
@@ -149,12 +157,7 @@ def read_input(path: Path, format: str = "auto", conditioning: Any = None, speci
             tracks = read_tracks(path, format=fmt, **options)
     else:
         tracks = read_tracks(path, format=fmt, **options)
-    if beat is not None:
-        tracks.meta["beat_frequency_hz"] = float(beat)
-    if species is not None and species.name in ("human", "sea_urchin"):
-        tracks.meta["species"] = species.name  # the presets travel in the metadata
-    if beat_band is not None:
-        tracks.meta["beat_band_hz"] = [float(beat_band[0]), float(beat_band[1])]
+    _overrides(tracks.meta, beat, species, beat_band)
     for n in notes:
         say(f"note: {path}: {n}")
     if conditioning == "auto":
@@ -164,6 +167,59 @@ def read_input(path: Path, format: str = "auto", conditioning: Any = None, speci
 
         tracks = condition(tracks, ConditioningSettings.coerce(conditioning))
     return tracks
+
+
+def _overrides(meta: dict, beat: float | None, species: Any, beat_band: tuple[float, float] | None) -> None:
+    """The command line's beat frequency, species and beat band, into the metadata."""
+    if beat is not None:
+        meta["beat_frequency_hz"] = float(beat)
+    if species is not None and species.name in ("human", "sea_urchin"):
+        meta["species"] = species.name  # the presets travel in the metadata
+    if beat_band is not None:
+        meta["beat_band_hz"] = [float(beat_band[0]), float(beat_band[1])]
+
+
+def stream_input(path: Path, format: str = "auto", conditioning: Any = None, species: Any = None,
+                 beat_band: tuple[float, float] | None = None, need_fps: bool = True,
+                 in_order: bool = False, **options: Any):
+    """A large canonical file as streamed partitions (:func:`spermtrack.io.iter_tracks`), or None.
+
+    None (read the file whole with :func:`read_input`) when the file is smaller than
+    :data:`STREAM_MIN_BYTES`, not canonical, given options that remap or convert it or
+    conditioning, when, with ``in_order``, its tracks are not in id order, or, with ``need_fps``,
+    when no sampling rate is known (sidecar or ``--fps``: the whole file's timestamps would be
+    needed to derive one). A file whose tracks' rows are not together is read whole and cut
+    (``parts.streamed`` is False). Each partition gets the metadata overrides of :func:`read_input`.
+    """
+    import dataclasses
+
+    from ..io import iter_tracks
+    from ..io.canonical import read_sidecar
+
+    fmt = _format_of(path, getattr(format, "value", format))
+    options = dict(options)
+    beat = options.pop("beat_frequency_hz", None)
+    if (fmt != "canonical" or conditioning not in (None, "auto") or path.stat().st_size < STREAM_MIN_BYTES
+            or set(options) - {"head_axis_forward", "fps"}):
+        return None
+    try:
+        meta = read_sidecar(path, [])
+    except ValueError:
+        return None
+    if need_fps and not (options.get("fps") or meta.get("fps")):
+        return None
+    parts = iter_tracks(path, STREAM_ROWS, format="canonical", **options)
+    if in_order and not parts.in_order:
+        return None
+    _overrides(parts.meta, beat, species, beat_band)
+    reader = parts._reader
+
+    def with_overrides():
+        for part in reader():
+            _overrides(part.meta, beat, species, beat_band)
+            yield part
+
+    return dataclasses.replace(parts, _reader=with_overrides)
 
 
 def load_tracks(path: Path, format: str = "auto", **options: Any):
@@ -197,13 +253,19 @@ class Inputs:
         return [f for p in self.files for f in input_files(p)]
 
 
-def each_input(inputs: Inputs, format: str = "auto", **options: Any) -> Iterator[tuple[Path, Any]]:
+def each_input(inputs: Inputs, format: str = "auto", stream: bool = False,
+               **options: Any) -> Iterator[tuple[Path, Any]]:
     """``(path, tracks)`` for every readable input; unreadable ones are reported and skipped.
 
-    A single unreadable input exits 2 at once (nothing else to do).
+    A single unreadable input exits 2 at once (nothing else to do). With ``stream``, a large
+    canonical file comes as :class:`~spermtrack.io.TrackPartitions` (:func:`stream_input`).
     """
     for path in inputs.files:
         try:
+            parts = stream_input(path, format=format, **options) if stream else None
+            if parts is not None:
+                yield path, parts
+                continue
             tracks = read_input(path, format=format, **options)
         except Exception as exc:
             text = str(exc) if str(path) in str(exc) else f"{path}: {exc}"

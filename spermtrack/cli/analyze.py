@@ -63,6 +63,7 @@ def analyze(
     (every readable track is still reported), 2 unusable arguments or no readable input.
     """
     from ..analysis import analyze as run_analyze
+    from ..analysis import analyze_partitions
     from ..status import add_status_codes
     from ..windows import analyze_windows
 
@@ -80,23 +81,25 @@ def analyze(
                          **o.import_options(map, fps, units, time_units, pixel_size_um, head_axis_forward, beat))
     frames, n_import_errors = [], 0
     with StageProgress(len(inputs.files)) as bar:
-        for path, tracks in each_input(inputs, **read):
+        for path, tracks in each_input(inputs, stream=not n_win, **read):
             with guarded(inputs, path):
-                errors = [p for p in tracks.problems if p.severity == "error"]
-                n_import_errors += len(errors)
-                for p in errors[:20]:
-                    say(str(p))
-                if len(errors) > 20:
-                    say(f"... and {len(errors) - 20} more import errors in {path} (spermtrack validate lists them)")
-                bar.start_file(path.name, len(tracks), "observables")
                 kw = dict(beat_frequency=beat, n_boot=n_boot, ci=ci, seed=seed, n_jobs=jobs, progress=bar.progress,
                           stage=bar.stage, species=preset, scheduler=scheduler)
-                table = analyze_windows(tracks, n_win, **kw) if n_win else run_analyze(tracks, **kw)
+                streamed = hasattr(tracks, "bounds")  # a large file, read partition by partition
+                if streamed:
+                    bar.start_file(path.name, tracks.n_tracks, "observables")
+                    table, problems = analyze_partitions(tracks, **kw)
+                    errors = _import_errors(problems, path)
+                else:
+                    errors = _import_errors(tracks.problems, path)
+                    bar.start_file(path.name, len(tracks), "observables")
+                    table = analyze_windows(tracks, n_win, **kw) if n_win else run_analyze(tracks, **kw)
+                n_import_errors += len(errors)
                 table = add_status_codes(table)
                 n_bad = int((table["status"].fillna("") != "ok").sum()) if "status" in table else 0
                 unit = "windows" if n_win else "tracks"
                 say(f"{path}: {len(table)} {unit}, {len(table) - n_bad} ok, {n_bad} with a status (see status_code), "
-                    f"{len(errors)} import errors")
+                    f"{len(errors)} import errors" + (f" (read in {len(tracks)} partitions)" if streamed else ""))
                 frames.append((path, table))
     table = with_source(frames)
     if inputs.failed:
@@ -112,6 +115,16 @@ def analyze(
         emit(table, out_format, output, command="analyze")
     bad = "status" in table and bool((table["status"].fillna("") != "ok").any())
     raise typer.Exit(EXIT_PROBLEMS if (bad or n_import_errors or inputs.failed) else EXIT_OK)
+
+
+def _import_errors(problems: list, path) -> list:
+    """The import errors among ``problems``, the first 20 said on stderr."""
+    errors = [p for p in problems if p.severity == "error"]
+    for p in errors[:20]:
+        say(str(p))
+    if len(errors) > 20:
+        say(f"... and {len(errors) - 20} more import errors in {path} (spermtrack validate lists them)")
+    return errors
 
 
 def map_str(failed: dict) -> list[str]:

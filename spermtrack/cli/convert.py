@@ -8,7 +8,7 @@ import typer
 
 from . import _options as o
 from ._app import EXIT_OK, EXIT_PROBLEMS, app, fail, say
-from ._inputs import input_files, load_tracks, resolve_inputs
+from ._inputs import input_files, load_tracks, resolve_inputs, stream_input
 from ._output import atomic_path, check_output
 
 
@@ -45,7 +45,7 @@ def convert(
     written atomically and never onto the input. Exit 0 when everything was imported, 1 when
     some rows were not used, 2 when FILE cannot be read or OUT cannot be written.
     """
-    from ..io import write_tracks
+    from ..io import write_partitions, write_tracks
 
     cond = o.conditioning_settings(condition, jump_threshold, max_gap_frames, smooth_hz, smooth_beats,
                                    trace_start_tolerance_um)
@@ -57,14 +57,23 @@ def convert(
         raise fail(f"{file}: convert takes one track file, this names {len(paths)}")
     path = paths[0]
     check_output(output, input_files(path), (".csv", ".parquet", ".pq"))
-    tracks = load_tracks(path, format=input_format.value,
-                         conditioning=cond, species=preset, beat_band=band_hz,
-                         **o.import_options(map, fps, units, time_units, pixel_size_um, head_axis_forward, beat))
-    with atomic_path(output) as tmp:
-        write_tracks(tracks, tmp)
-    say(f"wrote {len(tracks)} tracks, {len(tracks.data)} rows ({tracks.meta.get('source_format')}) "
-        f"to {output} (+ {output.name}.meta.json)")
-    for p in tracks.problems:
+    read = dict(conditioning=cond, species=preset, beat_band=band_hz,
+                **o.import_options(map, fps, units, time_units, pixel_size_um, head_axis_forward, beat))
+    try:  # a large canonical file is converted partition by partition (memory of one partition)
+        parts = stream_input(path, format=input_format.value, need_fps=False, in_order=True, **read)
+    except ValueError as exc:
+        raise fail(str(exc) if str(path) in str(exc) else f"{path}: {exc}")
+    if parts is not None:
+        with atomic_path(output) as tmp:
+            n_tracks, n_rows, problems = write_partitions(parts, tmp)
+        fmt = parts.meta.get("source_format", "canonical")
+    else:
+        tracks = load_tracks(path, format=input_format.value, **read)
+        with atomic_path(output) as tmp:
+            write_tracks(tracks, tmp)
+        n_tracks, n_rows, problems, fmt = len(tracks), len(tracks.data), tracks.problems, tracks.meta.get("source_format")
+    say(f"wrote {n_tracks} tracks, {n_rows} rows ({fmt}) to {output} (+ {output.name}.meta.json)")
+    for p in problems:
         say(str(p))
-    n_err = sum(p.severity == "error" for p in tracks.problems)
+    n_err = sum(p.severity == "error" for p in problems)
     raise typer.Exit(EXIT_PROBLEMS if n_err else EXIT_OK)

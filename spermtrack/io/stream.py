@@ -197,7 +197,7 @@ def _csv_ids(path: Path, opts: dict):
 def _plan(path: Path, rows_per_partition: int, head_axis_forward: bool = False,
           fps: float | None = None) -> TrackPartitions | None:
     """The streamed partitions of a canonical file, or None when it cannot be streamed."""
-    from .canonical import canonical_meta
+    from .canonical import canonical_meta, finalize_canonical
     from .finalize import _id_text, lookalike_ids
 
     problems: list[Problem] = []
@@ -243,6 +243,16 @@ def _plan(path: Path, rows_per_partition: int, head_axis_forward: bool = False,
     edges = np.unique(np.r_[0, cuts[cuts > 0], n_rows])
     bounds = [(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:])]
     options = {"head_axis_forward": head_axis_forward}
+    if parquet:
+        import pyarrow.parquet as pq
+
+        empty = pq.ParquetFile(path).schema_arrow.empty_table().to_pandas()
+    else:
+        assert opts is not None
+        kw = {k: v for k, v in opts.items() if not k.startswith("_")}
+        empty = pd.read_csv(path, nrows=0, dtype={opts["_tid"]: str}, **kw).rename(columns=lambda c: str(c).strip())
+    # the metadata every partition gets (source format, units, head-axis convention, ...)
+    meta = finalize_canonical(empty, copy.deepcopy(meta), [], path, check_lookalike_ids=False, **options).meta
 
     def reader() -> Iterator[Tracks]:
         frames = _parquet_frames(path, bounds) if parquet else _csv_frames(path, bounds, opts)
@@ -281,7 +291,9 @@ def _parquet_frames(path: Path, bounds: list[tuple[int, int]]) -> Iterator[pd.Da
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    pf = pq.ParquetFile(path)
+    # pre_buffer=False: with read-ahead buffering, iter_batches keeps every row group it has read
+    # in Arrow's memory pool (pyarrow 26: memory growing with the file instead of one row group)
+    pf = pq.ParquetFile(path, pre_buffer=False)
     batches, have = [], 0
     source = pf.iter_batches(batch_size=CHUNK_ROWS)
     for a, b in bounds:
