@@ -162,11 +162,11 @@ def analyze_partitions(parts, n_jobs: int | None = 1, scheduler=None, progress=N
                 problems.extend(part.problems)
                 yield analyze, part, kwargs
 
-        def tell(d: int, total: int) -> None:
+        def told(d: int, total: int) -> None:
             if progress is not None and n_tracks:
                 progress(n_tracks if d == total else n_tracks * d // total, n_tracks)
 
-        tables = map_tasks(_run_partition, tasks(), n_jobs=n_jobs, scheduler=scheduler, progress=tell, total=n_parts)
+        tables = map_tasks(_run_partition, tasks(), n_jobs=n_jobs, scheduler=scheduler, progress=told, total=n_parts)
     if not tables:
         return analyze(_empty_like(parts), **kwargs), problems
     table = concat_parts(tables)

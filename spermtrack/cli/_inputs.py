@@ -180,13 +180,13 @@ def _overrides(meta: dict, beat: float | None, species: Any, beat_band: tuple[fl
 
 
 def stream_input(path: Path, format: str = "auto", conditioning: Any = None, species: Any = None,
-                 beat_band: tuple[float, float] | None = None, need_fps: bool = True,
-                 in_order: bool = False, **options: Any):
+                 beat_band: tuple[float, float] | None = None, need_fps: bool = True, **options: Any):
     """A large canonical file as streamed partitions (:func:`spermtrack.io.iter_tracks`), or None.
 
     None (read the file whole with :func:`read_input`) when the file is smaller than
     :data:`STREAM_MIN_BYTES`, not canonical, given options that remap or convert it or
-    conditioning, when, with ``in_order``, its tracks are not in id order, or, with ``need_fps``,
+    conditioning, when its tracks are not in id order (as :func:`~spermtrack.io.write_tracks`
+    writes them: the analyses cite rows of the table sorted by track), or, with ``need_fps``,
     when no sampling rate is known (sidecar or ``--fps``: the whole file's timestamps would be
     needed to derive one). A file whose tracks' rows are not together is read whole and cut
     (``parts.streamed`` is False). Each partition gets the metadata overrides of :func:`read_input`.
@@ -209,7 +209,7 @@ def stream_input(path: Path, format: str = "auto", conditioning: Any = None, spe
     if need_fps and not (options.get("fps") or meta.get("fps")):
         return None
     parts = iter_tracks(path, STREAM_ROWS, format="canonical", **options)
-    if in_order and not parts.in_order:
+    if not parts.in_order:
         return None
     _overrides(parts.meta, beat, species, beat_band)
     reader = parts._reader

@@ -60,7 +60,7 @@ def convert(
     read = dict(conditioning=cond, species=preset, beat_band=band_hz,
                 **o.import_options(map, fps, units, time_units, pixel_size_um, head_axis_forward, beat))
     try:  # a large canonical file is converted partition by partition (memory of one partition)
-        parts = stream_input(path, format=input_format.value, need_fps=False, in_order=True, **read)
+        parts = stream_input(path, format=input_format.value, need_fps=False, **read)
     except ValueError as exc:
         raise fail(str(exc) if str(path) in str(exc) else f"{path}: {exc}")
     if parts is not None:

@@ -13,6 +13,8 @@ import json
 import os
 from pathlib import Path
 
+from typing import Literal
+
 import numpy as np
 import pandas as pd
 
@@ -210,7 +212,7 @@ def _ordered(data: pd.DataFrame) -> pd.DataFrame:
     return data[canon + [c for c in data.columns if c not in canon]]
 
 
-def _csv_quoting(track_ids) -> int:
+def _csv_quoting(track_ids) -> Literal[0, 2]:
     """A carriage return in an id is not quoted by pandas' minimal quoting: quote every text cell then."""
     cr = any("\r" in str(t) for t in pd.unique(pd.Series(track_ids, dtype=object))) if len(track_ids) else False
     return csv.QUOTE_NONNUMERIC if cr else csv.QUOTE_MINIMAL

@@ -63,6 +63,12 @@ def _id_text(v) -> str | None:
     return text if text.strip() else None
 
 
+def rows_reordered(file: str | None) -> Problem:
+    """The note that the rows were sorted by track and time on import."""
+    return Problem("rows_reordered", "rows were not sorted by track and time; sorted on import", severity="info",
+                   file=file)
+
+
 def lookalike_ids(texts, file: str | None) -> list[Problem]:
     """``ambiguous_track_id`` warnings for ids that differ only in blanks or in how a number is written."""
     looks: dict[str, list[str]] = {}
@@ -227,8 +233,7 @@ def finalize_tracks(df: pd.DataFrame, meta: dict, problems: list[Problem] | None
     t = df["t"].to_numpy(float)
     dc = np.diff(codes)
     if not ((dc > 0) | ((dc == 0) & (np.diff(t) >= 0))).all():
-        problems.append(Problem("rows_reordered", "rows were not sorted by track and time; sorted on import",
-                                severity="info", file=file))
+        problems.append(rows_reordered(file))
         order = np.lexsort((t, codes))  # stable: repeated times keep the order of the file
         df, codes, t = df.iloc[order], codes[order], t[order]
     dup = np.r_[False, (codes[1:] == codes[:-1]) & (t[1:] == t[:-1])]

@@ -59,8 +59,10 @@ class TrackPartitions:
         False: the whole table was read first.
     in_order : bool
         The partitions come in track order, so their tables put end to end are the table
-        :func:`~spermtrack.io.read_tracks` returns (tracks sorted by id). False when the file
-        holds its tracks in another order: then each partition is sorted on its own.
+        :func:`~spermtrack.io.read_tracks` returns (tracks sorted by id), index included. False
+        when the file holds its tracks in another order: each partition is sorted on its own and
+        the index counts the rows of the partitions in the order they come (so a row number an
+        analysis cites is not that of the whole table).
     n_rows : int
         Data rows of the file (streamed) or of the table read.
     track_ids : list of str
@@ -198,7 +200,7 @@ def _plan(path: Path, rows_per_partition: int, head_axis_forward: bool = False,
           fps: float | None = None) -> TrackPartitions | None:
     """The streamed partitions of a canonical file, or None when it cannot be streamed."""
     from .canonical import canonical_meta, finalize_canonical
-    from .finalize import _id_text, lookalike_ids
+    from .finalize import _id_text, lookalike_ids, rows_reordered
 
     problems: list[Problem] = []
     meta = canonical_meta(path, problems, fps)
@@ -238,6 +240,8 @@ def _plan(path: Path, rows_per_partition: int, head_axis_forward: bool = False,
         return None
     problems.extend(lookalike_ids(texts, str(path)))
     in_order = texts == sorted(texts)
+    if not in_order:  # each partition is sorted on its own; the note is about the file
+        problems.append(rows_reordered(str(path)))
     cuts = np.unique(starts[np.clip(np.searchsorted(starts, np.arange(1, -(-n_rows // rows_per_partition))
                                                     * rows_per_partition), 0, len(starts) - 1)])
     edges = np.unique(np.r_[0, cuts[cuts > 0], n_rows])
@@ -255,8 +259,8 @@ def _plan(path: Path, rows_per_partition: int, head_axis_forward: bool = False,
     meta = finalize_canonical(empty, copy.deepcopy(meta), [], path, check_lookalike_ids=False, **options).meta
 
     def reader() -> Iterator[Tracks]:
-        frames = _parquet_frames(path, bounds) if parquet else _csv_frames(path, bounds, opts)
-        return _partitions(path, frames, meta, options, bounds)
+        frames = _parquet_frames(path, bounds) if parquet or opts is None else _csv_frames(path, bounds, opts)
+        return _partitions(path, frames, meta, options, bounds, problems)
 
     return TrackPartitions(path, meta, problems, bounds, streamed=True, in_order=in_order, n_rows=n_rows,
                            track_ids=texts, _reader=reader)
@@ -268,7 +272,7 @@ def _scan(chunks, id_text) -> tuple[int, np.ndarray, list[str]]:
     Rows without an id belong to no track (the reader reports them); a track continuing from
     one chunk into the next is one track.
     """
-    offset, starts, texts = 0, [], []
+    offset, starts, texts = 0, [], []  # type: tuple[int, list[np.ndarray], list[str]]
     for codes, uniq in chunks:
         names = np.array([id_text(u) for u in uniq] + [None], dtype=object)  # last: the missing id (-1)
         tx = names[np.where(codes < 0, len(uniq), codes)]
@@ -331,17 +335,17 @@ def _csv_frames(path: Path, bounds: list[tuple[int, int]], opts: dict) -> Iterat
 
 
 def _partitions(path: Path, frames: Iterator[pd.DataFrame], meta: dict, options: dict,
-                bounds: list[tuple[int, int]]) -> Iterator[Tracks]:
+                bounds: list[tuple[int, int]], before: list[Problem]) -> Iterator[Tracks]:
     from .canonical import finalize_canonical
 
-    seen: set = set()
+    seen: set = {_note_key(p) for p in before}
     out_row = 0
     for (a, b), df in zip(bounds, frames):
         df = df.assign(_row=np.arange(a, b))
         part = finalize_canonical(df, copy.deepcopy(meta), [], path, check_lookalike_ids=False, **options)
         kept = []
         for p in part.problems:  # a note about the whole file (rows sorted on import) once only
-            key = (p.kind, p.message, p.severity, p.column)
+            key = _note_key(p)
             if p.track_id is None and not p.rows:
                 if key in seen:
                     continue
@@ -351,3 +355,7 @@ def _partitions(path: Path, frames: Iterator[pd.DataFrame], meta: dict, options:
         part.data.index = pd.RangeIndex(out_row, out_row + len(part.data))
         out_row += len(part.data)
         yield part
+
+
+def _note_key(p: Problem) -> tuple:
+    return (p.kind, p.message, p.severity, p.column)
