@@ -39,6 +39,15 @@ def meta_errors(meta: dict) -> dict[str, str]:
     return errors
 
 
+def in_track_order(codes: np.ndarray, t: np.ndarray) -> bool:
+    """Whether rows with track codes ``codes`` (in id order) and times ``t`` are sorted by track, then time.
+
+    NaN times count as out of order (a sort puts them last in their track).
+    """
+    dc = np.diff(codes)
+    return bool(((dc > 0) | ((dc == 0) & (np.diff(t) >= 0))).all())
+
+
 @dataclass
 class Tracks:
     """Canonical track table + sidecar metadata + import problems.
@@ -77,7 +86,11 @@ class Tracks:
             raise ValueError("a track table needs a 'track_id' column")
         if not (pd.api.types.is_string_dtype(df["track_id"]) and not pd.api.types.is_object_dtype(df["track_id"])):
             df = df.assign(track_id=df["track_id"].astype(str))
-        df = df.sort_values(["track_id", "t"], kind="stable").reset_index(drop=True)
+        codes = pd.factorize(df["track_id"], sort=True)[0]
+        if (codes >= 0).all() and in_track_order(codes, df["t"].to_numpy(float)):
+            df = df.reset_index(drop=True)  # already sorted (an import's result): no reordering copy
+        else:
+            df = df.sort_values(["track_id", "t"], kind="stable").reset_index(drop=True)
         self.data = df
         if not isinstance(self.meta, dict):
             raise TypeError(f"track metadata must be a dict, got {type(self.meta).__name__}")

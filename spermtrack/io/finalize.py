@@ -27,7 +27,7 @@ from ..limits import MAX_ABS_VALUE, positive_finite
 from ..orientation import E1_COLUMNS, E3_COLUMNS, QUAT_COLUMNS
 from ..problems import Problem
 from ..schema import required_columns, track_columns
-from ..tracks import Tracks
+from ..tracks import Tracks, in_track_order
 from .repair import flip_head_axis, repair_directors, repair_quaternions
 from .units import length_factor, normalise_unit, time_factor
 
@@ -231,8 +231,7 @@ def finalize_tracks(df: pd.DataFrame, meta: dict, problems: list[Problem] | None
     # order (before orientation: sign continuity runs in time order); ids coded in sorted order
     codes = pd.factorize(df["track_id"], sort=True)[0]
     t = df["t"].to_numpy(float)
-    dc = np.diff(codes)
-    if not ((dc > 0) | ((dc == 0) & (np.diff(t) >= 0))).all():
+    if not in_track_order(codes, t):
         problems.append(rows_reordered(file))
         order = np.lexsort((t, codes))  # stable: repeated times keep the order of the file
         df, codes, t = df.iloc[order], codes[order], t[order]
