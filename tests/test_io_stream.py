@@ -199,3 +199,84 @@ def test_cli_convert_and_analyze_stream_a_large_file(tmp_path, monkeypatch):
     assert (tmp_path / "streamed.csv").read_bytes() == (tmp_path / "whole.csv").read_bytes()
     pd.testing.assert_frame_equal(pd.read_parquet(tmp_path / "streamed.parquet"),
                                   pd.read_parquet(tmp_path / "whole.parquet"))
+
+
+def _tree_rss(pid: int) -> int:
+    """Summed resident memory [bytes] of process ``pid`` and its descendants (Linux /proc)."""
+    import os
+
+    children: dict[int, list[int]] = {}
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                with open(f"/proc/{entry}/stat") as fh:
+                    ppid = int(fh.read().rsplit(")", 1)[1].split()[1])
+            except (OSError, ValueError, IndexError):
+                continue
+            children.setdefault(ppid, []).append(int(entry))
+    total, todo = 0, [pid]
+    while todo:
+        p = todo.pop()
+        todo += children.get(p, [])
+        try:
+            with open(f"/proc/{p}/status") as fh:
+                total += next(int(ln.split()[1]) * 1024 for ln in fh if ln.startswith("VmRSS:"))
+        except (OSError, StopIteration):
+            pass
+    return total
+
+
+def _peak(cmd: list[str]) -> tuple[int, float, float, int]:
+    """(exit code, peak RSS of the process tree [GiB], wall [s], CPU of the tree [s])."""
+    import resource
+    import subprocess
+    import time
+
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = time.perf_counter()
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    peak = 0
+    while proc.poll() is None:
+        peak = max(peak, _tree_rss(proc.pid))
+        time.sleep(0.2)
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime + after.ru_stime) - (before.ru_utime + before.ru_stime)
+    return proc.returncode, peak / 2**30, time.perf_counter() - t0, cpu
+
+
+@pytest.mark.slow
+def test_bench_peak_memory_of_convert_and_analyze(tmp_path):
+    """Peak memory of ``convert`` and ``analyze --jobs 2`` of ``SPERMTRACK_BENCH_TRACKS`` (default 10⁴) x 2,000 frames.
+
+    Issue 16: below 4 GB for 2 x 10⁷ rows. The file is 500 tracks of
+    :func:`make_population` repeated under new ids (written block by block). Prints the peak
+    resident memory of the command's process tree (workers included), wall and CPU time.
+    """
+    import os
+    import sys
+
+    if not os.path.isdir("/proc"):
+        pytest.skip("needs /proc")
+    n = int(os.environ.get("SPERMTRACK_BENCH_TRACKS", "10000"))
+    block = make_population(min(n, 500), n_frames=2000)
+    path = tmp_path / "population.parquet"
+    writer = None
+    for r in range(-(-n // len(block))):
+        df = block.data.assign(track_id=block.data["track_id"].str.replace("cell", f"b{r:03d}_"))
+        table = pa.Table.from_pandas(df, preserve_index=False)
+        writer = writer or pq.ParquetWriter(path, table.schema)
+        writer.write_table(table)
+    assert writer is not None
+    writer.close()
+    (tmp_path / "population.parquet.meta.json").write_text(json.dumps(block.meta))
+    spermtrack = [sys.executable, "-m", "spermtrack"]
+    lines = []
+    for name, args in (("convert", ["convert", path, "-o", tmp_path / "out.parquet"]),
+                       ("analyze --jobs 2", ["analyze", tmp_path / "out.parquet", "--jobs", "2",
+                                             "-o", tmp_path / "obs.parquet"])):
+        code, gib, wall, cpu = _peak(spermtrack + [str(a) for a in args])
+        lines.append(f"{name:<18} peak {gib:5.2f} GiB  {wall:7.1f} s wall  {cpu:7.1f} s CPU (exit {code})")
+        assert code in (0, 1), lines[-1]
+        assert gib < 4.0, lines[-1]
+    print(f"\n{n} tracks x 2000 frames ({n * 2000} rows)\n" + "\n".join(lines))
+    assert len(pd.read_parquet(tmp_path / "obs.parquet", columns=["track_id"])) == n
