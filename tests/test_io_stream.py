@@ -79,10 +79,10 @@ def _assert_same_as_whole(path, rows_per_partition=150, **options):
     ids = [set(p.data["track_id"]) for p in got]
     assert sum(map(len, ids)) == len(set().union(*ids)), "a track was split across partitions"
     if parts.in_order:
-        pd.testing.assert_frame_equal(pd.concat([p.data for p in got]), whole.data)
+        pd.testing.assert_frame_equal(pd.concat([p.data for p in got]), whole.data, check_exact=True)
     else:
         cat = pd.concat([p.data for p in got]).sort_values(["track_id", "t"], kind="stable").reset_index(drop=True)
-        pd.testing.assert_frame_equal(cat, whole.data)
+        pd.testing.assert_frame_equal(cat, whole.data, check_exact=True)
     assert all(p.meta == whole.meta for p in got) and parts.meta == whole.meta
     streamed_problems = parts.problems + [q for p in got for q in p.problems]
     assert Counter(map(_key, streamed_problems)) == Counter(map(_key, whole.problems))
@@ -146,7 +146,7 @@ def test_analyze_of_partitions_equals_analyze_of_the_whole_file(tmp_path):
     whole = read_tracks(path)
     expected = analyze(whole, n_boot=10)
     table, problems = analyze_partitions(parts, n_boot=10)
-    pd.testing.assert_frame_equal(table, expected)
+    pd.testing.assert_frame_equal(table, expected, check_exact=True)
     assert table.attrs == expected.attrs
     assert Counter(map(_key, problems)) == Counter(map(_key, whole.problems))
 
@@ -156,7 +156,7 @@ def test_analyze_of_partitions_with_two_workers(tmp_path):
     path = _write(_population(n_tracks=4, n_frames=200), tmp_path / "tracks.parquet")
     expected = analyze(read_tracks(path), n_boot=5)
     table, _ = analyze_partitions(iter_tracks(path, rows_per_partition=150), n_boot=5, n_jobs=2)
-    pd.testing.assert_frame_equal(table, expected)
+    pd.testing.assert_frame_equal(table, expected, check_exact=True)
 
 
 @pytest.mark.parametrize("suffix", [".parquet", ".csv"])
@@ -171,7 +171,7 @@ def test_write_partitions_writes_what_write_tracks_writes(tmp_path, suffix):
     write_tracks(whole, tmp_path / f"whole{suffix}")
     assert (n_tracks, n_rows, problems) == (len(whole), len(whole.data), whole.problems)
     a, b = read_tracks(tmp_path / f"streamed{suffix}"), read_tracks(tmp_path / f"whole{suffix}")
-    pd.testing.assert_frame_equal(a.data, b.data)
+    pd.testing.assert_frame_equal(a.data, b.data, check_exact=True)
     for name in (f"streamed{suffix}", f"whole{suffix}"):
         assert (tmp_path / (name + ".meta.json")).exists()
     assert (json.loads((tmp_path / f"streamed{suffix}.meta.json").read_text())
@@ -198,7 +198,7 @@ def test_cli_convert_and_analyze_stream_a_large_file(tmp_path, monkeypatch):
         outs[mode] = r
     assert (tmp_path / "streamed.csv").read_bytes() == (tmp_path / "whole.csv").read_bytes()
     pd.testing.assert_frame_equal(pd.read_parquet(tmp_path / "streamed.parquet"),
-                                  pd.read_parquet(tmp_path / "whole.parquet"))
+                                  pd.read_parquet(tmp_path / "whole.parquet"), check_exact=True)
 
 
 def _tree_rss(pid: int) -> int:

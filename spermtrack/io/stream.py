@@ -211,12 +211,9 @@ def _plan(path: Path, rows_per_partition: int, head_axis_forward: bool = False,
     if parquet:
         try:
             found = _id_chunks_parquet(path)
-        except Exception:  # not readable as Parquet: the in-memory reader says so
+            scanned = None if found is None else _scan(found[1], _id_text)
+        except Exception:  # not readable as Parquet, or ids of an odd type: the whole-file reader says why
             return None
-        if found is None:
-            return None
-        _, chunks = found
-        scanned = _scan(chunks, _id_text)
     else:
         scanned = None
         for encoding in ("utf-8-sig", "latin-1"):
