@@ -272,16 +272,17 @@ def _scan(chunks, id_text) -> tuple[int, np.ndarray, list[str]]:
     offset, starts, texts = 0, [], []  # type: tuple[int, list[np.ndarray], list[str]]
     for codes, uniq in chunks:
         names = np.array([id_text(u) for u in uniq] + [None], dtype=object)  # last: the missing id (-1)
-        tx = names[np.where(codes < 0, len(uniq), codes)]
-        has = np.flatnonzero(tx != None)  # noqa: E711 (element-wise)
+        usable = np.array([n is not None for n in names])
+        codes = np.where(codes < 0, len(uniq), codes)
+        has = np.flatnonzero(usable[codes])
         if len(has):
-            tv = tx[has]
-            new = np.r_[True, tv[1:] != tv[:-1]]
-            first = np.flatnonzero(new)
-            if texts and tv[0] == texts[-1]:
-                first = first[1:]  # the last track of the previous chunk goes on
+            cv = codes[has]  # integer codes: runs found without comparing texts
+            first = np.flatnonzero(np.r_[True, cv[1:] != cv[:-1]])
+            run_texts = names[cv[first]].tolist()
+            if texts and run_texts[0] == texts[-1]:
+                first, run_texts = first[1:], run_texts[1:]  # the last track of the previous chunk goes on
             starts.append(has[first] + offset)
-            texts.extend(tv[first].tolist())
+            texts.extend(run_texts)
         offset += len(codes)
     return offset, (np.concatenate(starts) if starts else np.array([], np.int64)), texts
 
