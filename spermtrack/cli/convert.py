@@ -4,7 +4,8 @@ One input: ``-o OUT.csv|.parquet`` (or ``-o DIR``). Several inputs (files, a dir
 ``-o DIR``, one canonical table per input named by its source (``DIR/<name>.csv``, ``--to
 parquet``), because a canonical table has one sidecar (fps, units, beat frequency) and one
 centreline: recordings of different cameras or settings stay apart, and ``analyze DIR`` reads
-them back as a batch with a ``source`` column.
+them back as a batch with a ``source`` column. A large canonical file (``STREAM_MIN_BYTES``) is
+converted partition by partition (:func:`spermtrack.io.iter_tracks`): the memory of one partition.
 """
 from __future__ import annotations
 
@@ -66,7 +67,7 @@ def convert(
     and skipped. Exit 0 when everything was imported, 1 when some rows were not used or some
     input could not be read, 2 when no input can be read or OUT cannot be written.
     """
-    from ..io import write_tracks
+    from ..io import write_partitions, write_tracks
 
     ro = o.read_options(locals())
     inputs = Inputs(resolve_inputs(files))
@@ -82,20 +83,28 @@ def convert(
     target_of = dict(zip(inputs.files, targets))
     n_err = 0
     with StageProgress(len(inputs.files)) as bar:
-        for path, tracks in each_input(inputs, format=input_format.value, **ro.read_kwargs):
-            bar.start_file(path.name, len(tracks), "convert")
+        # a large canonical file is converted partition by partition (the memory of one partition)
+        for path, tracks in each_input(inputs, format=input_format.value, stream=True, need_fps=False,
+                                       **ro.read_kwargs):
+            streamed = hasattr(tracks, "bounds")  # TrackPartitions of a large file
+            bar.start_file(path.name, len(tracks.track_ids) if streamed else len(tracks), "convert")
             target = target_of[path]
             try:
                 with atomic_path(target) as tmp:
-                    write_tracks(tracks, tmp)
+                    if streamed:
+                        n_tracks, n_rows, problems = write_partitions(tracks, tmp)
+                    else:
+                        write_tracks(tracks, tmp)
+                        n_tracks, n_rows, problems = len(tracks), len(tracks.data), tracks.problems
             except (OSError, ValueError) as exc:
                 inputs.skip(path, f"{target}: cannot write ({exc})")
                 continue
-            say(f"{path}: wrote {len(tracks)} tracks, {len(tracks.data)} rows ({tracks.meta.get('source_format')}) "
-                f"to {target} (+ {target.name}.meta.json)")
-            for p in tracks.problems:
+            how = f", read in {len(tracks)} partitions" if streamed else ""
+            say(f"{path}: wrote {n_tracks} tracks, {n_rows} rows ({tracks.meta.get('source_format', 'canonical')}"
+                f"{how}) to {target} (+ {target.name}.meta.json)")
+            for p in problems:
                 say(str(p))
-            n_err += sum(p.severity == "error" for p in tracks.problems)
+            n_err += sum(p.severity == "error" for p in problems)
     if inputs.failed:
         say(f"{len(inputs.failed)} of {len(inputs.files)} inputs not converted: {', '.join(str(p) for p in inputs.failed)}")
     if inputs.exit_code == EXIT_USAGE:

@@ -27,7 +27,7 @@ from ..limits import MAX_ABS_VALUE, positive_finite
 from ..orientation import E1_COLUMNS, E3_COLUMNS, QUAT_COLUMNS
 from ..problems import Problem
 from ..schema import required_columns, track_columns
-from ..tracks import Tracks
+from ..tracks import Tracks, in_track_order
 from .repair import flip_head_axis, repair_directors, repair_quaternions
 from .units import length_factor, normalise_unit, time_factor
 
@@ -63,7 +63,25 @@ def _id_text(v) -> str | None:
     return text if text.strip() else None
 
 
-def _clean_track_ids(df: pd.DataFrame, problems: list[Problem], file: str | None) -> pd.DataFrame:
+def rows_reordered(file: str | None) -> Problem:
+    """The note that the rows were sorted by track and time on import."""
+    return Problem("rows_reordered", "rows were not sorted by track and time; sorted on import", severity="info",
+                   file=file)
+
+
+def lookalike_ids(texts, file: str | None) -> list[Problem]:
+    """``ambiguous_track_id`` warnings for ids that differ only in blanks or in how a number is written."""
+    looks: dict[str, list[str]] = {}
+    for t in dict.fromkeys(t for t in texts if t is not None):
+        looks.setdefault(_id_key(t), []).append(t)
+    return [Problem("ambiguous_track_id", f"track ids {same!r} differ only in blanks or in how a number "
+                    "is written: kept as distinct tracks (ids are used exactly as written)",
+                    severity="warning", file=file, column="track_id")
+            for same in looks.values() if len(same) > 1]
+
+
+def _clean_track_ids(df: pd.DataFrame, problems: list[Problem], file: str | None,
+                     check_lookalikes: bool = True) -> pd.DataFrame:
     """Track ids as text exactly as written; empty ones removed (reported); look-alikes reported.
 
     Only an empty (or all-blank) cell is a missing id: ``NA``, ``null``, ``None``, ``nan`` are
@@ -83,13 +101,8 @@ def _clean_track_ids(df: pd.DataFrame, problems: list[Problem], file: str | None
         # distinct cells can give one text (e.g. 1 and "1" in an object column): grouped by text, as written
         names = np.array(texts + [None], dtype=object)
         df["track_id"] = pd.Series(names[codes[~no_tid]], index=df.index, dtype="str")
-    looks: dict[str, list[str]] = {}
-    for t in dict.fromkeys(t for t in texts if t is not None):
-        looks.setdefault(_id_key(t), []).append(t)
-    for same in (v for v in looks.values() if len(v) > 1):
-        problems.append(Problem("ambiguous_track_id", f"track ids {same!r} differ only in blanks or in how a number "
-                                "is written: kept as distinct tracks (ids are used exactly as written)",
-                                severity="warning", file=file, column="track_id"))
+    if check_lookalikes:
+        problems.extend(lookalike_ids(texts, file))
     return df
 
 
@@ -125,7 +138,8 @@ def finalize_tracks(df: pd.DataFrame, meta: dict, problems: list[Problem] | None
                     length_unit: str | None = "um", pixel_size_um: float | None = None,
                     time_unit: str | None = "s", fps: float | None = None,
                     head_axis_forward: bool = False, e2: np.ndarray | None = None,
-                    keep_columns: list[str] | None = None, canonical_units: bool = False) -> Tracks:
+                    keep_columns: list[str] | None = None, canonical_units: bool = False,
+                    check_lookalike_ids: bool = True) -> Tracks:
     """Convert an importer's raw table (source units) into canonical :class:`Tracks`.
 
     Parameters
@@ -152,10 +166,13 @@ def finalize_tracks(df: pd.DataFrame, meta: dict, problems: list[Problem] | None
     canonical_units : bool
         The table is already canonical (um/s, or L/beat for simulations, as ``meta["units"]``
         says): no conversion, the sidecar's units are kept.
+    check_lookalike_ids : bool
+        Report look-alike track ids (``ambiguous_track_id``); off for one partition of a
+        streamed file, whose ids are checked all together (:func:`spermtrack.io.iter_tracks`).
     """
     problems = list(problems or [])
     where = f"{file}: " if file else ""
-    df = df.copy()
+    df = df.copy(deep=False)  # copy-on-write (pandas >= 3): columns are copied only when changed
     if "_row" not in df.columns:
         df["_row"] = np.arange(len(df))
     if e2 is not None:  # travels with its rows through removal and sorting
@@ -193,7 +210,8 @@ def finalize_tracks(df: pd.DataFrame, meta: dict, problems: list[Problem] | None
             if bad.any():  # only cells that failed to parse are looked at as text
                 bad[bad] = (raw[bad].astype(str).str.strip() != "").to_numpy()
         report_rows(problems, df, bad, "not_a_number", f"non-numeric value in column {col!r}", file=file, column=col)
-        df[col] = num.astype("float64")
+        if num.dtype != np.float64 or num is not raw:
+            df[col] = num.astype("float64")
     lf = 1.0 if canonical_units else length_factor(length_unit, pixel_size_um, where=where)
     tf = 1.0 if canonical_units else time_factor(time_unit, fps, where=where)
     for col in ("x", "y", "z"):
@@ -203,25 +221,25 @@ def finalize_tracks(df: pd.DataFrame, meta: dict, problems: list[Problem] | None
         df["t"] = df["t"] * tf
     _refuse_unusable_numbers(df, problems, file)
     # rows without a required value cannot be used: removed and reported
-    df = _clean_track_ids(df, problems, file)
+    df = _clean_track_ids(df, problems, file, check_lookalike_ids)
     missing = np.zeros(len(df), bool)
     for col in [c for c in required_columns() if c != "track_id"]:
         m = df[col].isna().to_numpy()
         report_rows(problems, df, m & ~missing, "missing_value", f"empty/NaN {col!r}: row not used", file=file, column=col)
         missing |= m
     df = df[~missing]
-    # order (before orientation: sign continuity runs in time order)
-    order = df.sort_values(["track_id", "t"], kind="stable").index
-    if not (order == df.index).all():
-        problems.append(Problem("rows_reordered", "rows were not sorted by track and time; sorted on import",
-                                severity="info", file=file))
-        df = df.loc[order]
-    tid, t = df["track_id"].to_numpy(), df["t"].to_numpy(float)
-    dup = np.r_[False, (tid[1:] == tid[:-1]) & (t[1:] == t[:-1])]
+    # order (before orientation: sign continuity runs in time order); ids coded in sorted order
+    codes = pd.factorize(df["track_id"], sort=True)[0]
+    t = df["t"].to_numpy(float)
+    if not in_track_order(codes, t):
+        problems.append(rows_reordered(file))
+        order = np.lexsort((t, codes))  # stable: repeated times keep the order of the file
+        df, codes, t = df.iloc[order], codes[order], t[order]
+    dup = np.r_[False, (codes[1:] == codes[:-1]) & (t[1:] == t[:-1])]
     report_rows(problems, df, dup, "duplicate_time", "time repeats within the track (rows kept as written; "
                 "analyses need increasing times)", file=file, column="t")
     # orientation
-    df = repair_quaternions(df, problems, file)
+    df = repair_quaternions(df, problems, file, track_codes=codes)
     df = repair_directors(df, problems, file, e2=df[E2_TMP].to_numpy(float, copy=True) if e2 is not None else None)
     if head_axis_forward:
         df = flip_head_axis(df)
