@@ -17,7 +17,11 @@ from typing import Any
 
 import typer
 from rich.console import Console
-from typer._click import exceptions as _cx
+
+try:  # typer >= 0.2x ships its own copy of click, and raises that copy's exceptions
+    from typer._click import exceptions as _cx
+except ImportError:  # older typer runs on the click package
+    from click import exceptions as _cx  # type: ignore[no-redef]
 from typer.core import TyperGroup
 
 EXIT_OK, EXIT_PROBLEMS, EXIT_USAGE = 0, 1, 2

@@ -33,6 +33,7 @@ class Number:
                  le: float | None = None, integer: bool = False) -> None:
         self.gt, self.ge, self.lt, self.le, self.integer = gt, ge, lt, le, integer
         self.name = "integer" if integer else "number"
+        self.__name__ = self.name  # click's FuncParamType (typer < 0.2x runs on click) names its type by it
 
     def describe(self) -> str:
         parts = []

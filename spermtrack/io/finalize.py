@@ -35,6 +35,24 @@ NUMERIC = [c for c in track_columns() if c != "track_id"]
 E2_TMP = ["_e2x", "_e2y", "_e2z"]
 
 
+def parse_numbers(raw: pd.Series) -> pd.Series:
+    """Text cells -> float64, NaN where a cell is not a number.
+
+    ``pandas.to_numeric`` finds the cells that are numbers, but before pandas 3 its parser is not
+    correctly rounded (the last digit of a 17-digit number may differ from the CSV reader's), so
+    those cells are parsed again by numpy (correctly rounded): a column read as text because of
+    one bad cell gets the same numbers as a clean one.
+    """
+    num = pd.to_numeric(raw, errors="coerce").astype("float64")
+    ok = num.notna().to_numpy()
+    if ok.any():
+        try:
+            num[ok] = raw[ok].astype(str).str.strip().to_numpy().astype(float)
+        except ValueError:  # a cell pandas reads as a number but numpy does not (e.g. a boolean): keep pandas'
+            pass
+    return num
+
+
 def rows_of(df: pd.DataFrame, mask) -> np.ndarray:
     """Source row numbers of the rows selected by ``mask``."""
     mask = np.asarray(mask, bool)
@@ -205,7 +223,7 @@ def finalize_tracks(df: pd.DataFrame, meta: dict, problems: list[Problem] | None
         if pd.api.types.is_numeric_dtype(raw):  # nothing to coerce: skip the (slow) text checks
             num, bad = raw, np.zeros(len(raw), bool)
         else:
-            num = pd.to_numeric(raw, errors="coerce")
+            num = parse_numbers(raw)
             bad = num.isna().to_numpy() & raw.notna().to_numpy()
             if bad.any():  # only cells that failed to parse are looked at as text
                 bad[bad] = (raw[bad].astype(str).str.strip() != "").to_numpy()
