@@ -5,7 +5,8 @@ planar ``B > 0`` circles), samples it at ``fps`` and makes it dimensional (flage
 um, beat frequency in Hz); ``swimmer_export`` writes it with
 :func:`spermtrack.io.synthetic_spermq.write_synthetic_spermq`.
 
-Presets (``CELLS``): ``"human"`` rolls (45 um, 20 Hz, alpha 0.3: about 190 deg of roll per
+``model="kappa"`` (with ``kappa0``, ``tau``) simulates the kappa-model instead (``alpha`` and ``B``
+unused). Presets (``CELLS``): ``"human"`` rolls (45 um, 20 Hz, alpha 0.3: about 190 deg of roll per
 beat), ``"urchin"`` circles (45 um, 50 Hz, planar, B 0.3). The simulated truth (exact
 observables in the table's units) is in ``SwimmerTruth.meta["simulation"]``.
 """
@@ -37,25 +38,43 @@ class SwimmerTruth:
 
 
 @lru_cache(maxsize=8)
-def _simulation(k: float, B: float, alpha: float):
+def _simulation(k: float, B: float, alpha: float, model: str = "xyz", kappa0: float = 0.0, tau: float = 0.0):
+    if model == "kappa":
+        return sim.simulate(sim.KappaWaveform(kappa0=kappa0, tau=tau, k=k), n_phases=16)
     return sim.simulate(sim.XYZWaveform(k=k, B=B, alpha=alpha), n_phases=16)
 
 
 def swimmer_centreline(cell: str = "human", duration_s: float = 1.0, fps: float = 500.0, n_points: int = 83,
                        R0: Rotation | None = None, x0=(50.0, 40.0, 10.0), track_id: str | None = None,
                        **override) -> SwimmerTruth:
-    """Dimensional centreline and head track of a simulated swimmer (positions um, t s)."""
+    """Dimensional centreline and head track of a simulated swimmer (positions um, t s).
+
+    The centreline starts at the head centre (arc 0, SpermQ-MF's first trace point), runs along
+    the head axis to the junction (``a3`` of the head, 2 um for 45 um) and then along the flagellum.
+    """
     p = {**CELLS[cell], **override}
-    s = _simulation(p["k"], p["B"], p["alpha"])
+    s = _simulation(p["k"], p["B"], p["alpha"], p.get("model", "xyz"), p.get("kappa0", 0.0), p.get("tau", 0.0))
     L, f = p["length_um"], p["beat_hz"]
     R0 = R0 if R0 is not None else Rotation.from_euler("zyx", [20, 70, 10], degrees=True)
     x0 = np.asarray(x0, float)
     tid = track_id or cell
     head, meta = s.track_table(fps=fps, duration_s=duration_s, length_um=L, beat_hz=f, track_id=tid, R0=R0, x0=x0)
     t = head["t"].to_numpy()
-    c = s.centreline(2 * np.pi * f * t, n_points)  # (F, P, 3) in L, from the identity start
+    # as SpermQ-MF, the trace starts at the head centre: straight along xi3 to the junction, then
+    # the flagellum (arclength s - a3)
+    phase = 2 * np.pi * f * t
+    a3 = float(s.head.junction[2])
+    sfl = np.linspace(0.0, 1.0, n_points)
+    inside = np.arange(0.0, a3 - 1e-9, 1.0 / (n_points - 1))
+    x, R = s.trajectory(phase)
+    c = np.empty((len(t), len(inside) + n_points, 3))
+    for i, ph in enumerate(phase):
+        body = np.asarray(s.waveform.centreline(sfl, ph % (2 * np.pi)), float) + np.array([0.0, 0.0, a3])
+        body = np.vstack([np.column_stack([np.zeros_like(inside), np.zeros_like(inside), inside]), body])
+        c[i] = x[i] + R[i].apply(body)
     c = x0 + L * R0.apply(c.reshape(-1, 3)).reshape(c.shape)
-    arc = np.linspace(0.0, L, n_points)
+    arc = L * np.concatenate([inside, a3 + sfl])
+    n_points = len(arc)
     cl = pd.DataFrame({"track_id": tid, "t": np.repeat(t, n_points), "s": np.tile(arc, len(t)),
                        "x": c[:, :, 0].ravel(), "y": c[:, :, 1].ravel(), "z": c[:, :, 2].ravel()})
     meta["species"] = "human" if cell == "human" else "sea_urchin"

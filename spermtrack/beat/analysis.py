@@ -27,7 +27,7 @@ import numpy as np
 import pandas as pd
 
 from ..tracks import Tracks
-from .frame import AXIS_WINDOW_UM, PLANE_WINDOW_UM, body_coordinates, body_frames, centreline_array
+from .frame import AXIS_WINDOW_UM, DEFAULT_AXIS_FIT, PLANE_WINDOW_UM, body_coordinates, body_frames, centreline_array
 from .roll import continuous_roll, frame_rotations, roll_estimate
 from .shape import SMOOTH_UM, shape_signals
 from .spectrum import band_peak, fill_gaps
@@ -71,6 +71,7 @@ class CellState:
     signal_cols: list
     windows: tuple = (AXIS_WINDOW_UM, PLANE_WINDOW_UM)
     junction_um: float = 2.0
+    axis_fit: str = DEFAULT_AXIS_FIT
 
 
 def _uniform(t: np.ndarray, c: np.ndarray, fps: float) -> tuple[np.ndarray, np.ndarray]:
@@ -101,11 +102,13 @@ def late_starts(arc: np.ndarray, c: np.ndarray) -> np.ndarray:
 def cell_state(tracks: Tracks, track_id: str, *, fps: float | None = None,
                axis_window_um: tuple[float, float] = AXIS_WINDOW_UM,
                plane_window_um: tuple[float, float] = PLANE_WINDOW_UM, junction_um: float = 2.0,
-               signal_arcs_um: tuple[float, ...] = SIGNAL_ARCS_UM, smooth_um: float = SMOOTH_UM) -> CellState:
+               signal_arcs_um: tuple[float, ...] = SIGNAL_ARCS_UM, smooth_um: float = SMOOTH_UM,
+               axis_fit: str = DEFAULT_AXIS_FIT) -> CellState:
     """Body frame, body-frame centreline and shape signals of one track's centreline.
 
     Frames are placed on the uniform grid of ``fps`` (missing frames NaN); frames whose trace
-    starts mid-flagellum (:func:`late_starts`) are set missing.
+    starts mid-flagellum (:func:`late_starts`) are set missing. ``axis_fit``: how xi3 is found
+    (:func:`spermtrack.beat.body_frames`).
     """
     if tracks.centreline is None:
         raise ValueError("these tracks have no flagellum centreline (only SpermQ-MF imports carry one)")
@@ -119,13 +122,13 @@ def cell_state(tracks: Tracks, track_id: str, *, fps: float | None = None,
     late = late_starts(arc, c)
     c[late] = np.nan
     fr = body_frames(arc, c, axis_window_um=axis_window_um, plane_window_um=plane_window_um,
-                     junction_um=junction_um)
+                     junction_um=junction_um, axis_fit=axis_fit)
     body = body_coordinates(c, fr["head"], fr["e3"], fr["e1"])
     shape = shape_signals(body, arc, smooth_um)
     s = arc - arc[0]
     cols = sorted({int(np.argmin(np.abs(s - a))) for a in signal_arcs_um if a <= s.max()})
     return CellState(str(track_id), fps, t, arc, c, fr, body, shape, cols, (axis_window_um, plane_window_um),
-                     junction_um)
+                     junction_um, fr["axis_fit"])
 
 
 def wave_phase(state: CellState) -> np.ndarray:
@@ -167,7 +170,7 @@ def _cell_row(state: CellState, band: tuple[float, float], band_source: str) -> 
     roll = roll_estimate(fr["e3"], fr["e1"], state.fps, f if pk["status"] in ("ok", "ambiguous") else np.nan)
     lab = band_peak(_lab_lateral(state), state.fps, band)
     wave = body_frames(state.arc, state.lab, axis_window_um=state.windows[0], plane_window_um=state.windows[1],
-                       junction_um=state.junction_um, static_bend=False)  # the wave alone, as fit_xyz
+                       junction_um=state.junction_um, static_bend=False, axis_fit=state.axis_fit)  # the wave alone, as fit_xyz
     k = wave["wavenumber_per_um"]
     s = state.arc - state.arc[0]
     inwin = (s >= PLANE_WINDOW_UM[0]) & (s <= s.max())
@@ -211,8 +214,8 @@ def _states(tracks: Tracks, failures: dict | None = None, **kw):
 
 def beat_analysis(tracks: Tracks, *, band_hz: tuple[float, float] | None = None, fps: float | None = None,
                   axis_window_um: tuple[float, float] = AXIS_WINDOW_UM,
-                  plane_window_um: tuple[float, float] = PLANE_WINDOW_UM, junction_um: float = 2.0
-                  ) -> pd.DataFrame:
+                  plane_window_um: tuple[float, float] = PLANE_WINDOW_UM, junction_um: float = 2.0,
+                  axis_fit: str = DEFAULT_AXIS_FIT) -> pd.DataFrame:
     """Beat, roll and waveform summary per cell (columns: module docstring).
 
     Parameters
@@ -223,12 +226,13 @@ def beat_analysis(tracks: Tracks, *, band_hz: tuple[float, float] | None = None,
     fps : frame rate [Hz]; default the sidecar's.
     axis_window_um, plane_window_um : arc windows of the xi3 fit and of the beat plane [um].
     junction_um : head centre to flagellum junction along xi3 [um].
+    axis_fit : how xi3 is found (:func:`spermtrack.beat.body_frames`; default ``"auto"``).
     """
     band, source = (tuple(band_hz), "option") if band_hz is not None else default_band(tracks)
     rows = []
     failures: dict[str, str] = {}
     for tid, st in _states(tracks, failures, fps=fps, axis_window_um=axis_window_um,
-                           plane_window_um=plane_window_um, junction_um=junction_um):
+                           plane_window_um=plane_window_um, junction_um=junction_um, axis_fit=axis_fit):
         try:
             rows.append(_cell_row(st, band, source))  # type: ignore[arg-type]
         except (ValueError, np.linalg.LinAlgError) as exc:
@@ -322,7 +326,7 @@ def per_beat(tracks: Tracks, *, band_hz: tuple[float, float] | None = None, fps:
                 if sel.sum() >= 3:
                     roll_hz = continuous_roll(rot[np.flatnonzero(sel)], frames[sel], st.fps)["rate_hz"]
             sub = body_frames(st.arc, st.lab[m], axis_window_um=st.windows[0], plane_window_um=st.windows[1],
-                              junction_um=st.junction_um, static_bend=False)
+                              junction_um=st.junction_um, static_bend=False, axis_fit=st.axis_fit)
             with np.errstate(invalid="ignore"):
                 amp = float(np.nanmedian(sub["amplitude"]))
                 rows.append({"track_id": tid, "beat": int(b), "t_start_s": float(tt[0]), "t_end_s": float(tt[-1]),

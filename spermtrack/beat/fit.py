@@ -66,7 +66,8 @@ def _spread(values: np.ndarray, groups: np.ndarray) -> float:
 
 
 def _xyz_row(state: CellState, junction_um: float, length_um: float | None, **windows) -> dict:
-    fr = body_frames(state.arc, state.lab, junction_um=junction_um, static_bend=False, **windows)
+    fr = body_frames(state.arc, state.lab, junction_um=junction_um, static_bend=False, axis_fit=state.axis_fit,
+                     **windows)
     L = _length(state, junction_um, length_um)
     groups = _beat_groups(state)
     A, alpha = np.asarray(fr["amplitude"]), np.asarray(fr["out_of_plane"])

@@ -32,7 +32,7 @@ import numpy as np
 import pandas as pd
 from scipy.signal import savgol_filter
 
-from ..beat.frame import AXIS_WINDOW_UM, PLANE_WINDOW_UM, body_frames
+from ..beat.frame import AXIS_WINDOW_UM, DEFAULT_AXIS_FIT, PLANE_WINDOW_UM, body_frames
 from ..orientation import E1_COLUMNS, E3_COLUMNS
 from ..problems import Problem
 from ..tracks import Tracks
@@ -111,7 +111,8 @@ def parse_spermq_file(path: Path, problems: list[Problem]) -> tuple[np.ndarray, 
 def read_spermq(path: str | Path, *, fps: float | None = None, beat_frequency_hz: float | None = None,
                 axis_window_um: tuple[float, float] = AXIS_WINDOW_UM,
                 plane_window_um: tuple[float, float] = PLANE_WINDOW_UM, band_hz: tuple[float, float] | None = None,
-                head_offset_um: float = 0.0, smooth_frames: int | None = None, track_id: str | None = None) -> Tracks:
+                head_offset_um: float = 0.0, smooth_frames: int | None = None, track_id: str | None = None,
+                axis_fit: str = DEFAULT_AXIS_FIT) -> Tracks:
     """Read a SpermQ-MF export (any of its three files) into a head track with full orientation.
 
     Parameters
@@ -160,7 +161,8 @@ def read_spermq(path: str | Path, *, fps: float | None = None, beat_frequency_hz
         problems.append(Problem.for_rows("partial_point", f"{int(partial.sum())} centreline points have only some "
                                          "of X/Y/Z: treated as missing", np.flatnonzero(partial.any(axis=1)),
                                          severity="warning", file=str(files["X"])))
-    frame_info = body_frames(arc, c, axis_window_um=axis_window_um, plane_window_um=plane_window_um)
+    frame_info = body_frames(arc, c, axis_window_um=axis_window_um, plane_window_um=plane_window_um,
+                             axis_fit=axis_fit)
     head, e3, e1 = frame_info["head"], frame_info["e3"], frame_info["e1"]
     if head_offset_um:
         head = head - head_offset_um * e3
@@ -189,7 +191,7 @@ def read_spermq(path: str | Path, *, fps: float | None = None, beat_frequency_hz
     meta: dict[str, Any] = {"fps": float(fps), "source_units": {"length": "um", "time": "frame"},
             "spermq": {"files": [p.name for p in files.values()], "axis_window_um": list(axis_window_um),
                        "plane_window_um": list(plane_window_um), "head_offset_um": head_offset_um,
-                       "smooth_frames": smooth_frames,
+                       "smooth_frames": smooth_frames, "axis_fit": frame_info["axis_fit"],
                        "wavenumber_per_um": float(frame_info["wavenumber_per_um"])}}
     if beat_frequency_hz:
         meta["beat_frequency_hz"] = float(beat_frequency_hz)
@@ -201,7 +203,7 @@ def read_spermq(path: str | Path, *, fps: float | None = None, beat_frequency_hz
                        "x": c[:, :, 0].ravel(), "y": c[:, :, 1].ravel(), "z": c[:, :, 2].ravel()})
     tracks.centreline = cl[np.isfinite(cl[["x", "y", "z"]].to_numpy()).all(axis=1)].reset_index(drop=True)
     _measure_beat(tracks, band_hz, given=bool(beat_frequency_hz), axis_window_um=axis_window_um,
-                  plane_window_um=plane_window_um)
+                  plane_window_um=plane_window_um, axis_fit=axis_fit)
     return tracks
     return tracks
 
