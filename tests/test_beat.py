@@ -86,9 +86,9 @@ def test_psi_of_the_imported_track_against_the_simulation(tmp_path):
     est = estimate(tracks, n_boot=0).iloc[0]
     ex = truth["exact"]
     assert abs(est.psi1_deg - ex["psi1_deg"]) < 2.0 and abs(est.psi2_deg - ex["psi2_deg"]) < 2.0
-    # psi3 is overestimated: xi3 is the proximal flagellum's axis, which swings with the beat
-    # (the rigid head is not in the data); measured 14 vs 6 deg for this beat
-    assert ex["psi3_deg"] < est.psi3_deg < ex["psi3_deg"] + 10.0
+    # the head axis from the flagellum's rigid tilt (axis_fit="auto"); the proximal slope gave
+    # 14 vs 6 deg for this beat
+    assert abs(est.psi3_deg - ex["psi3_deg"]) < 2.0
 
 
 def test_per_beat_rows_follow_the_cell(tmp_path):

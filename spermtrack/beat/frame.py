@@ -14,8 +14,8 @@ first trace point). Per frame:
   it (psi3 by up to +12 deg). The data hold no head, so the head axis follows from how the
   flagellum is attached to it. The travelling-wave fit below has a rigid-tilt term
   ``zeta a0``; relative to a tilted axis, ``a0`` changes by exactly the tilt. ``"tilt"``: the
-  head axis is the one about which ``a0`` does not swing with the beat (``a0`` constant, its
-  median: a wave whose amplitude grows from the junction, the xyz-model); ``"clamped"``: the
+  head axis is the one about which ``a0`` does not swing with the beat (``a0`` constant: its
+  mean over the beat phase, robust to outlier frames; a wave whose amplitude grows from the junction, the xyz-model); ``"clamped"``: the
   flagellum leaves the head along a fixed direction, so the head axis is the junction tangent
   (a parabola's tangent at ``junction_um`` over the xi3 window), and ``a0`` minus that
   tangent, a function of the beat phase only, is fitted on three harmonics of the wave phase
@@ -156,11 +156,13 @@ def axis_tangent(s: np.ndarray, c: np.ndarray, use: np.ndarray, at: float) -> np
     return out
 
 
-def phase_regression(y: np.ndarray, phase: np.ndarray, harmonics: int = HEAD_HARMONICS) -> np.ndarray:
+def phase_regression(y: np.ndarray, phase: np.ndarray, harmonics: int = HEAD_HARMONICS,
+                     constant: bool = False) -> np.ndarray:
     """Robust least-squares fit of ``y`` (F,) on a Fourier series of the beat phase, evaluated per frame.
 
     ``phase`` (F,) [rad]; basis ``1, cos(m phase), sin(m phase)`` for m = 1 .. ``harmonics``
-    (``harmonics=0``: the median). Frames whose residual exceeds ``OUTLIER_MADS`` robust standard
+    (``harmonics=0``: a robust mean); ``constant``: return only the constant term (the mean over
+    the beat phase) for every frame. Frames whose residual exceeds ``OUTLIER_MADS`` robust standard
     deviations are left out and the fit repeated (twice), so that a faulty frame (a trace that
     starts mid-flagellum, a mis-localised head) does not move the others. Frames with a NaN
     ``phase`` get the constant term, frames with a NaN ``y`` the fitted value. With fewer than
@@ -184,6 +186,8 @@ def phase_regression(y: np.ndarray, phase: np.ndarray, harmonics: int = HEAD_HAR
         if keep.sum() < 4 * X.shape[1] or (keep == use).all():
             break
         use = keep
+    if constant:
+        return np.full(len(y), coef[0], dtype=np.result_type(y, coef))
     out = X @ coef
     out[~np.isfinite(phase)] = coef[0]
     return out
@@ -202,6 +206,12 @@ def _axis_points(s: np.ndarray, valid: np.ndarray, axis_window_um: tuple[float, 
     return in3 & (np.nan_to_num(span) >= AXIS_COVERAGE * (min(hi3, float(s.max())) - lo3))[:, None]
 
 
+def _trimmed_sum(r: np.ndarray, keep: float = 0.9) -> float:
+    """Sum of the smallest ``keep`` share of ``r`` (at least one value)."""
+    r = np.sort(np.asarray(r, float))
+    return float(r[:max(1, int(np.ceil(keep * len(r))))].sum())
+
+
 def _wavenumber(w: np.ndarray, zeta: np.ndarray, use: np.ndarray, static_bend: bool,
                 near: float | None = None) -> float:
     """The wavenumber [rad/um] whose travelling wave best explains the frames (scan, then parabola);
@@ -210,7 +220,8 @@ def _wavenumber(w: np.ndarray, zeta: np.ndarray, use: np.ndarray, static_bend: b
     grid = (2 * np.pi / span * np.linspace(0.3, 3.0, 55) if near is None or not np.isfinite(near)
             else near * np.linspace(0.85, 1.15, 11))
     sub = slice(None, None, max(1, len(w) // 100))  # 100 frames are plenty to place k
-    rss = np.array([wave_coefficients(w[sub], zeta[sub], use[sub], k, static_bend)[1].sum() for k in grid])
+    # the best 90 % of the frames: a faulty trace (one that starts down the flagellum) cannot move k
+    rss = np.array([_trimmed_sum(wave_coefficients(w[sub], zeta[sub], use[sub], k, static_bend)[1]) for k in grid])
     i = int(np.argmin(rss))
     k = float(grid[i])
     if 0 < i < len(grid) - 1:
@@ -375,7 +386,7 @@ def body_frames(arc: np.ndarray, c: np.ndarray, *, axis_window_um: tuple[float, 
             u, v, e1c = fr["_u"], fr["_v"], fr["_e1c"]
             tilt = fr["tilt"]
             if axis_fit == "tilt":
-                target = phase_regression(tilt, fr["phase"], harmonics=0)
+                target = phase_regression(tilt, fr["phase"], constant=True)
             else:
                 with np.errstate(invalid="ignore", divide="ignore"):
                     along = np.einsum("fk,fk->f", tangent, e3)
