@@ -107,7 +107,7 @@ def test_the_old_slope_axis_overestimates_psi3(tmp_path):
 
 
 # every cell whose beat the import measures with status ok (the rest: docs/flagellar-beat.md)
-SLOW_CELLS = [("a0.1", dict(alpha=0.1), 1), ("a0.1", dict(alpha=0.1), 2), ("a0.3", XYZ, 2),
+SLOW_CELLS = [("a0.1", dict(alpha=0.1), 1), ("a0.1", dict(alpha=0.1), 2), ("a0.3", XYZ, 2), ("kpi", dict(k=np.pi, alpha=0.3), 1),
               ("a0.5", dict(alpha=0.5), 1), ("a0.5", dict(alpha=0.5), 2), ("a0.8", dict(alpha=0.8), 1),
               ("kappa", KAPPA, 1)]
 

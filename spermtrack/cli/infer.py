@@ -225,10 +225,10 @@ def _with_measured_asymmetry(res, tracks):
         say(f"  {r.track_id}: measured on the centreline: kappa0 = {r.measured_kappa0:.3g} "
             f"[{r.measured_kappa0_lo:.3g}, {r.measured_kappa0_hi:.3g}] per flagellum length "
             f"({r.measured_length_um:.3g} um), alpha = {r.measured_alpha:.3g} (95 %)")
-    # the head axis of a centreline import is fitted to the proximal flagellum, which swings with the beat:
-    # psi3 comes out high (4-20 deg against 6-8 deg on simulated cells), so the psi-based table reading is biased
-    caveat = ("psi from a head axis fitted to the proximal flagellum (no rigid head in the data): psi3 is biased "
-              "high; compare with the asymmetry measured on the centreline (measured_*)")
+    # the head axis of a centreline import is derived from the flagellum (spermtrack.beat.frame, axis_fit): psi
+    # within 2 deg of the truth on simulated cells whose beat is measured with status ok; the head is not in the data
+    caveat = ("psi from a head axis derived from the flagellum (no rigid head in the data; within 2 deg on simulated "
+              "cells with a clear beat); compare with the asymmetry measured on the centreline (measured_*)")
     res = res.copy()
     res["lut_status"] = [f"{st}; {caveat}" if isinstance(st, str) else caveat for st in res["lut_status"]]
     say(f"note: {caveat}")
