@@ -14,8 +14,8 @@ first trace point). Per frame:
   it (psi3 by up to +12 deg). The data hold no head, so the head axis follows from how the
   flagellum is attached to it. The travelling-wave fit below has a rigid-tilt term
   ``zeta a0``; relative to a tilted axis, ``a0`` changes by exactly the tilt. ``"tilt"``: the
-  head axis is the one about which ``a0`` does not swing with the beat (``a0`` constant: its
-  mean over the beat phase, robust to outlier frames; a wave whose amplitude grows from the junction, the xyz-model); ``"clamped"``: the
+  head axis is the one about which ``a0`` does not swing with the beat (``a0`` constant: the
+  mean over the beat phase of the first estimate's ``a0``, robust to outlier frames; a wave whose amplitude grows from the junction, the xyz-model); ``"clamped"``: the
   flagellum leaves the head along a fixed direction, so the head axis is the junction tangent
   (a parabola's tangent at ``junction_um`` over the xi3 window), and ``a0`` minus that
   tangent, a function of the beat phase only, is fitted on three harmonics of the wave phase
@@ -382,11 +382,16 @@ def body_frames(arc: np.ndarray, c: np.ndarray, *, axis_window_um: tuple[float, 
     if refine:
         if axis_fit == "clamped":
             tangent = axis_tangent(s[None, :], c, in3, junction_um)
+        anchor = None
         for _ in range(REFINE_STEPS):
             u, v, e1c = fr["_u"], fr["_v"], fr["_e1c"]
             tilt = fr["tilt"]
             if axis_fit == "tilt":
-                target = phase_regression(tilt, fr["phase"], constant=True)
+                # the constant part of the head-flagellum angle is not in the data: the beat-averaged
+                # tilt of the first estimate is kept, so that the refinement cannot drift
+                if anchor is None:
+                    anchor = phase_regression(tilt, fr["phase"], constant=True)
+                target = anchor
             else:
                 with np.errstate(invalid="ignore", divide="ignore"):
                     along = np.einsum("fk,fk->f", tangent, e3)
