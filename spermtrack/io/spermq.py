@@ -11,9 +11,12 @@ body frame of :func:`spermtrack.beat.body_frames` (one formula, shared with ``sp
 * position: the arc-0 point (SpermQ-MF's first trace point is the head centre), moved by
   ``head_offset_um`` along -xi3 (towards the head tip) when given; optionally smoothed in time
   with a Savitzky-Golay filter over ``smooth_frames`` frames (order 2);
-* xi3: the least-squares slope dc/ds over the proximal arc window ``axis_window_um`` (default
-  2.5-10 um; the first microns of a multifocal trace have the worst z precision), pointing from
-  the head towards the flagellum;
+* xi3: first the least-squares slope dc/ds over the proximal arc window ``axis_window_um``
+  (default 2.5-10 um; the first microns of a multifocal trace have the worst z precision),
+  pointing from the head towards the flagellum; then (``axis_fit``, default ``"auto"``) refined
+  so that it does not swing with the beat relative to the head (the flagellum's rigid tilt, or
+  the junction tangent of a clamped beat: :func:`spermtrack.beat.body_frames`); the method used
+  is in ``meta["spermq"]["axis_fit"]``;
 * xi1: the beat plane of each frame alone (a travelling-wave fit of the lateral displacement
   in ``plane_window_um``), sign-continuous in time: it follows any roll rate;
 * the beat frequency: the body-frame spectral line of :func:`spermtrack.beat.beat_analysis`
@@ -136,6 +139,9 @@ def read_spermq(path: str | Path, *, fps: float | None = None, beat_frequency_hz
         Savitzky-Golay window (frames, odd, order 2) for the head position; None = no smoothing.
     track_id : str, optional
         Track name; default the export's name.
+    axis_fit : {"auto", "tilt", "clamped", "slope", "tangent"}
+        How the head axis xi3 is found (:func:`spermtrack.beat.body_frames`); ``"slope"`` is the
+        former proximal slope, whose swing with the beat biases psi3 high.
 
     Returns
     -------
@@ -204,7 +210,6 @@ def read_spermq(path: str | Path, *, fps: float | None = None, beat_frequency_hz
     tracks.centreline = cl[np.isfinite(cl[["x", "y", "z"]].to_numpy()).all(axis=1)].reset_index(drop=True)
     _measure_beat(tracks, band_hz, given=bool(beat_frequency_hz), axis_window_um=axis_window_um,
                   plane_window_um=plane_window_um, axis_fit=axis_fit)
-    return tracks
     return tracks
 
 
