@@ -11,9 +11,12 @@ body frame of :func:`spermtrack.beat.body_frames` (one formula, shared with ``sp
 * position: the arc-0 point (SpermQ-MF's first trace point is the head centre), moved by
   ``head_offset_um`` along -xi3 (towards the head tip) when given; optionally smoothed in time
   with a Savitzky-Golay filter over ``smooth_frames`` frames (order 2);
-* xi3: the least-squares slope dc/ds over the proximal arc window ``axis_window_um`` (default
-  2.5-10 um; the first microns of a multifocal trace have the worst z precision), pointing from
-  the head towards the flagellum;
+* xi3: first the least-squares slope dc/ds over the proximal arc window ``axis_window_um``
+  (default 2.5-10 um; the first microns of a multifocal trace have the worst z precision),
+  pointing from the head towards the flagellum; then (``axis_fit``, default ``"auto"``) refined
+  so that it does not swing with the beat relative to the head (the flagellum's rigid tilt, or
+  the junction tangent of a clamped beat: :func:`spermtrack.beat.body_frames`); the method used
+  is in ``meta["spermq"]["axis_fit"]``;
 * xi1: the beat plane of each frame alone (a travelling-wave fit of the lateral displacement
   in ``plane_window_um``), sign-continuous in time: it follows any roll rate;
 * the beat frequency: the body-frame spectral line of :func:`spermtrack.beat.beat_analysis`
@@ -32,7 +35,7 @@ import numpy as np
 import pandas as pd
 from scipy.signal import savgol_filter
 
-from ..beat.frame import AXIS_WINDOW_UM, PLANE_WINDOW_UM, body_frames
+from ..beat.frame import AXIS_WINDOW_UM, DEFAULT_AXIS_FIT, PLANE_WINDOW_UM, body_frames
 from ..orientation import E1_COLUMNS, E3_COLUMNS
 from ..problems import Problem
 from ..tracks import Tracks
@@ -111,7 +114,8 @@ def parse_spermq_file(path: Path, problems: list[Problem]) -> tuple[np.ndarray, 
 def read_spermq(path: str | Path, *, fps: float | None = None, beat_frequency_hz: float | None = None,
                 axis_window_um: tuple[float, float] = AXIS_WINDOW_UM,
                 plane_window_um: tuple[float, float] = PLANE_WINDOW_UM, band_hz: tuple[float, float] | None = None,
-                head_offset_um: float = 0.0, smooth_frames: int | None = None, track_id: str | None = None) -> Tracks:
+                head_offset_um: float = 0.0, smooth_frames: int | None = None, track_id: str | None = None,
+                axis_fit: str = DEFAULT_AXIS_FIT) -> Tracks:
     """Read a SpermQ-MF export (any of its three files) into a head track with full orientation.
 
     Parameters
@@ -135,6 +139,9 @@ def read_spermq(path: str | Path, *, fps: float | None = None, beat_frequency_hz
         Savitzky-Golay window (frames, odd, order 2) for the head position; None = no smoothing.
     track_id : str, optional
         Track name; default the export's name.
+    axis_fit : {"auto", "tilt", "clamped", "slope", "tangent"}
+        How the head axis xi3 is found (:func:`spermtrack.beat.body_frames`); ``"slope"`` is the
+        former proximal slope, whose swing with the beat biases psi3 high.
 
     Returns
     -------
@@ -160,7 +167,8 @@ def read_spermq(path: str | Path, *, fps: float | None = None, beat_frequency_hz
         problems.append(Problem.for_rows("partial_point", f"{int(partial.sum())} centreline points have only some "
                                          "of X/Y/Z: treated as missing", np.flatnonzero(partial.any(axis=1)),
                                          severity="warning", file=str(files["X"])))
-    frame_info = body_frames(arc, c, axis_window_um=axis_window_um, plane_window_um=plane_window_um)
+    frame_info = body_frames(arc, c, axis_window_um=axis_window_um, plane_window_um=plane_window_um,
+                             axis_fit=axis_fit)
     head, e3, e1 = frame_info["head"], frame_info["e3"], frame_info["e1"]
     if head_offset_um:
         head = head - head_offset_um * e3
@@ -189,7 +197,7 @@ def read_spermq(path: str | Path, *, fps: float | None = None, beat_frequency_hz
     meta: dict[str, Any] = {"fps": float(fps), "source_units": {"length": "um", "time": "frame"},
             "spermq": {"files": [p.name for p in files.values()], "axis_window_um": list(axis_window_um),
                        "plane_window_um": list(plane_window_um), "head_offset_um": head_offset_um,
-                       "smooth_frames": smooth_frames,
+                       "smooth_frames": smooth_frames, "axis_fit": frame_info["axis_fit"],
                        "wavenumber_per_um": float(frame_info["wavenumber_per_um"])}}
     if beat_frequency_hz:
         meta["beat_frequency_hz"] = float(beat_frequency_hz)
@@ -201,8 +209,7 @@ def read_spermq(path: str | Path, *, fps: float | None = None, beat_frequency_hz
                        "x": c[:, :, 0].ravel(), "y": c[:, :, 1].ravel(), "z": c[:, :, 2].ravel()})
     tracks.centreline = cl[np.isfinite(cl[["x", "y", "z"]].to_numpy()).all(axis=1)].reset_index(drop=True)
     _measure_beat(tracks, band_hz, given=bool(beat_frequency_hz), axis_window_um=axis_window_um,
-                  plane_window_um=plane_window_um)
-    return tracks
+                  plane_window_um=plane_window_um, axis_fit=axis_fit)
     return tracks
 
 
