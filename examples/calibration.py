@@ -10,6 +10,8 @@ family). The script prints
 * coverage of the 90 % intervals of psi1..psi3, B and kappa0 per samples-per-beat band;
 * the false-positive rate of "asymmetric" at asymmetry 0 (alpha = 0.01) and the power at B >= 0.1;
 * the noise-free check: |psi error| at 3.5, 4.5 and 6.4 samples per beat;
+* the spread of the z-scores (error / standard error) per candidate covariate of the error model
+  (cell type, duration, noise, roll per beat);
 
 and writes a figure (coverage per band, and the p-values of symmetric cells against the
 uniform distribution) to ``--figure``. ``--write-error-model PATH`` instead fits the error model
@@ -99,7 +101,7 @@ def main(argv=None) -> None:
     n_cells, n_cond = (16, 12) if a.quick else (a.cells, a.conditions)
     rng = np.random.default_rng(a.seed)
     table = lut.load()
-    t0 = time.time()
+    t0, c0 = time.time(), time.process_time()
     with threadpool_limits(1):
         cells = cal.held_out_cells(n_cells, rng, table)
         sims = simulate(cells)
@@ -116,15 +118,22 @@ def main(argv=None) -> None:
             print(f"error model ({len(raw)} noisy tracks, {time.time() - t0:.0f} s): {a.write_error_model}")
             return
         rec = cal.run(cells, sims, cond, table)
-    wall = time.time() - t0
-    print(f"{n_cells} cells ({t_sim:.0f} s simulation) x {n_cond} conditions = {len(rec)} tracks, {wall:.0f} s "
-          "(2 shared cores)\n")
+    wall, cpu = time.time() - t0, time.process_time() - c0
+    print(f"{n_cells} cells ({t_sim:.0f} s simulation) x {n_cond} conditions = {len(rec)} tracks, {wall:.0f} s wall, "
+          f"{cpu:.0f} s CPU\n")
     print("Noise-free |psi error| [deg], max over cells:\n")
     print(markdown(nf.groupby("spb")[["err_psi1", "err_psi2", "err_psi3"]].agg(_max_abs).reset_index()))
     print("\nCoverage of the 90 % intervals:\n")
     print(markdown(cal.coverage_table(rec)))
     print("\nSymmetric-beat test at alpha = 0.01:\n")
     print(markdown(cal.test_table(rec)))
+    sym = rec[rec.asymmetry_true == 0]
+    k, n = int((sym.p_symmetric < 0.01).sum()), len(sym)
+    if n:
+        f = k / n
+        print(f"\nPooled false-positive rate {k}/{n} = {f:.4f} (binomial SE {np.sqrt(f * (1 - f) / n):.4f})")
+    print("\nSpread of z = (estimate - exact) / se per covariate (1 = standard errors right):\n")
+    print(markdown(cal.z_spread_table(rec)))
     sel = rec[(rec.spb >= 5) & (rec.sigma_deg <= 3.5) & (rec.duration_s >= 8)]
     if len(sel):
         print("\nAt >= 5 samples/beat, sigma <= 3.5 deg, >= 8 s:\n")

@@ -133,3 +133,42 @@ def test_dT_rot_is_used_only_when_the_beat_frequency_is_known(table):
     a = lut.infer(obs, table, models="xyz-k2pi", use_dT_rot=False)
     b = lut.infer(obs, table, models="xyz-k2pi", use_dT_rot=True)
     assert (b.out_of_plane_hi / b.out_of_plane_lo)[0] < (a.out_of_plane_hi / a.out_of_plane_lo)[0]
+
+
+def test_profile_resolves_a_precise_rotation_rate(table):
+    """A long track's rotation rate (relative error 1e-5) makes the likelihood a valley ~1e-4 decades
+    wide in alpha: the profile must find its floor (three fixed refinement passes left it up to ~13 high,
+    so symmetric cells were called asymmetric)."""
+    pts = [(0.0, 0.2879), (0.0, 0.0517), (0.0, 0.613)]
+    obs = synthetic_observables(pts, se=(0.05, 0.05, 0.05))
+    obs["dT_rot_beats_se"] = 1e-5 * obs.dT_rot_beats
+    res = lut.infer(obs, table, models="xyz-k2pi", lr_reference="chi2")
+    # exact observables of a symmetric beat: the best fit is the truth (chi2 ~ 0) and B = 0 is not rejected
+    assert (res.chi2_min < 0.05).all(), res.chi2_min.to_numpy()
+    assert (res.lr_symmetric < 0.05).all(), res.lr_symmetric.to_numpy()
+    assert np.allclose(res.out_of_plane, [p[1] for p in pts], rtol=0.03)
+
+
+def test_reference_allows_for_estimated_standard_errors(table):
+    """The simulated reference draws Student t with the bootstrap's degrees of freedom (blocks - 1)."""
+    from spermtrack.lut.infer import _boundary_tail, se_dof
+    from spermtrack.observables.sampling import block_layout
+
+    # 12 s at 10 Hz and 50 fps: 119 whole beats in blocks of 3 beats -> 40 blocks, 39 degrees of freedom
+    assert tuple(int(v) for v in block_layout(119)) == (3, 40)
+    assert se_dof({"n_samples": 600, "fps": 50.0, "beat_frequency_hz": 10.0}) == 39.0
+    assert se_dof({"n_samples": 101, "fps": 50.0, "beat_frequency_hz": 10.0}) == 19.0  # 20 beats: 1 beat a block
+    assert se_dof({"fps": 50.0}) is None
+    # the tail of a boundary LR: heavier with estimated errors, the normal one in the limit
+    assert _boundary_tail(6.0, 19.0) > 1.2 * _boundary_tail(6.0, None)
+    assert _boundary_tail(6.0, 1e6) == pytest.approx(_boundary_tail(6.0, None), rel=1e-3)
+    assert _boundary_tail(0.0, 19.0) == 1.0
+    # a symmetric cell 2.7 sigma off in psi1: the t reference gives the larger p
+    obs = synthetic_observables([(0.0, 0.2)], se=(0.3, 0.3, 0.3), dT_rot=False)
+    obs["psi1_deg"] += 2.7 * 0.3
+    p_n = lut.infer(obs, table, models="xyz-k2pi", lr_se_dof=None).p_symmetric.iloc[0]
+    obs = obs.assign(n_samples=101, fps=50.0, beat_frequency_hz=10.0)  # 20 beats: 19 degrees of freedom
+    p_t = lut.infer(obs, table, models="xyz-k2pi").p_symmetric.iloc[0]
+    assert p_n < p_t < 0.2, (p_n, p_t)
+    with pytest.raises(ValueError, match="lr_se_dof"):
+        lut.infer(obs, table, lr_se_dof="student")

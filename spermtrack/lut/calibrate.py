@@ -4,8 +4,8 @@ Held-out simulated cells (random parameters off the table grid, random start ori
 are simulated once each (:func:`spermtrack.lut.synthetic.simulate`); many noisy tracks are
 then made from every simulation at random frame rates, noise levels and durations, run
 through :func:`spermtrack.observables.estimate` and :func:`spermtrack.lut.infer`, and
-compared with the simulator's exact values. :func:`coverage_table` and :func:`test_table`
-summarise the records; :func:`error_model_records` feeds
+compared with the simulator's exact values. :func:`coverage_table`, :func:`test_table` and
+:func:`z_spread_table` summarise the records; :func:`error_model_records` feeds
 :func:`spermtrack.observables.error_model.fit_error_model`. ``examples/calibration.py`` is the
 command-line front end.
 """
@@ -123,15 +123,43 @@ def coverage_table(rec: pd.DataFrame) -> pd.DataFrame:
 
 
 def test_table(rec: pd.DataFrame, alpha: float = 0.01, b_power: float = 0.1) -> pd.DataFrame:
-    """False-positive rate of "asymmetric" at asymmetry 0 and power at asymmetry >= ``b_power`` (B) per band."""
+    """False-positive rate of "asymmetric" at asymmetry 0 (with its binomial standard error ``SE``) and power
+    at asymmetry >= ``b_power`` (B) per band."""
     rows = []
     for band, g in rec.groupby(_band(rec.spb), sort=True, observed=True):
         sym = g[g.asymmetry_true == 0]
         asy = g[(g.model == "xyz") & (g.asymmetry_true >= b_power)]
-        rows.append({"samples/beat": band, "symmetric tracks": len(sym),
-                     "false-positive rate": float((sym.p_symmetric < alpha).mean()) if len(sym) else np.nan,
+        fp = float((sym.p_symmetric < alpha).mean()) if len(sym) else np.nan
+        rows.append({"samples/beat": band, "symmetric tracks": len(sym), "false-positive rate": fp,
+                     "SE": float(np.sqrt(fp * (1 - fp) / len(sym))) if len(sym) else np.nan,
                      f"B >= {b_power:g} tracks": len(asy),
                      "power": float((asy.p_symmetric < alpha).mean()) if len(asy) else np.nan})
+    return pd.DataFrame(rows)
+
+
+def z_spread_table(rec: pd.DataFrame) -> pd.DataFrame:
+    """Spread (RMS) of the calibrated z-scores ``(estimate - exact) / se`` of psi1..3 and the rotation rate,
+    per candidate covariate of the error model (cell type, track duration in beats, orientation
+    noise, roll per beat); 1 where the standard errors are right. ``|z| >= 10`` (gross failures) is
+    left out of the spread and counted in ``gross``.
+    """
+    z = {k[:4]: (rec[k] - rec["exact_" + k]) / rec[k + "_se"] for k in PSI}
+    with np.errstate(divide="ignore", invalid="ignore"):
+        z["rate"] = (rec.exact_dT_rot_beats / rec.dT_rot_beats - 1) / (rec.dT_rot_beats_se / rec.dT_rot_beats)
+    beats = rec.duration * rec.beat_frequency_hz
+    roll = (360.0 / rec.exact_dT_rot_beats).abs()
+    cell = rec.model + np.where(rec.asymmetry_true == 0, " symmetric", " asymmetric")
+    groups = {"cell": cell, "beats": pd.cut(beats, [0, 60, 120, 250, np.inf], labels=["<60", "60-120", "120-250", ">250"]),
+              "sigma deg": pd.cut(rec.sigma_deg, [0, 2, 3, 4, np.inf], labels=["1-2", "2-3", "3-4", "4-5"]),
+              "roll deg/beat": pd.cut(roll, [0, 30, 90, 180, 360], labels=["<30", "30-90", "90-180", "180-360"])}
+    rows = []
+    for cov, key in groups.items():
+        for val, idx in rec.groupby(key, observed=True, sort=True).groups.items():
+            row = {"covariate": cov, "value": str(val), "tracks": len(idx)}
+            for name, zz in z.items():
+                v = zz.loc[idx].replace([np.inf, -np.inf], np.nan).dropna()
+                row[name] = float(np.sqrt(np.mean(v[v.abs() < 10] ** 2))) if len(v) else np.nan
+            rows.append(row)
     return pd.DataFrame(rows)
 
 

@@ -271,17 +271,24 @@ def _chi2_surface(fm: FamilyModel, names, y, C, xi1_sign: str) -> tuple[np.ndarr
 
 
 def _profile_at(fm: FamilyModel, names, y, C, xi1_sign, axis: int, fixed: np.ndarray, centre: np.ndarray,
-                init: np.ndarray, n: int = 9, passes: int = 3, which: int = 0) -> np.ndarray:
+                init: np.ndarray, n: int = 9, passes: int = 12, tol: float = 1e-3, which: int = 0) -> np.ndarray:
     """Profile deviance at parameter values ``fixed``: the minimum over the other parameter,
     found on ever finer local grids of the spline about ``centre`` (start value ``init``).
 
     ``axis=1``: ``fixed`` are asymmetries, minimised over log10 out-of-plane; ``axis=0`` the reverse.
     ``which``: 0 = the deviance used for the estimates, 1 = the better reading (goodness of fit).
+    Each pass narrows the local grid fourfold, until the deviance varies by less than ``tol``
+    across every local grid (at least 3 passes, at most ``passes``: 1e-7 of the fine-grid step). A
+    precise observable (the rotation rate of a long track, relative error ~1e-5) makes the
+    likelihood a valley ~1e-4 decades wide in the out-of-plane parameter: three passes
+    (resolution 1/64 of the step, ~5e-4 decades) left profile values up to ~13 too high,
+    which inflated the likelihood ratio of symmetric cells. (A pass that finds no lower point
+    does not mean convergence: its grid may straddle the valley; a flat grid does.)
     """
     other = fm.log_o if axis == 1 else fm.a
     step = other[1] - other[0]
     prof, c = init.astype(float).copy(), centre.astype(float).copy()
-    for _ in range(passes):
+    for i in range(passes):
         g = np.clip(c[:, None] + np.linspace(-step, step, n)[None, :], other[0], other[-1])  # (K, n)
         f = np.broadcast_to(fixed[:, None], g.shape)
         Ag, Og = (f, g) if axis == 1 else (g, f)
@@ -293,6 +300,10 @@ def _profile_at(fm: FamilyModel, names, y, C, xi1_sign, axis: int, fixed: np.nda
         prof = np.where(better, dk, prof)
         c = np.where(better, g[np.arange(len(k)), k], c)
         step = 2 * step / (n - 1)
+        with np.errstate(invalid="ignore"):
+            spread = np.where(np.isfinite(d).all(axis=1), d.max(axis=1) - d.min(axis=1), 0.0)
+        if i >= 2 and float(spread.max(initial=0.0)) < tol:
+            break  # flat across every local grid: the minimum is known to within tol
     return prof
 
 
@@ -324,14 +335,52 @@ def _refined_profile(fm: FamilyModel, names, y, C, xi1_sign, dev: np.ndarray, ax
     return xx[keep], pp[keep]
 
 
+def _boundary_tail(lr: float, dof: float | None) -> float:
+    """Asymptotic p of a boundary likelihood ratio, 1/2 P(chi2_1 > lr); with standard errors of
+    ``dof`` degrees of freedom (variance-matched Student t) 1/2 P(F(1, dof) > lr dof / (dof - 2))."""
+    if lr <= 0:
+        return 1.0
+    if dof is None or not np.isfinite(dof):
+        return float(0.5 * special.chdtrc(1, lr))
+    return float(0.5 * stats.f.sf(lr * dof / (dof - 2.0), 1, dof))
+
+
+def se_dof(row) -> float | None:
+    """Degrees of freedom of a track's bootstrap standard errors: its number of blocks - 1.
+
+    From the track's whole beats (``n_samples``, ``fps``, ``beat_frequency_hz``) and the block
+    layout of :func:`spermtrack.observables.sampling.block_layout` (the default ``max_blocks``);
+    at least 3. None where the row does not say.
+    """
+    from ..observables.error_model import samples_per_beat
+    from ..observables.sampling import block_layout, whole_beat_window
+
+    try:
+        n, spb = int(row.get("n_samples")), samples_per_beat(row)
+    except (TypeError, ValueError):
+        return None
+    if not (np.isfinite(spb) and spb > 0 and n > 1):
+        return None
+    K, _ = whole_beat_window(n, np.array([spb]))
+    nb = block_layout(K)[1]
+    return float(max(int(nb[0]) - 1, 3))
+
+
 def _null_p_value(fm: FamilyModel, names, y, C, xi1_sign, prof_a0: np.ndarray, lr: float, rng,
-                  n_max: int, chunk: int = 100, thin: int = 1) -> tuple[float, int]:
+                  n_max: int, chunk: int = 100, thin: int = 1, dof: float | None = None) -> tuple[float, int]:
     """Simulated p-value of ``lr`` under a symmetric beat: draws about the best symmetric fit.
 
     Draws come in chunks of ``chunk`` until the answer is clear (10 draws at least as large,
     or none and ``lr`` beyond 1.5 times the largest drawn) or ``n_max`` draws are used.
     Returns ``(p, n_draws)`` with ``p = (1 + k) / (1 + n)`` for ``k`` draws at least as large; with
     none, the asymptotic tail probability where it is below that bound ``1 / (1 + n)``.
+
+    ``dof``: the covariance ``C`` is itself estimated (a bootstrap over ``dof + 1`` blocks), so the
+    draws are multivariate Student t with ``dof`` degrees of freedom scaled to covariance ``C``
+    (each draw's normal deviate times ``sqrt((dof - 2) / chi2_dof)``): the measured errors have
+    those heavier tails (held-out symmetric cells: |error| / se > 2.58 in 1.3-1.8 % of tracks,
+    not 1 %), and a normal reference put the false-positive rate at 2.2 % for a 1 % test.
+    None: normal draws (a known covariance).
     """
     P = fm.stacked(tuple(names))
     na, no = fm.a.size, fm.log_o.size
@@ -344,13 +393,16 @@ def _null_p_value(fm: FamilyModel, names, y, C, xi1_sign, prof_a0: np.ndarray, l
     if abs(lr_grid - lr) > max(1.0, 0.1 * lr):
         # the grid does not resolve this track's likelihood (a very precise observable, e.g. dT_rot):
         # grid-based draws would not be comparable; the asymptotic reference is used
-        return float(0.5 * special.chdtrc(1, lr)), 0
+        return _boundary_tail(lr, dof), 0
     lr = lr_grid
     L = np.linalg.cholesky(C)
     k = n = 0
     top = 0.0
     while n < n_max:
-        Y = y0[None, :] + rng.standard_normal((chunk, len(y0))) @ L.T
+        Y = rng.standard_normal((chunk, len(y0))) @ L.T
+        if dof is not None and np.isfinite(dof):
+            Y *= np.sqrt((dof - 2.0) / rng.chisquare(dof, (chunk, 1)))
+        Y += y0[None, :]
         dev, _ = _chi2_surfaces(P, names, Y, C, xi1_sign)
         dev = dev.reshape(chunk, na, no)
         lr_null = dev[:, 0].min(axis=1) - dev.reshape(chunk, -1).min(axis=1)
@@ -362,7 +414,7 @@ def _null_p_value(fm: FamilyModel, names, y, C, xi1_sign, prof_a0: np.ndarray, l
     if k == 0:
         # no draw reached lr: the draws only bound p below 1 / (1 + n) (0.0099 after 100 draws, right at
         # the usual 1 % level); the asymptotic tail, far out where lr lies, is the better estimate
-        return min(1.0 / (1 + n), float(0.5 * special.chdtrc(1, lr))), n
+        return min(1.0 / (1 + n), _boundary_tail(lr, dof)), n
     return (1 + k) / (1 + n), n
 
 
@@ -383,7 +435,7 @@ def infer(observables: pd.DataFrame, lut: LUT | str | None = None, models=None, 
           dT_rot_rel_sigma: float | None = None, default_psi_se_deg: float = 3.0, alpha_test: float = 0.01,
           symmetric_margin: float | None = None, gof_threshold: float = 1e-3,
           n_fine: tuple[int, int] = (81, 97), lr_reference: str = "simulated", n_null: int = 2000,
-          seed: int = 0) -> pd.DataFrame:
+          lr_se_dof: str | None = "blocks", seed: int = 0) -> pd.DataFrame:
     """Infer waveform asymmetry per track and model family from measured observables.
 
     Parameters
@@ -426,6 +478,11 @@ def infer(observables: pd.DataFrame, lut: LUT | str | None = None, models=None, 
         Reference distribution of the symmetric-beat test (see module notes).
     n_null : int
         Most draws per track and family for the simulated reference (fewer when clear early).
+    lr_se_dof : {"blocks", None}
+        Whether the simulated reference allows for the standard errors being estimated:
+        "blocks" (default) draws Student t with the track's bootstrap degrees of freedom
+        (:func:`se_dof`: number of bootstrap blocks - 1, 19-39 for tracks of 20 or more beats);
+        None draws normal (the covariance taken as known).
     seed : int
         Seed of the simulated reference (each track's draws depend on ``seed`` and its id).
 
@@ -445,6 +502,8 @@ def infer(observables: pd.DataFrame, lut: LUT | str | None = None, models=None, 
         raise ValueError("xi1_sign must be 'unknown' or 'known'")
     if lr_reference not in ("simulated", "chi2"):
         raise ValueError("lr_reference must be 'simulated' or 'chi2'")
+    if lr_se_dof not in ("blocks", None):
+        raise ValueError("lr_se_dof must be 'blocks' or None")
     if not isinstance(lut, LUT):
         lut = load(lut)
 
@@ -460,7 +519,7 @@ def infer(observables: pd.DataFrame, lut: LUT | str | None = None, models=None, 
             track_rows += map_isolated(  # one failing (track, family) fit is that row's lut_status
                 lambda fm: _infer_one(row, fm, xi1_sign, use_dT_rot, model_sigma_deg, dT_rot_rel_sigma,
                                       default_psi_se_deg, level, lr_crit, symmetric_margin, gof_threshold,
-                                      lr_reference, n_null, alpha_test, rng),
+                                      lr_reference, n_null, alpha_test, rng, lr_se_dof),
                 [fm], lambda fm, exc: {**dict.fromkeys(RESULT_COLUMNS, np.nan), "track_id": row.get("track_id"),
                                        "model": fm.family, "lut_status": failure_status(exc), "verdict": "undecided",
                                        "_deviance": np.nan})
@@ -515,7 +574,7 @@ def select_families(lut: LUT, models) -> list[str]:
 
 def _infer_one(row, fm: FamilyModel, xi1_sign, use_dT_rot, psi_floor, rate_floor, default_se, level, lr_crit,
                symmetric_margin, gof_threshold, lr_reference="chi2", n_null=2000, alpha_test=0.01,
-               rng=None) -> dict:
+               rng=None, lr_se_dof=None) -> dict:
     out: dict[str, Any] = {c: np.nan for c in RESULT_COLUMNS}
     out["_deviance"] = np.nan
     out.update({"track_id": row.get("track_id"), "model": fm.family, "asymmetry_param": fm.a_name,
@@ -553,11 +612,12 @@ def _infer_one(row, fm: FamilyModel, xi1_sign, use_dT_rot, psi_floor, rate_floor
     dof = len(names) - 2
     out["gof_p"] = float(special.chdtrc(dof, gof_chi2)) if dof > 0 else np.nan
     lr = float(max(prof_a[0] - cmin, 0.0)) if fm.a[0] == 0 else np.nan
-    p = float(0.5 * special.chdtrc(1, lr)) if lr > 0 else 1.0 if np.isfinite(lr) else np.nan
+    t_dof = se_dof(row) if (lr_reference == "simulated" and lr_se_dof == "blocks") else None
+    p = _boundary_tail(lr, t_dof) if np.isfinite(lr) else np.nan
 
     if lr_reference == "simulated" and np.isfinite(lr) and has_psi12 and p < SIMULATE_BELOW:
         p, _ = _null_p_value(fm, names, y, C, xi1_sign, chi2[0], lr,
-                             rng if rng is not None else np.random.default_rng(0), n_null)
+                             rng if rng is not None else np.random.default_rng(0), n_null, dof=t_dof)
     out["lr_symmetric"], out["p_symmetric"] = lr, p
     margin = symmetric_margin if symmetric_margin is not None else 0.2 * (fm.a_range[1] - fm.a_range[0])
     status = []

@@ -33,6 +33,19 @@ def phase_bins(n_samples: int, spb: np.ndarray, max_bins: int) -> tuple[np.ndarr
     return np.minimum((phase * n_bins[:, None]).astype(int), n_bins[:, None] - 1), n_bins
 
 
+def block_layout(K, max_blocks: int = 40) -> tuple[np.ndarray, np.ndarray]:
+    """Whole beats per bootstrap block and number of blocks for tracks of ``K`` whole beats.
+
+    Blocks are runs of ``ceil(K / max_blocks)`` beats; ``n_blocks - 1`` is the number of degrees
+    of freedom of a bootstrap standard error (used by :func:`spermtrack.lut.infer` for the
+    reference distribution of its test). ``max_blocks`` is the default of
+    :func:`spermtrack.observables.estimate`.
+    """
+    K = np.asarray(K)
+    beats_per_block = np.maximum(1, np.ceil(K / max_blocks)).astype(int)
+    return beats_per_block, np.ceil(K / beats_per_block).astype(int)
+
+
 def beat_blocks(n_samples: int, spb: np.ndarray, K: np.ndarray, max_blocks: int):
     """Bootstrap blocks: runs of ``ceil(K / max_blocks)`` whole beats covering the whole-beat window.
 
@@ -43,8 +56,7 @@ def beat_blocks(n_samples: int, spb: np.ndarray, K: np.ndarray, max_blocks: int)
     edges : (B, max(n_blocks) + 1) first sample of every block (and the end of the last);
         blocks beyond ``n_blocks`` are empty.
     """
-    beats_per_block = np.maximum(1, np.ceil(K / max_blocks)).astype(int)
-    n_blocks = np.ceil(K / beats_per_block).astype(int)
+    beats_per_block, n_blocks = block_layout(K, max_blocks)
     _, J = whole_beat_window(n_samples, spb)
     j = np.arange(n_samples)[None, :]
     blk = np.floor(j / (spb[:, None] * beats_per_block[:, None]) + 1e-6).astype(int)
