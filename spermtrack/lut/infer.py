@@ -307,15 +307,31 @@ def _profile_at(fm: FamilyModel, names, y, C, xi1_sign, axis: int, fixed: np.nda
     return prof
 
 
+def _scan_start(fm: FamilyModel, names, y, C, xi1_sign, axis: int, fixed: np.ndarray,
+                which: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """Start values for :func:`_profile_at` at parameter values ``fixed`` between fine-grid nodes: the
+    deviance scanned along the whole other axis of the fine grid -> (argmin, min)."""
+    other = fm.log_o if axis == 1 else fm.a
+    f = np.repeat(fixed, len(other))
+    g = np.tile(other, len(fixed))
+    Ag, Og = (f, g) if axis == 1 else (g, f)
+    P = np.stack([fm.splines[nm].ev(Ag, Og) for nm in names], axis=-1)
+    d = _chi2_surfaces(P, names, y[None, :], C, xi1_sign)[which][0].reshape(len(fixed), len(other))
+    return other[np.argmin(d, axis=1)], d.min(axis=1)
+
+
 def _refined_profile(fm: FamilyModel, names, y, C, xi1_sign, dev: np.ndarray, axis: int,
-                     zoom: int = 41, which: int = 0) -> tuple[np.ndarray, np.ndarray]:
+                     zoom: int = 41, which: int = 0, level: float | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Profile of the deviance along one parameter, refined between fine-grid nodes.
 
     ``axis=1``: the asymmetry profile (minimum over the out-of-plane parameter at every
     asymmetry), ``axis=0`` the out-of-plane one. The grid's step in the profiled-out
     parameter, and near the minimum in the profiled one, would otherwise inflate or
     quantise the profile of precise tracks. Returns the parameter values (the fine-grid
-    nodes plus ``zoom`` points within two steps of the minimum) and the profile there.
+    nodes plus ``zoom`` points within two steps of the minimum) and the profile there;
+    with ``level``, also the points of a 7-per-gap scan between nodes that fall inside the
+    interval {profile - min <= level}, and 15 points between each end of the interval and
+    its outer neighbour.
     """
     x = fm.a if axis == 1 else fm.log_o
     other = fm.log_o if axis == 1 else fm.a
@@ -324,15 +340,42 @@ def _refined_profile(fm: FamilyModel, names, y, C, xi1_sign, dev: np.ndarray, ax
     k = int(np.argmin(prof))
     h = x[1] - x[0]
     xs = np.clip(np.linspace(x[k] - 2 * h, x[k] + 2 * h, zoom), x[0], x[-1])
-    init = np.interp(xs, x, prof) + np.inf
-    cs = arg[np.clip(np.rint((xs - x[0]) / h).astype(int), 0, len(x) - 1)]
+    cs, init = _scan_start(fm, names, y, C, xi1_sign, axis, xs, which)
     ps = _profile_at(fm, names, y, C, xi1_sign, axis, xs, cs, init, which=which)
-    xx = np.concatenate([x, xs])
-    pp = np.concatenate([prof, ps])
-    order = np.argsort(xx, kind="stable")
-    xx, pp = xx[order], pp[order]
-    keep = np.r_[True, np.diff(xx) > 1e-12]
-    return xx[keep], pp[keep]
+
+    def merged(xa, pa, xb, pb):
+        xx, pp = np.concatenate([xa, xb]), np.concatenate([pa, pb])
+        order = np.argsort(xx, kind="stable")
+        xx, pp = xx[order], pp[order]
+        keep = np.r_[True, np.diff(xx) > 1e-12]
+        return xx[keep], pp[keep]
+
+    xx, pp = merged(x, prof, xs, ps)
+    if level is not None:
+        # parts of the interval between two fine-grid nodes that are both outside it (a steep
+        # observable: psi3 of a kappa beat changes by ~1 deg between tau nodes, more than its
+        # interval is wide): scan 7 points inside every gap and keep those inside
+        t = np.linspace(0, 1, 9)[1:-1]
+        xd = (x[:-1, None] + (x[1:] - x[:-1])[:, None] * t[None, :]).ravel()
+        cd, pd_ = _scan_start(fm, names, y, C, xi1_sign, axis, xd, which)
+        hit = pd_ - pp.min() <= level
+        if hit.any():
+            xh = xd[hit]
+            xx, pp = merged(xx, pp, xh, _profile_at(fm, names, y, C, xi1_sign, axis, xh, cd[hit], pd_[hit], which=which))
+        # the interval ends: the profile between the last point inside and the first outside, resolved
+        # (a steep observable, e.g. psi3 against tau of a kappa beat, makes linear interpolation of the
+        # coarse profile cut the interval short)
+        inside = np.flatnonzero(pp - pp.min() <= level)
+        ends = [(inside[0] - 1, inside[0]), (inside[-1], inside[-1] + 1)]
+        xe = [np.linspace(xx[i], xx[j], 17)[1:-1] for i, j in ends if 0 <= i and j < len(xx)]
+        if xe:
+            # start from a scan of the whole other axis: between nodes its best value may jump (psi3 is
+            # not monotonic in tau), beyond the reach of a local search from the nearest node's
+            xe_all = np.concatenate(xe)
+            ce, ie = _scan_start(fm, names, y, C, xi1_sign, axis, xe_all, which)
+            pe = _profile_at(fm, names, y, C, xi1_sign, axis, xe_all, ce, ie, which=which)
+            xx, pp = merged(xx, pp, xe_all, pe)
+    return xx, pp
 
 
 def _boundary_tail(lr: float, dof: float | None) -> float:
@@ -600,8 +643,8 @@ def _infer_one(row, fm: FamilyModel, xi1_sign, use_dT_rot, psi_floor, rate_floor
     out["observables_used"] = _used(names, xi1_sign)
     out["n_observables"] = len(names)
     chi2, best_reading = _chi2_surface(fm, names, y, C, xi1_sign)
-    xa, prof_a = _refined_profile(fm, names, y, C, xi1_sign, chi2, axis=1)
-    xo, prof_o = _refined_profile(fm, names, y, C, xi1_sign, chi2, axis=0)
+    xa, prof_a = _refined_profile(fm, names, y, C, xi1_sign, chi2, axis=1, level=level)
+    xo, prof_o = _refined_profile(fm, names, y, C, xi1_sign, chi2, axis=0, level=level)
     a_hat, a_lo, a_hi = _profile_interval(xa, prof_a, level)
     lo_hat, lo_lo, lo_hi = _profile_interval(xo, prof_o, level)
     cmin = float(min(prof_a.min(), prof_o.min()))
