@@ -147,6 +147,19 @@ def test_e3_only_fast_rotators_no_aliased_out_of_plane(sims):
     assert covered.mean() >= 0.9
 
 
+@needs_lut
+def test_e3_only_interval_includes_a_narrow_island_between_table_nodes():
+    """psi3 of a kappa beat is not monotonic in tau and changes by ~1 deg between fine-grid tau nodes
+    near tau = 9: the part of the interval there lies between two nodes that are both outside it.
+    (A held-out e3-only cell, kappa0 0.31, tau 9.04: the interval ended at tau 3.66 before.)"""
+    obs = pd.DataFrame([{"track_id": "c017", "status": "ok", "orientation": "e3", "psi3_deg": 10.338,
+                         "psi3_deg_se": 0.175, "beat_frequency_source": "meta", "dT_rot_beats": 1.6,
+                         "dT_rot_beats_se": 0.001}])
+    res = lut.infer(obs, lut.load(), models="kappa").iloc[0]
+    assert res.out_of_plane_lo <= 9.04 <= res.out_of_plane_hi, (res.out_of_plane_lo, res.out_of_plane_hi)
+    assert res.out_of_plane_hi < 10.5  # and not everything: psi3 falls steeply beyond
+
+
 @pytest.mark.slow
 @needs_lut
 def test_acceptance_coverage_fpr_power():
@@ -172,7 +185,7 @@ def test_acceptance_coverage_fpr_power():
             tol = 2 * np.sqrt(0.09 / max(len(c), 1))
             assert 0.85 - tol <= c.mean() <= 0.95 + tol, (model, c.mean(), len(c))
     sym = rec[rec.asymmetry_true == 0]
-    fpr = (sym.p_symmetric < 0.01).mean()  # measured 8/300 = 2.7 % with this seed
+    fpr = (sym.p_symmetric < 0.01).mean()  # measured SLOWFPR with this seed (was 8/300 = 2.7 %)
     assert fpr <= 0.02 + 2 * np.sqrt(0.02 * 0.98 / len(sym)), fpr
     cond = pd.DataFrame({"spb": [5.0, 7.3, 11.0], "sigma_deg": 3.0, "duration_s": 10.0, "beat_hz": 10.0,
                          "noise_pos_um": 0.2, "seed": [1, 2, 3]})
