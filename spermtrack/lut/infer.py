@@ -277,8 +277,9 @@ def _profile_at(fm: FamilyModel, names, y, C, xi1_sign, axis: int, fixed: np.nda
 
     ``axis=1``: ``fixed`` are asymmetries, minimised over log10 out-of-plane; ``axis=0`` the reverse.
     ``which``: 0 = the deviance used for the estimates, 1 = the better reading (goodness of fit).
-    Each pass narrows the local grid fourfold, until the deviance varies by less than ``tol``
-    across every local grid (at least 3 passes, at most ``passes``: 1e-7 of the fine-grid step). A
+    Each pass narrows the local grid fourfold; a value is final once the deviance varies by less
+    than ``tol`` across its local grid (at least 3 passes, at most ``passes``: 1e-7 of the
+    fine-grid step). A
     precise observable (the rotation rate of a long track, relative error ~1e-5) makes the
     likelihood a valley ~1e-4 decades wide in the out-of-plane parameter: three passes
     (resolution 1/64 of the step, ~5e-4 decades) left profile values up to ~13 too high,
@@ -288,22 +289,26 @@ def _profile_at(fm: FamilyModel, names, y, C, xi1_sign, axis: int, fixed: np.nda
     other = fm.log_o if axis == 1 else fm.a
     step = other[1] - other[0]
     prof, c = init.astype(float).copy(), centre.astype(float).copy()
+    active = np.arange(len(prof))  # rows still being narrowed
     for i in range(passes):
-        g = np.clip(c[:, None] + np.linspace(-step, step, n)[None, :], other[0], other[-1])  # (K, n)
-        f = np.broadcast_to(fixed[:, None], g.shape)
+        ca, fa = c[active], np.asarray(fixed)[active]
+        g = np.clip(ca[:, None] + np.linspace(-step, step, n)[None, :], other[0], other[-1])  # (K, n)
+        f = np.broadcast_to(fa[:, None], g.shape)
         Ag, Og = (f, g) if axis == 1 else (g, f)
         P = np.stack([fm.splines[nm].ev(Ag.ravel(), Og.ravel()) for nm in names], axis=-1)
         d = _chi2_surfaces(P, names, y[None, :], C, xi1_sign)[which][0].reshape(g.shape)
         k = np.argmin(d, axis=1)
         dk = d[np.arange(len(k)), k]
-        better = dk < prof
-        prof = np.where(better, dk, prof)
-        c = np.where(better, g[np.arange(len(k)), k], c)
+        better = dk < prof[active]
+        prof[active] = np.where(better, dk, prof[active])
+        c[active] = np.where(better, g[np.arange(len(k)), k], ca)
         step = 2 * step / (n - 1)
         with np.errstate(invalid="ignore"):
             spread = np.where(np.isfinite(d).all(axis=1), d.max(axis=1) - d.min(axis=1), 0.0)
-        if i >= 2 and float(spread.max(initial=0.0)) < tol:
-            break  # flat across every local grid: the minimum is known to within tol
+        if i >= 2:
+            active = active[spread >= tol]  # flat across its local grid: known to within tol
+            if not len(active):
+                break
     return prof
 
 
@@ -312,11 +317,13 @@ def _scan_start(fm: FamilyModel, names, y, C, xi1_sign, axis: int, fixed: np.nda
     """Start values for :func:`_profile_at` at parameter values ``fixed`` between fine-grid nodes: the
     deviance scanned along the whole other axis of the fine grid -> (argmin, min)."""
     other = fm.log_o if axis == 1 else fm.a
-    f = np.repeat(fixed, len(other))
-    g = np.tile(other, len(fixed))
-    Ag, Og = (f, g) if axis == 1 else (g, f)
-    P = np.stack([fm.splines[nm].ev(Ag, Og) for nm in names], axis=-1)
-    d = _chi2_surfaces(P, names, y[None, :], C, xi1_sign)[which][0].reshape(len(fixed), len(other))
+    xu, inv = np.unique(fixed, return_inverse=True)  # tensor-grid evaluation needs ascending values
+
+    def grid(nm):
+        return fm.splines[nm](xu, other) if axis == 1 else fm.splines[nm](other, xu).T
+
+    P = np.stack([grid(nm).ravel() for nm in names], axis=-1)
+    d = _chi2_surfaces(P, names, y[None, :], C, xi1_sign)[which][0].reshape(len(xu), len(other))[inv]
     return other[np.argmin(d, axis=1)], d.min(axis=1)
 
 
@@ -354,9 +361,14 @@ def _refined_profile(fm: FamilyModel, names, y, C, xi1_sign, dev: np.ndarray, ax
     if level is not None:
         # parts of the interval between two fine-grid nodes that are both outside it (a steep
         # observable: psi3 of a kappa beat changes by ~1 deg between tau nodes, more than its
-        # interval is wide): scan 7 points inside every gap and keep those inside
+        # interval is wide): scan 7 points inside each such gap and keep those inside
         t = np.linspace(0, 1, 9)[1:-1]
-        xd = (x[:-1, None] + (x[1:] - x[:-1])[:, None] * t[None, :]).ravel()
+        rel = prof - pp.min()
+        out = rel > level
+        # (only gaps next to a node within 25 levels of the minimum: a hidden part of the interval sits
+        # between nodes the observable's slope carries just past it, not in the far tails)
+        gaps = np.flatnonzero(out[:-1] & out[1:] & (np.minimum(rel[:-1], rel[1:]) < 25 * level))
+        xd = (x[gaps, None] + (x[gaps + 1] - x[gaps])[:, None] * t[None, :]).ravel()
         cd, pd_ = _scan_start(fm, names, y, C, xi1_sign, axis, xd, which)
         hit = pd_ - pp.min() <= level
         if hit.any():
