@@ -185,11 +185,13 @@ def test_acceptance_coverage_fpr_power():
             tol = 2 * np.sqrt(0.09 / max(len(c), 1))
             assert 0.85 - tol <= c.mean() <= 0.95 + tol, (model, c.mean(), len(c))
     sym = rec[rec.asymmetry_true == 0]
-    fpr = (sym.p_symmetric < 0.01).mean()  # measured SLOWFPR with this seed (was 8/300 = 2.7 %)
+    fpr = (sym.p_symmetric < 0.01).mean()  # was 8/300 = 2.7 % with this seed before the profile and reference fixes
     assert fpr <= 0.02 + 2 * np.sqrt(0.02 * 0.98 / len(sym)), fpr
     cond = pd.DataFrame({"spb": [5.0, 7.3, 11.0], "sigma_deg": 3.0, "duration_s": 10.0, "beat_hz": 10.0,
                          "noise_pos_um": 0.2, "seed": [1, 2, 3]})
     pw_cells = [dict(track_id=f"p{i}", model="xyz", k=2 * np.pi, asymmetry=0.1, out_of_plane=float(o))
                 for i, o in enumerate(np.geomspace(0.05, 0.8, 8))]
     pw = cal.run(pw_cells, simulate(pw_cells), cond, table)
+    print(f"\nacceptance (seed 21): FPR {int((sym.p_symmetric < 0.01).sum())}/{len(sym)}, power at B = 0.1 "
+          f"{int((pw.p_symmetric < 0.01).sum())}/{len(pw)}\n{cal.coverage_table(rec).to_string()}")
     assert (pw.p_symmetric < 0.01).mean() >= 0.9
