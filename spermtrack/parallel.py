@@ -123,7 +123,9 @@ def map_tasks(fn: Callable[[T], R], tasks: Iterable[T], n_jobs: int | None = 1, 
         try:
             from distributed import as_completed
 
-            futures = client.map(fn, todo, pure=False)
+            # each task travels in an opaque box: Dask before 2024.12 reads a tuple whose first item is
+            # callable as a task of its own and would call it with the rest as arguments
+            futures = client.map(_unbox_call, [_Boxed(fn, t) for t in todo], pure=False)
             index = {f.key: i for i, f in enumerate(futures)}
             for done, fut in enumerate(as_completed(futures), 1):
                 results[index[fut.key]] = fut.result()
@@ -277,6 +279,25 @@ def parallel_worth_it(tracks, n_jobs: int | None, scheduler=None) -> bool:
     if scheduler is not None:
         return True
     return n_workers(n_jobs, len(tracks)) > 1 and len(tracks.data) >= MIN_PARALLEL_ROWS
+
+
+class _Boxed:
+    """A function and its one argument, sent to a Dask worker as one opaque object."""
+
+    __slots__ = ("fn", "arg")
+
+    def __init__(self, fn: Callable[[Any], Any], arg: Any) -> None:
+        self.fn, self.arg = fn, arg
+
+    def __getstate__(self) -> tuple:
+        return self.fn, self.arg
+
+    def __setstate__(self, state: tuple) -> None:
+        self.fn, self.arg = state
+
+
+def _unbox_call(box: _Boxed) -> Any:
+    return box.fn(box.arg)
 
 
 def _run_partition(task: tuple) -> Any:

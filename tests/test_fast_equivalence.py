@@ -12,22 +12,34 @@ is 1e-10 in the Jacobian, and those columns are defined only to a few 1e-9 relat
 the earlier code itself: moving every input coordinate by one unit in the last place (24 tracks
 x 2,000 frames) changed gamma_deg by up to 4.9e-9 relative, cov_psi1_psi2 by 2.2e-9, the
 precession axis by 6e-11 and the standard errors by up to 4e-10. Those columns get 2e-8.
+
+The standard errors are calibrated by the error model; the test uses the one the reference was
+written with (``tests/data/fast_equivalence_error_model.json``), so a refitted shipped model
+does not count as a change of the analysis.
 """
+from pathlib import Path
+
 import numpy as np
 import pandas as pd
 
 from _equivalence_helpers import REFERENCE, analyze_all
 
+REFERENCE_ERROR_MODEL = Path(__file__).parent / "data" / "fast_equivalence_error_model.json"
 RTOL = 1e-9
 #: Columns downstream of the finite-difference refinement, and their tolerance (see above).
 REFINED = {"nx", "ny", "nz", "gamma_deg", "gamma_deg_se", "cov_psi1_psi2", "cov_psi1_psi3", "cov_psi2_psi3"}
 RTOL_REFINED = 2e-8
 
 
-def test_analyze_matches_the_reference_column_by_column():
+def test_analyze_matches_the_reference_column_by_column(monkeypatch):
+    from spermtrack.observables import error_model
+
+    monkeypatch.setattr(error_model, "_DEFAULT", error_model.load_error_model(REFERENCE_ERROR_MODEL))
     ref = pd.read_parquet(REFERENCE)
     new = analyze_all()
-    assert list(new.columns) == list(ref.columns)
+    # columns added since the reference was written (the path torsion of the average path)
+    assert [c for c in new.columns if c not in ref.columns] == ["path_torsion", "path_torsion_se"]
+    assert [c for c in new.columns if c in ref.columns] == list(ref.columns)
     assert len(new) == len(ref) == 25
     assert (ref["status"] == "ok").sum() >= 6  # the reference analyses real tracks, not only failures
     bad = []

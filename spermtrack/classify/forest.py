@@ -145,7 +145,7 @@ class TreeEnsemble:
         header = np.frombuffer(json.dumps(meta, sort_keys=True).encode(), dtype=np.uint8)
         buf = io.BytesIO()
         arrays: dict[str, Any] = {"header": header, **self._arrays()}
-        np.savez_compressed(buf, allow_pickle=False, **arrays)
+        np.savez_compressed(buf, **arrays)  # numeric arrays only: nothing is pickled
         tmp = path.with_name(path.name + ".tmp")
         tmp.write_bytes(buf.getvalue())
         tmp.replace(path)
