@@ -9,6 +9,7 @@ from typer.testing import CliRunner
 from spermtrack.cli import app
 from spermtrack.io.synthetic_spermq import ExportFaults
 
+from _cli_helpers import EXAMPLE
 from _spermq_sim import swimmer_export
 
 runner = CliRunner()
@@ -92,3 +93,23 @@ def test_movie_of_the_lab_data(export, tmp_path):
     assert info["frames"] >= 15 and (tmp_path / "cell.mp4").stat().st_size > 1000
     with pytest.raises(ValueError, match="has no centreline"):
         movie_from_tracks(tracks, tmp_path / "x.mp4", track_id="nope")
+
+
+def test_axis_fit_option_reaches_the_import_and_is_ignored_by_other_formats(export):
+    """``--axis-fit`` picks the head axis of a centreline import (the old proximal slope is biased
+    high in psi3, the default is not); a format with its own orientation ignores it."""
+    path, truth = export
+    psi3_true = truth.meta["simulation"]["exact_track_units"]["psi3_deg"]
+    psi3 = {}
+    for how in ("auto", "slope"):
+        res = runner.invoke(app, ["analyze", str(path), "--fps", "500", "--axis-fit", how, "--format", "json"])
+        assert res.exit_code in (0, 1), res.output
+        psi3[how] = _json(res)[0]["psi3_deg"]
+    assert abs(psi3["auto"] - psi3_true) < 2.0
+    assert psi3["slope"] - psi3_true > 3.0  # the beat's swing adds to the precession cone
+    res = runner.invoke(app, ["beat", str(path), "--fps", "500", "--axis-fit", "slope", "--format", "json"])
+    assert res.exit_code == 0, res.output
+    res = runner.invoke(app, ["casa", str(EXAMPLE), "--axis-fit", "slope", "--format", "csv"])
+    assert res.exit_code == 0, res.output
+    res = runner.invoke(app, ["analyze", str(path), "--axis-fit", "bogus"])
+    assert res.exit_code == 2 and "axis-fit" in res.output

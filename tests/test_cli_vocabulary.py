@@ -13,7 +13,7 @@ from spermtrack.cli import app
 TRACK_COMMANDS = ["validate", "convert", "analyze", "classify", "casa", "infer-asymmetry", "view", "beat"]
 SHARED = {
     "import": ["--input-format", "-i", "--map", "--fps", "--units", "--time-units", "--pixel-size-um",
-               "--head-axis-forward"],
+               "--head-axis-forward", "--axis-fit"],
     "conditioning": ["--condition", "--no-condition", "--jump-threshold", "--max-gap-frames", "--smooth-hz",
                      "--smooth-beats", "--trace-start-tolerance-um"],
     "species": ["--species", "--beat-band"],

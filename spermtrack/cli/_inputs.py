@@ -151,6 +151,8 @@ def read_input(path: Path, format: str = "auto", conditioning: Any = None, speci
     fmt = _format_of(path, getattr(format, "value", format))
     options = dict(options)
     beat = options.pop("beat_frequency_hz", None)
+    if fmt != "spermq-mf":  # the head axis of a centreline import; other formats carry their orientation
+        options.pop("axis_fit", None)
     if fmt == "spermq-mf" and beat is not None:
         options["beat_frequency_hz"] = beat
     if fmt == "spermq-mf" and beat_band is not None:
@@ -221,6 +223,7 @@ def stream_input(path: Path, format: str = "auto", conditioning: Any = None, spe
     fmt = _format_of(path, getattr(format, "value", format))
     options = dict(options)
     beat = options.pop("beat_frequency_hz", None)
+    options.pop("axis_fit", None)  # centreline imports only
     if (fmt != "canonical" or conditioning not in (None, "auto") or path.stat().st_size < STREAM_MIN_BYTES
             or set(options) - {"head_axis_forward", "fps"}):
         return None

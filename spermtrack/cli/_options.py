@@ -126,6 +126,20 @@ PixelSizeOpt = Annotated[float | None, typer.Option(
 HeadForwardOpt = Annotated[bool, typer.Option(
     "--head-axis-forward", help="The source's head axis points forward (towards the head tip): flip it.")]
 
+
+class AxisFit(str, Enum):
+    auto = "auto"
+    tilt = "tilt"
+    clamped = "clamped"
+    slope = "slope"
+    tangent = "tangent"
+
+
+AxisFitOpt = Annotated[AxisFit | None, typer.Option(
+    "--axis-fit", help="SpermQ-MF (centreline) imports: how the head axis is found from the flagellum -- auto "
+    "(default: tilt or clamped, whichever wave fits), tilt, clamped, slope (proximal slope, biased psi3) or "
+    "tangent. Other formats carry their own orientation and ignore it.", show_default=False)]
+
 # ---- conditioning ---------------------------------------------------------------------------
 ConditionOpt = Annotated[bool | None, typer.Option(
     "--condition/--no-condition",
@@ -200,11 +214,11 @@ def either(value: Any, alias: Any, name: str, alias_name: str) -> Any:
 
 def import_options(map: str | None = None, fps: float | None = None, units: Any = None, time_units: Any = None,
                    pixel_size_um: float | None = None, head_axis_forward: bool = False,
-                   beat_frequency: float | None = None) -> dict:
+                   beat_frequency: float | None = None, axis_fit: Any = None) -> dict:
     """``read_tracks`` keyword arguments from the import options the user gave (and only those)."""
     opts = {"map": map, "fps": fps, "units": getattr(units, "value", units),
             "time_units": getattr(time_units, "value", time_units), "pixel_size_um": pixel_size_um,
-            "beat_frequency_hz": beat_frequency}
+            "beat_frequency_hz": beat_frequency, "axis_fit": getattr(axis_fit, "value", axis_fit)}
     opts = {k: v for k, v in opts.items() if v is not None}
     if head_axis_forward:
         opts["head_axis_forward"] = True
@@ -271,7 +285,7 @@ def species_preset(species: Species | None, band: tuple[float, float] | None = N
 
 
 #: The parameter names of the shared import/conditioning/species/beat options (as the commands spell them).
-READ_PARAMETERS = ("map", "fps", "units", "time_units", "pixel_size_um", "head_axis_forward", "condition",
+READ_PARAMETERS = ("map", "fps", "units", "time_units", "pixel_size_um", "head_axis_forward", "axis_fit", "condition",
                    "jump_threshold", "max_gap_frames", "smooth_hz", "smooth_beats", "trace_start_tolerance_um",
                    "species", "beat_band", "band", "beat_frequency", "beat_hz")
 
@@ -304,7 +318,7 @@ class ReadOptions:
         self.species = species_preset(p["species"], self.beat_band)
         self.beat_frequency = either(p["beat_frequency"], p["beat_hz"], "--beat-frequency", "--beat-hz")
         self.imports = import_options(p["map"], p["fps"], p["units"], p["time_units"], p["pixel_size_um"],
-                                      p["head_axis_forward"], self.beat_frequency)
+                                      p["head_axis_forward"], self.beat_frequency, p["axis_fit"])
 
     @property
     def read_kwargs(self) -> dict:

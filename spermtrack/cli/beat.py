@@ -101,6 +101,7 @@ def beat(
     time_units: o.TimeUnitsOpt = None,
     pixel_size_um: o.PixelSizeOpt = None,
     head_axis_forward: o.HeadForwardOpt = False,
+    axis_fit: o.AxisFitOpt = None,
     condition: o.ConditionOpt = None,
     jump_threshold: o.JumpThresholdOpt = None,
     max_gap_frames: o.MaxGapOpt = None,
@@ -158,6 +159,8 @@ def beat(
         if folder is not None and folder.exists() and not folder.is_dir():
             raise fail(f"{what} {folder}: is a file; name a folder")
     prefixes = dict(zip(inputs.files, [f"{n}_" if inputs.batch else "" for n in source_names(inputs.files)]))
+    if "axis_fit" in ro.imports:  # the same head axis for the import and the beat analysis
+        windows["axis_fit"] = ro.imports["axis_fit"]
     kw: dict[str, Any] = {"band_hz": ro.beat_band, **windows}
     frames, n_bad = [], 0
     with StageProgress(len(inputs.files)) as bar:

@@ -43,6 +43,7 @@ def view(
     time_units: o.TimeUnitsOpt = None,
     pixel_size_um: o.PixelSizeOpt = None,
     head_axis_forward: o.HeadForwardOpt = False,
+    axis_fit: o.AxisFitOpt = None,
     condition: o.ConditionOpt = None,
     jump_threshold: o.JumpThresholdOpt = None,
     max_gap_frames: o.MaxGapOpt = None,
