@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-from hypothesis import HealthCheck, Phase, given, settings
+from hypothesis import HealthCheck, Phase, example, given, settings
 from hypothesis import strategies as st
 
 from spermtrack import Tracks
@@ -227,6 +227,7 @@ def check_ids(tmp_path: Path, names: list[str], suffix: str) -> None:
 
 @FAST
 @given(names=st.lists(any_ids, min_size=1, max_size=5, unique=True), suffix=st.sampled_from([".csv", ".parquet"]))
+@example(names=["a\x00b", "q \x00\x9d"], suffix=".csv")  # pandas < 3's C parser ended a cell at NUL
 def test_random_ids_survive_write_and_read(tmp_path_factory, names, suffix):
     check_ids(tmp_path_factory.mktemp("i"), names, suffix)
 

@@ -111,6 +111,21 @@ def _decode_head(raw: bytes) -> tuple[str, str]:
         return raw.decode("latin-1"), "latin-1"
 
 
+#: pandas before 3 reads floats not quite correctly rounded and cuts a cell at a NUL character
+OLD_PANDAS = int(pd.__version__.split(".")[0]) < 3
+
+
+def has_nul(path: Path) -> bool:
+    """Whether the file holds a NUL byte (pandas < 3's C parser ends a cell there)."""
+    import mmap
+
+    with open(path, "rb") as fh:
+        if fh.seek(0, 2) == 0:
+            return False
+        with mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ) as m:
+            return m.find(b"\x00") >= 0
+
+
 def _read_csv(path: Path, encoding: str, sep: str, decimal: str, skiprows: int, dtype, text_columns,
               file: str, problems: list[Problem]) -> pd.DataFrame:
     """The pandas reads of :func:`read_table` (fast C parser; line by line after a parse error)."""
@@ -127,7 +142,9 @@ def _read_csv(path: Path, encoding: str, sep: str, decimal: str, skiprows: int, 
     if isinstance(dtype, dict):
         dtype = {raw_of[k]: v for k, v in dtype.items() if k in raw_of}
     kw: dict[str, Any] = dict(decimal=decimal, keep_default_na=False, na_values=na, **opts)
-    if int(pd.__version__.split(".")[0]) < 3:  # exact parsing of shortest-repr floats (pandas >= 3 does it by default)
+    if OLD_PANDAS and has_nul(path):  # the python parser keeps a cell's NUL characters (and parses floats exactly)
+        kw["engine"] = "python"
+    elif OLD_PANDAS:  # exact parsing of shortest-repr floats (pandas >= 3 does it by default)
         kw["float_precision"] = "round_trip"
     try:
         try:
