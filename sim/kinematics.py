@@ -117,21 +117,16 @@ def _rhs(velocity: VelocityFunction):
         # sin, two mat-vecs and one 3x3 @ 3x4 product
         A, B, k = _RHS_MAP @ velocity._A, _RHS_MAP @ velocity._B, velocity._k
 
-        def fast(t, y):
+        def generator(t):
             kt = k * t
-            m = (A @ np.cos(kt) + B @ np.sin(kt)).reshape(3, 4)
-            P = y[3:].reshape(3, 3) @ m
-            out = np.empty(12)
-            out[:3] = P[:, 0]
-            out[3:].reshape(3, 3)[:] = P[:, 1:]
-            return out
-
-        return fast
+            return (A @ np.cos(kt) + B @ np.sin(kt)).reshape(3, 4)
+    else:
+        def generator(t):
+            U, Om = velocity(t)
+            return (_RHS_MAP @ np.concatenate([np.ravel(U), np.ravel(Om)])).reshape(3, 4)
 
     def f(t, y):
-        U, Om = velocity(t)
-        m = (_RHS_MAP @ np.concatenate([np.ravel(U), np.ravel(Om)])).reshape(3, 4)
-        P = y[3:].reshape(3, 3) @ m
+        P = y[3:].reshape(3, 3) @ generator(t)  # R @ [U | [Omega]x] = [dx/dt | dR/dt]
         out = np.empty(12)
         out[:3] = P[:, 0]
         out[3:].reshape(3, 3)[:] = P[:, 1:]

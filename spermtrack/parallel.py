@@ -25,6 +25,7 @@ import os
 import sys
 from collections import deque
 from contextlib import contextmanager
+from dataclasses import dataclass
 from typing import Any, Callable, Iterable, Iterator, Sequence, TypeVar
 
 T = TypeVar("T")
@@ -281,19 +282,12 @@ def parallel_worth_it(tracks, n_jobs: int | None, scheduler=None) -> bool:
     return n_workers(n_jobs, len(tracks)) > 1 and len(tracks.data) >= MIN_PARALLEL_ROWS
 
 
+@dataclass(frozen=True)
 class _Boxed:
     """A function and its one argument, sent to a Dask worker as one opaque object."""
 
-    __slots__ = ("fn", "arg")
-
-    def __init__(self, fn: Callable[[Any], Any], arg: Any) -> None:
-        self.fn, self.arg = fn, arg
-
-    def __getstate__(self) -> tuple:
-        return self.fn, self.arg
-
-    def __setstate__(self, state: tuple) -> None:
-        self.fn, self.arg = state
+    fn: Callable[[Any], Any]
+    arg: Any
 
 
 def _unbox_call(box: _Boxed) -> Any:

@@ -126,6 +126,17 @@ def has_nul(path: Path) -> bool:
             return m.find(b"\x00") >= 0
 
 
+def number_parsing(path: Path) -> dict[str, Any]:
+    """``pandas.read_csv`` options that read every cell as written: exact floats, NUL kept.
+
+    pandas >= 3 needs none; before, the C parser needs ``float_precision="round_trip"``, and a
+    file with NUL characters the python parser (which ends no cell at NUL and parses floats exactly).
+    """
+    if not OLD_PANDAS:
+        return {}
+    return {"engine": "python"} if has_nul(path) else {"float_precision": "round_trip"}
+
+
 def _read_csv(path: Path, encoding: str, sep: str, decimal: str, skiprows: int, dtype, text_columns,
               file: str, problems: list[Problem]) -> pd.DataFrame:
     """The pandas reads of :func:`read_table` (fast C parser; line by line after a parse error)."""
@@ -141,11 +152,7 @@ def _read_csv(path: Path, encoding: str, sep: str, decimal: str, skiprows: int, 
     na = {c: ([""] if name[c] in text_columns else NUMBER_NA) for c in raw_names} or [""]
     if isinstance(dtype, dict):
         dtype = {raw_of[k]: v for k, v in dtype.items() if k in raw_of}
-    kw: dict[str, Any] = dict(decimal=decimal, keep_default_na=False, na_values=na, **opts)
-    if OLD_PANDAS and has_nul(path):  # the python parser keeps a cell's NUL characters (and parses floats exactly)
-        kw["engine"] = "python"
-    elif OLD_PANDAS:  # exact parsing of shortest-repr floats (pandas >= 3 does it by default)
-        kw["float_precision"] = "round_trip"
+    kw: dict[str, Any] = dict(decimal=decimal, keep_default_na=False, na_values=na, **opts, **number_parsing(path))
     try:
         try:
             df = pd.read_csv(path, dtype=dtype, **kw)

@@ -172,7 +172,7 @@ def _parquet_ids(pf, pc):
 
 
 def _csv_options(path: Path, encoding: str) -> dict | None:
-    from .delimited import NUMBER_NA, OLD_PANDAS, _decode_head, has_nul, sniff
+    from .delimited import NUMBER_NA, _decode_head, number_parsing, sniff
 
     with open(path, "rb") as fh:
         head, _ = _decode_head(fh.read(65536))
@@ -183,11 +183,10 @@ def _csv_options(path: Path, encoding: str) -> dict | None:
     if len(tid) != 1:
         return None
     na = {c: ([""] if c == tid[0] else NUMBER_NA) for c in raw}
-    if OLD_PANDAS and has_nul(path):  # pandas < 3's C parser cuts cells at NUL: the whole-file reader
+    parsing = number_parsing(path)  # as the whole-file reader
+    if parsing.get("engine") == "python":  # too slow to stream: the whole-file reader
         return None
-    if OLD_PANDAS:  # exact shortest-repr floats, as the whole-file reader
-        opts["float_precision"] = "round_trip"
-    return dict(opts, decimal=decimal, keep_default_na=False, na_values=na, engine="c", _tid=tid[0])
+    return dict(opts, decimal=decimal, keep_default_na=False, na_values=na, engine="c", _tid=tid[0], **parsing)
 
 
 def _csv_ids(path: Path, opts: dict):
