@@ -151,13 +151,16 @@ def sample_last(axes: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(np.transpose(axes, (0, 3, 2, 1)))
 
 
-def corotating_many(axes_t: np.ndarray, n: np.ndarray, u_ref: np.ndarray, roll_per_sample: np.ndarray) -> np.ndarray:
+def corotating_many(axes_t: np.ndarray, n: np.ndarray, u_ref: np.ndarray, roll_per_sample: np.ndarray,
+                    which: np.ndarray | None = None) -> np.ndarray:
     """:func:`corotating` for ``S`` frames at once, samples last: (B, S, 3A, N).
 
     ``axes_t`` (B, 3, A, N) from :func:`sample_last`, ``n`` (S, B, 3), ``roll_per_sample`` (S, B);
     ``[:, s, :, j]`` is :func:`corotating`'s row ``j`` for frame ``s``. One matrix product gives the
     components of every axis on the 3 S frame vectors, the turn ``exp(-i roll j)`` is applied as
-    its cosine and sine, and every elementwise step runs along the samples.
+    its cosine and sine, and every elementwise step runs along the samples. ``which`` (S,),
+    optional: frame ``s`` turns by ``roll_per_sample[which[s]]`` (the distinct rolls given once;
+    by default they are found with :func:`numpy.unique`).
     """
     B, _, A, N = axes_t.shape
     S = n.shape[0]
@@ -167,12 +170,23 @@ def corotating_many(axes_t: np.ndarray, n: np.ndarray, u_ref: np.ndarray, roll_p
     frames = np.moveaxis(np.stack([u, w, n]), 2, 0)  # (B, 3 [u w n], S, 3)
     comp = np.matmul(frames.reshape(B, 3 * S, 3), axes_t.reshape(B, 3, A * N)).reshape(B, 3, S, A, N)
     # the turn of each distinct roll once (refine's axis tilts share the roll of the start)
-    rolls, which = np.unique(roll_per_sample, axis=0, return_inverse=True)
+    if which is None:
+        rolls, which = np.unique(roll_per_sample, axis=0, return_inverse=True)
+    else:
+        rolls = roll_per_sample
     ang = rolls.T[:, :, None] * np.arange(N)  # (B, S', N)
-    c = np.cos(ang)[:, which.ravel(), None, :]
-    s = np.sin(ang)[:, which.ravel(), None, :]
-    cu, cw, cn = comp[:, 0], comp[:, 1], comp[:, 2]  # (B, S, A, N)
-    return np.concatenate([cu * c + cw * s, cw * c - cu * s, cn], axis=2)
+    which = np.ravel(which)
+    c = np.cos(ang)[:, which, None, :]
+    s = np.sin(ang)[:, which, None, :]
+    cu, cw = comp[:, 0], comp[:, 1]  # (B, S, A, N)
+    out = np.empty((B, S, 3 * A, N))
+    re, im, tmp = out[:, :, :A], out[:, :, A:2 * A], np.empty_like(cu)
+    np.multiply(cu, c, out=re)
+    re += np.multiply(cw, s, out=tmp)
+    np.multiply(cw, c, out=im)
+    im -= np.multiply(cu, s, out=tmp)
+    out[:, :, 2 * A:] = comp[:, 2]
+    return out
 
 
 def _axis(n0: np.ndarray, u0: np.ndarray, w0: np.ndarray, p: np.ndarray) -> np.ndarray:
@@ -183,6 +197,10 @@ def _axis(n0: np.ndarray, u0: np.ndarray, w0: np.ndarray, p: np.ndarray) -> np.n
 #: Tracks refined together: the per-sample work arrays of a few tracks stay in the CPU cache
 #: (each track is refined on its own, so the result does not depend on it).
 REFINE_CHUNK = 4
+#: Roll of each of refine's four frames (start, tilt u, tilt w, roll step) among its two distinct rolls.
+_SET_ROLLS = np.array([0, 0, 0, 1])
+#: Largest Gauss-Newton step [rad, rad per beat] at which the refinement has converged.
+CONVERGED_STEP = 1e-11
 
 
 def refine(axes: np.ndarray, mask: np.ndarray, pb: PhaseBasis, n0: np.ndarray, theta0: np.ndarray,
@@ -190,7 +208,10 @@ def refine(axes: np.ndarray, mask: np.ndarray, pb: PhaseBasis, n0: np.ndarray, t
     """Precession axis and roll per beat [rad] that make the co-rotating axes most nearly periodic.
 
     Gauss-Newton on ``|(I - H) y(n, theta)|^2`` (variable projection: the periodic fit of every
-    component is redone at each step), parameters a small tilt of ``n0`` and ``theta``.
+    component is redone at each step), parameters a small tilt of ``n0`` and ``theta``. The
+    steps solve normal equations formed from sums over the basis; they stop after ``n_iter``
+    steps or once every step of the chunk is below :data:`CONVERGED_STEP` (the convergence is
+    linear, about 100-fold per step on noisy tracks, so what is left is below 1e-13).
     ``mask`` (B, N): samples in the fit; ``active`` (B,): tracks to refine (others keep the start).
 
     Returns ``n`` (B, 3), ``theta`` (B,), and per-sample Gauss-Newton terms for the bootstrap:
@@ -209,30 +230,62 @@ def refine(axes: np.ndarray, mask: np.ndarray, pb: PhaseBasis, n0: np.ndarray, t
     m = mask[:, None, None, :].astype(float)  # (B, 1, 1, N)
     G = pb.gram()
     Ginv = solve(G, np.broadcast_to(np.eye(G.shape[-1]), G.shape).copy())
+    G0 = np.matmul(np.swapaxes(pb.X, 1, 2), pb.X)  # X^T X (no padding diagonal)
     par = np.zeros((B, 3))
     par[:, 2] = theta0
     h = np.array([1e-6, 1e-6, 1e-6])
     steps = np.eye(3) * h[:, None]  # the finite-difference steps, one per row
     axes_t = sample_last(axes)
 
-    def resid_and_jacobian(pv):
-        """Residual (B, D, N) at ``pv`` and its forward-difference Jacobian (B, 3, D, N), in one pass."""
+    def corotating_sets(pv):
+        """Co-rotating axes (B, 4, D, N) at ``pv`` and at its three forward-difference neighbours."""
         sets = np.concatenate([pv[None], pv[None] + steps[:, None, :]], axis=0)  # (4, B, 3)
         n_s = np.stack([_axis(n0, u0, w0, p) for p in sets])
-        y = corotating_many(axes_t, n_s, u0, sets[..., 2] / spb[None]) * m  # (B, 4, D, N)
+        rolls = sets[[0, 3], :, 2] / spb[None]  # the tilted frames keep the start's roll
+        y = corotating_many(axes_t, n_s, u0, rolls, which=_SET_ROLLS)
+        y *= m
+        return y
+
+    def resid_and_jacobian(pv):
+        """Residual (B, D, N) at ``pv`` and its forward-difference Jacobian (B, 3, D, N), in one pass."""
+        y = corotating_sets(pv)
         res = project_out_last(pb, Ginv, y.reshape(B, -1, N)).reshape(y.shape) * m  # (I - H) y
         r = res[:, 0]
         return r, (res[:, 1:] - r[:, None]) / h[None, :, None, None]
 
+    def normal_equations(pv):
+        """``J^T J`` (B, 3, 3) and ``J^T r`` (B, 3) at ``pv`` without forming the residuals.
+
+        With ``H = X C X^T`` (``C`` = ``Ginv``), ``a = X^T v`` and ``b = C a`` for every vector
+        ``v`` (the residual's ``y`` and the Jacobian's ``dy_k``), ``((I - H) u) . ((I - H) v)
+        = u . v - a_u . b_v - b_u . a_v + b_u^T (X^T X) b_v``: the same sums as
+        :func:`resid_and_jacobian` gives, from one product with the basis instead of three.
+        """
+        y = corotating_sets(pv)  # (B, 4, D, N)
+        D = y.shape[2]
+        # the differences before the sums over samples (as small as the residuals: no round-off
+        # of the large sums X^T y divided by the step)
+        v = np.concatenate([y[:, :1], (y[:, 1:] - y[:, :1]) / h[None, :, None, None]], axis=1)
+        a = np.matmul(v.reshape(B, 4 * D, N), pb.X).reshape(B, 4, D, -1)  # X^T v of every vector
+        v = v.reshape(B, 4, -1)
+        b = np.matmul(a, np.swapaxes(Ginv, 1, 2)[:, None])
+        a = a.reshape(B, 4, -1)
+        bG = np.matmul(b, G0[:, None]).reshape(B, 4, -1)
+        ab = np.matmul(a, np.swapaxes(b.reshape(B, 4, -1), 1, 2))
+        M = (np.matmul(v, np.swapaxes(v, 1, 2)) - ab - np.swapaxes(ab, 1, 2)
+             + np.matmul(bG, np.swapaxes(b.reshape(B, 4, -1), 1, 2)))  # (B, 4, 4): [r, J_1..3] products
+        JJ = M[:, 1:, 1:]
+        return 0.5 * (JJ + np.swapaxes(JJ, 1, 2)), M[:, 1:, 0]
+
     for _ in range(n_iter):
-        r, J = resid_and_jacobian(par)
-        Jf = J.reshape(B, 3, -1)
-        JJ = np.matmul(Jf, np.swapaxes(Jf, 1, 2))
-        Jr = np.matmul(Jf, r.reshape(B, -1, 1))[..., 0]
+        JJ, Jr = normal_equations(par)
         lam = 1e-9 * np.trace(JJ, axis1=1, axis2=2)[:, None, None] + 1e-300
         step = -np.linalg.solve(JJ + lam * np.eye(3), Jr[..., None])[..., 0]
         ok = active & np.isfinite(step).all(1) & (np.abs(step[:, :2]).max(1) < 0.2)
         par = np.where(ok[:, None], par + step, par)
+        # converged: the steps are at round-off (a refused step would be refused again)
+        if np.all(~ok | (np.abs(step).max(1) <= CONVERGED_STEP)):
+            break
     r, J = resid_and_jacobian(par)
     # per-sample terms: sums over the components d of J_k J_l and J_k r
     JJn = np.empty((B, N, 3, 3))
