@@ -138,50 +138,10 @@ def analyze_partitions(parts, n_jobs: int | None = 1, scheduler=None, progress=N
         The :func:`analyze` table (tracks in id order, as :func:`analyze` of the whole file
         gives them) and the import problems: ``parts.problems``, then each partition's.
     """
-    from .parallel import _run_partition, concat_parts, map_tasks, n_workers
+    from .parallel import map_track_partitions
 
-    problems = list(getattr(parts, "problems", []))
-    n_tracks = getattr(parts, "n_tracks", None)
-    n_parts = len(parts)
-    tables: list = []
-    if scheduler is None and n_workers(n_jobs, n_parts) <= 1:
-        done = 0
-        for part in parts:
-            problems.extend(part.problems)
-            total = n_tracks or len(part)
-
-            def tell(d: int, _t: int, base: int = done, total: int = total) -> None:
-                if progress is not None:
-                    progress(base + d, total)
-
-            tables.append(analyze(part, progress=tell, stage=stage, **kwargs))
-            done += len(part)
-    else:
-        def tasks():
-            for part in parts:
-                problems.extend(part.problems)
-                yield analyze, part, kwargs
-
-        def told(d: int, total: int) -> None:
-            if progress is not None and n_tracks:
-                progress(n_tracks if d == total else n_tracks * d // total, n_tracks)
-
-        tables = map_tasks(_run_partition, tasks(), n_jobs=n_jobs, scheduler=scheduler, progress=told, total=n_parts)
-    if not tables:
-        return analyze(_empty_like(parts), **kwargs), problems
-    table = concat_parts(tables)
-    if not getattr(parts, "in_order", True):  # the order of analyze() of the whole file: by track id
-        attrs = table.attrs
-        table = table.sort_values("track_id", kind="stable").reset_index(drop=True)
-        table.attrs = attrs
-    return table, problems
-
-
-def _empty_like(parts) -> Tracks:
-    import pandas as pd
-
-    return Tracks(pd.DataFrame({"track_id": pd.Series([], dtype="str"), "t": [], "x": [], "y": []}),
-                  dict(getattr(parts, "meta", {})))
+    return map_track_partitions(analyze, parts, n_jobs=n_jobs, scheduler=scheduler, progress=progress,
+                                local_kwargs={"stage": stage}, **kwargs)
 
 
 def _infer_part(task: tuple) -> tuple:

@@ -9,6 +9,8 @@
 * :func:`map_partitions` -- a per-track analysis (``casa``, ``classify``, ``estimate``, ...)
   run on groups of whole tracks and concatenated in input order: the result equals the
   one-process result because every track is computed on its own.
+* :func:`map_track_partitions` -- the same over a file read partition by partition
+  (:func:`spermtrack.io.iter_tracks`): memory of a few partitions, not of the file.
 * :func:`one_thread` -- BLAS/OpenMP limited to one thread (small matrices, many processes),
   cheap enough to enter for every batch of tracks.
 * :func:`n_workers` -- what ``n_jobs`` means everywhere: ``1`` this process, ``0``/``None``
@@ -333,6 +335,95 @@ def map_partitions(fn: Callable[..., Any], tracks, n_jobs: int | None = 1, sched
     if not parts:
         return fn(tracks, **kwargs)
     return concat_parts(parts)
+
+
+def map_track_partitions(fn: Callable[..., Any], parts, n_jobs: int | None = 1, scheduler=None,
+                         progress: Callable[[int, int], None] | None = None, local_kwargs: dict | None = None,
+                         **kwargs) -> tuple[Any, list]:
+    """A per-track analysis of a file read partition by partition (:func:`spermtrack.io.iter_tracks`).
+
+    ``fn(partition, **kwargs)`` (``analyze``, ``casa``, ``classify``, ``estimate``: any function
+    whose row for a track depends on that track alone) for every partition, in this process or,
+    with ``n_jobs`` > 1, in worker processes that each take the next partition when free (at
+    most two partitions per worker are held at a time: the memory of a few partitions, not of
+    the file); on a Dask cluster (``scheduler``) every partition is read first. The tables are
+    concatenated as one call over the whole file would give them.
+
+    Parameters
+    ----------
+    fn : callable
+        A module-level function (imported by name in the workers) taking a
+        :class:`~spermtrack.Tracks` and keyword arguments (and ``progress``, if it reports
+        progress within a partition).
+    parts : TrackPartitions
+        From :func:`spermtrack.io.iter_tracks` (any iterable of :class:`~spermtrack.Tracks`
+        with ``len()`` works).
+    n_jobs, scheduler
+        Worker processes or a Dask cluster (module docstring).
+    progress : callable, optional
+        ``progress(tracks_done, n_tracks)``.
+    local_kwargs : dict, optional
+        Further arguments of ``fn`` used only in this process (e.g. ``analyze``'s ``stage``).
+    **kwargs
+        The arguments of ``fn`` for every partition.
+
+    Returns
+    -------
+    (table, problems)
+        The concatenated table (tracks in id order, as ``fn`` of the whole file gives them) and
+        the import problems: ``parts.problems``, then each partition's.
+    """
+    problems = list(getattr(parts, "problems", []))
+    n_tracks = getattr(parts, "n_tracks", None)
+    n_parts = len(parts)
+    tables: list = []
+    if scheduler is None and n_workers(n_jobs, n_parts) <= 1:
+        import inspect
+
+        takes_progress = "progress" in inspect.signature(fn).parameters
+        done = 0
+        for part in parts:
+            problems.extend(part.problems)
+            total = n_tracks or len(part)
+
+            def tell(d: int, _t: int, base: int = done, total: int = total) -> None:
+                if progress is not None:
+                    progress(base + d, total)
+
+            extra = {k: v for k, v in (local_kwargs or {}).items() if v is not None}
+            if progress is not None and takes_progress:
+                extra["progress"] = tell
+            tables.append(fn(part, **extra, **kwargs))
+            if progress is not None and not takes_progress:
+                tell(len(part), total)
+            done += len(part)
+    else:
+        def tasks():
+            for part in parts:
+                problems.extend(part.problems)
+                yield fn, part, kwargs
+
+        def told(d: int, total: int) -> None:
+            if progress is not None and n_tracks:
+                progress(n_tracks if d == total else n_tracks * d // total, n_tracks)
+
+        tables = map_tasks(_run_partition, tasks(), n_jobs=n_jobs, scheduler=scheduler, progress=told, total=n_parts)
+    if not tables:
+        return fn(_empty_tracks(getattr(parts, "meta", {})), **kwargs), problems
+    table = concat_parts(tables)
+    if not getattr(parts, "in_order", True):  # the order of fn() of the whole file: by track id
+        attrs = table.attrs
+        table = table.sort_values("track_id", kind="stable").reset_index(drop=True)
+        table.attrs = attrs
+    return table, problems
+
+
+def _empty_tracks(meta: dict):
+    import pandas as pd
+
+    from .tracks import Tracks
+
+    return Tracks(pd.DataFrame({"track_id": pd.Series([], dtype="str"), "t": [], "x": [], "y": []}), dict(meta))
 
 
 def concat_parts(parts: list):

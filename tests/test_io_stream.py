@@ -151,6 +151,24 @@ def test_analyze_of_partitions_equals_analyze_of_the_whole_file(tmp_path):
     assert Counter(map(_key, problems)) == Counter(map(_key, whole.problems))
 
 
+@pytest.mark.parametrize("name", ["casa", "classify"])
+def test_casa_and_classify_of_partitions_equal_those_of_the_whole_file(tmp_path, name):
+    from spermtrack.casa import casa
+    from spermtrack.classify import classify
+    from spermtrack.parallel import map_track_partitions
+
+    fn = {"casa": casa, "classify": classify}[name]
+    df, _ = _dirty(_population(n_frames=300))
+    path = _write(df[df["track_id"] != "7.0"], tmp_path / "tracks.parquet")
+    parts = iter_tracks(path, rows_per_partition=600)
+    whole = read_tracks(path)
+    seen = []
+    table, problems = map_track_partitions(fn, parts, progress=lambda d, n: seen.append((d, n)))
+    pd.testing.assert_frame_equal(table, fn(whole), check_exact=True)
+    assert Counter(map(_key, problems)) == Counter(map(_key, whole.problems))
+    assert len(seen) == len(parts) and seen[-1] == (len(whole), len(whole))  # after every partition
+
+
 @pytest.mark.slow
 def test_analyze_of_partitions_with_two_workers(tmp_path):
     path = _write(_population(n_tracks=4, n_frames=200), tmp_path / "tracks.parquet")
@@ -180,7 +198,7 @@ def test_write_partitions_writes_what_write_tracks_writes(tmp_path, suffix):
         assert (tmp_path / "streamed.csv").read_bytes() == (tmp_path / "whole.csv").read_bytes()
 
 
-def test_cli_convert_and_analyze_stream_a_large_file(tmp_path, monkeypatch):
+def test_cli_convert_analyze_casa_classify_stream_a_large_file(tmp_path, monkeypatch):
     import spermtrack.cli._inputs as inputs
 
     df = _population(n_frames=200)
@@ -192,13 +210,19 @@ def test_cli_convert_and_analyze_stream_a_large_file(tmp_path, monkeypatch):
         monkeypatch.setattr(inputs, "STREAM_ROWS", 250)
         r = invoke("convert", src, "-o", tmp_path / f"{mode}.csv")
         assert r.exit_code == 0, r.stderr
-        r = invoke("analyze", src, "--n-boot", "5", "-j", "1", "-o", tmp_path / f"{mode}.parquet")
-        assert r.exit_code in (0, 1), r.stderr
-        assert ("partitions" in r.stderr) == (mode == "streamed")
-        outs[mode] = r
+        for command in ("analyze", "casa", "classify"):
+            extra = ["--n-boot", "5"] if command == "analyze" else []
+            r = invoke(command, src, *extra, "-j", "1", "-o", tmp_path / f"{command}-{mode}.parquet")
+            assert r.exit_code in (0, 1), r.stderr
+            assert ("partitions" in r.stderr) == (mode == "streamed"), (command, r.stderr)
+            outs[mode, command] = r
     assert (tmp_path / "streamed.csv").read_bytes() == (tmp_path / "whole.csv").read_bytes()
-    pd.testing.assert_frame_equal(pd.read_parquet(tmp_path / "streamed.parquet"),
-                                  pd.read_parquet(tmp_path / "whole.parquet"), check_exact=True)
+    for command in ("analyze", "casa", "classify"):
+        assert outs["streamed", command].exit_code == outs["whole", command].exit_code
+        streamed = pd.read_parquet(tmp_path / f"{command}-streamed.parquet")
+        assert len(streamed) == df["track_id"].nunique()
+        pd.testing.assert_frame_equal(streamed, pd.read_parquet(tmp_path / f"{command}-whole.parquet"),
+                                      check_exact=True)
 
 
 def _tree_rss(pid: int) -> int:

@@ -100,6 +100,7 @@ def casa(
     """
     from ..casa import casa as run_casa
     from ..casa.driver import CLASS_COLUMNS
+    from ..parallel import map_track_partitions
     from ..status import add_status_codes
 
     ro = o.read_options(locals())
@@ -110,15 +111,20 @@ def casa(
                          **ro.read_kwargs)
     frames, n_bad = [], 0
     with StageProgress(len(inputs.files)) as bar:
-        for path, tracks in each_input(inputs, **read):
+        for path, tracks in each_input(inputs, stream=True, **read):
             with guarded(inputs, path):
-                bar.start_file(path.name, len(tracks), "CASA")
+                streamed = hasattr(tracks, "bounds")  # a large file, read partition by partition
+                bar.start_file(path.name, tracks.n_tracks if streamed else len(tracks), "CASA")
+                kw = dict(fps=fps, window_s=window_s, view_axis=axis, mode=mode.value,
+                          thresholds={"progressive_velocity": progressive.value}, species=preset)
                 try:
                     with warnings.catch_warnings(record=True) as caught:
                         warnings.simplefilter("always")
-                        table = run_casa(tracks, fps=fps, window_s=window_s, view_axis=axis, mode=mode.value,
-                                         thresholds={"progressive_velocity": progressive.value}, species=preset,
-                                         n_jobs=jobs, scheduler=scheduler)
+                        if streamed:
+                            table = map_track_partitions(run_casa, tracks, n_jobs=jobs, scheduler=scheduler,
+                                                         progress=bar.progress, **kw)[0]
+                        else:
+                            table = run_casa(tracks, n_jobs=jobs, scheduler=scheduler, **kw)
                 except ValueError as exc:
                     inputs.skip(path, f"{path}: {exc}")
                     continue
@@ -129,7 +135,8 @@ def casa(
                 n_bad += len(bad)
                 fps_txt = f"{table['fps'].iloc[0]:g}" if len(table) else "nan"
                 say(f"{path}: {len(table)} tracks, fps {table.attrs.get('fps_source')} ({fps_txt}), mode {mode.value}, "
-                    f"view along {view_axis}; {len(bad)} with problems")
+                    f"view along {view_axis}; {len(bad)} with problems"
+                    + (f" (read in {len(tracks)} partitions)" if streamed else ""))
                 for row in bad.itertuples(index=False):
                     say(f"  track {row.track_id}: {row.casa_status}")
                 frames.append((path, table))

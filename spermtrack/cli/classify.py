@@ -62,6 +62,7 @@ def classify(
     """
     from ..classify import classify as run
     from ..classify.model import default_classifier
+    from ..parallel import map_track_partitions
     from ..status import add_status_codes
 
     ro = o.read_options(locals())
@@ -77,23 +78,31 @@ def classify(
         raise fail(f"--training-table: {exc}")
     frames, n_unclassified, input_errors = [], 0, 0
     with StageProgress(len(inputs.files)) as bar:
-        for path, tracks in each_input(inputs, **read):
+        for path, tracks in each_input(inputs, stream=True, **read):
             with guarded(inputs, path):
-                bar.start_file(path.name, len(tracks), "path modes")
-                table = add_status_codes(run(tracks, classifier=clf, beat_frequency=beat, min_confidence=min_confidence,
-                                             n_jobs=jobs, scheduler=scheduler))
+                streamed = hasattr(tracks, "bounds")  # a large file, read partition by partition
+                bar.start_file(path.name, tracks.n_tracks if streamed else len(tracks), "path modes")
+                kw = dict(classifier=clf, beat_frequency=beat, min_confidence=min_confidence)
+                if streamed:
+                    table, problems = map_track_partitions(run, tracks, n_jobs=jobs, scheduler=scheduler,
+                                                           progress=bar.progress, **kw)
+                else:
+                    table, problems = run(tracks, n_jobs=jobs, scheduler=scheduler, **kw), tracks.problems
+                table = add_status_codes(table)
                 n_bad = int((table["mode"] == "unclassified").sum())
                 n_unclassified += n_bad
-                input_errors += sum(p.severity == "error" for p in tracks.problems)
-                say(f"{path}: {len(table)} tracks, {len(table) - n_bad} classified, {n_bad} unclassified")
+                input_errors += sum(p.severity == "error" for p in problems)
+                say(f"{path}: {len(table)} tracks, {len(table) - n_bad} classified, {n_bad} unclassified"
+                    + (f" (read in {len(tracks)} partitions)" if streamed else ""))
                 for tid, status in zip(table["track_id"], table["mode_status"]):
                     if status != "ok":  # reasons and notes
                         say(f"  track {tid}: {status}")
                 guessed = table[table["path_beat_frequency_source"] == "estimated"]
                 if len(guessed):
+                    time_unit = tracks.meta.get("units", {}).get("time", "s")
                     say(f"  note: beat frequency estimated from the track for {len(guessed)} track(s) "
                         f"(e.g. {guessed['track_id'].iloc[0]}: {guessed['path_beat_frequency_hz'].iloc[0]:.3g} per "
-                        f"{tracks.time_unit}); give beat_frequency_hz in the sidecar or --beat-frequency")
+                        f"{time_unit}); give beat_frequency_hz in the sidecar or --beat-frequency")
                 frames.append((path, table))
     if inputs.exit_code == 2:
         raise typer.Exit(2)
