@@ -34,7 +34,8 @@ N_EVAL = 64  # uniform phases for time averages on a Fourier basis
 class PhaseBasis:
     """Per-track periodic basis of a batch.
 
-    X : (B, N, P) basis functions at every sample (zero outside the whole-beat window).
+    X : (B, N, P) basis functions at every sample (zero outside the whole-beat window); ``P``
+        is the largest basis of the batch (at most ``MAX_TERMS``).
     E : (B, M, P) basis at the phases the time averages are taken on.
     w : (B, M) quadrature weights of those phases (sum 1; 0 for padding).
     n_terms : (B,) basis functions in use (P of a track; the rest are zero padding).
@@ -104,7 +105,9 @@ def basis(n_samples: int, spb: np.ndarray, J: np.ndarray, max_terms: int = MAX_T
         X[b, :Jb, :P] = F
         E[b, :, :P] = _fourier(np.arange(n_eval) / n_eval, H, nyq)
         n_terms[b] = P
-    return PhaseBasis(X, E, w, n_terms, nodes)
+    # padding only up to the batch's largest basis: every product and solve scales with it
+    P = max(int(n_terms.max(initial=1)), 1)
+    return PhaseBasis(np.ascontiguousarray(X[:, :, :P]), np.ascontiguousarray(E[:, :, :P]), w, n_terms, nodes)
 
 
 def _fourier(phi: np.ndarray, H: int, nyquist: bool = False) -> np.ndarray:
