@@ -179,10 +179,13 @@ def corotating(p: np.ndarray, tau: np.ndarray, screw: Screw) -> np.ndarray:
     ``q(tau) = B . R(-angle * tau) (p - c) - advance * tau * e_w`` with ``B`` the basis of
     :meth:`Screw.basis`; for an exactly screw-periodic track ``q`` is periodic in ``tau``.
     """
-    back = Rotation.from_rotvec(np.outer(-screw.angle * (tau - tau[0]), screw.axis))
-    q = back.apply(p - screw.point) @ screw.basis().T
-    q[:, 2] -= screw.advance * (tau - tau[0])
-    return q
+    # R(-angle tau) turns about the axis, the basis' third row: in axis coordinates it is the
+    # plane rotation of (u, v) by -angle tau (no rotation object per sample)
+    x = (p - screw.point) @ screw.basis().T
+    turn = -screw.angle * (tau - tau[0])
+    c, s = np.cos(turn), np.sin(turn)
+    return np.column_stack([x[:, 0] * c - x[:, 1] * s, x[:, 0] * s + x[:, 1] * c,
+                            x[:, 2] - screw.advance * (tau - tau[0])])
 
 
 def projected(p: np.ndarray, screw: Screw) -> np.ndarray:
