@@ -103,9 +103,9 @@ def running_mean(p: np.ndarray, samples_per_beat: int) -> tuple[np.ndarray, slic
 def fit_rigid(x: np.ndarray, y: np.ndarray) -> tuple[Rotation, np.ndarray, float]:
     """Best rigid motion ``y ~ R x + d`` (least squares; the observables' Kabsch fit)."""
     R, d = obs_path.kabsch(np.float64(len(x)), x.sum(axis=0), y.sum(axis=0), x.T @ y)
-    rot = Rotation.from_matrix(R)
-    resid = float(np.sqrt(np.mean(np.sum((rot.apply(x) + d - y) ** 2, axis=1))))
-    return rot, d, resid
+    misfit = x @ R.T + (d - y)
+    resid = float(np.sqrt(np.einsum("ij,ij->", misfit, misfit) / len(x)))
+    return Rotation.from_matrix(R), d, resid
 
 
 def screw_from_motion(rot: Rotation, d: np.ndarray, lag: float, centroid: np.ndarray,
