@@ -113,8 +113,8 @@ def analyze_partitions(parts, n_jobs: int | None = 1, scheduler=None, progress=N
 
     The partitions are read one at a time and analysed in this process or, with ``n_jobs`` > 1,
     by worker processes, each taking the next partition when it is free (at most two partitions
-    per worker are held at a time); on a Dask cluster (``scheduler``) every partition is read
-    first. Every track is computed on its own, so the table equals :func:`analyze` of the whole
+    per worker are held at a time), likewise on a Dask cluster (``scheduler``; see
+    :func:`spermtrack.parallel.map_track_partitions`). Every track is computed on its own, so the table equals :func:`analyze` of the whole
     file when its sampling rate is known (sidecar or ``fps=``); otherwise each partition finds
     it in its own timestamps.
 

@@ -4,7 +4,8 @@
   processes (``concurrent.futures`` with the *spawn* start method: no fork of a parent holding
   BLAS or OpenMP threads) or over a Dask cluster when ``scheduler`` is given. Each task carries
   its own data (a slice of the tracks), so a worker holds one partition, never the whole input,
-  and at most ``2 x workers`` tasks are in flight. The local processes are started on first
+  and at most ``2 x workers`` tasks are in flight (on Dask too: the next task is taken from
+  the iterable only when one is done). The local processes are started on first
   use and kept for the next call (:func:`shutdown_pool` stops them; they end with the process).
 * :func:`map_partitions` -- a per-track analysis (``casa``, ``classify``, ``estimate``, ...)
   run on groups of whole tracks and concatenated in input order: the result equals the
@@ -108,32 +109,23 @@ def map_tasks(fn: Callable[[T], R], tasks: Iterable[T], n_jobs: int | None = 1, 
     progress : callable, optional
         ``progress(done, total)`` after each finished task.
     total : int, optional
-        Number of tasks, when ``tasks`` is a generator: the local pool then takes each task
-        from it only when a worker is free, so at most ``2 x workers`` tasks exist at a time.
+        Number of tasks, when ``tasks`` is a generator: the local pool (or the Dask client) then
+        takes each task from it only when a worker is free, so at most ``2 x workers`` tasks
+        exist at a time.
 
     Returns
     -------
     list
         The results in the order of ``tasks``. An exception in a task is raised here.
     """
-    if total is None or scheduler is not None:
+    if total is None:
         tasks = list(tasks)
         total = len(tasks)
     results: list[Any] = [None] * total
     if scheduler is not None:
-        todo: list[Any] = list(tasks)
         client, close = _dask_client(scheduler)
         try:
-            from distributed import as_completed
-
-            # each task travels in an opaque box: Dask before 2024.12 reads a tuple whose first item is
-            # callable as a task of its own and would call it with the rest as arguments
-            futures = client.map(_unbox_call, [_Boxed(fn, t) for t in todo], pure=False)
-            index = {f.key: i for i, f in enumerate(futures)}
-            for done, fut in enumerate(as_completed(futures), 1):
-                results[index[fut.key]] = fut.result()
-                if progress is not None:
-                    progress(done, total)
+            _dask_map(client, fn, iter(tasks), results, progress)
         finally:
             if close is not None:
                 close()
@@ -177,6 +169,49 @@ def map_tasks(fn: Callable[[T], R], tasks: Iterable[T], n_jobs: int | None = 1, 
             shutdown_pool()  # interrupted or broken: no half-busy workers are kept
         raise
     return results
+
+
+#: Tasks in flight per Dask worker (at least :data:`DASK_MIN_IN_FLIGHT` in all): the client holds
+#: the data of that many tasks, not of all.
+DASK_IN_FLIGHT_PER_WORKER = 2
+DASK_MIN_IN_FLIGHT = 4
+
+
+def _dask_map(client, fn: Callable[[Any], Any], source: Iterator[Any], results: list,
+              progress: Callable[[int, int], None] | None) -> None:
+    """``results[i] = fn(task_i)`` on a Dask cluster, taking each task from ``source`` only when a
+    slot is free (at most ``DASK_IN_FLIGHT_PER_WORKER`` per worker in flight)."""
+    from distributed import as_completed
+
+    n_dask = len(client.scheduler_info().get("workers", {}))
+    limit = max(DASK_IN_FLIGHT_PER_WORKER * n_dask, DASK_MIN_IN_FLIGHT)
+    index: dict = {}
+    flight = as_completed()
+
+    def submit() -> bool:
+        task = next(source, _NO_TASK)
+        if task is _NO_TASK:
+            return False
+        # each task travels in an opaque box: Dask before 2024.12 reads a tuple whose first item is
+        # callable as a task of its own and would call it with the rest as arguments
+        fut = client.submit(_unbox_call, _Boxed(fn, task), pure=False)
+        index[fut.key] = len(index)
+        flight.add(fut)
+        return True
+
+    while len(index) < limit and submit():
+        pass
+    done = 0
+    for fut in flight:
+        results[index[fut.key]] = fut.result()
+        fut.release()
+        done += 1
+        if progress is not None:
+            progress(done, len(results))
+        submit()
+
+
+_NO_TASK = object()
 
 
 def imap_completed(fn: Callable[[T], R], tasks: Sequence[T], n_jobs: int | None = None) -> Iterator[tuple[int, Any]]:
@@ -346,7 +381,8 @@ def map_track_partitions(fn: Callable[..., Any], parts, n_jobs: int | None = 1, 
     whose row for a track depends on that track alone) for every partition, in this process or,
     with ``n_jobs`` > 1, in worker processes that each take the next partition when free (at
     most two partitions per worker are held at a time: the memory of a few partitions, not of
-    the file); on a Dask cluster (``scheduler``) every partition is read first. The tables are
+    the file); on a Dask cluster (``scheduler``) likewise, at most
+    :data:`DASK_IN_FLIGHT_PER_WORKER` per Dask worker (at least :data:`DASK_MIN_IN_FLIGHT`). The tables are
     concatenated as one call over the whole file would give them.
 
     Parameters

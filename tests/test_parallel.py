@@ -17,6 +17,10 @@ from spermtrack.classify import classify
 from test_observables_bench import make_population
 
 
+def _double(x):
+    return 2 * x
+
+
 def _square(x):
     if x == 7:
         raise ValueError("seven")
@@ -85,6 +89,27 @@ def test_dask_local_cluster_gives_the_one_process_tables(tracks, serial):
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
             Client(cluster) as client:
         _same(serial, _tables(tracks, scheduler=client))
+
+
+def test_dask_takes_tasks_from_a_generator_only_when_a_slot_is_free():
+    """A streamed file on a cluster: the client holds the data of a few tasks, never of all."""
+    pytest.importorskip("distributed")
+    from distributed import Client, LocalCluster
+
+    done, ahead = [0], []
+
+    def tasks():
+        for i in range(24):
+            ahead.append(i - done[0])  # tasks taken but not finished when task i is taken
+            yield i
+
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cluster, \
+            Client(cluster) as client:
+        out = parallel.map_tasks(_double, tasks(), scheduler=client, total=24,
+                                 progress=lambda d, n: done.__setitem__(0, d))
+    assert out == [2 * i for i in range(24)]  # in order
+    limit = max(parallel.DASK_IN_FLIGHT_PER_WORKER * 1, parallel.DASK_MIN_IN_FLIGHT)
+    assert len(ahead) == 24 and max(ahead) <= limit
 
 
 def _free_port() -> int:
