@@ -153,6 +153,39 @@ def _infer_part(task: tuple) -> tuple:
     return obs, infer(obs, lut, **infer_options)
 
 
+def _infer_tracks(tracks: Tracks, lut, estimate_options: dict, infer_options: dict) -> tuple:
+    return _infer_part((tracks, lut, estimate_options, infer_options))
+
+
+def infer_asymmetry_partitions(parts, lut=None, beat_frequency: float | dict | None = None, n_boot: int = 200,
+                               ci: float = 0.9, seed: int = 0, n_jobs: int | None = 1, scheduler=None,
+                               progress=None, **infer_options) -> "tuple[pd.DataFrame, pd.DataFrame, list]":
+    """:func:`infer_asymmetry` of a file read partition by partition (:func:`spermtrack.io.iter_tracks`).
+
+    As :func:`analyze_partitions`: one partition at a time in this process, or the next free
+    worker's (``n_jobs``, ``scheduler``); the tables equal those of :func:`infer_asymmetry` of
+    the whole file. ``progress(tracks_done, n_tracks)`` after each partition.
+
+    Returns
+    -------
+    (observables, inference, problems)
+        The two tables of :func:`infer_asymmetry` and the import problems (``parts.problems``,
+        then each partition's).
+    """
+    from .lut import load
+    from .lut.infer import select_families
+    from .lut.store import LUT
+    from .parallel import map_track_partitions
+
+    table = lut if isinstance(lut, LUT) else load(lut)
+    select_families(table, infer_options.get("models"))  # an unknown model fails before any work
+    est = {"beat_frequency": beat_frequency, "n_boot": n_boot, "ci": ci, "seed": seed}
+    (obs, res), problems = map_track_partitions(_infer_tracks, parts, n_jobs=n_jobs, scheduler=scheduler,
+                                                progress=progress, lut=table, estimate_options=est,
+                                                infer_options={"ci": ci, **infer_options})
+    return obs, res, problems
+
+
 def infer_asymmetry(tracks: Tracks, lut=None, beat_frequency: float | dict | None = None, n_boot: int = 200,
                     ci: float = 0.9, seed: int = 0, n_jobs: int | None = 1, scheduler=None,
                     **infer_options) -> "tuple[pd.DataFrame, pd.DataFrame]":

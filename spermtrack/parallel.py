@@ -407,7 +407,8 @@ def map_track_partitions(fn: Callable[..., Any], parts, n_jobs: int | None = 1, 
     -------
     (table, problems)
         The concatenated table (tracks in id order, as ``fn`` of the whole file gives them) and
-        the import problems: ``parts.problems``, then each partition's.
+        the import problems: ``parts.problems``, then each partition's. When ``fn`` returns a
+        tuple of tables, ``table`` is the tuple of their concatenations.
     """
     problems = list(getattr(parts, "problems", []))
     n_tracks = getattr(parts, "n_tracks", None)
@@ -446,12 +447,19 @@ def map_track_partitions(fn: Callable[..., Any], parts, n_jobs: int | None = 1, 
         tables = map_tasks(_run_partition, tasks(), n_jobs=n_jobs, scheduler=scheduler, progress=told, total=n_parts)
     if not tables:
         return fn(_empty_tracks(getattr(parts, "meta", {})), **kwargs), problems
+    in_order = getattr(parts, "in_order", True)
+    if isinstance(tables[0], tuple):  # several tables per partition (e.g. observables and inference)
+        return tuple(_joined(list(t), in_order) for t in zip(*tables)), problems
+    return _joined(tables, in_order), problems
+
+
+def _joined(tables: list, in_order: bool):
     table = concat_parts(tables)
-    if not getattr(parts, "in_order", True):  # the order of fn() of the whole file: by track id
+    if not in_order:  # the order of fn() of the whole file: by track id (stable: rows of a track keep theirs)
         attrs = table.attrs
         table = table.sort_values("track_id", kind="stable").reset_index(drop=True)
         table.attrs = attrs
-    return table, problems
+    return table
 
 
 def _empty_tracks(meta: dict):

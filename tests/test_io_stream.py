@@ -169,6 +169,21 @@ def test_casa_and_classify_of_partitions_equal_those_of_the_whole_file(tmp_path,
     assert len(seen) == len(parts) and seen[-1] == (len(whole), len(whole))  # after every partition
 
 
+def test_infer_asymmetry_of_partitions_equals_that_of_the_whole_file(tmp_path):
+    from spermtrack.analysis import infer_asymmetry, infer_asymmetry_partitions
+
+    df, _ = _dirty(_population(n_frames=300))
+    path = _write(df[df["track_id"] != "7.0"], tmp_path / "tracks.parquet")
+    parts = iter_tracks(path, rows_per_partition=600)
+    whole = read_tracks(path)
+    obs, res = infer_asymmetry(whole, n_boot=10)
+    obs_p, res_p, problems = infer_asymmetry_partitions(parts, n_boot=10)
+    pd.testing.assert_frame_equal(obs_p, obs, check_exact=True)
+    pd.testing.assert_frame_equal(res_p, res, check_exact=True)
+    assert len(res) > len(obs)  # one row per track and model family, in the whole file's order
+    assert Counter(map(_key, problems)) == Counter(map(_key, whole.problems))
+
+
 @pytest.mark.slow
 def test_analyze_of_partitions_with_two_workers(tmp_path):
     path = _write(_population(n_tracks=4, n_frames=200), tmp_path / "tracks.parquet")
@@ -198,7 +213,7 @@ def test_write_partitions_writes_what_write_tracks_writes(tmp_path, suffix):
         assert (tmp_path / "streamed.csv").read_bytes() == (tmp_path / "whole.csv").read_bytes()
 
 
-def test_cli_convert_analyze_casa_classify_stream_a_large_file(tmp_path, monkeypatch):
+def test_cli_commands_stream_a_large_file(tmp_path, monkeypatch):
     import spermtrack.cli._inputs as inputs
 
     df = _population(n_frames=200)
@@ -210,17 +225,17 @@ def test_cli_convert_analyze_casa_classify_stream_a_large_file(tmp_path, monkeyp
         monkeypatch.setattr(inputs, "STREAM_ROWS", 250)
         r = invoke("convert", src, "-o", tmp_path / f"{mode}.csv")
         assert r.exit_code == 0, r.stderr
-        for command in ("analyze", "casa", "classify"):
-            extra = ["--n-boot", "5"] if command == "analyze" else []
+        for command in ("analyze", "casa", "classify", "infer-asymmetry"):
+            extra = ["--n-boot", "5"] if command in ("analyze", "infer-asymmetry") else []
             r = invoke(command, src, *extra, "-j", "1", "-o", tmp_path / f"{command}-{mode}.parquet")
             assert r.exit_code in (0, 1), r.stderr
             assert ("partitions" in r.stderr) == (mode == "streamed"), (command, r.stderr)
             outs[mode, command] = r
     assert (tmp_path / "streamed.csv").read_bytes() == (tmp_path / "whole.csv").read_bytes()
-    for command in ("analyze", "casa", "classify"):
+    for command in ("analyze", "casa", "classify", "infer-asymmetry"):
         assert outs["streamed", command].exit_code == outs["whole", command].exit_code
         streamed = pd.read_parquet(tmp_path / f"{command}-streamed.parquet")
-        assert len(streamed) == df["track_id"].nunique()
+        assert streamed["track_id"].nunique() == df["track_id"].nunique()
         pd.testing.assert_frame_equal(streamed, pd.read_parquet(tmp_path / f"{command}-whole.parquet"),
                                       check_exact=True)
 

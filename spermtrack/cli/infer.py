@@ -155,7 +155,7 @@ def infer_asymmetry(
         raise fail(f"--lut: {exc}")
     inputs, read = start(files, input_format, output,
                          **ro.read_kwargs)
-    from ..analysis import infer_asymmetry
+    from ..analysis import infer_asymmetry, infer_asymmetry_partitions
     from ..lut.compat import head_mismatch
     from ..lut.infer import summary_table
 
@@ -163,18 +163,29 @@ def infer_asymmetry(
     views: list = []
     problems = False
     with StageProgress(len(inputs.files)) as bar:
-        for path, tracks in each_input(inputs, **read):
+        for path, tracks in each_input(inputs, stream=True, **read):
             with guarded(inputs, path):
-                for p in tracks.problems:
+                streamed = hasattr(tracks, "bounds")  # a large file, read partition by partition
+                n_tracks = tracks.n_tracks if streamed else len(tracks)
+                file_problems = [] if streamed else tracks.problems
+                for p in file_problems:
                     say(str(p))
                 lut_name = table.path.name if table.path is not None else "(in memory)"
-                say(f"{path}: {len(tracks)} tracks; LUT {lut_name} ({', '.join(table.families)})")
+                say(f"{path}: {n_tracks} tracks; LUT {lut_name} ({', '.join(table.families)})"
+                    + (f"; read in {len(tracks)} partitions" if streamed else ""))
                 for msg in head_mismatch(tracks.meta, table.meta):  # a LUT for another head gives biased answers
                     say(f"warning: {path}: {msg}")
-                bar.start_file(path.name, len(tracks), "observables")
+                bar.start_file(path.name, n_tracks, "observables")
                 xi1_sign = "known" if xi1_known else "unknown"
                 try:
-                    if scheduler is not None:  # observables and inference on the cluster, by whole tracks
+                    if streamed:  # observables and inference partition by partition (in workers with --jobs)
+                        bar.stage("observables and inference")
+                        obs, res, file_problems = infer_asymmetry_partitions(
+                            tracks, table, beat_frequency=beat, n_boot=n_boot, ci=ci, n_jobs=jobs,
+                            scheduler=scheduler, progress=bar.progress, models=model, xi1_sign=xi1_sign)
+                        for p in file_problems:
+                            say(str(p))
+                    elif scheduler is not None:  # observables and inference on the cluster, by whole tracks
                         bar.stage("observables and inference (Dask)")
                         obs, res = infer_asymmetry(tracks, table, beat_frequency=beat, n_boot=n_boot, ci=ci,
                                                    n_jobs=jobs, scheduler=scheduler, models=model, xi1_sign=xi1_sign)
@@ -187,8 +198,9 @@ def infer_asymmetry(
                     inputs.skip(path, str(exc) if str(path) in str(exc) else f"{path}: {exc}")
                     continue
                 problems |= bool((obs["status"] != "ok").any()) if "status" in obs else False
-                problems |= any(p.severity == "error" for p in tracks.problems)
-                if tracks.centreline is not None and not tracks.centreline.empty:
+                problems |= any(p.severity == "error" for p in file_problems)
+                centreline = getattr(tracks, "centreline", None)
+                if centreline is not None and not centreline.empty:
                     res = _with_measured_asymmetry(res, tracks)
                 res = add_status_codes(res)
                 frames.append((path, res if all_families else with_weights(best_rows(res), res)))
