@@ -22,6 +22,8 @@ Pieces (all dimensionless: flagellum length 1, beat phase t in radians):
 """
 from __future__ import annotations
 
+import functools
+
 from dataclasses import dataclass
 from typing import Callable
 
@@ -146,10 +148,23 @@ class Motion:
     def __call__(self, t) -> tuple[np.ndarray, Rotation]:
         """Positions (n, 3) [L] and orientations (Rotation of n) at phases ``t`` in [0, t_end]."""
         t = np.atleast_1d(np.asarray(t, float))
+        y = self._state(t)
+        return y[:, :3], Rotation.from_matrix(y[:, 3:].reshape(-1, 3, 3))
+
+    def _state(self, t: np.ndarray) -> np.ndarray:
+        """(n, 12) state [x, R row-major] at phases ``t`` in [0, t_end]."""
         if t.size and (t.min() < -1e-12 or t.max() > self.t_end * (1 + 1e-12) + 1e-12):
             raise ValueError(f"phase outside the integrated interval [0, {self.t_end}]")
-        y = np.atleast_2d(self.solution(np.clip(t, 0.0, self.t_end)).T)
-        return y[:, :3], Rotation.from_matrix(y[:, 3:].reshape(-1, 3, 3))
+        return np.atleast_2d(self.solution(np.clip(t, 0.0, self.t_end)).T)
+
+    def positions(self, t) -> np.ndarray:
+        """Positions (n, 3) [L] at phases ``t`` in [0, t_end] (no orientations: cheaper)."""
+        return self._state(np.atleast_1d(np.asarray(t, float)))[:, :3]
+
+    def matrices(self, t) -> np.ndarray:
+        """Rotation matrices (n, 3, 3) body -> lab at phases ``t``, as integrated (orthogonal to
+        the integration's accuracy; :meth:`__call__` makes them ``Rotation`` objects)."""
+        return self._state(np.atleast_1d(np.asarray(t, float)))[:, 3:].reshape(-1, 3, 3)
 
 
 #: Chebyshev-Lobatto nodes per panel of the spectral one-beat integration
@@ -158,9 +173,18 @@ CHEB_NODES = 16
 CHEB_STEP = 0.25
 
 
+@functools.lru_cache(maxsize=4)
 def _chebyshev_matrices(K: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Nodes x_j = -cos(pi j / (K-1)) on [-1, 1], the map from nodal values to Chebyshev
-    coefficients, and the integration matrix (values at the nodes of the integral from -1)."""
+    coefficients, and the integration matrix (values at the nodes of the integral from -1).
+    Cached (read-only arrays): they depend on K alone."""
+    out = _chebyshev_matrices_uncached(K)
+    for a in out:
+        a.flags.writeable = False
+    return out
+
+
+def _chebyshev_matrices_uncached(K: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     from numpy.polynomial import chebyshev as C
 
     x = -np.cos(np.pi * np.arange(K) / (K - 1))
@@ -300,7 +324,22 @@ def continuous_roll(motion: Motion, axis: np.ndarray, n_samples: int = 4096,
     starting at 0.
     """
     t = np.linspace(0.0, t_end, n_samples)
-    phi = np.unwrap(twist_angle(motion(t)[1], axis))
+    matrices = getattr(motion, "matrices", None)
+    if not callable(matrices):
+        phi = np.unwrap(twist_angle(motion(t)[1], axis))
+        return phi - phi[0]
+    # The twist from the matrix without making Rotation objects: with q = (sin(a/2) u, cos(a/2)),
+    # 4 q_w q_v = vee(R - R^T) and 4 q_w^2 = 1 + tr R, so tan(twist/2) = vee(R - R^T).n / (1 + tr R)
+    # (equal to twist_angle mod 2 pi).  Where 1 + tr R is small (a rotation by about pi) both
+    # vanish, so there, and at the two ends whose difference is returned, the quaternion is used.
+    R = matrices(t)
+    vee = np.stack([R[:, 2, 1] - R[:, 1, 2], R[:, 0, 2] - R[:, 2, 0], R[:, 1, 0] - R[:, 0, 1]], axis=-1)
+    den = 1.0 + np.trace(R, axis1=1, axis2=2)
+    phi = 2.0 * np.arctan2(vee @ axis, den)
+    exact = np.flatnonzero(np.abs(den) < 1e-3)
+    exact = np.unique(np.concatenate([[0, t.size - 1], exact]))
+    phi[exact] = twist_angle(Rotation.from_matrix(R[exact]), axis)
+    phi = np.unwrap(phi)
     return phi - phi[0]
 
 

@@ -127,6 +127,9 @@ class _HeadBlock:
         self.inv_R = self.inv @ self.R                   # (3Nh, 6)
         self.C_inv = self.C @ self.inv                   # (6, 3Nh)
         self.C_inv_R = self.C_inv @ self.R               # (6, 6)
+        # single-precision copies for the approximate Schur complement (MobilitySolver)
+        self.inv32 = self.inv.astype(np.float32)
+        self.R32 = self.R.astype(np.float32)
 
 
 def _rigid_columns(x: np.ndarray) -> np.ndarray:
@@ -141,6 +144,86 @@ def _constraint_rows(W: np.ndarray, Y: np.ndarray) -> np.ndarray:
     batch, n = W.shape[:-1], W.shape[-1]
     top = (np.eye(3)[:, None, :] * W[..., None, :, None]).reshape(batch + (3, 3 * n))
     return np.concatenate([top, np.swapaxes(_skew(Y), -3, -2).reshape(batch + (3, 3 * n))], axis=-2)
+
+
+#: Largest number of iterative-refinement steps of the mixed-precision solve (it needs two at
+#: the default resolution: the single-precision Schur complement is accurate to about 1e-6).
+MAX_REFINEMENT_STEPS = 6
+#: The refinement stops when the estimated error of the solution, |dx|^2 / |dx_previous| (the
+#: last correction times the observed contraction) or |dx| itself, is below this times |x|.
+REFINEMENT_RTOL = 1e-15
+
+
+def _schur(head: _HeadBlock, B: dict, dtype=np.float64) -> np.ndarray:
+    """Schur complement (M, 3Nf + 6, 3Nf + 6) of the head block, unknowns [f_flagellum, U, Ω]:
+    S = A_rr − A_rh A_hh⁻¹ A_hr.  With ``dtype=np.float32`` the coupling A_fh A_hh⁻¹ [A_hf | R_h]
+    (nearly all of the cost) is multiplied in single precision: an approximation of S for
+    :func:`_refined_schur_solve`; all other terms are exact."""
+    M, nf, nh = B["fh"].shape
+    S = np.empty((M, nf + 6, nf + 6))
+    S[:, :nf, :nf] = B["ff"]
+    S[:, :nf, nf:] = B["Rf"]
+    if dtype == np.float64:
+        P = (B["fh"].reshape(-1, nh) @ head.inv).reshape(M, nf, nh)  # A_fh A_hh⁻¹, one product
+        HR = np.concatenate([B["hf"], np.broadcast_to(head.R, (M,) + head.R.shape)], axis=-1)
+    else:
+        P = (B["fh"].reshape(-1, nh).astype(dtype) @ head.inv32).reshape(M, nf, nh)
+        HR = np.concatenate([B["hf"].astype(dtype), np.broadcast_to(head.R32, (M,) + head.R.shape)],
+                            axis=-1)
+    S[:, :nf] -= P @ HR
+    S[:, nf:, :nf] = B["Cf"] - head.C_inv @ B["hf"]
+    S[:, nf:, nf:] = -head.C_inv_R
+    return S
+
+
+def _head_forces(head: _HeadBlock, B: dict, x_r: np.ndarray) -> np.ndarray:
+    """Head unknowns x_h = −A_hh⁻¹ (A_hf f_f + R_h (U, Ω)) (M, 3Nh) of the reduced solution x_r."""
+    nf = B["ff"].shape[-1]
+    z = (B["hf"] @ x_r[:, :nf, None])[..., 0] + x_r[:, nf:] @ head.R.T
+    return -(z @ head.inv.T)
+
+
+def _schur_residual(head: _HeadBlock, B: dict, rhs: np.ndarray, x_r: np.ndarray) -> np.ndarray:
+    """rhs − S x_r with the exact (double-precision) Schur complement applied matrix-free,
+    S x = A_rr x − A_rh A_hh⁻¹ A_hr x (matrix-vector products only); (M, 3Nf + 6)."""
+    nf = B["ff"].shape[-1]
+    xf, u = x_r[:, :nf], x_r[:, nf:]
+    xh = _head_forces(head, B, x_r)
+    r = rhs.copy()
+    r[:, :nf] -= (B["ff"] @ xf[..., None] + B["fh"] @ xh[..., None] + B["Rf"] @ u[..., None])[..., 0]
+    r[:, nf:] -= (B["Cf"] @ xf[..., None])[..., 0] + xh @ head.C.T
+    return r
+
+
+def _refined_schur_solve(head: _HeadBlock, B: dict, rhs: np.ndarray) -> np.ndarray | None:
+    """Solve S x = rhs (M phases) by LU of the single-precision Schur complement
+    (:func:`_schur` with float32) and iterative refinement against the exact S
+    (:func:`_schur_residual`).  Each step multiplies the error by ‖S̃⁻¹(S − S̃)‖ (about 1e-6
+    at the default resolution), so two steps reach double-precision rounding; it stops when the
+    estimated error is below :data:`REFINEMENT_RTOL` ‖x‖.  Returns None when the refinement does
+    not contract (the caller then uses the double-precision Schur complement)."""
+    S = _schur(head, B, np.float32)
+    try:
+        lus = [la.lu_factor(S[m], check_finite=False) for m in range(len(S))]
+    except (ValueError, la.LinAlgError):  # pragma: no cover - non-finite or singular
+        return None
+
+    def solve(r):
+        return np.stack([la.lu_solve(lu, r[m], check_finite=False) for m, lu in enumerate(lus)])
+
+    x = solve(rhs)
+    scale = np.abs(x).max()
+    prev = np.inf
+    for _ in range(MAX_REFINEMENT_STEPS):
+        dx = solve(_schur_residual(head, B, rhs, x))
+        x += dx
+        size = np.abs(dx).max()
+        if not np.isfinite(size) or size > 0.5 * prev:  # not contracting
+            return None
+        if size <= REFINEMENT_RTOL * scale or (np.isfinite(prev) and size * size <= REFINEMENT_RTOL * scale * prev):
+            return x
+        prev = size
+    return None
 
 
 _CONTROLLER: list = []
@@ -176,6 +259,51 @@ class _BlasOneThread:
             self._ctx.__exit__(*exc)
             self._ctx = None
         return False
+
+
+#: Head- and discretisation-dependent set-up of :class:`MobilitySolver` (surfaces, owners,
+#: quadrature status), shared by the solvers of one head and discretisation: a lookup-table build
+#: makes one solver per point.  Arrays are read-only.
+_STATIC: "OrderedDict[tuple, dict]" = OrderedDict()
+_STATIC_MAX = 8
+
+
+def _static_geometry(h: Head, d: Discretisation, key: tuple) -> dict:
+    """The waveform-independent geometry of a solver of head ``h`` and discretisation ``d``
+    (cached under ``key``: semi-axes, orientation, discretisation)."""
+    with _HEAD_BLOCKS_LOCK:
+        got = _STATIC.get(key)
+        if got is not None:
+            _STATIC.move_to_end(key)
+            return got
+    head_points, _ = h.surface(d.head_force_n, d.head_grid)
+    head_quad, head_w = h.surface(d.head_quad_n, d.head_grid)
+    s_force = d.flagellum_parameters(d.flag_force)
+    s_quad = d.flagellum_parameters(d.flag_quad)
+    edges = flagellum_cells(s_quad)
+    out: dict = {"head_points": head_points, "head_quad": head_quad,
+           "head_weights": head_w if d.weights == "area" else np.ones_like(head_w),
+           "s_force": s_force, "s_quad": s_quad, "edges": edges,
+           "s_all": np.concatenate([s_force, s_quad, edges]), "junction": h.junction,
+           "quadrature": d.quadrature_status(h)}
+    if d.assignment != "global":  # fixed owners: head in space, flagellum in its parameter
+        n_head = len(head_points)
+        owner = np.concatenate([_owners(head_points, head_quad),
+                                n_head + _owners(s_force, s_quad)])
+        fixed = (_Owned(owner, 0, n_head, "head"),
+                 _Owned(owner, n_head, n_head + d.flag_force, "flagellum"))
+        if np.any(fixed[1].index < len(head_quad)):  # pragma: no cover
+            raise AssertionError("per-part search gave a head quadrature point to the flagellum")
+        hi = fixed[0].index
+        out.update(fixed_owner=owner, fixed=fixed, head_sorted=(head_quad[hi], out["head_weights"][hi]))
+    for v in [*out.values(), *out.get("head_sorted", ())]:
+        if isinstance(v, np.ndarray):
+            v.flags.writeable = False
+    with _HEAD_BLOCKS_LOCK:
+        _STATIC[key] = out
+        while len(_STATIC) > _STATIC_MAX:
+            _STATIC.popitem(last=False)
+    return out
 
 
 class MobilitySolver:
@@ -217,33 +345,30 @@ class MobilitySolver:
         self.disc = Discretisation() if disc is None else disc
         d, h = self.disc, self.head
 
-        self.head_points, _ = h.surface(d.head_force_n, d.head_grid)
-        self.head_quad, head_w = h.surface(d.head_quad_n, d.head_grid)
-        self.head_weights = head_w if d.weights == "area" else np.ones_like(head_w)
-        self.s_force = d.flagellum_parameters(d.flag_force)
-        self.s_quad = d.flagellum_parameters(d.flag_quad)
-        self._edges = flagellum_cells(self.s_quad)
-        self._s_all = np.concatenate([self.s_force, self.s_quad, self._edges])
-        self.junction = h.junction
+        orient = None if h.orientation is None else tuple(h.orientation.as_quat().tolist())
+        self._head_key = (h.a1, h.a2, h.a3, orient, d)
+        static = _static_geometry(h, d, self._head_key)
+        self.head_points, self.head_quad = static["head_points"], static["head_quad"]
+        self.head_weights = static["head_weights"]
+        self.s_force, self.s_quad = static["s_force"], static["s_quad"]
+        self._edges, self._s_all = static["edges"], static["s_all"]
+        self.junction = static["junction"]
 
         self.n_head = len(self.head_points)
         self.n_force = self.n_head + d.flag_force
         self.n_unknowns = 3 * self.n_force + 6
         self._global = d.assignment == "global"
         if not self._global:  # fixed owners: head in space, flagellum in its parameter
-            owner = np.concatenate([_owners(self.head_points, self.head_quad),
-                                    self.n_head + _owners(self.s_force, self.s_quad)])
-            self._fixed_owner = owner
-            self._fixed = self._split(owner)
-            if np.any(self._fixed[1].index < len(self.head_quad)):  # pragma: no cover
-                raise AssertionError("per-part search gave a head quadrature point to the flagellum")
-            hi = self._fixed[0].index
-            self._head_sorted = (self.head_quad[hi], self.head_weights[hi])
+            self._fixed_owner = static["fixed_owner"]
+            self._fixed = static["fixed"]
+            self._head_sorted = static["head_sorted"]
         self._check_distinct_force_points()
         self._blas = _BlasOneThread()
-        orient = None if h.orientation is None else tuple(h.orientation.as_quat().tolist())
-        self._head_key = (h.a1, h.a2, h.a3, orient, d)
-        self.quadrature = d.quadrature_status(h)
+        #: solve with the single-precision Schur complement and iterative refinement to double
+        #: precision (the result agrees with the double-precision solve to ~1e-13); False: the
+        #: double-precision Schur complement
+        self.mixed_precision = True
+        self.quadrature = dict(static["quadrature"])
         if self.quadrature["status"] != "ok":
             warnings.warn(
                 f"quadrature spacing {self.quadrature['max_spacing_over_eps']:.2f} eps exceeds "
@@ -361,14 +486,23 @@ class MobilitySolver:
             Xf, wf = fl["quad_points"][:, fi], fl["quad_weights"][:, fi]
         head = self._head_block(oh, fl["quad_points"][0], fl["quad_weights"][0])
         xf = fl["force_points"]
-        nh = 3 * self.n_head
-        # head and flagellum rows against the flagellum's quadrature points in one block
-        rows = np.concatenate([np.broadcast_to(self.head_points, (len(xf),) + self.head_points.shape), xf], axis=1)
-        to_flag = nn_block(rows, Xf, wf, of.starts, eps)
+        M, nh, nf = len(xf), 3 * self.n_head, 3 * xf.shape[1]
+        # head and flagellum rows against the flagellum's quadrature points in one block; the
+        # Stokeslet blocks are assembled PHASE_CHUNK phases at a time (their temporaries stay
+        # in cache) into arrays of all the phases
+        to_flag = np.empty((M, nh + nf, nf))
+        fh = np.empty((M, nf, nh))
+        for lo in range(0, M, PHASE_CHUNK):
+            sl = slice(lo, lo + PHASE_CHUNK)
+            x = xf[sl]
+            rows = np.concatenate([np.broadcast_to(self.head_points, (len(x),) + self.head_points.shape), x],
+                                  axis=1)
+            nn_block(rows, Xf[sl], wf[sl], of.starts, eps, out=to_flag[sl])
+            nn_block(x, Xh, wh, oh.starts, eps, out=fh[sl])
         Wf = of.reduce(wf, axis=1)
         blocks = {
             "hf": to_flag[:, :nh],  # head rows, flagellum columns
-            "fh": nn_block(xf, Xh, wh, oh.starts, eps),
+            "fh": fh,
             "ff": to_flag[:, nh:],
             "Rf": _rigid_columns(xf),
             "Cf": _constraint_rows(Wf, of.reduce(wf[..., None] * Xf, axis=1)),
@@ -414,22 +548,14 @@ class MobilitySolver:
             return x_r, x_h, fl, None, np.concatenate([p[4] for p in parts])
         with self._blas:
             fl, head, B, Wf = self._blocks(phases, fl)
-            M, nh = len(phases), 3 * self.n_head
-            nf = B["ff"].shape[-1]
-            P = (B["fh"].reshape(-1, nh) @ head.inv).reshape(M, nf, nh)  # A_fh A_hh⁻¹, one product
-            HR = np.concatenate([B["hf"], np.broadcast_to(head.R, (M,) + head.R.shape)], axis=-1)
-            S = np.empty((M, nf + 6, nf + 6))
-            S[:, :nf, :nf] = B["ff"]
-            S[:, :nf, nf:] = B["Rf"]
-            S[:, :nf] -= P @ HR
-            S[:, nf:, :nf] = B["Cf"] - head.C_inv @ B["hf"]
-            S[:, nf:, nf:] = -head.C_inv_R
-            rhs = np.zeros((M, nf + 6, 1))
-            rhs[:, :nf, 0] = fl["force_velocity"].reshape(M, nf)
-            x_r = np.linalg.solve(S, rhs)[..., 0]
-            x_h = None
-            if forces:
-                x_h = -(head.inv @ (B["hf"] @ x_r[:, :nf, None]) + head.inv_R @ x_r[:, nf:, None])[..., 0]
+            rhs = np.zeros((len(phases), B["ff"].shape[-1] + 6))
+            rhs[:, :-6] = fl["force_velocity"].reshape(len(phases), -1)
+            refined = _refined_schur_solve(head, B, rhs) if self.mixed_precision else None
+            if refined is None:  # double-precision Schur complement
+                x_r = np.linalg.solve(_schur(head, B, np.float64), rhs[..., None])[..., 0]
+            else:
+                x_r = refined
+            x_h = _head_forces(head, B, x_r) if forces else None
         bad = ~np.all(np.isfinite(x_r), axis=1)
         if x_h is not None:
             bad |= ~np.all(np.isfinite(x_h), axis=1)
@@ -481,14 +607,11 @@ class MobilitySolver:
                 back[m] = done.get(int(round(((t - np.pi) % TWO_PI) * 1e9)), -1)
             done.setdefault(int(round((t % TWO_PI) * 1e9)), m)
         solve = np.flatnonzero(back < 0)
-        # the geometry of every phase in one vectorised evaluation; the assembly and solve in
-        # chunks of phases whose arrays stay in cache
+        # the geometry of every phase in one vectorised evaluation, then the assembly (in chunks
+        # of phases) and the solves of all phases together
         fl = self.flagellum_phases(phases[solve])
-        with self._blas:
-            for lo in range(0, solve.size, PHASE_CHUNK):
-                idx = solve[lo:lo + PHASE_CHUNK]
-                x_r = self._solve_phases(phases[idx], fl={k: v[lo:lo + PHASE_CHUNK] for k, v in fl.items()})[0]
-                U[idx], Om[idx] = x_r[:, -6:-3], x_r[:, -3:]
+        x_r = self._solve_phases(phases[solve], fl=fl)[0]
+        U[solve], Om[solve] = x_r[:, -6:-3], x_r[:, -3:]
         for m in np.flatnonzero(back >= 0).tolist():  # in order: a source row is filled first
             U[m], Om[m] = R @ U[back[m]], R @ Om[back[m]]
         return U, Om

@@ -104,7 +104,7 @@ def exact_observables(motion: Motion, screw: Screw, mean_velocities: tuple[np.nd
     # average path S_{t/2pi} h_bar, a perfect helix, and |h - h_bar| is the wiggle.
     n_grid = 2 * n_panels
     tg = TWO_PI * np.arange(n_grid) / n_grid
-    x_grid, _ = motion(tg)
+    x_grid = motion.positions(tg)
     roll = screw.roll
     rotates = screw.rotates
     speed = abs(screw.advance)
@@ -170,7 +170,7 @@ def _refine_max(motion: Motion, point: np.ndarray, axis: np.ndarray, t_grid: np.
     h = t_grid[1] - t_grid[0]
 
     def neg(tt):
-        x = motion([min(max(tt, 0.0), TWO_PI)])[0]
+        x = motion.positions([min(max(tt, 0.0), TWO_PI)])
         return -_axis_distance(x, point, axis)[0]
 
     # the distance is 2pi-periodic; search within one grid step either side, inside the beat

@@ -49,7 +49,7 @@ def stokeslet_matrix(x: np.ndarray, X: np.ndarray, eps: float) -> np.ndarray:
 
 
 def nn_block(x: np.ndarray, X: np.ndarray, w: np.ndarray, starts: np.ndarray,
-             eps: float) -> np.ndarray:
+             eps: float, out: np.ndarray | None = None) -> np.ndarray:
     """The nearest-neighbour block S(x, X) · ν · diag(w), reduced onto force points.
 
     Parameters
@@ -65,6 +65,9 @@ def nn_block(x: np.ndarray, X: np.ndarray, w: np.ndarray, starts: np.ndarray,
         own at least one, see :func:`sim.geometry.check_ownership`).
     eps : float
         Regularisation length ε [L].
+
+    out : (..., 3n, 3N) array, optional
+        C-contiguous array to write the result into (returned).
 
     Returns
     -------
@@ -99,7 +102,10 @@ def nn_block(x: np.ndarray, X: np.ndarray, w: np.ndarray, starts: np.ndarray,
     dist += e2
     dist *= inv
     batch = dist.shape[:-3]
-    out = np.empty(batch + (n, 3, N, 3))
+    result = np.empty(batch + (3 * n, 3 * N)) if out is None else out
+    if result.shape != batch + (3 * n, 3 * N) or not result.flags.c_contiguous:
+        raise ValueError(f"nn_block: out must be a C-contiguous array of shape {batch + (3 * n, 3 * N)}")
+    out = result.reshape(batch + (n, 3, N, 3))  # a view
     iso = dist.sum(axis=-3)  # (..., n, N)
     for a in range(3):
         da = d[a] * inv
@@ -110,7 +116,7 @@ def nn_block(x: np.ndarray, X: np.ndarray, w: np.ndarray, starts: np.ndarray,
             out[..., :, a, :, b] = red
             if b != a:
                 out[..., :, b, :, a] = red
-    return out.reshape(batch + (3 * n, 3 * N))
+    return result
 
 
 _PAIRS = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))

@@ -135,3 +135,95 @@ def test_lut_point_unchanged_by_the_fast_path(name):
         out = simulate_point(task, {"casa": True, "track": dict(DEFAULT_TRACK), "n_phases": 32})
     for k, v in before.items():
         assert out[k] == pytest.approx(v, rel=1e-9), k
+
+
+@pytest.mark.parametrize("layout", ["default", "nearest", "refined"])
+def test_mixed_precision_refinement_reaches_the_double_precision_solve(layout, monkeypatch):
+    # the single-precision Schur complement is only a preconditioner: iterative refinement
+    # against the exact residual gives the double-precision answer, in two steps here
+    import sim.mobility as mob
+
+    disc = {"default": None, "nearest": sim.Discretisation.nearest(),
+            "refined": sim.Discretisation().refined(1.5)}[layout]
+    solver = sim.MobilitySolver(sim.KappaWaveform(kappa0=0.3, tau=0.5), disc=disc)
+    steps = []
+    residual = mob._schur_residual
+    monkeypatch.setattr(mob, "_schur_residual", lambda *a: steps.append(1) or residual(*a))
+    assert solver.mixed_precision
+    U, Om = solver.velocities(PHASES)
+    groups = len(PHASES) if solver._global else 1  # global owners: one phase at a time
+    assert groups <= len(steps) <= 3 * groups
+    solver.mixed_precision = False
+    U64, Om64 = solver.velocities(PHASES)
+    assert _rel(U, U64) < 1e-12 and _rel(Om, Om64) < 1e-12
+    # and against the dense system of the full problem (heads forces included)
+    solver.mixed_precision = True
+    one = solver.solve(PHASES[5])
+    A, b = solver.system(PHASES[5])
+    x = np.linalg.solve(A, b)
+    assert _rel(x[-6:-3], one.U) < 1e-12 and _rel(x[-3:], one.Omega) < 1e-12
+    assert _rel(x[:-6], one.force_density.ravel()) < 1e-10
+    # the single-precision complement alone is not that accurate: the refinement does the work
+    _, head, B, _ = solver._blocks(PHASES[:1])
+    S64, S32 = mob._schur(head, B, np.float64), mob._schur(head, B, np.float32)
+    assert 1e-9 < _rel(S32, S64) < 1e-5
+
+
+def test_refinement_that_does_not_contract_falls_back_to_double_precision(monkeypatch):
+    import sim.mobility as mob
+
+    solver = sim.MobilitySolver(sim.XYZWaveform(k=TWO_PI, B=0.2, alpha=0.5))
+    solver.mixed_precision = False
+    U64, Om64 = solver.velocities(PHASES[:4])
+    solver.mixed_precision = True
+    # a poor approximate complement, 3 S: each step keeps 2/3 of the error, so the solver
+    # gives up on the refinement and solves with the double-precision complement
+    orig, kinds = mob._schur, []
+
+    def poor(head, B, dtype=np.float64):
+        kinds.append(np.dtype(dtype).name)
+        return orig(head, B, np.float64) * (3.0 if dtype == np.float32 else 1.0)
+
+    monkeypatch.setattr(mob, "_schur", poor)
+    U, Om = solver.velocities(PHASES[:4])
+    assert kinds == ["float32", "float64"]
+    assert _rel(U, U64) < 1e-13 and _rel(Om, Om64) < 1e-13
+
+
+def test_continuous_roll_from_matrices_equals_the_rotation_path():
+    from scipy.spatial.transform import Rotation
+
+    from sim.kinematics import continuous_roll
+
+    # a motion turning by 3.4 turns about a tilted axis, passing through angle pi several times
+    axis = np.array([0.3, -0.5, 0.8]) / np.linalg.norm([0.3, -0.5, 0.8])
+
+    class Spin:
+        t_end = TWO_PI
+
+        def matrices(self, t):
+            return Rotation.from_rotvec(np.outer(3.4 * np.asarray(t), axis)).as_matrix()
+
+        def __call__(self, t):
+            return None, Rotation.from_matrix(self.matrices(t))
+
+    class RotationOnly(Spin):
+        matrices = None  # type: ignore[assignment]
+
+        def __call__(self, t):
+            return None, Rotation.from_rotvec(np.outer(3.4 * np.asarray(t), axis))
+
+    for n in (4096, 333):
+        fast, slow = continuous_roll(Spin(), axis, n), continuous_roll(RotationOnly(), axis, n)
+        assert abs(fast[-1] - slow[-1]) < 1e-12
+        assert abs(fast[-1] - 3.4 * TWO_PI) < 1e-9
+        assert np.abs(fast - slow).max() < 1e-9
+
+
+def test_solvers_of_one_head_share_the_read_only_setup():
+    a = sim.MobilitySolver(sim.XYZWaveform())
+    b = sim.MobilitySolver(sim.KappaWaveform(kappa0=0.2, tau=0.1))
+    assert a.head_quad is b.head_quad and a.quadrature == b.quadrature
+    assert not a.head_points.flags.writeable
+    c = sim.MobilitySolver(sim.XYZWaveform(), head=sim.Head(a1=0.03))
+    assert c.head_quad is not a.head_quad and not np.allclose(c.head_quad, a.head_quad)
