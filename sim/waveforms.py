@@ -168,6 +168,19 @@ class XYZWaveform:
         d2 = self.alpha * a * (s + z * k * c)
         return np.sqrt(d1 * d1 + d2 * d2 + 1.0)
 
+    def _dspeed_dt(self, z, t):
+        """∂|r_ζ|/∂t = (r_ζ · r_ζt)/|r_ζ| written out: with e = a(sin φ + ζk cos φ) and
+        f = a(cos φ − ζk sin φ), r_ζ = (f + aB, −αe, 1) and r_ζt = (e, αf, 0)."""
+        phi = self.k * z - t
+        a, k = self.amplitude, self.k
+        c, s = np.cos(phi), np.sin(phi)
+        zk = z * k
+        e = a * (s + zk * c)
+        f = a * (c - zk * s)
+        d1 = f + a * self.B
+        ae = self.alpha * e
+        return e * (d1 - self.alpha * self.alpha * f) / np.sqrt(d1 * d1 + ae * ae + 1.0)
+
     def _integral(self, f, z, t, table=None):
         """∫₀^z f(z', t) dz' for each z ≥ 0 (composite Gauss–Legendre, vectorised).
 
@@ -206,10 +219,8 @@ class XYZWaveform:
         if self.length_convention == "zeta":
             return np.broadcast_to(s, (phases.size, s.size)).copy()
         table = self._panel_table(self._speed, phases)
-        edges = np.linspace(0.0, 1.0, self._panels + 1)
-        # σ ≥ ζ, so ζ(s ≤ 1) ≤ 1 lies inside the table
-        z = np.stack([np.interp(s, row, edges) for row in table]) if s.size else np.zeros((phases.size, 0))
         tt = phases[:, None]
+        z = self._zeta_guess(s, phases, table)
         for _ in range(30):
             dz = (self._integral(self._speed, z, phases, table) - s) / self._speed(z, tt)
             z = np.clip(z - dz, 0.0, 1.0)
@@ -220,6 +231,25 @@ class XYZWaveform:
         else:  # pragma: no cover - Newton on a smooth increasing function converges here
             raise RuntimeError(f"{self!r}: arclength inversion did not converge at t={phases}")
         return z
+
+    def _zeta_guess(self, s: np.ndarray, phases: np.ndarray, table: np.ndarray) -> np.ndarray:
+        """Starting point of the Newton iteration for ζ(s, t): the cubic Hermite interpolant of
+        the inverse ζ(σ) between the panel edges, where σ (``table``) and dζ/dσ = 1/|r_ζ| are
+        known (error O(h⁴) instead of the O(h²) of linear interpolation: one Newton step fewer)."""
+        M, n = phases.size, self._panels
+        if not s.size:
+            return np.zeros((M, 0))
+        edges = np.linspace(0.0, 1.0, n + 1)
+        slope = 1.0 / self._speed(np.broadcast_to(edges, (M, n + 1)), phases[:, None])  # dζ/dσ
+        # σ ≥ ζ, so ζ(s ≤ 1) ≤ 1 lies inside the table
+        i = np.stack([np.searchsorted(row, s, side="right") - 1 for row in table]).clip(0, n - 1)
+        s0, s1 = np.take_along_axis(table, i, 1), np.take_along_axis(table, i + 1, 1)
+        h = s1 - s0
+        u = (s[None, :] - s0) / h
+        h00, h10, h01, h11 = (2 * u - 3) * u * u + 1, ((u - 2) * u + 1) * u, (3 - 2 * u) * u * u, (u - 1) * u * u
+        z = (h00 * edges[i] + h10 * h * np.take_along_axis(slope, i, 1) + h01 * edges[i + 1]
+             + h11 * h * np.take_along_axis(slope, i + 1, 1))
+        return np.clip(z, 0.0, 1.0)
 
     def zeta_of_s(self, s: np.ndarray, t: float) -> np.ndarray:
         """Axial coordinate ζ(s, t) of the point at arclength ``s`` (Newton, tolerance 1e-14).
@@ -238,11 +268,7 @@ class XYZWaveform:
         tt = phases[:, None]
         v = self._r_t(z, tt)
         if self.length_convention == "arclength":
-            def dspeed_dt(zz, t3):
-                rz = self._r_z(zz, t3)
-                return np.einsum("...i,...i->...", rz, self._r_zt(zz, t3)) / np.linalg.norm(rz, axis=-1)
-
-            sigma_t = self._integral(dspeed_dt, z, phases)
+            sigma_t = self._integral(self._dspeed_dt, z, phases)
             z_t = -sigma_t / self._speed(z, tt)
             v = v + self._r_z(z, tt) * z_t[..., None]
         return v
