@@ -377,11 +377,25 @@ class KappaWaveform:
         y0 = np.tile(np.array([0, 0, 0, 0, 0, 1, 1, 0, 0, 0, 1, 0], dtype=float), M)
         tau = self.tau
 
-        def rhs(si, y):
+        k, kappa0, A = self.k, self.kappa0, self.A_kappa
+        out = np.empty((M, 4, 3))
+
+        # The normal and binormal turned back by the torsion angle, U = cos(τs) N − sin(τs) B
+        # and V = sin(τs) N + cos(τs) B, obey U' = −κ cos(τs) T, V' = −κ sin(τs) T and
+        # T' = κ N = κ (cos(τs) U + sin(τs) V): the fast rotation at the rate τ about T is taken
+        # out of the integration (its rate is κ, not sqrt(κ² + τ²)), so strongly twisted
+        # waveforms take no more steps than planar ones.  U(0) = N(0), V(0) = B(0).
+        def rhs(si, y):  # the hot loop of the integration: few temporaries
             Y = y.reshape(M, 4, 3)
-            kap = self.curvature(si, phases)[:, None]
-            T, N, Bn = Y[:, 1], Y[:, 2], Y[:, 3]
-            return np.stack([T, kap * N, -kap * T + tau * Bn, -tau * N], axis=1).ravel()
+            kap = (kappa0 + A * np.cos(k * si - phases))[:, None]
+            kc, ks = kap * np.cos(tau * si), kap * np.sin(tau * si)
+            T, U, V = Y[:, 1], Y[:, 2], Y[:, 3]
+            out[:, 0] = T
+            np.multiply(kc, U, out=out[:, 1])
+            out[:, 1] += ks * V
+            np.multiply(-kc, T, out=out[:, 2])
+            np.multiply(-ks, T, out=out[:, 3])
+            return out.ravel().copy()
 
         order = np.argsort(s)
         sol = solve_ivp(rhs, (0.0, 1.0), y0, method="DOP853", t_eval=None, dense_output=True,
