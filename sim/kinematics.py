@@ -456,3 +456,12 @@ def lift(motion: Motion, screw: Screw, t) -> tuple[np.ndarray, Rotation]:
     x1, R1 = motion(tau)
     xn, Rn = screw.power(n)
     return xn + Rn.apply(x1), Rn * R1
+
+
+def lift_positions(motion: Motion, screw: Screw, t) -> np.ndarray:
+    """The positions of :func:`lift` alone (n, 3) [L], without making the orientations."""
+    t = np.atleast_1d(np.asarray(t, float))
+    n = np.floor(t / TWO_PI).astype(int)
+    tau = np.clip(t - n * TWO_PI, 0.0, TWO_PI)
+    xn, Rn = screw.power(n)
+    return xn + Rn.apply(motion.positions(tau))

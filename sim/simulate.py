@@ -53,7 +53,7 @@ import pandas as pd
 from scipy.spatial.transform import Rotation
 
 from .kinematics import (ATOL, RTOL, TWO_PI, Motion, PeriodicVelocities, Screw, integrate_motion,
-                         lift)
+                         lift, lift_positions)
 
 #: Default number of phase samples per beat (README): observables change < 1e-6 relative when M
 #: doubles, and trajectories agree with the direct method to <= 1e-6 (24 suffices for 1e-5).
@@ -287,6 +287,14 @@ class Simulation:
                 q[inside] = Rd.as_quat()
                 R = Rotation.from_quat(q)
         return x, R
+
+    def positions(self, t) -> np.ndarray:
+        """Head centre positions (n, 3) [L] at phases ``t`` [rad]: those of :meth:`trajectory`
+        without the orientations (cheaper; the same numbers)."""
+        t = np.atleast_1d(np.asarray(t, float))
+        if self.method == "direct" or not isinstance(self.motion, Motion):
+            return self.trajectory(t)[0]
+        return lift_positions(self.motion, self.screw, t)
 
     def centreline(self, t, n_points: int = 50) -> np.ndarray:
         """Lab-frame flagellum centreline (n, n_points, 3) [L] at phases ``t`` [rad]."""

@@ -69,6 +69,19 @@ def sample_times(beats: float | None = None, samples_per_beat: float | None = No
     return t_beats, TWO_PI * t_beats, spb
 
 
+def track_positions(simulation, fps: float, duration_s: float, beat_hz: float,
+                    length_um: float | None = None, R0: Rotation | None = None,
+                    x0=None) -> tuple[np.ndarray, np.ndarray]:
+    """Sample times [s] and noise-free head positions (n, 3) of :func:`track_table` (the same
+    numbers as its ``t`` and ``x, y, z`` columns) without the table, orientations or sidecar:
+    what a lookup-table point's CASA columns need.  Parameters as :func:`track_table`."""
+    t, phase, _ = sample_times(fps=fps, duration_s=duration_s, beat_hz=beat_hz)
+    R0 = Rotation.identity() if R0 is None else R0
+    scale = float(length_um) if length_um is not None else 1.0
+    x0 = np.zeros(3) if x0 is None else np.asarray(x0, float).reshape(3)
+    return t, x0 + scale * R0.apply(simulation.positions(phase))
+
+
 def orientation_noise(rot: Rotation, sigma_deg: float, rng: np.random.Generator) -> Rotation:
     """Multiply each orientation by ``exp([e]x)``, e ~ N(0, sigma^2 I_3) (lab frame; see module)."""
     if sigma_deg <= 0:

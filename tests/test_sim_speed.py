@@ -227,3 +227,19 @@ def test_solvers_of_one_head_share_the_read_only_setup():
     assert not a.head_points.flags.writeable
     c = sim.MobilitySolver(sim.XYZWaveform(), head=sim.Head(a1=0.03))
     assert c.head_quad is not a.head_quad and not np.allclose(c.head_quad, a.head_quad)
+
+
+def test_track_positions_are_the_track_tables_positions():
+    from scipy.spatial.transform import Rotation
+
+    from sim.tracks import track_positions
+
+    res = sim.simulate(sim.XYZWaveform(k=TWO_PI, B=0.2, alpha=0.5))
+    R0 = Rotation.from_rotvec([0.3, -1.1, 0.4])
+    df, _ = res.track_table(fps=200.0, duration_s=4.0, length_um=45.0, beat_hz=20.0, R0=R0)
+    t, pos = track_positions(res, fps=200.0, duration_s=4.0, beat_hz=20.0, length_um=45.0, R0=R0)
+    np.testing.assert_array_equal(t, df["t"].to_numpy())
+    np.testing.assert_array_equal(pos, df[["x", "y", "z"]].to_numpy())
+    # and the positions-only trajectory is the trajectory's, over many beats and before t = 0
+    phases = np.linspace(-7.0, 60.0, 401)
+    np.testing.assert_array_equal(res.positions(phases), res.trajectory(phases)[0])

@@ -103,10 +103,13 @@ def simulate_point(point: dict, settings: dict) -> dict:
     if settings.get("casa"):
         tr = settings["track"]
         r0 = _initial_rotation(res, np.asarray(tr["central_axis"], float))
-        df, _ = res.track_table(fps=tr["fps"], duration_s=tr["duration_s"], length_um=tr["flagellum_length_um"],
-                                beat_hz=tr["beat_frequency_hz"], R0=r0)
+        # the positions of res.track_table(...) without the table (orientations, sidecar)
+        from sim.tracks import track_positions
+
+        _, pos = track_positions(res, fps=tr["fps"], duration_s=tr["duration_s"], beat_hz=tr["beat_frequency_hz"],
+                                 length_um=tr["flagellum_length_um"], R0=r0)
         window = tr["window_s"] if tr.get("window_s") else 1.0 / tr["beat_frequency_hz"]
-        out.update(casa_columns(df[["x", "y", "z"]].to_numpy(float), tr["fps"], window, tr.get("view_axis", "z")))
+        out.update(casa_columns(pos, tr["fps"], window, tr.get("view_axis", "z")))
     disc_meta = meta.get("discretisation", {})
     out["_provenance"] = {"head": meta.get("head", {}), "discretisation": disc_meta,
                           "eps": disc_meta.get("eps") if isinstance(disc_meta, dict) else None,
