@@ -86,6 +86,9 @@ def _matmul_gflops(n: int = 2000, threads: int | None = None) -> float:
 
 def run(repeats: int = 5, direct_beats: int = 2) -> dict:
     """Run the benchmark; returns a JSON-able dict (times in s unless named _ms)."""
+    from .allocator import keep_freed_memory
+
+    allocator = keep_freed_memory()  # as a LUT worker runs (spermtrack.lut.point.simulate_point)
     wf = XYZWaveform(k=TWO_PI, B=0.2, alpha=0.5)
     solver = MobilitySolver(wf)
     M = DEFAULT_N_PHASES
@@ -155,6 +158,7 @@ def run(repeats: int = 5, direct_beats: int = 2) -> dict:
         "peak_gflops_1thread": _matmul_gflops(threads=1),
         "peak_gflops_all": _matmul_gflops(threads=None),
         "cpu_count": os.cpu_count(),
+        "allocator_keeps_freed_memory": allocator,
         "blas": [{k: d.get(k) for k in ("internal_api", "version", "num_threads")} for d in threadpool_info()],
         "before": dict(BEFORE),
         "note": "wall-clock on this machine; on a shared machine figures are inflated by contention "

@@ -32,7 +32,7 @@ TWO_PI = 2 * np.pi
 
 #: Phases assembled and solved together by :meth:`MobilitySolver.velocities` (the arrays of one
 #: chunk stay in cache; the result does not depend on it).
-PHASE_CHUNK = 1
+PHASE_CHUNK = 2
 
 __all__ = ["BodyVelocity", "MobilitySolver", "rigid_resistance", "resistance_matrix",
            "refinement_study"]

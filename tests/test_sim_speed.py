@@ -243,3 +243,19 @@ def test_track_positions_are_the_track_tables_positions():
     # and the positions-only trajectory is the trajectory's, over many beats and before t = 0
     phases = np.linspace(-7.0, 60.0, 401)
     np.testing.assert_array_equal(res.positions(phases), res.trajectory(phases)[0])
+
+
+def test_keep_freed_memory_is_set_once_and_changes_no_result():
+    import sys
+
+    from sim.allocator import keep_freed_memory
+
+    wf = sim.XYZWaveform(k=TWO_PI, B=0.2, alpha=0.5)
+    before = sim.MobilitySolver(wf).velocities(PHASES[:3])
+    first = keep_freed_memory()
+    assert keep_freed_memory() is first  # idempotent
+    if sys.platform.startswith("linux"):
+        assert first  # glibc: both thresholds accepted (mmap threshold within its 32 MiB limit)
+    after = sim.MobilitySolver(wf).velocities(PHASES[:3])
+    np.testing.assert_array_equal(after[0], before[0])
+    np.testing.assert_array_equal(after[1], before[1])

@@ -94,7 +94,9 @@ def simulate_point(point: dict, settings: dict) -> dict:
         ``_provenance`` (head, discretisation, eps, n_phases of the simulation).
     """
     import sim
+    from sim.allocator import keep_freed_memory
 
+    keep_freed_memory()  # once per worker process: no page faults on the solver's temporaries
     head = sim.Head(**settings["head"]) if settings.get("head") else sim.Head()
     disc = sim.Discretisation(**settings["discretisation"]) if settings.get("discretisation") else sim.Discretisation()
     res = sim.simulate(waveform(point), head=head, disc=disc, n_phases=settings.get("n_phases"))
