@@ -246,6 +246,7 @@ def test_track_positions_are_the_track_tables_positions():
 
 
 def test_keep_freed_memory_is_set_once_and_changes_no_result():
+    import platform
     import sys
 
     from sim.allocator import keep_freed_memory
@@ -254,8 +255,8 @@ def test_keep_freed_memory_is_set_once_and_changes_no_result():
     before = sim.MobilitySolver(wf).velocities(PHASES[:3])
     first = keep_freed_memory()
     assert keep_freed_memory() is first  # idempotent
-    if sys.platform.startswith("linux"):
-        assert first  # glibc: both thresholds accepted (mmap threshold within its 32 MiB limit)
+    if sys.platform.startswith("linux") and platform.libc_ver()[0] == "glibc":
+        assert first  # both thresholds accepted (the mmap threshold within its 32 MiB limit)
     after = sim.MobilitySolver(wf).velocities(PHASES[:3])
     np.testing.assert_array_equal(after[0], before[0])
     np.testing.assert_array_equal(after[1], before[1])
