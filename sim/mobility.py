@@ -26,7 +26,7 @@ from threadpoolctl import threadpool_limits
 from .geometry import (MAX_QUAD_SPACING_EPS, CoarseQuadratureWarning, Discretisation, Head,
                        check_ownership, flagellum_cells)
 from .stokeslet import nn_block
-from .waveforms import Waveform
+from .waveforms import Waveform, XYZWaveform
 
 TWO_PI = 2 * np.pi
 
@@ -384,7 +384,10 @@ class MobilitySolver:
         and the head grid has a point there (odd ``head_force_n``)."""
         # the whole flagellum at phase 0, not its first point alone: a waveform that caches its
         # shape per parameter set (the kappa-model) then integrates it once for the solves too
-        xf = self.flagellum(0.0)["force_points"][:1]
+        if isinstance(self.waveform, XYZWaveform):  # no shape cache: the one point suffices
+            xf = np.asarray(self.waveform.centreline(self.s_force[:1], 0.0), float).reshape(1, 3) + self.junction
+        else:
+            xf = self.flagellum(0.0)["force_points"][:1]
         d = np.linalg.norm(self.head_points - xf, axis=1).min()
         if d < 1e-6 * self.disc.eps:
             raise ValueError(
