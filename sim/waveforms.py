@@ -303,6 +303,83 @@ class XYZWaveform:
         return self._velocity_at(z.reshape(1, -1), np.array([float(t)]))[0].reshape(z.shape + (3,))
 
 
+#: Chebyshev-Lobatto nodes per panel of the spectral Frenet–Serret integration
+FRENET_NODES = 16
+
+
+def _frenet_spectral(kappa0: float, A: float, k: float, tau: float, s: np.ndarray,
+                     phases: np.ndarray, max_iter: int = 60) -> np.ndarray | None:
+    """Centreline of the κ-model at arclengths ``s`` (P,) and ``phases`` (M,): (M, P, 3).
+
+    Integrates, in the frame turned back by the torsion angle (see :meth:`KappaWaveform.integrate`),
+    F' = Ω(s) F with F = [T; U; V] and Ω = [[0, κc, κs], [−κc, 0, 0], [−κs, 0, 0]] (c, s =
+    cos, sin τs), from F(0) = [e3; e1; e2], and ξ' = T.  On each of the panels of [0, 1] the
+    fundamental solution from the identity is found at K Chebyshev-Lobatto nodes by Picard
+    iteration (all panels and phases at once; for a linear equation the error after m sweeps
+    falls like (|Ω| h)^m / m!), the panels are composed, and the positions are Chebyshev
+    interpolants on each panel.  Panels are narrow enough that the fastest oscillation,
+    |τ| + |k| + max κ, turns by at most 2 rad across one, and max κ · h ≤ 0.5: the interpolants
+    are then accurate to rounding (1e-13 against DOP853 at rtol 1e-13).  Returns None if the
+    iteration does not converge.
+    """
+    from .kinematics import _chebyshev_matrices
+
+    K = FRENET_NODES
+    x, to_coef, Q = _chebyshev_matrices(K)
+    kmax = abs(kappa0) + abs(A)
+    n_pan = int(max(2, np.ceil((abs(tau) + abs(k) + kmax) / 2.0), np.ceil(kmax / 0.5)))
+    h = 1.0 / n_pan
+    a = np.arange(n_pan) * h
+    sn = a[:, None] + (x[None, :] + 1.0) * (h / 2)  # (n_pan, K) nodes
+    M = phases.size
+    kap = kappa0 + A * np.cos(k * sn[:, :, None] - phases[None, None, :])  # (n_pan, K, M)
+    kc = (kap * np.cos(tau * sn)[:, :, None])[..., None]
+    ks = (kap * np.sin(tau * sn)[:, :, None])[..., None]
+    Qh = Q * (h / 2)
+    eye = np.eye(3)
+    Phi = np.broadcast_to(eye, (n_pan, K, M, 3, 3)).copy()
+    W = np.empty_like(Phi)
+    for _ in range(max_iter):
+        # W = Ω Φ, row by row
+        np.multiply(kc, Phi[..., 1, :], out=W[..., 0, :])
+        W[..., 0, :] += ks * Phi[..., 2, :]
+        np.multiply(-kc, Phi[..., 0, :], out=W[..., 1, :])
+        np.multiply(-ks, Phi[..., 0, :], out=W[..., 2, :])
+        new = (Qh @ W.reshape(n_pan, K, -1)).reshape(Phi.shape)
+        new += eye
+        delta = float(np.abs(new - Phi).max())
+        Phi = new
+        if delta < 1e-15:
+            break
+    else:
+        return None
+    # compose the panels: F(s) = Φ_p(s) F(a_p); the positions integrate T = F[0]
+    F = np.broadcast_to(np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]), (M, 3, 3))
+    xa = np.zeros((M, 3))
+    coef = np.empty((n_pan, K, M, 3))
+    for p in range(n_pan):
+        T = (Phi[p, :, :, :1, :] @ F)[..., 0, :]  # (K, M, 3): row 0 of Φ_p F
+        xs = xa + np.einsum("jk,kmc->jmc", Qh, T)  # (K, M, 3)
+        coef[p] = np.einsum("kj,jmc->kmc", to_coef, xs)
+        F = Phi[p, -1] @ F
+        xa = xs[-1]
+    # Chebyshev interpolation at the requested arclengths
+    pan = np.clip((s / h).astype(int), 0, n_pan - 1)
+    u = (2.0 * (s - a[pan]) / h) - 1.0
+    Tk = np.empty((s.size, K))
+    Tk[:, 0] = 1.0
+    if K > 1:
+        Tk[:, 1] = u
+    for j in range(2, K):
+        Tk[:, j] = 2 * u * Tk[:, j - 1] - Tk[:, j - 2]
+    out = np.empty((s.size, M, 3))
+    for p in np.unique(pan):
+        sel = pan == p
+        out[sel] = np.einsum("ik,kmc->imc", Tk[sel], coef[p])
+    out[s == 0.0] = 0.0  # the junction exactly (the interpolant gives it to rounding)
+    return out.transpose(1, 0, 2)
+
+
 class KappaWaveform:
     """The κ-model: curvature-driven wave integrated with the Frenet–Serret equations.
 
@@ -361,8 +438,20 @@ class KappaWaveform:
         """κ(s, t) [1/L]; broadcasts ``s`` against ``t``."""
         return self.kappa0 + self.A_kappa * np.cos(self.k * np.asarray(s) - np.asarray(t))
 
-    def integrate(self, s: np.ndarray, t) -> np.ndarray:
+    def integrate(self, s: np.ndarray, t, method: str = "spectral") -> np.ndarray:
         """Direct Frenet–Serret integration at phases ``t`` (scalar or (M,) array).
+
+        Parameters
+        ----------
+        s : (P,) array
+            Arclengths in [0, 1].
+        t : float or (M,) array
+            Beat phases [rad].
+        method : {"spectral", "dop853"}
+            ``"spectral"`` (default): Chebyshev collocation with Picard iteration on panels of
+            s, accurate to rounding (:func:`_frenet_spectral`); ``"dop853"``: scipy's DOP853 at
+            this waveform's ``rtol``/``atol`` (the reference; also used should the spectral
+            iteration not converge).
 
         Returns
         -------
@@ -371,9 +460,15 @@ class KappaWaveform:
         s = np.asarray(s, dtype=float)
         if s.ndim != 1 or np.any(s < 0) or np.any(s > 1):
             raise ValueError("s must be a 1-D array of arclengths in [0, 1]")
+        if method not in ("spectral", "dop853"):
+            raise ValueError(f"method must be 'spectral' or 'dop853', got {method!r}")
         scalar = np.ndim(t) == 0
         phases = np.atleast_1d(np.asarray(t, dtype=float))
         M = phases.size
+        if method == "spectral":
+            pos = _frenet_spectral(self.kappa0, self.A_kappa, self.k, self.tau, s, phases)
+            if pos is not None:
+                return pos[0] if scalar else pos
         y0 = np.tile(np.array([0, 0, 0, 0, 0, 1, 1, 0, 0, 0, 1, 0], dtype=float), M)
         tau = self.tau
 

@@ -260,3 +260,22 @@ def test_keep_freed_memory_is_set_once_and_changes_no_result():
     after = sim.MobilitySolver(wf).velocities(PHASES[:3])
     np.testing.assert_array_equal(after[0], before[0])
     np.testing.assert_array_equal(after[1], before[1])
+
+
+@pytest.mark.parametrize("kappa0, tau, k", [(0.0, 0.0, TWO_PI), (0.3, 0.5, TWO_PI), (0.6, 5.0, 3 * np.pi),
+                                            (0.3, 20.0, TWO_PI), (0.6, 1e-3, np.pi)])
+def test_spectral_frenet_serret_equals_tight_dop853(kappa0, tau, k):
+    s = np.linspace(0.0, 1.0, 97)
+    t = TWO_PI * np.arange(16) / 16
+    wf = sim.KappaWaveform(kappa0=kappa0, tau=tau, k=k, rtol=1e-13, atol=1e-14)
+    ref = wf.integrate(s, t, method="dop853")
+    fast = wf.integrate(s, t)
+    assert np.abs(fast - ref).max() < 1e-12
+    # unit speed (arclength parametrisation) and the junction at the origin, to rounding
+    assert np.abs(fast[:, 0]).max() == 0.0
+    dense = wf.integrate(np.linspace(0.0, 1.0, 2001), t)
+    length = np.linalg.norm(np.diff(dense, axis=1), axis=-1).sum(axis=1)
+    assert np.abs(length - 1.0).max() < 1e-6  # chord sum of 2000 chords
+    assert wf.integrate(s, 0.7).shape == (97, 3)
+    with pytest.raises(ValueError, match="method"):
+        wf.integrate(s, t, method="rk4")
