@@ -16,7 +16,10 @@ for the xyz-model (k = 2 pi, B = 0.2, alpha = 0.5) it reports
 * ``lut_point_s``: a lookup-table point (``spermtrack.lut.point.simulate_point``: the point plus
   its CASA track); ``floor_point_s``: M dense LU factorisations of the full system (what the
   solves alone would cost without the Schur complement); ``*_cpu_*``: CPU time of this process
-  (meaningful on a shared machine); ``default_lut_2cores_s``: 1,100 LUT points on 2 cores;
+  (meaningful on a shared machine; ``*_best``: the fastest run); ``lut_point_kappa_*``: the
+  same for the kappa-model point (kappa0 = 0.3, tau = 0.5); ``default_lut_2cores_s``: 1,100
+  xyz LUT points on 2 cores, ``default_lut_2cores_mix_s``: the default table's mix (three xyz
+  families, one kappa);
   ``non_solve_point_cpu_s``: the CPU time of a point less that of its beat (set-up,
   integration, observables);
 * ``before``: the same figures measured for spermtrack 8ba8d59 (before the fast path) on the
@@ -58,6 +61,7 @@ BEFORE = {"commit": "8ba8d59", "solve_cpu_ms": 6.71, "beat_cpu_s": 0.123, "point
 
 
 _CPU: dict = {}
+_BEST_CPU: dict = {}
 
 
 def _median_time(fn, repeats: int, name: str | None = None) -> float:
@@ -72,6 +76,7 @@ def _median_time(fn, repeats: int, name: str | None = None) -> float:
     if name:
         _BEST[name] = min(times)
         _CPU[name] = statistics.median(cpu)
+        _BEST_CPU[name] = min(cpu)
     return statistics.median(times)
 
 
@@ -119,12 +124,17 @@ def run(repeats: int = 5, direct_beats: int = 2) -> dict:
 
         task = {"model": "xyz", "k": TWO_PI, "asymmetry": 0.2, "out_of_plane": 0.5,
                 "length_convention": "arclength"}
+        kappa = {"model": "kappa", "k": TWO_PI, "asymmetry": 0.3, "out_of_plane": 0.5}
         lut_settings = {"casa": True, "track": dict(DEFAULT_TRACK), "n_phases": M}
         simulate_point(task, lut_settings)
-        lut_point_s = _median_time(lambda: simulate_point(task, lut_settings), repeats, "lut_point")
+        simulate_point(kappa, lut_settings)
+        lut_point_s = _median_time(lambda: simulate_point(task, lut_settings), max(9, 2 * repeats), "lut_point")
+        lut_kappa_s = _median_time(lambda: simulate_point(kappa, lut_settings), max(9, 2 * repeats),
+                                   "lut_point_kappa")
     except ImportError:  # sim installed alone
-        lut_point_s = float("nan")
-        _CPU["lut_point"] = float("nan")
+        lut_point_s = lut_kappa_s = float("nan")
+        for name in ("lut_point", "lut_point_kappa"):
+            _CPU[name] = _BEST[name] = _BEST_CPU[name] = float("nan")
     return {
         "waveform": repr(wf),
         "n_unknowns": int(n),
@@ -142,11 +152,18 @@ def run(repeats: int = 5, direct_beats: int = 2) -> dict:
         "non_solve_point_cpu_s": _CPU["point"] - _CPU["beat"],
         "lut_point_s": lut_point_s,
         "lut_point_cpu_s": _CPU["lut_point"],
+        "lut_point_cpu_s_best": _BEST_CPU["lut_point"],
+        "lut_point_kappa_s": lut_kappa_s,
+        "lut_point_kappa_cpu_s": _CPU["lut_point_kappa"],
+        "lut_point_kappa_cpu_s_best": _BEST_CPU["lut_point_kappa"],
         # the floor: what the M solves of a point would cost as dense LU factorisations alone
         "floor_point_s": lu_s * M,
         "floor_point_cpu_s": _CPU["lu"] * M,
         # the 1,100-point default LUT on 2 cores from the CPU time of one LUT point
         "default_lut_2cores_s": 1100 * _CPU["lut_point"] / 2,
+        # the default table's families: three xyz-model (k = pi, 2pi, 3pi) and the kappa-model
+        "default_lut_2cores_mix_s": 1100 * (3 * _CPU["lut_point"] + _CPU["lut_point_kappa"]) / 4 / 2,
+        "load_average": list(os.getloadavg()) if hasattr(os, "getloadavg") else None,
         "one_beat_1000_beats_s": one_1000,
         "direct_beats_run": direct_beats,
         "direct_solves": int(direct.motion.n_fun_evals),
@@ -196,9 +213,11 @@ def main(argv: list[str] | None = None) -> int:
         ("solver set-up", f"{res['solver_setup_s']:.3f} s"),
         ("full parameter point", f"{res['point_s']:.3f} s median, {res['point_s_best']:.3f} s best, "
                                  f"{res['point_cpu_s']:.3f} s CPU"),
-        ("LUT point (+ CASA)", f"{res['lut_point_s']:.3f} s, {res['lut_point_cpu_s']:.3f} s CPU; floor "
+        ("LUT point (+ CASA)", f"{res['lut_point_s']:.3f} s, {res['lut_point_cpu_s']:.3f} s CPU "
+                               f"(kappa-model {res['lut_point_kappa_cpu_s']:.3f} s); floor "
                                f"(M LU factorisations) {res['floor_point_cpu_s']:.3f} s CPU"),
-        ("default LUT, 2 cores", f"{res['default_lut_2cores_s']:.0f} s (1,100 points, from the CPU time)"),
+        ("default LUT, 2 cores", f"{res['default_lut_2cores_mix_s']:.0f} s (1,100 points, 3 xyz : 1 kappa, "
+                                 "from the CPU time)"),
         ("1000 beats, one-beat", f"{res['one_beat_1000_beats_s']:.3f} s (incl. 50k-sample trajectory)"),
         ("1000 beats, direct", f"{res['direct_1000_beats_s']:.1f} s (extrapolated from "
                                f"{res['direct_beats_run']} beats, {res['direct_solves']} solves)"),
