@@ -33,6 +33,9 @@ TWO_PI = 2 * np.pi
 #: Phases assembled and solved together by :meth:`MobilitySolver.velocities` (the arrays of one
 #: chunk stay in cache; the result does not depend on it).
 PHASE_CHUNK = 2
+#: Memory [bytes] for the blocks of the phases :meth:`MobilitySolver.velocities` solves together
+#: (at the default resolution all 32 phases of a beat: about 45 MB).
+SOLVE_BYTES = 128 * 2**20
 
 __all__ = ["BodyVelocity", "MobilitySolver", "rigid_resistance", "resistance_matrix",
            "refinement_study"]
@@ -611,10 +614,15 @@ class MobilitySolver:
             done.setdefault(int(round((t % TWO_PI) * 1e9)), m)
         solve = np.flatnonzero(back < 0)
         # the geometry of every phase in one vectorised evaluation, then the assembly (in chunks
-        # of phases) and the solves of all phases together
+        # of phases) and the solves of as many phases together as SOLVE_BYTES allows
         fl = self.flagellum_phases(phases[solve])
-        x_r = self._solve_phases(phases[solve], fl=fl)[0]
-        U[solve], Om[solve] = x_r[:, -6:-3], x_r[:, -3:]
+        nh, nf = 3 * self.n_head, 3 * self.disc.flag_force
+        per_phase = 8 * ((nh + nf) * nf + nf * nh) * 2  # the blocks and their single-precision products
+        step = max(1, int(SOLVE_BYTES // per_phase))
+        for lo in range(0, solve.size, step):
+            idx = solve[lo:lo + step]
+            x_r = self._solve_phases(phases[idx], fl={k: v[lo:lo + step] for k, v in fl.items()})[0]
+            U[idx], Om[idx] = x_r[:, -6:-3], x_r[:, -3:]
         for m in np.flatnonzero(back >= 0).tolist():  # in order: a source row is filled first
             U[m], Om[m] = R @ U[back[m]], R @ Om[back[m]]
         return U, Om

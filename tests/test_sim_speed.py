@@ -279,3 +279,17 @@ def test_spectral_frenet_serret_equals_tight_dop853(kappa0, tau, k):
     assert wf.integrate(s, 0.7).shape == (97, 3)
     with pytest.raises(ValueError, match="method"):
         wf.integrate(s, t, method="rk4")
+
+
+def test_phases_solved_in_memory_bounded_groups_give_the_same_velocities(monkeypatch):
+    import sim.mobility as mob
+
+    solver = sim.MobilitySolver(sim.XYZWaveform(k=TWO_PI, B=0.2, alpha=0.5))
+    U, Om = solver.velocities(PHASES)
+    calls = []
+    orig = solver._solve_phases
+    monkeypatch.setattr(solver, "_solve_phases", lambda p, *a, **k: calls.append(len(p)) or orig(p, *a, **k))
+    monkeypatch.setattr(mob, "SOLVE_BYTES", 3 * 1_336_320)  # three default phases' blocks
+    U3, Om3 = solver.velocities(PHASES)
+    assert calls == [3] * 5 + [1]
+    assert _rel(U3, U) < 1e-13 and _rel(Om3, Om) < 1e-13
