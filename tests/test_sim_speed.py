@@ -293,3 +293,19 @@ def test_phases_solved_in_memory_bounded_groups_give_the_same_velocities(monkeyp
     U3, Om3 = solver.velocities(PHASES)
     assert calls == [3] * 5 + [1]
     assert _rel(U3, U) < 1e-13 and _rel(Om3, Om) < 1e-13
+
+
+@pytest.mark.slow
+def test_bench_reports_points_floor_and_the_default_table():
+    from sim.bench import BEFORE, run
+
+    res = run(repeats=1, direct_beats=1)
+    for key in ("solve_cpu_ms", "beat_cpu_s", "point_cpu_s", "lut_point_cpu_s", "lut_point_cpu_s_best",
+                "lut_point_kappa_cpu_s", "floor_point_cpu_s", "default_lut_2cores_mix_s"):
+        assert np.isfinite(res[key]) and res[key] > 0, key
+    assert res["floor_point_s"] == pytest.approx(res["n_phases"] * res["lu_ms"] / 1e3)
+    assert res["default_lut_2cores_s"] == pytest.approx(1100 * res["lut_point_cpu_s"] / 2)
+    mix = 1100 * (3 * res["lut_point_cpu_s"] + res["lut_point_kappa_cpu_s"]) / 8
+    assert res["default_lut_2cores_mix_s"] == pytest.approx(mix)
+    assert res["lut_point_cpu_s_best"] <= res["lut_point_cpu_s"]
+    assert res["before"] == BEFORE and res["n_unknowns"] == 414
