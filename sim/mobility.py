@@ -285,10 +285,10 @@ def _static_geometry(h: Head, d: Discretisation, key: tuple) -> dict:
     s_quad = d.flagellum_parameters(d.flag_quad)
     edges = flagellum_cells(s_quad)
     out: dict = {"head_points": head_points, "head_quad": head_quad,
-           "head_weights": head_w if d.weights == "area" else np.ones_like(head_w),
-           "s_force": s_force, "s_quad": s_quad, "edges": edges,
-           "s_all": np.concatenate([s_force, s_quad, edges]), "junction": h.junction,
-           "quadrature": d.quadrature_status(h)}
+                 "head_weights": head_w if d.weights == "area" else np.ones_like(head_w),
+                 "s_force": s_force, "s_quad": s_quad, "edges": edges,
+                 "s_all": np.concatenate([s_force, s_quad, edges]), "junction": h.junction,
+                 "quadrature": d.quadrature_status(h)}
     if d.assignment != "global":  # fixed owners: head in space, flagellum in its parameter
         n_head = len(head_points)
         owner = np.concatenate([_owners(head_points, head_quad),
@@ -334,7 +334,12 @@ class MobilitySolver:
     The head is rigid in the body frame, so the head–head block (head rows, columns of the head
     force points) does not change over the beat while the head's quadrature points keep their
     owners: its inverse is computed once and each phase solves only the Schur complement on the
-    flagellum unknowns and (U, Ω) — a 3N_f + 6 system instead of 3N + 6.
+    flagellum unknowns and (U, Ω) — a 3N_f + 6 system instead of 3N + 6.  With
+    ``mixed_precision`` (the default) the complement's coupling product is formed in single
+    precision and the solution refined against the exact complement to double-precision
+    rounding (two steps at the default resolution; agreement with the double-precision solve
+    ≤ 1e-12), falling back to the double-precision complement if the refinement does not
+    contract.
     """
 
     def __init__(self, waveform: Waveform, head: Head | None = None,
