@@ -205,14 +205,15 @@ def _refined_schur_solve(head: _HeadBlock, B: dict, rhs: np.ndarray) -> np.ndarr
     at the default resolution), so two steps reach double-precision rounding; it stops when the
     estimated error is below :data:`REFINEMENT_RTOL` ‖x‖.  Returns None when the refinement does
     not contract (the caller then uses the double-precision Schur complement)."""
-    S = _schur(head, B, np.float32)
+    S = _schur(head, B, np.float32).astype(np.float32)  # factorised in single precision too
     try:
         lus = [la.lu_factor(S[m], check_finite=False) for m in range(len(S))]
     except (ValueError, la.LinAlgError):  # pragma: no cover - non-finite or singular
         return None
 
-    def solve(r):
-        return np.stack([la.lu_solve(lu, r[m], check_finite=False) for m, lu in enumerate(lus)])
+    def solve(r):  # corrections in single precision; the residuals are exact
+        r32 = r.astype(np.float32)
+        return np.stack([la.lu_solve(lu, r32[m], check_finite=False) for m, lu in enumerate(lus)]).astype(float)
 
     x = solve(rhs)
     scale = np.abs(x).max()
