@@ -53,7 +53,7 @@ import pandas as pd
 from scipy.spatial.transform import Rotation
 
 from .kinematics import (ATOL, RTOL, TWO_PI, Motion, PeriodicVelocities, Screw, integrate_motion,
-                         lift)
+                         lift, lift_positions)
 
 #: Default number of phase samples per beat (README): observables change < 1e-6 relative when M
 #: doubles, and trajectories agree with the direct method to <= 1e-6 (24 suffices for 1e-5).
@@ -104,7 +104,7 @@ def exact_observables(motion: Motion, screw: Screw, mean_velocities: tuple[np.nd
     # average path S_{t/2pi} h_bar, a perfect helix, and |h - h_bar| is the wiggle.
     n_grid = 2 * n_panels
     tg = TWO_PI * np.arange(n_grid) / n_grid
-    x_grid, _ = motion(tg)
+    x_grid = motion.positions(tg)
     roll = screw.roll
     rotates = screw.rotates
     speed = abs(screw.advance)
@@ -170,7 +170,7 @@ def _refine_max(motion: Motion, point: np.ndarray, axis: np.ndarray, t_grid: np.
     h = t_grid[1] - t_grid[0]
 
     def neg(tt):
-        x = motion([min(max(tt, 0.0), TWO_PI)])[0]
+        x = motion.positions([min(max(tt, 0.0), TWO_PI)])
         return -_axis_distance(x, point, axis)[0]
 
     # the distance is 2pi-periodic; search within one grid step either side, inside the beat
@@ -287,6 +287,14 @@ class Simulation:
                 q[inside] = Rd.as_quat()
                 R = Rotation.from_quat(q)
         return x, R
+
+    def positions(self, t) -> np.ndarray:
+        """Head centre positions (n, 3) [L] at phases ``t`` [rad]: those of :meth:`trajectory`
+        without the orientations (cheaper; the same numbers)."""
+        t = np.atleast_1d(np.asarray(t, float))
+        if self.method == "direct" or not isinstance(self.motion, Motion):
+            return self.trajectory(t)[0]
+        return lift_positions(self.motion, self.screw, t)
 
     def centreline(self, t, n_points: int = 50) -> np.ndarray:
         """Lab-frame flagellum centreline (n, n_points, 3) [L] at phases ``t`` [rad]."""

@@ -168,6 +168,19 @@ class XYZWaveform:
         d2 = self.alpha * a * (s + z * k * c)
         return np.sqrt(d1 * d1 + d2 * d2 + 1.0)
 
+    def _dspeed_dt(self, z, t):
+        """∂|r_ζ|/∂t = (r_ζ · r_ζt)/|r_ζ| written out: with e = a(sin φ + ζk cos φ) and
+        f = a(cos φ − ζk sin φ), r_ζ = (f + aB, −αe, 1) and r_ζt = (e, αf, 0)."""
+        phi = self.k * z - t
+        a, k = self.amplitude, self.k
+        c, s = np.cos(phi), np.sin(phi)
+        zk = z * k
+        e = a * (s + zk * c)
+        f = a * (c - zk * s)
+        d1 = f + a * self.B
+        ae = self.alpha * e
+        return e * (d1 - self.alpha * self.alpha * f) / np.sqrt(d1 * d1 + ae * ae + 1.0)
+
     def _integral(self, f, z, t, table=None):
         """∫₀^z f(z', t) dz' for each z ≥ 0 (composite Gauss–Legendre, vectorised).
 
@@ -206,10 +219,8 @@ class XYZWaveform:
         if self.length_convention == "zeta":
             return np.broadcast_to(s, (phases.size, s.size)).copy()
         table = self._panel_table(self._speed, phases)
-        edges = np.linspace(0.0, 1.0, self._panels + 1)
-        # σ ≥ ζ, so ζ(s ≤ 1) ≤ 1 lies inside the table
-        z = np.stack([np.interp(s, row, edges) for row in table]) if s.size else np.zeros((phases.size, 0))
         tt = phases[:, None]
+        z = self._zeta_guess(s, phases, table)
         for _ in range(30):
             dz = (self._integral(self._speed, z, phases, table) - s) / self._speed(z, tt)
             z = np.clip(z - dz, 0.0, 1.0)
@@ -220,6 +231,25 @@ class XYZWaveform:
         else:  # pragma: no cover - Newton on a smooth increasing function converges here
             raise RuntimeError(f"{self!r}: arclength inversion did not converge at t={phases}")
         return z
+
+    def _zeta_guess(self, s: np.ndarray, phases: np.ndarray, table: np.ndarray) -> np.ndarray:
+        """Starting point of the Newton iteration for ζ(s, t): the cubic Hermite interpolant of
+        the inverse ζ(σ) between the panel edges, where σ (``table``) and dζ/dσ = 1/|r_ζ| are
+        known (error O(h⁴) instead of the O(h²) of linear interpolation: one Newton step fewer)."""
+        M, n = phases.size, self._panels
+        if not s.size:
+            return np.zeros((M, 0))
+        edges = np.linspace(0.0, 1.0, n + 1)
+        slope = 1.0 / self._speed(np.broadcast_to(edges, (M, n + 1)), phases[:, None])  # dζ/dσ
+        # σ ≥ ζ, so ζ(s ≤ 1) ≤ 1 lies inside the table
+        i = np.stack([np.searchsorted(row, s, side="right") - 1 for row in table]).clip(0, n - 1)
+        s0, s1 = np.take_along_axis(table, i, 1), np.take_along_axis(table, i + 1, 1)
+        h = s1 - s0
+        u = (s[None, :] - s0) / h
+        h00, h10, h01, h11 = (2 * u - 3) * u * u + 1, ((u - 2) * u + 1) * u, (3 - 2 * u) * u * u, (u - 1) * u * u
+        z = (h00 * edges[i] + h10 * h * np.take_along_axis(slope, i, 1) + h01 * edges[i + 1]
+             + h11 * h * np.take_along_axis(slope, i + 1, 1))
+        return np.clip(z, 0.0, 1.0)
 
     def zeta_of_s(self, s: np.ndarray, t: float) -> np.ndarray:
         """Axial coordinate ζ(s, t) of the point at arclength ``s`` (Newton, tolerance 1e-14).
@@ -238,11 +268,7 @@ class XYZWaveform:
         tt = phases[:, None]
         v = self._r_t(z, tt)
         if self.length_convention == "arclength":
-            def dspeed_dt(zz, t3):
-                rz = self._r_z(zz, t3)
-                return np.einsum("...i,...i->...", rz, self._r_zt(zz, t3)) / np.linalg.norm(rz, axis=-1)
-
-            sigma_t = self._integral(dspeed_dt, z, phases)
+            sigma_t = self._integral(self._dspeed_dt, z, phases)
             z_t = -sigma_t / self._speed(z, tt)
             v = v + self._r_z(z, tt) * z_t[..., None]
         return v
@@ -275,6 +301,83 @@ class XYZWaveform:
         s = np.asarray(s, dtype=float)
         z = self.zeta_of_s(s, t)
         return self._velocity_at(z.reshape(1, -1), np.array([float(t)]))[0].reshape(z.shape + (3,))
+
+
+#: Chebyshev-Lobatto nodes per panel of the spectral Frenet–Serret integration
+FRENET_NODES = 16
+
+
+def _frenet_spectral(kappa0: float, A: float, k: float, tau: float, s: np.ndarray,
+                     phases: np.ndarray, max_iter: int = 60) -> np.ndarray | None:
+    """Centreline of the κ-model at arclengths ``s`` (P,) and ``phases`` (M,): (M, P, 3).
+
+    Integrates, in the frame turned back by the torsion angle (see :meth:`KappaWaveform.integrate`),
+    F' = Ω(s) F with F = [T; U; V] and Ω = [[0, κc, κs], [−κc, 0, 0], [−κs, 0, 0]] (c, s =
+    cos, sin τs), from F(0) = [e3; e1; e2], and ξ' = T.  On each of the panels of [0, 1] the
+    fundamental solution from the identity is found at K Chebyshev-Lobatto nodes by Picard
+    iteration (all panels and phases at once; for a linear equation the error after m sweeps
+    falls like (|Ω| h)^m / m!), the panels are composed, and the positions are Chebyshev
+    interpolants on each panel.  Panels are narrow enough that the fastest oscillation,
+    |τ| + |k| + max κ, turns by at most 2 rad across one, and max κ · h ≤ 0.5: the interpolants
+    are then accurate to rounding (1e-13 against DOP853 at rtol 1e-13).  Returns None if the
+    iteration does not converge.
+    """
+    from .kinematics import _chebyshev_matrices
+
+    K = FRENET_NODES
+    x, to_coef, Q = _chebyshev_matrices(K)
+    kmax = abs(kappa0) + abs(A)
+    n_pan = int(max(2, np.ceil((abs(tau) + abs(k) + kmax) / 2.0), np.ceil(kmax / 0.5)))
+    h = 1.0 / n_pan
+    a = np.arange(n_pan) * h
+    sn = a[:, None] + (x[None, :] + 1.0) * (h / 2)  # (n_pan, K) nodes
+    M = phases.size
+    kap = kappa0 + A * np.cos(k * sn[:, :, None] - phases[None, None, :])  # (n_pan, K, M)
+    kc = (kap * np.cos(tau * sn)[:, :, None])[..., None]
+    ks = (kap * np.sin(tau * sn)[:, :, None])[..., None]
+    Qh = Q * (h / 2)
+    eye = np.eye(3)
+    Phi = np.broadcast_to(eye, (n_pan, K, M, 3, 3)).copy()
+    W = np.empty_like(Phi)
+    for _ in range(max_iter):
+        # W = Ω Φ, row by row
+        np.multiply(kc, Phi[..., 1, :], out=W[..., 0, :])
+        W[..., 0, :] += ks * Phi[..., 2, :]
+        np.multiply(-kc, Phi[..., 0, :], out=W[..., 1, :])
+        np.multiply(-ks, Phi[..., 0, :], out=W[..., 2, :])
+        new = (Qh @ W.reshape(n_pan, K, -1)).reshape(Phi.shape)
+        new += eye
+        delta = float(np.abs(new - Phi).max())
+        Phi = new
+        if delta < 1e-15:
+            break
+    else:
+        return None
+    # compose the panels: F(s) = Φ_p(s) F(a_p); the positions integrate T = F[0]
+    F = np.broadcast_to(np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]), (M, 3, 3))
+    xa = np.zeros((M, 3))
+    coef = np.empty((n_pan, K, M, 3))
+    for p in range(n_pan):
+        T = (Phi[p, :, :, :1, :] @ F)[..., 0, :]  # (K, M, 3): row 0 of Φ_p F
+        xs = xa + np.einsum("jk,kmc->jmc", Qh, T)  # (K, M, 3)
+        coef[p] = np.einsum("kj,jmc->kmc", to_coef, xs)
+        F = Phi[p, -1] @ F
+        xa = xs[-1]
+    # Chebyshev interpolation at the requested arclengths
+    pan = np.clip((s / h).astype(int), 0, n_pan - 1)
+    u = (2.0 * (s - a[pan]) / h) - 1.0
+    Tk = np.empty((s.size, K))
+    Tk[:, 0] = 1.0
+    if K > 1:
+        Tk[:, 1] = u
+    for j in range(2, K):
+        Tk[:, j] = 2 * u * Tk[:, j - 1] - Tk[:, j - 2]
+    out = np.empty((s.size, M, 3))
+    for p in np.unique(pan):
+        sel = pan == p
+        out[sel] = np.einsum("ik,kmc->imc", Tk[sel], coef[p])
+    out[s == 0.0] = 0.0  # the junction exactly (the interpolant gives it to rounding)
+    return out.transpose(1, 0, 2)
 
 
 class KappaWaveform:
@@ -335,8 +438,20 @@ class KappaWaveform:
         """κ(s, t) [1/L]; broadcasts ``s`` against ``t``."""
         return self.kappa0 + self.A_kappa * np.cos(self.k * np.asarray(s) - np.asarray(t))
 
-    def integrate(self, s: np.ndarray, t) -> np.ndarray:
+    def integrate(self, s: np.ndarray, t, method: str = "spectral") -> np.ndarray:
         """Direct Frenet–Serret integration at phases ``t`` (scalar or (M,) array).
+
+        Parameters
+        ----------
+        s : (P,) array
+            Arclengths in [0, 1].
+        t : float or (M,) array
+            Beat phases [rad].
+        method : {"spectral", "dop853"}
+            ``"spectral"`` (default): Chebyshev collocation with Picard iteration on panels of
+            s, accurate to rounding (:func:`_frenet_spectral`); ``"dop853"``: scipy's DOP853 at
+            this waveform's ``rtol``/``atol`` (the reference; also used should the spectral
+            iteration not converge).
 
         Returns
         -------
@@ -345,17 +460,37 @@ class KappaWaveform:
         s = np.asarray(s, dtype=float)
         if s.ndim != 1 or np.any(s < 0) or np.any(s > 1):
             raise ValueError("s must be a 1-D array of arclengths in [0, 1]")
+        if method not in ("spectral", "dop853"):
+            raise ValueError(f"method must be 'spectral' or 'dop853', got {method!r}")
         scalar = np.ndim(t) == 0
         phases = np.atleast_1d(np.asarray(t, dtype=float))
         M = phases.size
+        if method == "spectral":
+            pos = _frenet_spectral(self.kappa0, self.A_kappa, self.k, self.tau, s, phases)
+            if pos is not None:
+                return pos[0] if scalar else pos
         y0 = np.tile(np.array([0, 0, 0, 0, 0, 1, 1, 0, 0, 0, 1, 0], dtype=float), M)
         tau = self.tau
 
-        def rhs(si, y):
+        k, kappa0, A = self.k, self.kappa0, self.A_kappa
+        out = np.empty((M, 4, 3))
+
+        # The normal and binormal turned back by the torsion angle, U = cos(τs) N − sin(τs) B
+        # and V = sin(τs) N + cos(τs) B, obey U' = −κ cos(τs) T, V' = −κ sin(τs) T and
+        # T' = κ N = κ (cos(τs) U + sin(τs) V): the fast rotation at the rate τ about T is taken
+        # out of the integration (its rate is κ, not sqrt(κ² + τ²)), so strongly twisted
+        # waveforms take no more steps than planar ones.  U(0) = N(0), V(0) = B(0).
+        def rhs(si, y):  # the hot loop of the integration: few temporaries
             Y = y.reshape(M, 4, 3)
-            kap = self.curvature(si, phases)[:, None]
-            T, N, Bn = Y[:, 1], Y[:, 2], Y[:, 3]
-            return np.stack([T, kap * N, -kap * T + tau * Bn, -tau * N], axis=1).ravel()
+            kap = (kappa0 + A * np.cos(k * si - phases))[:, None]
+            kc, ks = kap * np.cos(tau * si), kap * np.sin(tau * si)
+            T, U, V = Y[:, 1], Y[:, 2], Y[:, 3]
+            out[:, 0] = T
+            np.multiply(kc, U, out=out[:, 1])
+            out[:, 1] += ks * V
+            np.multiply(-kc, T, out=out[:, 2])
+            np.multiply(-ks, T, out=out[:, 3])
+            return out.ravel().copy()
 
         order = np.argsort(s)
         sol = solve_ivp(rhs, (0.0, 1.0), y0, method="DOP853", t_eval=None, dense_output=True,
