@@ -250,8 +250,10 @@ def _chi2_surfaces(P: np.ndarray, names, Y: np.ndarray, C: np.ndarray, xi1_sign:
     def chi2(Yv, Wv):
         PW = P @ Wv
         YW = Yv @ Wv
-        pp = np.einsum("gi,gi->g", PW, PW)
-        return np.maximum(np.einsum("ki,ki->k", YW, YW)[:, None] - 2 * YW @ PW.T + pp[None, :], 0.0)
+        out = YW @ (-2.0 * PW.T)  # (K, G), filled in place: these surfaces are the inference's hot path
+        out += np.einsum("ki,ki->k", YW, YW)[:, None]
+        out += np.einsum("gi,gi->g", PW, PW)[None, :]
+        return np.maximum(out, 0.0, out=out)
 
     c = chi2(Y, W)
     if xi1_sign == "unknown" and "psi1_deg" in names:
@@ -259,7 +261,13 @@ def _chi2_surfaces(P: np.ndarray, names, Y: np.ndarray, C: np.ndarray, xi1_sign:
         # the flip maps psi1,2 -> 180 - psi1,2 and their covariances with psi3 change sign: W -> J W
         cf = chi2(np.where(J < 0, 180.0 - Y, Y), J[:, None] * W)
         m = np.minimum(c, cf)
-        dev = m - 2.0 * np.log(0.5 * (np.exp(-(c - m) / 2) + np.exp(-(cf - m) / 2)))
+        # -2 ln of the equal mixture, 0.5 (exp(-c/2) + exp(-cf/2)): with m = min(c, cf) one term is
+        # exp(0), so it is m + 2 ln 2 - 2 log1p(exp(-|c - cf| / 2))
+        gap = np.abs(np.subtract(c, cf, out=cf), out=cf)
+        gap *= -0.5
+        dev = np.log1p(np.exp(gap, out=gap), out=gap)
+        dev *= -2.0
+        dev += m + 2.0 * np.log(2.0)
         return dev, m
     return c, c
 
