@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-from hypothesis import HealthCheck, Phase, given, settings
+from hypothesis import HealthCheck, Phase, example, given, settings
 from hypothesis import strategies as st
 from typer.testing import CliRunner
 
@@ -189,10 +189,16 @@ def test_cli_random_sidecars_long(tmp_path_factory, command, text):
 # ---------------------------------------------------------------- random numeric options
 @FAST
 @given(fps=st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.sampled_from([0.0, -1.0, 1e300])))
+@example(fps=1.3731309542599134e-204)  # found by hypothesis: every frame after the first beyond the limit
 def test_cli_random_frame_rates(tmp_path_factory, fps):
     tmp = tmp_path_factory.mktemp("cf")
     f = tmp / "in.csv"
     pd.DataFrame({"cell": "a", "frame": range(20), "X": np.arange(20.0), "Y": 0.0}).to_csv(f, index=False)
     res = run(["convert", str(f), "--map", "track_id=cell,x=X,y=Y", "--fps", repr(fps), "-o", str(tmp / "o.csv")])
-    usable = np.isfinite(fps) and fps > 0 and 1 / fps * 19 <= 1e15
-    assert res.exit_code == (0 if usable else 2)
+    if not (np.isfinite(fps) and fps > 0):
+        expected = 2  # an unusable option
+    elif 1 / fps * 19 <= 1e15:
+        expected = 0
+    else:  # frame 0 is at t = 0; the later frames' times pass the 1e15 limit: reported, left out
+        expected = 1
+    assert res.exit_code == expected, res.output
