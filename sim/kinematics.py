@@ -208,12 +208,7 @@ class ChebyshevMotion:
         p = np.clip(np.searchsorted(self.edges, t, side="right") - 1, 0, P - 1)
         a, b = self.edges[p], self.edges[p + 1]
         x = (2 * t - a - b) / (b - a)
-        T = np.empty((t.size, K))
-        T[:, 0] = 1.0
-        if K > 1:
-            T[:, 1] = x
-        for k in range(2, K):
-            T[:, k] = 2 * x * T[:, k - 1] - T[:, k - 2]
+        T = np.polynomial.chebyshev.chebvander(x, K - 1)  # T_0..T_{K-1} at x
         out = np.empty((t.size, 12))
         for q in np.unique(p):
             sel = p == q

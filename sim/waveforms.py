@@ -366,12 +366,7 @@ def _frenet_spectral(kappa0: float, A: float, k: float, tau: float, s: np.ndarra
     # Chebyshev interpolation at the requested arclengths
     pan = np.clip((s / h).astype(int), 0, n_pan - 1)
     u = (2.0 * (s - a[pan]) / h) - 1.0
-    Tk = np.empty((s.size, K))
-    Tk[:, 0] = 1.0
-    if K > 1:
-        Tk[:, 1] = u
-    for j in range(2, K):
-        Tk[:, j] = 2 * u * Tk[:, j - 1] - Tk[:, j - 2]
+    Tk = np.polynomial.chebyshev.chebvander(u, K - 1)  # T_0..T_{K-1} at u
     out = np.empty((s.size, M, 3))
     for p in np.unique(pan):
         sel = pan == p
