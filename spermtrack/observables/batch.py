@@ -137,8 +137,7 @@ def orientation(g: SimpleNamespace):
         # the frame may turn by a whole turn per beat more or less (xi3 often does): k = -1, 0, 1
         rolls = np.stack([(theta_s + 2 * np.pi * k) / spb for k in (-1, 0, 1)])
         msk_t = win[:, None, None, :].astype(float)
-        y = _phase.corotating_many(_phase.sample_last(axes), np.broadcast_to(n_prog, (3, B, 3)), u_ref, rolls,
-                                   which=np.arange(3))
+        y = _phase.corotating_many(_phase.sample_last(axes), np.broadcast_to(n_prog, (3, B, 3)), u_ref, rolls)
         y *= msk_t
         res = _phase.project_out_last(pb, Ginv, y.reshape(B, -1, N)).reshape(y.shape) * msk_t
         rss_k = (res**2).sum(-1)  # (B, 3 [k], 3A)

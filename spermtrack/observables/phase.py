@@ -127,26 +127,10 @@ def solve(G: np.ndarray, rhs: np.ndarray) -> np.ndarray:
     return np.linalg.solve(G + 1e-10 * tr * np.eye(P), rhs)
 
 
-def project_out(pb: PhaseBasis, Ginv: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """Residual of ``y`` (B, N, D) from its least-squares periodic fit (``(I - H) y``)."""
-    beta = np.matmul(Ginv, np.matmul(np.swapaxes(pb.X, 1, 2), y))
-    return y - np.matmul(pb.X, beta)
-
-
 def project_out_last(pb: PhaseBasis, Ginv: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """:func:`project_out` for samples last: residual of ``y`` (B, D, N) from its periodic fit."""
+    """Residual ``(I - H) y`` of ``y`` (B, D, N), samples last, from its least-squares periodic fit."""
     fit = np.matmul(np.matmul(np.matmul(y, pb.X), np.swapaxes(Ginv, 1, 2)), np.swapaxes(pb.X, 1, 2))
     return y - fit
-
-
-def corotating(axes: np.ndarray, n: np.ndarray, u_ref: np.ndarray, roll_per_sample: np.ndarray) -> np.ndarray:
-    """Components (B, N, 3A) of the axes (B, N, A, 3) in the frame turning about ``n`` by ``roll_per_sample``.
-
-    The frame is ``(u, w, n)`` with ``u`` the part of ``u_ref`` perpendicular to n (smooth in n);
-    columns are ``[Re z_1..z_A, Im z_1..z_A, xi_1.n .. xi_A.n]`` with ``z = (u + i w) exp(-i roll j)``.
-    """
-    y = corotating_many(sample_last(axes), n[None], u_ref, roll_per_sample[None])  # (B, 1, 3A, N)
-    return np.swapaxes(y[:, 0], 1, 2)
 
 
 def sample_last(axes: np.ndarray) -> np.ndarray:
@@ -156,14 +140,15 @@ def sample_last(axes: np.ndarray) -> np.ndarray:
 
 def corotating_many(axes_t: np.ndarray, n: np.ndarray, u_ref: np.ndarray, roll_per_sample: np.ndarray,
                     which: np.ndarray | None = None) -> np.ndarray:
-    """:func:`corotating` for ``S`` frames at once, samples last: (B, S, 3A, N).
+    """Components (B, S, 3A, N) of the head axes in ``S`` frames turning about ``n``, samples last.
 
-    ``axes_t`` (B, 3, A, N) from :func:`sample_last`, ``n`` (S, B, 3), ``roll_per_sample`` (S, B);
-    ``[:, s, :, j]`` is :func:`corotating`'s row ``j`` for frame ``s``. One matrix product gives the
-    components of every axis on the 3 S frame vectors, the turn ``exp(-i roll j)`` is applied as
-    its cosine and sine, and every elementwise step runs along the samples. ``which`` (S,),
-    optional: frame ``s`` turns by ``roll_per_sample[which[s]]`` (the distinct rolls given once;
-    by default they are found with :func:`numpy.unique`).
+    ``axes_t`` (B, 3, A, N) from :func:`sample_last`, ``n`` (S, B, 3). Frame ``s`` is
+    ``(u, w, n_s)`` with ``u`` the part of ``u_ref`` perpendicular to ``n_s`` (smooth in n),
+    turned by ``roll`` per sample; rows are ``[Re z_1..z_A, Im z_1..z_A, xi_1.n .. xi_A.n]`` with
+    ``z = (u + i w) exp(-i roll j)`` at sample ``j``. ``roll_per_sample`` (S', B): the distinct
+    rolls; frame ``s`` turns by ``roll_per_sample[which[s]]`` (default: ``which[s] = s``). One
+    matrix product gives the components of every axis on the 3 S frame vectors, each distinct
+    turn's cosine and sine are computed once, and every elementwise step runs along the samples.
     """
     B, _, A, N = axes_t.shape
     S = n.shape[0]
@@ -172,13 +157,8 @@ def corotating_many(axes_t: np.ndarray, n: np.ndarray, u_ref: np.ndarray, roll_p
     w = np.cross(n, u)
     frames = np.moveaxis(np.stack([u, w, n]), 2, 0)  # (B, 3 [u w n], S, 3)
     comp = np.matmul(frames.reshape(B, 3 * S, 3), axes_t.reshape(B, 3, A * N)).reshape(B, 3, S, A, N)
-    # the turn of each distinct roll once (refine's axis tilts share the roll of the start)
-    if which is None:
-        rolls, which = np.unique(roll_per_sample, axis=0, return_inverse=True)
-    else:
-        rolls = roll_per_sample
-    ang = rolls.T[:, :, None] * np.arange(N)  # (B, S', N)
-    which = np.ravel(which)
+    ang = roll_per_sample.T[:, :, None] * np.arange(N)  # (B, S', N)
+    which = np.arange(S) if which is None else np.ravel(which)
     c = np.cos(ang)[:, which, None, :]
     s = np.sin(ang)[:, which, None, :]
     cu, cw = comp[:, 0], comp[:, 1]  # (B, S, A, N)
@@ -272,11 +252,10 @@ def refine(axes: np.ndarray, mask: np.ndarray, pb: PhaseBasis, n0: np.ndarray, t
         a = np.matmul(v.reshape(B, 4 * D, N), pb.X).reshape(B, 4, D, -1)  # X^T v of every vector
         v = v.reshape(B, 4, -1)
         b = np.matmul(a, np.swapaxes(Ginv, 1, 2)[:, None])
-        a = a.reshape(B, 4, -1)
         bG = np.matmul(b, G0[:, None]).reshape(B, 4, -1)
-        ab = np.matmul(a, np.swapaxes(b.reshape(B, 4, -1), 1, 2))
-        M = (np.matmul(v, np.swapaxes(v, 1, 2)) - ab - np.swapaxes(ab, 1, 2)
-             + np.matmul(bG, np.swapaxes(b.reshape(B, 4, -1), 1, 2)))  # (B, 4, 4): [r, J_1..3] products
+        a, bt = a.reshape(B, 4, -1), np.swapaxes(b.reshape(B, 4, -1), 1, 2)
+        ab = np.matmul(a, bt)
+        M = np.matmul(v, np.swapaxes(v, 1, 2)) - ab - np.swapaxes(ab, 1, 2) + np.matmul(bG, bt)  # (B, 4, 4): [r, J_1..3]
         JJ = M[:, 1:, 1:]
         return 0.5 * (JJ + np.swapaxes(JJ, 1, 2)), M[:, 1:, 0]
 
