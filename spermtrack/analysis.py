@@ -144,8 +144,8 @@ def analyze_partitions(parts, n_jobs: int | None = 1, scheduler=None, progress=N
                                 local_kwargs={"stage": stage}, **kwargs)
 
 
-def _infer_part(task: tuple) -> tuple:
-    tracks, lut, estimate_options, infer_options = task
+def _infer_tracks(tracks: Tracks, lut, estimate_options: dict, infer_options: dict) -> tuple:
+    """Observables and inference of ``tracks`` (one partition's part of :func:`infer_asymmetry`)."""
     from .lut import infer
     from .observables import estimate
 
@@ -153,8 +153,16 @@ def _infer_part(task: tuple) -> tuple:
     return obs, infer(obs, lut, **infer_options)
 
 
-def _infer_tracks(tracks: Tracks, lut, estimate_options: dict, infer_options: dict) -> tuple:
-    return _infer_part((tracks, lut, estimate_options, infer_options))
+def _infer_arguments(lut, beat_frequency, n_boot: int, ci: float, seed: int, infer_options: dict) -> dict:
+    """The lookup table and the options of :func:`_infer_tracks`; an unknown model fails here, before any work."""
+    from .lut import load
+    from .lut.infer import select_families
+    from .lut.store import LUT
+
+    table = lut if isinstance(lut, LUT) else load(lut)
+    select_families(table, infer_options.get("models"))
+    return {"lut": table, "estimate_options": {"beat_frequency": beat_frequency, "n_boot": n_boot, "ci": ci, "seed": seed},
+            "infer_options": {"ci": ci, **infer_options}}
 
 
 def infer_asymmetry_partitions(parts, lut=None, beat_frequency: float | dict | None = None, n_boot: int = 200,
@@ -172,17 +180,11 @@ def infer_asymmetry_partitions(parts, lut=None, beat_frequency: float | dict | N
         The two tables of :func:`infer_asymmetry` and the import problems (``parts.problems``,
         then each partition's).
     """
-    from .lut import load
-    from .lut.infer import select_families
-    from .lut.store import LUT
     from .parallel import map_track_partitions
 
-    table = lut if isinstance(lut, LUT) else load(lut)
-    select_families(table, infer_options.get("models"))  # an unknown model fails before any work
-    est = {"beat_frequency": beat_frequency, "n_boot": n_boot, "ci": ci, "seed": seed}
     (obs, res), problems = map_track_partitions(_infer_tracks, parts, n_jobs=n_jobs, scheduler=scheduler,
-                                                progress=progress, lut=table, estimate_options=est,
-                                                infer_options={"ci": ci, **infer_options})
+                                                progress=progress,
+                                                **_infer_arguments(lut, beat_frequency, n_boot, ci, seed, infer_options))
     return obs, res, problems
 
 
@@ -210,20 +212,7 @@ def infer_asymmetry(tracks: Tracks, lut=None, beat_frequency: float | dict | Non
         The :func:`~spermtrack.observables.estimate` table (one row per track) and the
         :func:`~spermtrack.lut.infer` table (one row per track and model family).
     """
-    from .lut import load
-    from .lut.infer import select_families
-    from .lut.store import LUT
-    from .parallel import (PARTITIONS_PER_WORKER, concat_parts, map_tasks, n_workers, parallel_worth_it, partition,
-                           partition_bounds)
+    from .parallel import map_partitions
 
-    table = lut if isinstance(lut, LUT) else load(lut)
-    select_families(table, infer_options.get("models"))  # an unknown model fails before any work
-    est = {"beat_frequency": beat_frequency, "n_boot": n_boot, "ci": ci, "seed": seed}
-    inf = {"ci": ci, **infer_options}
-    if not parallel_worth_it(tracks, n_jobs, scheduler):
-        return _infer_part((tracks, table, est, inf))
-    groups = PARTITIONS_PER_WORKER * (n_workers(n_jobs) if scheduler is None else 2)
-    bounds = partition_bounds(tracks, groups)
-    done = map_tasks(_infer_part, ((partition(tracks, a, b), table, est, inf) for a, b in bounds),
-                     n_jobs=n_jobs, scheduler=scheduler, total=len(bounds))
-    return concat_parts([d[0] for d in done]), concat_parts([d[1] for d in done])
+    return map_partitions(_infer_tracks, tracks, n_jobs=n_jobs, scheduler=scheduler,
+                          **_infer_arguments(lut, beat_frequency, n_boot, ci, seed, infer_options))

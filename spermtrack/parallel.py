@@ -350,7 +350,8 @@ def map_partitions(fn: Callable[..., Any], tracks, n_jobs: int | None = 1, sched
     Returns
     -------
     pandas.DataFrame
-        The concatenated result with the ``attrs`` of the first partition.
+        The concatenated result with the ``attrs`` of the first partition (a tuple of such
+        tables when ``fn`` returns a tuple).
     """
     workers = n_workers(n_jobs) if scheduler is None else None
     if not parallel_worth_it(tracks, n_jobs, scheduler):
@@ -369,7 +370,7 @@ def map_partitions(fn: Callable[..., Any], tracks, n_jobs: int | None = 1, sched
                       scheduler=scheduler, progress=tell, total=len(bounds))
     if not parts:
         return fn(tracks, **kwargs)
-    return concat_parts(parts)
+    return _joined(parts, in_order=True)
 
 
 def map_track_partitions(fn: Callable[..., Any], parts, n_jobs: int | None = 1, scheduler=None,
@@ -447,13 +448,13 @@ def map_track_partitions(fn: Callable[..., Any], parts, n_jobs: int | None = 1, 
         tables = map_tasks(_run_partition, tasks(), n_jobs=n_jobs, scheduler=scheduler, progress=told, total=n_parts)
     if not tables:
         return fn(_empty_tracks(getattr(parts, "meta", {})), **kwargs), problems
-    in_order = getattr(parts, "in_order", True)
-    if isinstance(tables[0], tuple):  # several tables per partition (e.g. observables and inference)
-        return tuple(_joined(list(t), in_order) for t in zip(*tables)), problems
-    return _joined(tables, in_order), problems
+    return _joined(tables, getattr(parts, "in_order", True)), problems
 
 
 def _joined(tables: list, in_order: bool):
+    """The partitions' tables as one (a tuple of tables when each partition gives several)."""
+    if isinstance(tables[0], tuple):  # e.g. observables and inference
+        return tuple(_joined(list(t), in_order) for t in zip(*tables))
     table = concat_parts(tables)
     if not in_order:  # the order of fn() of the whole file: by track id (stable: rows of a track keep theirs)
         attrs = table.attrs
