@@ -286,6 +286,23 @@ class Inputs:
         self.failed[path] = text
 
 
+def streamed(tracks: Any) -> bool:
+    """Whether ``tracks`` from :func:`each_input` are the partitions of a large file (:func:`stream_input`)."""
+    from ..io import TrackPartitions
+
+    return isinstance(tracks, TrackPartitions)
+
+
+def count_tracks(tracks: Any) -> int:
+    """Tracks of an input from :func:`each_input`, whole or streamed."""
+    return tracks.n_tracks if streamed(tracks) else len(tracks)
+
+
+def partitions_note(tracks: Any) -> str:
+    """``" (read in N partitions)"`` for a streamed input (the summary line says so), else ``""``."""
+    return f" (read in {len(tracks)} partitions)" if streamed(tracks) else ""
+
+
 def each_input(inputs: Inputs, format: str = "auto", stream: bool = False,
                **options: Any) -> Iterator[tuple[Path, Any]]:
     """``(path, tracks)`` for every readable input; unreadable ones are reported and skipped.

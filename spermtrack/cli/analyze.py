@@ -7,7 +7,7 @@ import typer
 
 from . import _options as o
 from ._app import EXIT_OK, EXIT_PROBLEMS, app, fail, say
-from ._inputs import each_input, guarded, start, with_source
+from ._inputs import each_input, guarded, partitions_note, start, streamed, with_source
 from ._output import emit
 from ._progress import StageProgress
 
@@ -82,8 +82,7 @@ def analyze(
             with guarded(inputs, path):
                 kw = dict(beat_frequency=beat, n_boot=n_boot, ci=ci, seed=seed, n_jobs=jobs, progress=bar.progress,
                           stage=bar.stage, species=preset, scheduler=scheduler)
-                streamed = hasattr(tracks, "bounds")  # a large file, read partition by partition
-                if streamed:
+                if streamed(tracks):  # a large file, read partition by partition
                     bar.start_file(path.name, tracks.n_tracks, "observables")
                     table, problems = analyze_partitions(tracks, **kw)
                     errors = _import_errors(problems, path)
@@ -96,7 +95,7 @@ def analyze(
                 n_bad = int((table["status"].fillna("") != "ok").sum()) if "status" in table else 0
                 unit = "windows" if n_win else "tracks"
                 say(f"{path}: {len(table)} {unit}, {len(table) - n_bad} ok, {n_bad} with a status (see status_code), "
-                    f"{len(errors)} import errors" + (f" (read in {len(tracks)} partitions)" if streamed else ""))
+                    f"{len(errors)} import errors" + partitions_note(tracks))
                 frames.append((path, table))
     table = with_source(frames)
     if inputs.failed:

@@ -9,7 +9,7 @@ import typer
 
 from . import _options as o
 from ._app import EXIT_OK, EXIT_PROBLEMS, app, fail, say
-from ._inputs import each_input, guarded, start, with_source
+from ._inputs import count_tracks, each_input, guarded, partitions_note, start, streamed, with_source
 from ._output import emit
 from ._progress import StageProgress
 
@@ -113,14 +113,13 @@ def casa(
     with StageProgress(len(inputs.files)) as bar:
         for path, tracks in each_input(inputs, stream=True, **read):
             with guarded(inputs, path):
-                streamed = hasattr(tracks, "bounds")  # a large file, read partition by partition
-                bar.start_file(path.name, tracks.n_tracks if streamed else len(tracks), "CASA")
+                bar.start_file(path.name, count_tracks(tracks), "CASA")
                 kw = dict(fps=fps, window_s=window_s, view_axis=axis, mode=mode.value,
                           thresholds={"progressive_velocity": progressive.value}, species=preset)
                 try:
                     with warnings.catch_warnings(record=True) as caught:
                         warnings.simplefilter("always")
-                        if streamed:
+                        if streamed(tracks):  # a large file, read partition by partition
                             table = map_track_partitions(run_casa, tracks, n_jobs=jobs, scheduler=scheduler,
                                                          progress=bar.progress, **kw)[0]
                         else:
@@ -136,7 +135,7 @@ def casa(
                 fps_txt = f"{table['fps'].iloc[0]:g}" if len(table) else "nan"
                 say(f"{path}: {len(table)} tracks, fps {table.attrs.get('fps_source')} ({fps_txt}), mode {mode.value}, "
                     f"view along {view_axis}; {len(bad)} with problems"
-                    + (f" (read in {len(tracks)} partitions)" if streamed else ""))
+                    + partitions_note(tracks))
                 for row in bad.itertuples(index=False):
                     say(f"  track {row.track_id}: {row.casa_status}")
                 frames.append((path, table))

@@ -8,7 +8,7 @@ import typer
 
 from . import _options as o
 from ._app import EXIT_OK, EXIT_PROBLEMS, app, fail, say
-from ._inputs import each_input, guarded, start, with_source
+from ._inputs import count_tracks, each_input, guarded, partitions_note, start, streamed, with_source
 from ._output import emit
 from ._progress import StageProgress
 
@@ -80,10 +80,9 @@ def classify(
     with StageProgress(len(inputs.files)) as bar:
         for path, tracks in each_input(inputs, stream=True, **read):
             with guarded(inputs, path):
-                streamed = hasattr(tracks, "bounds")  # a large file, read partition by partition
-                bar.start_file(path.name, tracks.n_tracks if streamed else len(tracks), "path modes")
+                bar.start_file(path.name, count_tracks(tracks), "path modes")
                 kw = dict(classifier=clf, beat_frequency=beat, min_confidence=min_confidence)
-                if streamed:
+                if streamed(tracks):  # a large file, read partition by partition
                     table, problems = map_track_partitions(run, tracks, n_jobs=jobs, scheduler=scheduler,
                                                            progress=bar.progress, **kw)
                 else:
@@ -93,7 +92,7 @@ def classify(
                 n_unclassified += n_bad
                 input_errors += sum(p.severity == "error" for p in problems)
                 say(f"{path}: {len(table)} tracks, {len(table) - n_bad} classified, {n_bad} unclassified"
-                    + (f" (read in {len(tracks)} partitions)" if streamed else ""))
+                    + partitions_note(tracks))
                 for tid, status in zip(table["track_id"], table["mode_status"]):
                     if status != "ok":  # reasons and notes
                         say(f"  track {tid}: {status}")

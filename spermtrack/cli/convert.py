@@ -17,7 +17,7 @@ import typer
 
 from . import _options as o
 from ._app import EXIT_OK, EXIT_PROBLEMS, EXIT_USAGE, app, fail, say
-from ._inputs import Inputs, each_input, resolve_inputs, source_names
+from ._inputs import Inputs, count_tracks, each_input, partitions_note, resolve_inputs, source_names, streamed
 from ._output import atomic_path, check_output
 from ._progress import StageProgress
 
@@ -87,12 +87,11 @@ def convert(
         # a large canonical file is converted partition by partition (the memory of one partition)
         for path, tracks in each_input(inputs, format=input_format.value, stream=True, need_fps=False,
                                        **ro.read_kwargs):
-            streamed = hasattr(tracks, "bounds")  # TrackPartitions of a large file
-            bar.start_file(path.name, len(tracks.track_ids) if streamed else len(tracks), "convert")
+            bar.start_file(path.name, count_tracks(tracks), "convert")
             target = target_of[path]
             try:
                 with atomic_path(target) as tmp:
-                    if streamed:
+                    if streamed(tracks):  # a large file, partition by partition
                         n_tracks, n_rows, problems = write_partitions(tracks, tmp)
                     else:
                         write_tracks(tracks, tmp)
@@ -100,9 +99,8 @@ def convert(
             except (OSError, ValueError) as exc:
                 inputs.skip(path, f"{target}: cannot write ({exc})")
                 continue
-            how = f", read in {len(tracks)} partitions" if streamed else ""
-            say(f"{path}: wrote {n_tracks} tracks, {n_rows} rows ({tracks.meta.get('source_format', 'canonical')}"
-                f"{how}) to {target} (+ {target.name}.meta.json)")
+            say(f"{path}: wrote {n_tracks} tracks, {n_rows} rows ({tracks.meta.get('source_format', 'canonical')})"
+                f"{partitions_note(tracks)} to {target} (+ {target.name}.meta.json)")
             for p in problems:
                 say(str(p))
             n_err += sum(p.severity == "error" for p in problems)

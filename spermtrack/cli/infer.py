@@ -8,7 +8,7 @@ import typer
 
 from . import _options as o
 from ._app import EXIT_OK, EXIT_PROBLEMS, app, fail, say
-from ._inputs import each_input, guarded, start, with_source
+from ._inputs import count_tracks, each_input, guarded, partitions_note, start, streamed, with_source
 from ._output import emit
 from ._progress import StageProgress
 
@@ -165,20 +165,20 @@ def infer_asymmetry(
     with StageProgress(len(inputs.files)) as bar:
         for path, tracks in each_input(inputs, stream=True, **read):
             with guarded(inputs, path):
-                streamed = hasattr(tracks, "bounds")  # a large file, read partition by partition
-                n_tracks = tracks.n_tracks if streamed else len(tracks)
-                file_problems = [] if streamed else tracks.problems
+                is_streamed = streamed(tracks)  # a large file, read partition by partition
+                n_tracks = count_tracks(tracks)
+                file_problems = [] if is_streamed else tracks.problems
                 for p in file_problems:
                     say(str(p))
                 lut_name = table.path.name if table.path is not None else "(in memory)"
                 say(f"{path}: {n_tracks} tracks; LUT {lut_name} ({', '.join(table.families)})"
-                    + (f"; read in {len(tracks)} partitions" if streamed else ""))
+                    + partitions_note(tracks))
                 for msg in head_mismatch(tracks.meta, table.meta):  # a LUT for another head gives biased answers
                     say(f"warning: {path}: {msg}")
                 bar.start_file(path.name, n_tracks, "observables")
                 xi1_sign = "known" if xi1_known else "unknown"
                 try:
-                    if streamed:  # observables and inference partition by partition (in workers with --jobs)
+                    if is_streamed:  # observables and inference partition by partition (in workers with --jobs)
                         bar.stage("observables and inference")
                         obs, res, file_problems = infer_asymmetry_partitions(
                             tracks, table, beat_frequency=beat, n_boot=n_boot, ci=ci, n_jobs=jobs,
