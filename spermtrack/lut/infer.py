@@ -355,8 +355,12 @@ def _refined_profile(fm: FamilyModel, names, y, C, xi1_sign, dev: np.ndarray, ax
     k = int(np.argmin(prof))
     h = x[1] - x[0]
     xs = np.clip(np.linspace(x[k] - 2 * h, x[k] + 2 * h, zoom), x[0], x[-1])
-    cs, init = _scan_start(fm, names, y, C, xi1_sign, axis, xs, which)
-    ps = _profile_at(fm, names, y, C, xi1_sign, axis, xs, cs, init, which=which)
+
+    def profile_between(xv):  # between nodes: local searches started from a scan of the whole other axis
+        start, init = _scan_start(fm, names, y, C, xi1_sign, axis, xv, which)
+        return _profile_at(fm, names, y, C, xi1_sign, axis, xv, start, init, which=which)
+
+    ps = profile_between(xs)
 
     def merged(xa, pa, xb, pb):
         xx, pp = np.concatenate([xa, xb]), np.concatenate([pa, pb])
@@ -392,9 +396,7 @@ def _refined_profile(fm: FamilyModel, names, y, C, xi1_sign, dev: np.ndarray, ax
             # start from a scan of the whole other axis: between nodes its best value may jump (psi3 is
             # not monotonic in tau), beyond the reach of a local search from the nearest node's
             xe_all = np.concatenate(xe)
-            ce, ie = _scan_start(fm, names, y, C, xi1_sign, axis, xe_all, which)
-            pe = _profile_at(fm, names, y, C, xi1_sign, axis, xe_all, ce, ie, which=which)
-            xx, pp = merged(xx, pp, xe_all, pe)
+            xx, pp = merged(xx, pp, xe_all, profile_between(xe_all))
     return xx, pp
 
 
