@@ -107,11 +107,33 @@ class _Owned:
         return np.add.reduceat(values, self.starts, axis=axis)
 
 
+class _SharedCache:
+    """A small least-recently-used cache shared by the solvers of a process (and its threads: a
+    Dask worker runs several), for the set-up that depends on the head and discretisation only."""
+
+    def __init__(self, size: int):
+        self._items: OrderedDict = OrderedDict()
+        self._size = size
+        self._lock = threading.Lock()
+
+    def get(self, key):
+        with self._lock:
+            value = self._items.get(key)
+            if value is not None:
+                self._items.move_to_end(key)
+            return value
+
+    def put(self, key, value):
+        with self._lock:
+            self._items[key] = value
+            while len(self._items) > self._size:
+                self._items.popitem(last=False)
+        return value
+
+
 #: Head blocks shared between solvers (key: head semi-axes and orientation, discretisation,
-#: head owners); at most ``_HEAD_BLOCKS_MAX`` kept, least recently used dropped.
-_HEAD_BLOCKS: "OrderedDict[tuple, _HeadBlock]" = OrderedDict()
-_HEAD_BLOCKS_MAX = 8
-_HEAD_BLOCKS_LOCK = threading.Lock()
+#: head owners).
+_HEAD_BLOCKS = _SharedCache(8)
 
 
 class _HeadBlock:
@@ -268,18 +290,15 @@ class _BlasOneThread:
 #: Head- and discretisation-dependent set-up of :class:`MobilitySolver` (surfaces, owners,
 #: quadrature status), shared by the solvers of one head and discretisation: a lookup-table build
 #: makes one solver per point.  Arrays are read-only.
-_STATIC: "OrderedDict[tuple, dict]" = OrderedDict()
-_STATIC_MAX = 8
+_STATIC = _SharedCache(8)
 
 
 def _static_geometry(h: Head, d: Discretisation, key: tuple) -> dict:
     """The waveform-independent geometry of a solver of head ``h`` and discretisation ``d``
     (cached under ``key``: semi-axes, orientation, discretisation)."""
-    with _HEAD_BLOCKS_LOCK:
-        got = _STATIC.get(key)
-        if got is not None:
-            _STATIC.move_to_end(key)
-            return got
+    got = _STATIC.get(key)
+    if got is not None:
+        return got
     head_points, _ = h.surface(d.head_force_n, d.head_grid)
     head_quad, head_w = h.surface(d.head_quad_n, d.head_grid)
     s_force = d.flagellum_parameters(d.flag_force)
@@ -303,11 +322,7 @@ def _static_geometry(h: Head, d: Discretisation, key: tuple) -> dict:
     for v in [*out.values(), *out.get("head_sorted", ())]:
         if isinstance(v, np.ndarray):
             v.flags.writeable = False
-    with _HEAD_BLOCKS_LOCK:
-        _STATIC[key] = out
-        while len(_STATIC) > _STATIC_MAX:
-            _STATIC.popitem(last=False)
-    return out
+    return _STATIC.put(key, out)
 
 
 class MobilitySolver:
@@ -462,19 +477,13 @@ class MobilitySolver:
         discretisation and the owners (shared by every solver of the same head: a lookup-table
         build makes one solver per point)."""
         key = (self._head_key, oh.key)
-        with _HEAD_BLOCKS_LOCK:
-            head = _HEAD_BLOCKS.get(key)
-            if head is not None:
-                _HEAD_BLOCKS.move_to_end(key)
-                return head
+        head = _HEAD_BLOCKS.get(key)
+        if head is not None:
+            return head
         Xq = np.vstack([self.head_quad, quad_points])
         wq = np.concatenate([self.head_weights, quad_weights])
         head = _HeadBlock(self.head_points, Xq, wq, oh, self.disc.eps)
-        with _HEAD_BLOCKS_LOCK:  # threads of one process (a Dask worker) share the cache
-            _HEAD_BLOCKS[key] = head
-            while len(_HEAD_BLOCKS) > _HEAD_BLOCKS_MAX:
-                _HEAD_BLOCKS.popitem(last=False)
-        return head
+        return _HEAD_BLOCKS.put(key, head)
 
     def _blocks(self, phases: np.ndarray, fl: dict | None = None):
         """The phase-dependent blocks at ``phases`` (M,) (leading phase axis), the constant head
