@@ -149,7 +149,6 @@ class _HeadBlock:
         self.Y = owned.reduce(w[:, None] * X)
         self.R = _rigid_columns(xh)                      # (3Nh, 6)
         self.C = _constraint_rows(self.W, self.Y)       # (6, 3Nh)
-        self.inv_R = self.inv @ self.R                   # (3Nh, 6)
         self.C_inv = self.C @ self.inv                   # (6, 3Nh)
         self.C_inv_R = self.C_inv @ self.R               # (6, 6)
         # single-precision copies for the approximate Schur complement (MobilitySolver)
