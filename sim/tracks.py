@@ -76,10 +76,17 @@ def track_positions(simulation, fps: float, duration_s: float, beat_hz: float,
     numbers as its ``t`` and ``x, y, z`` columns) without the table, orientations or sidecar:
     what a lookup-table point's CASA columns need.  Parameters as :func:`track_table`."""
     t, phase, _ = sample_times(fps=fps, duration_s=duration_s, beat_hz=beat_hz)
-    R0 = Rotation.identity() if R0 is None else R0
-    scale = float(length_um) if length_um is not None else 1.0
-    x0 = np.zeros(3) if x0 is None else np.asarray(x0, float).reshape(3)
+    R0, scale, x0 = _placement(R0, length_um, x0)
     return t, x0 + scale * R0.apply(simulation.positions(phase))
+
+
+def _placement(R0: Rotation | None, length_um: float | None, x0) -> tuple[Rotation, float, np.ndarray]:
+    """Initial orientation, length scale [um per L] and start point of a lab track (defaults: identity, 1, 0)."""
+    R0 = Rotation.identity() if R0 is None else R0
+    if R0.single is False:
+        raise ValueError("R0 must be a single rotation")
+    scale = float(length_um) if length_um is not None else 1.0
+    return R0, scale, np.zeros(3) if x0 is None else np.asarray(x0, float).reshape(3)
 
 
 def orientation_noise(rot: Rotation, sigma_deg: float, rng: np.random.Generator) -> Rotation:
@@ -168,12 +175,7 @@ def track_table(simulation, beats: float | None = None, samples_per_beat: float 
     if beat_hz is not None and beat_hz <= 0:
         raise ValueError(f"beat_hz must be > 0, got {beat_hz}")
     t, phase, rate = sample_times(beats, samples_per_beat, fps, duration_s, beat_hz)
-    R0 = Rotation.identity() if R0 is None else R0
-    if R0.single is False:
-        raise ValueError("R0 must be a single rotation")
-    scale = float(length_um) if length_um is not None else 1.0
-    x0 = np.zeros(3) if x0 is None else np.asarray(x0, float).reshape(3)
-
+    R0, scale, x0 = _placement(R0, length_um, x0)
     pos, rot = simulation.trajectory(phase)
     pos = x0 + scale * R0.apply(pos)
     rot = R0 * rot
