@@ -152,13 +152,6 @@ class XYZWaveform:
                          -self.alpha * (a * s + a * z * k * c),
                          np.ones_like(z)], axis=-1)
 
-    def _r_zt(self, z, t):
-        phi = self.k * z - t
-        a, k = self.amplitude, self.k
-        c, s = np.cos(phi), np.sin(phi)
-        return np.stack([a * s + a * z * k * c, self.alpha * (a * c - a * z * k * s),
-                         np.zeros_like(z)], axis=-1)
-
     def _speed(self, z, t):
         """|∂r/∂ζ| (hot path of the arclength inversion: written out, no stacking)."""
         phi = self.k * z - t
