@@ -53,13 +53,14 @@ marks the family with the largest weight (:func:`best_family`).
 """
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 import pandas as pd
 from scipy import special, stats
-from scipy.interpolate import NearestNDInterpolator, RectBivariateSpline
+from scipy.interpolate import NdBSpline, NearestNDInterpolator, RectBivariateSpline
 
 from .._isolation import failure_status, map_isolated
 from ..observables.bootstrap import track_rng
@@ -106,6 +107,28 @@ class FamilyModel:
     def predict(self, names, a: np.ndarray, log_o: np.ndarray) -> np.ndarray:
         """Spline predictions of ``names`` on the grid ``a`` x ``log_o`` -> (len(a) * len(log_o), m)."""
         return np.stack([self.splines[n](a, log_o).ravel() for n in names], axis=-1)
+
+    def at_points(self, names: tuple, a: np.ndarray, log_o: np.ndarray) -> np.ndarray:
+        """Spline predictions of ``names`` at the points ``(a[i], log_o[i])`` -> (len(a), m).
+
+        The splines of one family share their knots (one grid), so the B-spline basis is
+        computed once for every observable (one vector-valued spline, cached per set of names);
+        the values are those of each spline's own evaluation to round-off (1e-15).
+        """
+        cache = self.__dict__.setdefault("_vector_splines", {})
+        if names not in cache:
+            tx, ty, _ = self.splines[names[0]].tck
+            kx, ky = self.splines[names[0]].degrees
+            same = all(np.array_equal(self.splines[n].tck[0], tx) and np.array_equal(self.splines[n].tck[1], ty)
+                       and tuple(self.splines[n].degrees) == (kx, ky) for n in names)
+            cache[names] = None
+            if same:
+                coef = [self.splines[n].tck[2].reshape(len(tx) - kx - 1, len(ty) - ky - 1) for n in names]
+                cache[names] = NdBSpline((tx, ty), np.stack(coef, axis=-1), (kx, ky))
+        vector = cache[names]
+        if vector is None:  # splines on different knots: one at a time
+            return np.stack([self.splines[n].ev(a, log_o) for n in names], axis=-1)
+        return vector(np.column_stack([a, log_o]))
 
     def stacked(self, names: tuple) -> np.ndarray:
         """Predictions of ``names`` as one (G, m) array (cached: tracks share observable sets)."""
@@ -237,39 +260,122 @@ def _flip_jacobian(names) -> np.ndarray:
     return np.array([-1.0 if n in ("psi1_deg", "psi2_deg") else 1.0 for n in names])
 
 
+@functools.lru_cache(maxsize=64)
+def _whitening_of(key: bytes, m: int) -> np.ndarray:
+    C = np.frombuffer(key).reshape(m, m)
+    W = np.linalg.inv(np.linalg.cholesky(C)).T
+    W.flags.writeable = False
+    return W
+
+
+def _whitening(C: np.ndarray) -> np.ndarray:
+    """``W`` with ``z = (y - m) @ W`` white for covariance ``C`` (cached: a track's profiles share it)."""
+    C = np.ascontiguousarray(C, dtype=float)
+    return _whitening_of(C.tobytes(), C.shape[0])
+
+
+def _readings(P: np.ndarray, names, C: np.ndarray, xi1_sign: str) -> list:
+    """Per-track constants of the deviance on the grid ``P`` (G, m), one entry per reading of the
+    observations: ``(J, W, -2 (PW)^T, |PW|^2)`` with ``J`` the flip (None: as measured) and ``W`` the
+    whitening. With an unknown xi1 sign the flip maps psi1,2 -> 180 - psi1,2 and their
+    covariances with psi3 change sign: W -> J W."""
+    W = _whitening(C)
+    out = []
+    for J in [None] + ([_flip_jacobian(names)] if _flips(names, xi1_sign) else []):
+        Wv = W if J is None else J[:, None] * W
+        PW = P @ Wv
+        out.append((J, Wv, -2.0 * PW.T, np.einsum("gi,gi->g", PW, PW)))
+    return out
+
+
+def _flips(names, xi1_sign: str) -> bool:
+    return xi1_sign == "unknown" and "psi1_deg" in names
+
+
+def _chi2(reading, Y: np.ndarray) -> np.ndarray:
+    """chi2 (K, G) of observations ``Y`` (K, m) in one reading, as ``|yW|^2 - 2 yW.PW + |PW|^2``
+    (many observation vectors cost one matrix product), clipped at 0."""
+    J, Wv, m2PWt, pp = reading
+    YW = (Y if J is None else np.where(J < 0, 180.0 - Y, Y)) @ Wv
+    out = YW @ m2PWt  # (K, G), filled in place: these surfaces are the inference's hot path
+    out += np.einsum("ki,ki->k", YW, YW)[:, None]
+    out += pp[None, :]
+    return np.maximum(out, 0.0, out=out)
+
+
+def _mixture(c: np.ndarray, cf: np.ndarray) -> np.ndarray:
+    """-2 ln of the equal mixture 0.5 (exp(-c/2) + exp(-cf/2)) of the two readings' chi2 (``cf`` is
+    overwritten). With m = min(c, cf) one term is exp(0), so it is m + 2 ln 2 - 2 log1p(exp(-|c - cf| / 2)):
+    between m and m + 2 ln 2."""
+    m = np.minimum(c, cf)
+    gap = np.abs(np.subtract(c, cf, out=cf), out=cf)
+    gap *= -0.5
+    dev = np.log1p(np.exp(gap, out=gap), out=gap)
+    dev *= -2.0
+    dev += m + 2.0 * np.log(2.0)
+    return dev
+
+
 def _chi2_surfaces(P: np.ndarray, names, Y: np.ndarray, C: np.ndarray, xi1_sign: str):
-    """-2 ln L (up to a constant) on the fine grid for observations ``Y`` (K, m).
+    """-2 ln L (up to a constant) on the grid ``P`` (G, m) for observations ``Y`` (K, m).
 
     Returns ``(dev, best)`` (K, G): ``dev`` the deviance used for estimates and tests (with an
     unknown xi1 sign the equal mixture of the two readings, unclipped), ``best`` the chi2 of
-    the better reading (for the goodness of fit). Expanded as ``|yW|^2 - 2 yW.PW + |PW|^2`` so
-    many observation vectors cost one matrix product.
+    the better reading (for the goodness of fit). One observation (a track's own surfaces and
+    profiles) is whitened directly, ``|(p - y) W|^2``; many (the simulated draws) are expanded
+    (:func:`_chi2`).
     """
-    W = np.linalg.inv(np.linalg.cholesky(C)).T  # whitening: z = (y - m) @ W
-
-    def chi2(Yv, Wv):
-        PW = P @ Wv
-        YW = Yv @ Wv
-        out = YW @ (-2.0 * PW.T)  # (K, G), filled in place: these surfaces are the inference's hot path
-        out += np.einsum("ki,ki->k", YW, YW)[:, None]
-        out += np.einsum("gi,gi->g", PW, PW)[None, :]
-        return np.maximum(out, 0.0, out=out)
-
-    c = chi2(Y, W)
-    if xi1_sign == "unknown" and "psi1_deg" in names:
+    if len(Y) == 1:
+        W = _whitening(C)
+        z = (P - Y[0]) @ W
+        c = np.einsum("gi,gi->g", z, z)[None]
+        if not _flips(names, xi1_sign):
+            return c, c
         J = _flip_jacobian(names)
-        # the flip maps psi1,2 -> 180 - psi1,2 and their covariances with psi3 change sign: W -> J W
-        cf = chi2(np.where(J < 0, 180.0 - Y, Y), J[:, None] * W)
-        m = np.minimum(c, cf)
-        # -2 ln of the equal mixture, 0.5 (exp(-c/2) + exp(-cf/2)): with m = min(c, cf) one term is
-        # exp(0), so it is m + 2 ln 2 - 2 log1p(exp(-|c - cf| / 2))
-        gap = np.abs(np.subtract(c, cf, out=cf), out=cf)
-        gap *= -0.5
-        dev = np.log1p(np.exp(gap, out=gap), out=gap)
-        dev *= -2.0
-        dev += m + 2.0 * np.log(2.0)
-        return dev, m
-    return c, c
+        z = (P - np.where(J < 0, 180.0 - Y[0], Y[0])) @ (J[:, None] * W)
+        cf = np.einsum("gi,gi->g", z, z)[None]
+    else:
+        readings = _readings(P, names, C, xi1_sign)
+        c = _chi2(readings[0], Y)
+        if len(readings) == 1:
+            return c, c
+        cf = _chi2(readings[1], Y)
+    m = np.minimum(c, cf)
+    return _mixture(c, cf), m
+
+
+#: Draws evaluated together by :func:`_deviance_minima`: their surfaces (2 x 10 x 7,857 values) stay
+#: in the CPU cache through every step, instead of a pass through memory per step.
+MINIMA_BLOCK = 10
+
+
+def _deviance_minima(readings: list, Y: np.ndarray, n_first: int) -> tuple[np.ndarray, np.ndarray]:
+    """Minima (K,) of the deviance of observations ``Y`` (K, m) over the grid's first ``n_first``
+    points and over the whole grid: the values :func:`_chi2_surfaces` gives, at a fraction of the cost.
+
+    With two readings the deviance lies between m = min(c, cf) and m + 2 ln 2, so its minimum is
+    at a point whose m is within 2 ln 2 of the smallest m: the mixture is formed only there (and
+    on the first points), and it is the same elementwise formula, so the minima are the same numbers.
+    """
+    first, overall = np.empty(len(Y)), np.empty(len(Y))
+    for s in range(0, len(Y), MINIMA_BLOCK):
+        Yb = Y[s:s + MINIMA_BLOCK]
+        c = _chi2(readings[0], Yb)
+        if len(readings) == 1:
+            first[s:s + len(Yb)], overall[s:s + len(Yb)] = c[:, :n_first].min(axis=1), c.min(axis=1)
+            continue
+        cf = _chi2(readings[1], Yb)
+        first[s:s + len(Yb)] = _mixture(c[:, :n_first].copy(), cf[:, :n_first].copy()).min(axis=1)
+        lowest = np.minimum(c.min(axis=1), cf.min(axis=1))
+        # a margin far above round-off: a candidate too many never changes the minimum
+        thr = (lowest + 2.0 * np.log(2.0) + 1e-9 * (1.0 + np.abs(lowest)))[:, None]
+        near = np.less_equal(c, thr)
+        near |= np.less_equal(cf, thr)
+        flat = np.flatnonzero(near)
+        best = np.full(len(Yb), np.inf)
+        np.minimum.at(best, flat // c.shape[1], _mixture(c.ravel()[flat], cf.ravel()[flat]))
+        overall[s:s + len(Yb)] = best
+    return first, overall
 
 
 def _chi2_surface(fm: FamilyModel, names, y, C, xi1_sign: str) -> tuple[np.ndarray, np.ndarray]:
@@ -303,7 +409,7 @@ def _profile_at(fm: FamilyModel, names, y, C, xi1_sign, axis: int, fixed: np.nda
         g = np.clip(ca[:, None] + np.linspace(-step, step, n)[None, :], other[0], other[-1])  # (K, n)
         f = np.broadcast_to(fa[:, None], g.shape)
         Ag, Og = (f, g) if axis == 1 else (g, f)
-        P = np.stack([fm.splines[nm].ev(Ag.ravel(), Og.ravel()) for nm in names], axis=-1)
+        P = fm.at_points(tuple(names), Ag.ravel(), Og.ravel())
         d = _chi2_surfaces(P, names, y[None, :], C, xi1_sign)[which][0].reshape(g.shape)
         k = np.argmin(d, axis=1)
         dk = d[np.arange(len(k)), k]
@@ -461,6 +567,7 @@ def _null_p_value(fm: FamilyModel, names, y, C, xi1_sign, prof_a0: np.ndarray, l
         return _boundary_tail(lr, dof), 0
     lr = lr_grid
     L = np.linalg.cholesky(C)
+    readings = _readings(P, names, C, xi1_sign)
     k = n = 0
     top = 0.0
     while n < n_max:
@@ -468,9 +575,8 @@ def _null_p_value(fm: FamilyModel, names, y, C, xi1_sign, prof_a0: np.ndarray, l
         if dof is not None and np.isfinite(dof):
             Y *= np.sqrt((dof - 2.0) / rng.chisquare(dof, (chunk, 1)))
         Y += y0[None, :]
-        dev, _ = _chi2_surfaces(P, names, Y, C, xi1_sign)
-        dev = dev.reshape(chunk, na, no)
-        lr_null = dev[:, 0].min(axis=1) - dev.reshape(chunk, -1).min(axis=1)
+        first, overall = _deviance_minima(readings, Y, no)  # the symmetric row (a = 0) first
+        lr_null = first - overall
         k += int((lr_null >= lr - 1e-9).sum())
         n += chunk
         top = max(top, float(lr_null.max()))

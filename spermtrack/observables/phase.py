@@ -182,8 +182,11 @@ def _axis(n0: np.ndarray, u0: np.ndarray, w0: np.ndarray, p: np.ndarray) -> np.n
 REFINE_CHUNK = 4
 #: Roll of each of refine's four frames (start, tilt u, tilt w, roll step) among its two distinct rolls.
 _SET_ROLLS = np.array([0, 0, 0, 1])
-#: Largest Gauss-Newton step [rad, rad per beat] at which the refinement has converged.
-CONVERGED_STEP = 1e-11
+#: Largest Gauss-Newton step [rad, rad per beat] at which the refinement has converged. The
+#: convergence is linear, about 100-fold per step, so what is left is about 1e-11 rad: below the
+#: round-off of the forward-difference Jacobian (a few 1e-9 relative in the refined columns,
+#: ``tests/test_fast_equivalence.py``) and 7 orders of magnitude below the bootstrap errors.
+CONVERGED_STEP = 1e-9
 
 
 def refine(axes: np.ndarray, mask: np.ndarray, pb: PhaseBasis, n0: np.ndarray, theta0: np.ndarray,
@@ -194,7 +197,7 @@ def refine(axes: np.ndarray, mask: np.ndarray, pb: PhaseBasis, n0: np.ndarray, t
     component is redone at each step), parameters a small tilt of ``n0`` and ``theta``. The
     steps solve normal equations formed from sums over the basis; they stop after ``n_iter``
     steps or once every step of the chunk is below :data:`CONVERGED_STEP` (the convergence is
-    linear, about 100-fold per step on noisy tracks, so what is left is below 1e-13).
+    linear, about 100-fold per step on noisy tracks, so what is left is about 1e-11).
     ``mask`` (B, N): samples in the fit; ``active`` (B,): tracks to refine (others keep the start).
 
     Returns ``n`` (B, 3), ``theta`` (B,), and per-sample Gauss-Newton terms for the bootstrap:
