@@ -144,12 +144,12 @@ def analyze_partitions(parts, n_jobs: int | None = 1, scheduler=None, progress=N
                                 local_kwargs={"stage": stage}, **kwargs)
 
 
-def _infer_tracks(tracks: Tracks, lut, estimate_options: dict, infer_options: dict) -> tuple:
+def _infer_tracks(tracks: Tracks, lut, estimate_options: dict, infer_options: dict, progress=None) -> tuple:
     """Observables and inference of ``tracks`` (one partition's part of :func:`infer_asymmetry`)."""
     from .lut import infer
     from .observables import estimate
 
-    obs = estimate(tracks, **estimate_options)
+    obs = estimate(tracks, progress=progress, **estimate_options)
     return obs, infer(obs, lut, **infer_options)
 
 
@@ -189,7 +189,7 @@ def infer_asymmetry_partitions(parts, lut=None, beat_frequency: float | dict | N
 
 
 def infer_asymmetry(tracks: Tracks, lut=None, beat_frequency: float | dict | None = None, n_boot: int = 200,
-                    ci: float = 0.9, seed: int = 0, n_jobs: int | None = 1, scheduler=None,
+                    ci: float = 0.9, seed: int = 0, n_jobs: int | None = 1, scheduler=None, progress=None,
                     **infer_options) -> "tuple[pd.DataFrame, pd.DataFrame]":
     """Observables and waveform-asymmetry inference of every track.
 
@@ -202,7 +202,12 @@ def infer_asymmetry(tracks: Tracks, lut=None, beat_frequency: float | dict | Non
     beat_frequency, n_boot, ci, seed
         As :func:`spermtrack.observables.estimate`; ``ci`` is also the inference's coverage.
     n_jobs, scheduler
-        Worker processes or a Dask cluster, as :func:`analyze`.
+        Worker processes or a Dask cluster, as :func:`analyze`: each worker estimates and infers
+        for its own whole tracks (the inference, 4 x 30-35 ms per track against the default
+        table, costs far more than the observables).
+    progress : callable, optional
+        ``progress(done, total)``: after every batch of the observables in one process, after
+        every partition with workers.
     **infer_options
         Passed to :func:`spermtrack.lut.infer` (``models``, ``xi1_sign``, ...).
 
@@ -214,5 +219,5 @@ def infer_asymmetry(tracks: Tracks, lut=None, beat_frequency: float | dict | Non
     """
     from .parallel import map_partitions
 
-    return map_partitions(_infer_tracks, tracks, n_jobs=n_jobs, scheduler=scheduler,
+    return map_partitions(_infer_tracks, tracks, n_jobs=n_jobs, scheduler=scheduler, progress=progress,
                           **_infer_arguments(lut, beat_frequency, n_boot, ci, seed, infer_options))

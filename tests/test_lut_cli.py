@@ -82,3 +82,34 @@ def test_best_keeps_tracks_that_no_family_fits(tmp_path):
     out = pd.read_csv(__import__("io").StringIO(res.stdout))
     assert list(out["track_id"]) == sub.track_ids
     assert out.loc[1, "lut_status"].startswith("cannot decide")
+
+
+def test_infer_asymmetry_with_workers_equals_one_process(tmp_path, monkeypatch):
+    """With --jobs 2 both the observables and the inference (the larger cost) run in the workers,
+    for their own whole tracks: the tables are those of one process, exactly."""
+    import pandas as pd
+
+    from spermtrack import parallel
+
+    monkeypatch.setattr(parallel, "MIN_PARALLEL_ROWS", 0)  # the 7 example tracks are below the threshold
+    calls = []
+    original = parallel.map_tasks
+
+    def counted(*args, **kwargs):
+        calls.append(kwargs.get("n_jobs"))
+        return original(*args, **kwargs)
+
+    monkeypatch.setattr(parallel, "map_tasks", counted)
+    out = {}
+    try:
+        for jobs in ("1", "2"):
+            path = tmp_path / f"jobs{jobs}.parquet"
+            r = runner.invoke(app, ["infer-asymmetry", str(EXAMPLES), "--n-boot", "10", "--model", "xyz-kpi",
+                                    "--jobs", jobs, "-o", str(path)])
+            assert r.exit_code in (0, 1), r.output
+            out[jobs] = pd.read_parquet(path)
+    finally:
+        parallel.shutdown_pool()
+    assert calls == [2]  # one parallel map, over partitions of whole tracks, only with --jobs 2
+    assert len(out["1"]) == 7
+    pd.testing.assert_frame_equal(out["2"], out["1"], check_exact=True)

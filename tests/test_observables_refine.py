@@ -63,3 +63,19 @@ def test_refinement_recovers_the_axis_of_a_noise_free_screw(theta_deg):
     n = row[["nx", "ny", "nz"]].to_numpy(float)
     assert abs(abs(n @ sc.nvec) - 1) < 1e-12
     assert row["dT_rot_beats"] == pytest.approx(360 / abs(theta_deg), rel=1e-10)
+
+
+def test_a_track_gets_the_same_numbers_in_any_batch():
+    """Each track stops refining on its own: a track estimated with others of its length (one batch,
+    as in one process) gets the numbers it gets alone (as in a worker's partition), bit for bit.
+    (With the chunk's tracks stopping together, the example cells differed by up to 2.4e-9.)"""
+    from pathlib import Path
+
+    from spermtrack.io import read_tracks
+
+    tracks = read_tracks(Path(__file__).resolve().parents[1] / "examples" / "example_tracks.csv")
+    assert tracks.data.groupby("track_id").size().nunique() == 1  # one batch of 7 equal-length tracks
+    together = estimate(tracks, n_boot=10)
+    alone = pd.concat([estimate(tracks.subset([t]), n_boot=10) for t in tracks.track_ids], ignore_index=True)
+    assert (together["status"] == "ok").sum() >= 5
+    pd.testing.assert_frame_equal(alone, together, check_exact=True)

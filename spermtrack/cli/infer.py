@@ -158,6 +158,7 @@ def infer_asymmetry(
     from ..analysis import infer_asymmetry, infer_asymmetry_partitions
     from ..lut.compat import head_mismatch
     from ..lut.infer import summary_table
+    from ..parallel import parallel_worth_it
 
     frames: list = []
     views: list = []
@@ -189,6 +190,11 @@ def infer_asymmetry(
                         bar.stage("observables and inference (Dask)")
                         obs, res = infer_asymmetry(tracks, table, beat_frequency=beat, n_boot=n_boot, ci=ci,
                                                    n_jobs=jobs, scheduler=scheduler, models=model, xi1_sign=xi1_sign)
+                    elif parallel_worth_it(tracks, jobs):  # both in workers: the inference costs the most
+                        bar.stage("observables and inference")
+                        obs, res = infer_asymmetry(tracks, table, beat_frequency=beat, n_boot=n_boot, ci=ci,
+                                                   n_jobs=jobs, progress=bar.progress, models=model,
+                                                   xi1_sign=xi1_sign)
                     else:
                         obs = estimate(tracks, beat_frequency=beat, n_boot=n_boot, ci=ci, n_jobs=jobs,
                                        progress=bar.progress)

@@ -64,6 +64,7 @@ from scipy.interpolate import NdBSpline, NearestNDInterpolator, RectBivariateSpl
 
 from .._isolation import failure_status, map_isolated
 from ..observables.bootstrap import track_rng
+from ..parallel import one_thread
 
 from .store import LUT, load
 
@@ -682,7 +683,24 @@ def infer(observables: pd.DataFrame, lut: LUT | str | None = None, models=None, 
     fms = {f: FamilyModel.from_lut(lut, f, n_fine) for f in families}
     level = float(stats.chi2.ppf(ci, 1))
     lr_crit = float(stats.chi2.isf(2 * alpha_test, 1))
-    rows = []
+    with one_thread():  # small matrices: one BLAS thread is faster, and the same in every process
+        rows = _infer_rows(observables, fms, seed, xi1_sign, use_dT_rot, model_sigma_deg, dT_rot_rel_sigma,
+                           default_psi_se_deg, level, lr_crit, symmetric_margin, gof_threshold, lr_reference,
+                           n_null, alpha_test, lr_se_dof)
+    out = pd.DataFrame(rows, columns=RESULT_COLUMNS)
+    out.attrs["units"] = {"asymmetry": "B: -, kappa0: 1/L", "out_of_plane": "alpha: -, tau: 1/L",
+                          "psi1_deg": "deg", "psi2_deg": "deg", "psi3_deg": "deg", "dT_rot_beats": "beat"}
+    out.attrs["lut"] = {"path": str(lut.path) if lut.path else None, "content_hash": lut.meta.get("content_hash"),
+                        "ci": ci, "alpha_test": alpha_test, "lr_reference": lr_reference,
+                        "model_sigma_deg": model_sigma_deg}
+    return out
+
+
+def _infer_rows(observables: pd.DataFrame, fms: dict, seed, xi1_sign, use_dT_rot, model_sigma_deg, dT_rot_rel_sigma,
+                default_psi_se_deg, level, lr_crit, symmetric_margin, gof_threshold, lr_reference, n_null,
+                alpha_test, lr_se_dof) -> list[dict]:
+    """Result rows of every track against every family (:func:`infer`'s loop), with the family weights."""
+    rows: list[dict] = []
     for row in observables.to_dict(orient="records"):
         track_rows = []
         for fam, fm in fms.items():
@@ -701,13 +719,7 @@ def infer(observables: pd.DataFrame, lut: LUT | str | None = None, models=None, 
             r["best_model"] = i == best
             r["family_weight"] = w[i]
         rows.extend(track_rows)
-    out = pd.DataFrame(rows, columns=RESULT_COLUMNS)
-    out.attrs["units"] = {"asymmetry": "B: -, kappa0: 1/L", "out_of_plane": "alpha: -, tau: 1/L",
-                          "psi1_deg": "deg", "psi2_deg": "deg", "psi3_deg": "deg", "dT_rot_beats": "beat"}
-    out.attrs["lut"] = {"path": str(lut.path) if lut.path else None, "content_hash": lut.meta.get("content_hash"),
-                        "ci": ci, "alpha_test": alpha_test, "lr_reference": lr_reference,
-                        "model_sigma_deg": model_sigma_deg}
-    return out
+    return rows
 
 
 def family_weights(deviance: np.ndarray) -> np.ndarray:

@@ -195,9 +195,10 @@ def refine(axes: np.ndarray, mask: np.ndarray, pb: PhaseBasis, n0: np.ndarray, t
 
     Gauss-Newton on ``|(I - H) y(n, theta)|^2`` (variable projection: the periodic fit of every
     component is redone at each step), parameters a small tilt of ``n0`` and ``theta``. The
-    steps solve normal equations formed from sums over the basis; they stop after ``n_iter``
-    steps or once every step of the chunk is below :data:`CONVERGED_STEP` (the convergence is
-    linear, about 100-fold per step on noisy tracks, so what is left is about 1e-11).
+    steps solve normal equations formed from sums over the basis; each track stops after
+    ``n_iter`` steps or once its step is below :data:`CONVERGED_STEP` (the convergence is
+    linear, about 100-fold per step on noisy tracks, so what is left is about 1e-11), on its
+    own: a track's numbers do not depend on the tracks refined with it.
     ``mask`` (B, N): samples in the fit; ``active`` (B,): tracks to refine (others keep the start).
 
     Returns ``n`` (B, 3), ``theta`` (B,), and per-sample Gauss-Newton terms for the bootstrap:
@@ -262,14 +263,16 @@ def refine(axes: np.ndarray, mask: np.ndarray, pb: PhaseBasis, n0: np.ndarray, t
         JJ = M[:, 1:, 1:]
         return 0.5 * (JJ + np.swapaxes(JJ, 1, 2)), M[:, 1:, 0]
 
+    going = active.copy()  # tracks still taking steps: each stops on its own, whatever its chunk
     for _ in range(n_iter):
         JJ, Jr = normal_equations(par)
         lam = 1e-9 * np.trace(JJ, axis1=1, axis2=2)[:, None, None] + 1e-300
         step = -np.linalg.solve(JJ + lam * np.eye(3), Jr[..., None])[..., 0]
-        ok = active & np.isfinite(step).all(1) & (np.abs(step[:, :2]).max(1) < 0.2)
+        ok = going & np.isfinite(step).all(1) & (np.abs(step[:, :2]).max(1) < 0.2)
         par = np.where(ok[:, None], par + step, par)
-        # converged: the steps are at round-off (a refused step would be refused again)
-        if np.all(~ok | (np.abs(step).max(1) <= CONVERGED_STEP)):
+        # converged: the step is at round-off (a refused step would be refused again)
+        going &= ok & (np.abs(step).max(1) > CONVERGED_STEP)
+        if not going.any():
             break
     r, J = resid_and_jacobian(par)
     # per-sample terms: sums over the components d of J_k J_l and J_k r
