@@ -51,3 +51,48 @@ def test_max_tracks_leaves_tracks_out_with_a_note(tmp_path):
     rec = read_rrd(tmp_path / "m.rrd")
     assert {k.split("/")[2] for k in rec if k.startswith("/world/c")} == set(drawn)
     assert "/world/population/heads" not in rec  # 4 tracks: all in detail
+
+
+def test_view_computes_each_table_only_for_the_tracks_that_show_it(tmp_path, monkeypatch):
+    """``spermtrack view`` of many tracks: observables and CASA for the tracks drawn in detail, path
+    modes for every drawn track (the overview's colours), and the same report as with every
+    table computed for every track."""
+    import importlib
+
+    from spermtrack.io import write_tracks
+    from spermtrack.viz.rerun_log import drawing_plan
+
+    from _cli_helpers import invoke
+
+    tracks = _population(n=12, frames=400)
+    path = write_tracks(tracks, tmp_path / "pop.parquet")
+    seen: dict[str, list] = {}
+    for module, name in (("spermtrack.observables", "estimate"), ("spermtrack.casa", "casa"),
+                         ("spermtrack.classify", "classify")):
+        mod = importlib.import_module(module)
+        original = getattr(mod, name)
+
+        def recorded(tr, *args, _name=name, _original=original, **kwargs):
+            seen[_name] = list(tr.track_ids)
+            return _original(tr, *args, **kwargs)
+
+        monkeypatch.setattr(mod, name, recorded)
+    report = tmp_path / "report.csv"
+    r = invoke("view", path, "--rrd", tmp_path / "v.rrd", "--max-tracks", "10", "--detail-tracks", "3",
+               "-j", "1", "-o", report)
+    assert r.exit_code in (0, 1), r.stderr
+    drawn, detailed, left_out = drawing_plan(tracks.track_ids, 10, 3)
+    assert len(drawn) == 10 and len(detailed) == 3 and len(left_out) == 2
+    assert seen == {"estimate": detailed, "casa": detailed, "classify": drawn}
+    # the recording's report: as from tables of every track
+    monkeypatch.undo()
+    from spermtrack.casa import casa
+    from spermtrack.classify import classify
+    from spermtrack.io import read_tracks
+    from spermtrack.observables import estimate
+
+    tracks = read_tracks(path)  # as the command reads it (the NaN rows of c07 reported and left out)
+    full = log_tracks(tracks, tmp_path / "full.rrd", estimate(tracks), casa(tracks), modes=classify(tracks),
+                      max_tracks=10, detail_tracks=3)
+    got = pd.read_csv(report)
+    pd.testing.assert_frame_equal(got[full.columns.tolist()].reset_index(drop=True), full, check_dtype=False)

@@ -35,6 +35,7 @@ _LAZY = {
     "log_simulation": "rerun_log",
     "log_sources": "rerun_log",
     "RecordingSource": "rerun_log",
+    "drawing_plan": "rerun_log",
     "read_rrd": "rrd",
     "rrd_summary": "rrd",
     "default_blueprint": "rerun_log",

@@ -588,11 +588,9 @@ def _log_into(lg: _Logger, tracks: Tracks, observables, casa, modes, track_ids, 
     arrow_length = default_arrow_length(tracks) if arrow_length is None else float(arrow_length)
     report = []
     by_id = dict(iter(tracks))
-    drawn, left_out = sample_tracks(ids, max_tracks)
+    drawn, detailed, left_out = drawing_plan(ids, max_tracks, detail_tracks)
     obs_rows, casa_rows, mode_rows = _Rows(observables), _Rows(casa), _Rows(modes)
-    detailed = drawn
-    if detail_tracks is not None and len(drawn) > detail_tracks:
-        detailed = sample_tracks(drawn, detail_tracks)[0] if detail_tracks > 0 else []
+    if len(detailed) < len(drawn):
         overview = _log_population(lg, tracks, drawn, mode_rows=mode_rows)
         chosen = set(detailed)
         report += [{"track_id": tid, "viz_status": overview[tid][0], "n_samples": len(by_id[tid]),
@@ -735,6 +733,23 @@ def _colormap(name: str):
     from matplotlib import colormaps
 
     return colormaps[name]
+
+
+def drawing_plan(ids: Sequence[str], max_tracks: int | None,
+                 detail_tracks: int | None = DETAIL_TRACKS) -> tuple[list[str], list[str], list[str]]:
+    """``(drawn, detailed, left_out)`` ids of a recording of the tracks ``ids`` (:func:`log_tracks`).
+
+    ``drawn``: at most ``max_tracks``, evenly spaced (:func:`sample_tracks`); ``detailed``: all
+    of them while there are at most ``detail_tracks`` (None: no limit), else an evenly spaced
+    sample of ``detail_tracks`` (the others are drawn in the population overview only).
+    Only the detailed tracks show observables and CASA; the overview colours by path mode, so
+    a caller computes each table for these tracks only (``spermtrack view`` does).
+    """
+    drawn, left_out = sample_tracks(ids, max_tracks)
+    detailed = drawn
+    if detail_tracks is not None and len(drawn) > detail_tracks:
+        detailed = sample_tracks(drawn, detail_tracks)[0] if detail_tracks > 0 else []
+    return drawn, detailed, left_out
 
 
 def sample_tracks(ids: Sequence[str], max_tracks: int | None) -> tuple[list[str], list[str]]:
