@@ -211,3 +211,25 @@ def test_terminal_names_the_files_of_a_batch_briefly():
     assert display_sources(["/lab/day1/a.csv", "/lab/day1/b.csv", "/lab/day1/a.csv"]) == ["a.csv", "b.csv", "a.csv"]
     # the same file name in two folders: the paths below their common folder
     assert display_sources(["/lab/day1/a.csv", "/lab/day2/a.csv"]) == ["day1/a.csv", "day2/a.csv"]
+
+
+def test_analyze_progress_names_the_stages_the_workers_run(tmp_path, monkeypatch):
+    """With workers the first (and only) progress label names all three parts they compute; in one
+    process the parts are named one after the other."""
+    from spermtrack import parallel
+    from spermtrack.cli import _progress
+
+    labels: list[str] = []
+    monkeypatch.setattr(_progress.StageProgress, "stage", lambda self, name: labels.append(name))
+    monkeypatch.setattr(parallel, "MIN_PARALLEL_ROWS", 0)
+    # the partitions computed here, one after the other (what is tested is the label, not the pool)
+    monkeypatch.setattr(parallel, "map_tasks", lambda fn, tasks, **kw: [fn(t) for t in tasks])
+    path = example_copy(tmp_path, n_tracks=3, seconds=2)
+    for jobs in ("2", "1"):
+        labels.clear()
+        r = invoke("analyze", path, "--n-boot", "5", "--jobs", jobs, "-o", tmp_path / f"a{jobs}.csv")
+        assert r.exit_code in (0, 1), r.stderr
+        want = (["observables, CASA and path modes (workers)"] if jobs == "2"
+                else ["observables", "CASA", "path modes"])
+        assert labels == want
+    pd.testing.assert_frame_equal(pd.read_csv(tmp_path / "a2.csv"), pd.read_csv(tmp_path / "a1.csv"))

@@ -65,6 +65,7 @@ def analyze(
     """
     from ..analysis import analyze as run_analyze
     from ..analysis import analyze_partitions
+    from ..parallel import n_workers, parallel_worth_it
     from ..status import add_status_codes
     from ..windows import analyze_windows
 
@@ -83,12 +84,14 @@ def analyze(
                 kw = dict(beat_frequency=beat, n_boot=n_boot, ci=ci, seed=seed, n_jobs=jobs, progress=bar.progress,
                           stage=bar.stage, species=preset, scheduler=scheduler)
                 if streamed(tracks):  # a large file, read partition by partition
-                    bar.start_file(path.name, tracks.n_tracks, "observables")
+                    in_workers = scheduler is not None or n_workers(jobs, len(tracks)) > 1
+                    bar.start_file(path.name, tracks.n_tracks, _first_stage(in_workers))
                     table, problems = analyze_partitions(tracks, **kw)
                     errors = _import_errors(problems, path)
                 else:
                     errors = _import_errors(tracks.problems, path)
-                    bar.start_file(path.name, len(tracks), "observables")
+                    in_workers = not n_win and parallel_worth_it(tracks, jobs, scheduler)
+                    bar.start_file(path.name, len(tracks), _first_stage(in_workers))
                     table = analyze_windows(tracks, n_win, **kw) if n_win else run_analyze(tracks, **kw)
                 n_import_errors += len(errors)
                 table = add_status_codes(table)
@@ -111,6 +114,12 @@ def analyze(
         emit(table, out_format, output, command="analyze")
     bad = "status" in table and bool((table["status"].fillna("") != "ok").any())
     raise typer.Exit(EXIT_PROBLEMS if (bad or n_import_errors or inputs.failed) else EXIT_OK)
+
+
+def _first_stage(in_workers: bool) -> str:
+    """The progress label while the analysis starts: in one process the stages follow one another
+    (observables, CASA, path modes, each named when it starts); workers do all three per group."""
+    return "observables, CASA and path modes (workers)" if in_workers else "observables"
 
 
 def _import_errors(problems: list, path) -> list:
