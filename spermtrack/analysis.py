@@ -203,7 +203,7 @@ def infer_asymmetry(tracks: Tracks, lut=None, beat_frequency: float | dict | Non
         As :func:`spermtrack.observables.estimate`; ``ci`` is also the inference's coverage.
     n_jobs, scheduler
         Worker processes or a Dask cluster, as :func:`analyze`: each worker estimates and infers
-        for its own whole tracks (the inference, 4 x 30-35 ms per track against the default
+        for its own whole tracks (the inference, 4 x 21-26 ms per track against the default
         table, costs far more than the observables).
     progress : callable, optional
         ``progress(done, total)``: after every batch of the observables in one process, after
