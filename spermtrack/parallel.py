@@ -373,6 +373,12 @@ def map_partitions(fn: Callable[..., Any], tracks, n_jobs: int | None = 1, sched
     return _joined(parts, in_order=True)
 
 
+def partitions_in_workers(parts, n_jobs: int | None, scheduler=None) -> bool:
+    """Whether :func:`map_track_partitions` uses workers for ``parts``: a scheduler, or ``n_jobs``
+    and the number of partitions allow more than one local worker."""
+    return scheduler is not None or n_workers(n_jobs, len(parts)) > 1
+
+
 def map_track_partitions(fn: Callable[..., Any], parts, n_jobs: int | None = 1, scheduler=None,
                          progress: Callable[[int, int], None] | None = None, local_kwargs: dict | None = None,
                          **kwargs) -> tuple[Any, list]:
@@ -415,7 +421,7 @@ def map_track_partitions(fn: Callable[..., Any], parts, n_jobs: int | None = 1, 
     n_tracks = getattr(parts, "n_tracks", None)
     n_parts = len(parts)
     tables: list = []
-    if scheduler is None and n_workers(n_jobs, n_parts) <= 1:
+    if not partitions_in_workers(parts, n_jobs, scheduler):
         import inspect
 
         takes_progress = "progress" in inspect.signature(fn).parameters

@@ -47,7 +47,7 @@ def test_the_mixture_bound_that_selects_the_candidates():
     rng = np.random.default_rng(5)
     c, cf = rng.exponential(5, 10_000), rng.exponential(5, 10_000)
     m = np.minimum(c, cf)
-    dev = I._mixture(c.copy(), cf.copy())
+    dev, _ = I._mixture(c.copy(), cf.copy())
     assert np.all(dev >= m - 1e-12) and np.all(dev <= m + 2 * np.log(2) + 1e-12)
     assert np.allclose(dev, -2 * np.log(0.5 * (np.exp(-c / 2) + np.exp(-cf / 2))), rtol=1e-12, atol=1e-12)
 

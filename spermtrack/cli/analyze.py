@@ -65,7 +65,7 @@ def analyze(
     """
     from ..analysis import analyze as run_analyze
     from ..analysis import analyze_partitions
-    from ..parallel import n_workers, parallel_worth_it
+    from ..parallel import parallel_worth_it, partitions_in_workers
     from ..status import add_status_codes
     from ..windows import analyze_windows
 
@@ -84,8 +84,8 @@ def analyze(
                 kw = dict(beat_frequency=beat, n_boot=n_boot, ci=ci, seed=seed, n_jobs=jobs, progress=bar.progress,
                           stage=bar.stage, species=preset, scheduler=scheduler)
                 if streamed(tracks):  # a large file, read partition by partition
-                    in_workers = scheduler is not None or n_workers(jobs, len(tracks)) > 1
-                    bar.start_file(path.name, tracks.n_tracks, _first_stage(in_workers))
+                    bar.start_file(path.name, tracks.n_tracks,
+                                   _first_stage(partitions_in_workers(tracks, jobs, scheduler)))
                     table, problems = analyze_partitions(tracks, **kw)
                     errors = _import_errors(problems, path)
                 else:

@@ -186,15 +186,12 @@ def infer_asymmetry(
                             scheduler=scheduler, progress=bar.progress, models=model, xi1_sign=xi1_sign)
                         for p in file_problems:
                             say(str(p))
-                    elif scheduler is not None:  # observables and inference on the cluster, by whole tracks
-                        bar.stage("observables and inference (Dask)")
+                    elif parallel_worth_it(tracks, jobs, scheduler):  # both in workers or on the cluster, by
+                        # whole tracks (the inference costs the most)
+                        bar.stage("observables and inference" + (" (Dask)" if scheduler is not None else ""))
                         obs, res = infer_asymmetry(tracks, table, beat_frequency=beat, n_boot=n_boot, ci=ci,
-                                                   n_jobs=jobs, scheduler=scheduler, models=model, xi1_sign=xi1_sign)
-                    elif parallel_worth_it(tracks, jobs):  # both in workers: the inference costs the most
-                        bar.stage("observables and inference")
-                        obs, res = infer_asymmetry(tracks, table, beat_frequency=beat, n_boot=n_boot, ci=ci,
-                                                   n_jobs=jobs, progress=bar.progress, models=model,
-                                                   xi1_sign=xi1_sign)
+                                                   n_jobs=jobs, scheduler=scheduler, progress=bar.progress,
+                                                   models=model, xi1_sign=xi1_sign)
                     else:
                         obs = estimate(tracks, beat_frequency=beat, n_boot=n_boot, ci=ci, n_jobs=jobs,
                                        progress=bar.progress)

@@ -293,28 +293,33 @@ def _flips(names, xi1_sign: str) -> bool:
     return xi1_sign == "unknown" and "psi1_deg" in names
 
 
+def _as_read(Y: np.ndarray, J: np.ndarray | None) -> np.ndarray:
+    """Observations ``Y`` (..., m) in a reading: as measured (``J`` None), or flipped, psi1,2 -> 180 - psi1,2."""
+    return Y if J is None else np.where(J < 0, 180.0 - Y, Y)
+
+
 def _chi2(reading, Y: np.ndarray) -> np.ndarray:
     """chi2 (K, G) of observations ``Y`` (K, m) in one reading, as ``|yW|^2 - 2 yW.PW + |PW|^2``
     (many observation vectors cost one matrix product), clipped at 0."""
     J, Wv, m2PWt, pp = reading
-    YW = (Y if J is None else np.where(J < 0, 180.0 - Y, Y)) @ Wv
+    YW = _as_read(Y, J) @ Wv
     out = YW @ m2PWt  # (K, G), filled in place: these surfaces are the inference's hot path
     out += np.einsum("ki,ki->k", YW, YW)[:, None]
     out += pp[None, :]
     return np.maximum(out, 0.0, out=out)
 
 
-def _mixture(c: np.ndarray, cf: np.ndarray) -> np.ndarray:
-    """-2 ln of the equal mixture 0.5 (exp(-c/2) + exp(-cf/2)) of the two readings' chi2 (``cf`` is
-    overwritten). With m = min(c, cf) one term is exp(0), so it is m + 2 ln 2 - 2 log1p(exp(-|c - cf| / 2)):
-    between m and m + 2 ln 2."""
+def _mixture(c: np.ndarray, cf: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(dev, m)``: -2 ln of the equal mixture 0.5 (exp(-c/2) + exp(-cf/2)) of the two readings'
+    chi2 (written into ``cf``) and m = min(c, cf). One term is exp(0), so the deviance is
+    m + 2 ln 2 - 2 log1p(exp(-|c - cf| / 2)): between m and m + 2 ln 2."""
     m = np.minimum(c, cf)
     gap = np.abs(np.subtract(c, cf, out=cf), out=cf)
     gap *= -0.5
     dev = np.log1p(np.exp(gap, out=gap), out=gap)
     dev *= -2.0
     dev += m + 2.0 * np.log(2.0)
-    return dev
+    return dev, m
 
 
 def _chi2_surfaces(P: np.ndarray, names, Y: np.ndarray, C: np.ndarray, xi1_sign: str):
@@ -333,7 +338,7 @@ def _chi2_surfaces(P: np.ndarray, names, Y: np.ndarray, C: np.ndarray, xi1_sign:
         if not _flips(names, xi1_sign):
             return c, c
         J = _flip_jacobian(names)
-        z = (P - np.where(J < 0, 180.0 - Y[0], Y[0])) @ (J[:, None] * W)
+        z = (P - _as_read(Y[0], J)) @ (J[:, None] * W)
         cf = np.einsum("gi,gi->g", z, z)[None]
     else:
         readings = _readings(P, names, C, xi1_sign)
@@ -341,8 +346,7 @@ def _chi2_surfaces(P: np.ndarray, names, Y: np.ndarray, C: np.ndarray, xi1_sign:
         if len(readings) == 1:
             return c, c
         cf = _chi2(readings[1], Y)
-    m = np.minimum(c, cf)
-    return _mixture(c, cf), m
+    return _mixture(c, cf)
 
 
 #: Draws evaluated together by :func:`_deviance_minima`: their surfaces (2 x 10 x 7,857 values) stay
@@ -366,7 +370,7 @@ def _deviance_minima(readings: list, Y: np.ndarray, n_first: int) -> tuple[np.nd
             first[s:s + len(Yb)], overall[s:s + len(Yb)] = c[:, :n_first].min(axis=1), c.min(axis=1)
             continue
         cf = _chi2(readings[1], Yb)
-        first[s:s + len(Yb)] = _mixture(c[:, :n_first].copy(), cf[:, :n_first].copy()).min(axis=1)
+        first[s:s + len(Yb)] = _mixture(c[:, :n_first].copy(), cf[:, :n_first].copy())[0].min(axis=1)
         lowest = np.minimum(c.min(axis=1), cf.min(axis=1))
         # a margin far above round-off: a candidate too many never changes the minimum
         thr = (lowest + 2.0 * np.log(2.0) + 1e-9 * (1.0 + np.abs(lowest)))[:, None]
@@ -374,7 +378,7 @@ def _deviance_minima(readings: list, Y: np.ndarray, n_first: int) -> tuple[np.nd
         near |= np.less_equal(cf, thr)
         flat = np.flatnonzero(near)
         best = np.full(len(Yb), np.inf)
-        np.minimum.at(best, flat // c.shape[1], _mixture(c.ravel()[flat], cf.ravel()[flat]))
+        np.minimum.at(best, flat // c.shape[1], _mixture(c.ravel()[flat], cf.ravel()[flat])[0])
         overall[s:s + len(Yb)] = best
     return first, overall
 
