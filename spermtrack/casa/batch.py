@@ -19,8 +19,20 @@ import numpy as np
 from .geometry import STILL_TOLERANCE
 from .parameters import PARAMETERS
 
-#: Most tracks stacked in one array (bounds the work arrays to a few tens of MB).
-STACK_TRACKS = 4096
+#: Most samples (tracks x frames) stacked in one array: the work arrays (3 MB each for 64
+#: tracks x 2,000 frames) stay in the CPU cache; stacks of 4,096 such tracks (200 MB arrays)
+#: were 17 % slower. Short tracks stack by thousands.
+STACK_SAMPLES = 131_072
+
+
+def stack_size(n_samples: int) -> int:
+    """Tracks of ``n_samples`` each stacked in one array (at least one)."""
+    return max(1, STACK_SAMPLES // max(int(n_samples), 1))
+
+
+def _norms(v: np.ndarray) -> np.ndarray:
+    """Euclidean norms along the last axis (``einsum``: several times faster than ``np.linalg.norm`` for d = 2, 3)."""
+    return np.sqrt(np.einsum("...d,...d->...", v, v))
 
 
 def sign_changes_stacked(values: np.ndarray) -> np.ndarray:
@@ -74,7 +86,7 @@ def stacked_parameters(positions: np.ndarray, fps: float, w: int) -> tuple[dict[
         raise ValueError(f"too short: {n} samples (CASA needs at least 3)")
     out = {p: np.full(k, math.nan) for p in PARAMETERS}
     notes = [""] * k
-    steps = np.linalg.norm(np.diff(P, axis=1), axis=2)
+    steps = _norms(np.diff(P, axis=1))
     duration = (n - 1) / fps
     out["VCL"] = steps.sum(axis=1) / duration
     out["VSL"] = np.linalg.norm(P[:, -1] - P[:, 0], axis=1) / duration
@@ -88,23 +100,23 @@ def stacked_parameters(positions: np.ndarray, fps: float, w: int) -> tuple[dict[
         notes = [f"track ({n} samples) is not longer than the averaging window ({w} frames): "
                  "VAP, STR, WOB, ALH and BCF not computed"] * k
     else:
-        out["VAP"] = np.linalg.norm(np.diff(average, axis=1), axis=2).sum(axis=1) * fps / (m - 1)
+        out["VAP"] = _norms(np.diff(average, axis=1)).sum(axis=1) * fps / (m - 1)
         # STR on the average path alone (end-to-end / length: at most 1), as casa_parameters does
         vsl_average = np.linalg.norm(average[:, -1] - average[:, 0], axis=1) * fps / (m - 1)
         raw = P[:, offset:offset + m]
         g = np.gradient(average, axis=1)
-        gnorm = np.linalg.norm(g, axis=2, keepdims=True)
+        gnorm = _norms(g)[..., None]
         moving = gnorm[..., 0] > STILL_TOLERANCE * np.maximum(scale, np.finfo(float).tiny)[:, None]
         tangent = np.where(moving[..., None], g / np.where(gnorm > 0, gnorm, 1.0), 0.0)
         delta = raw - average
-        lateral = delta - np.sum(delta * tangent, axis=2, keepdims=True) * tangent
+        lateral = delta - np.einsum("kmd,kmd->km", delta, tangent)[..., None] * tangent
         if d == 2:
             side = tangent[..., 0] * lateral[..., 1] - tangent[..., 1] * lateral[..., 0]
         else:
             side = np.einsum("kmd,kd->km", lateral, principal_directions(lateral))
         side = np.where(np.abs(side) > STILL_TOLERANCE * scale[:, None], side, 0.0)
         out["BCF"] = sign_changes_stacked(side) * fps / (m - 1)
-        distance = np.linalg.norm(lateral, axis=2)
+        distance = _norms(lateral)
         if m >= 3:
             mid = distance[:, 1:-1]
             peak = (mid >= distance[:, :-2]) & (mid >= distance[:, 2:]) & np.isfinite(mid)

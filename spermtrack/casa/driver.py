@@ -12,7 +12,7 @@ from .._isolation import failure_status, map_isolated
 from ..problems import format_rows
 from ..tracks import Tracks
 from .classes import CasaThresholds, is_hyperactivated, motility_grade
-from .batch import STACK_TRACKS, stacked_parameters
+from .batch import stack_size, stacked_parameters
 from .geometry import project
 from .parameters import DEFAULT_WINDOW_S, OPENCASA_WINDOW_FRAMES, PARAMETERS, Mode, casa_parameters, window_frames
 
@@ -210,8 +210,9 @@ def _all_tracks(tracks: Tracks, tracks_3d: bool, fps: float, window_s: float, vi
     rows: list[dict | None] = [None] * len(starts)
     for n in np.unique(counts[ok]):
         members = np.flatnonzero(ok & (counts == n))
-        for c0 in range(0, len(members), STACK_TRACKS):
-            group = members[c0:c0 + STACK_TRACKS]
+        per_stack = stack_size(int(n))
+        for c0 in range(0, len(members), per_stack):
+            group = members[c0:c0 + per_stack]
             P = pos[starts[group][:, None] + np.arange(n)]
             try:
                 p2, notes2 = stacked_parameters(project(P, view_axis) if tracks_3d else P, fps, w)

@@ -100,12 +100,34 @@ def running_mean(p: np.ndarray, samples_per_beat: int) -> tuple[np.ndarray, slic
     return avg, slice(half, half + len(avg))
 
 
+def column_sums(x: np.ndarray) -> np.ndarray:
+    """Sums over the rows of an ``(n, k)`` array.
+
+    ``einsum`` runs along the rows in one pass; ``x.sum(axis=0)`` with few columns is several
+    times slower (0.02 against 0.08 ms for 4,800 x 3).
+    """
+    return np.einsum("ij->j", x)
+
+
+def covariance(x: np.ndarray) -> np.ndarray:
+    """Sample covariance ``(k, k)`` of the rows of an ``(n, k)`` array (as ``np.cov(x.T)``, n - 1 normalised)."""
+    xc = x - column_sums(x) / len(x)
+    return xc.T @ xc / (len(x) - 1)
+
+
 def fit_rigid(x: np.ndarray, y: np.ndarray) -> tuple[Rotation, np.ndarray, float]:
     """Best rigid motion ``y ~ R x + d`` (least squares; the observables' Kabsch fit)."""
-    R, d = obs_path.kabsch(np.float64(len(x)), x.sum(axis=0), y.sum(axis=0), x.T @ y)
+    rot, d, resid, _ = _fit_rigid(x, y)
+    return rot, d, resid
+
+
+def _fit_rigid(x: np.ndarray, y: np.ndarray) -> tuple[Rotation, np.ndarray, float, np.ndarray]:
+    """:func:`fit_rigid` and the column sums of ``x``."""
+    sx = column_sums(x)
+    R, d = obs_path.kabsch(np.float64(len(x)), sx, column_sums(y), x.T @ y)
     misfit = x @ R.T + (d - y)
     resid = float(np.sqrt(np.einsum("ij,ij->", misfit, misfit) / len(x)))
-    return Rotation.from_matrix(R), d, resid
+    return Rotation.from_matrix(R), d, resid, sx
 
 
 def screw_from_motion(rot: Rotation, d: np.ndarray, lag: float, centroid: np.ndarray,
@@ -125,7 +147,8 @@ def screw_from_motion(rot: Rotation, d: np.ndarray, lag: float, centroid: np.nda
     significance = theta / rotation_se if rotation_se > 0 else np.inf
     straight_rad = max(5 * rotation_se, MIN_ROTATION * lag) if np.linalg.norm(d) > 1e-12 else 0.0
     axis, angle, advance, point, snapped = obs_path.screw(rot.as_matrix(), np.asarray(d, float),
-                                                          straight_deg=np.degrees(straight_rad))
+                                                          straight_deg=np.degrees(straight_rad),
+                                                          rotvec=rot.as_rotvec())
     axis = np.asarray(axis, float)
     if snapped or not np.all(np.isfinite(point)):
         c = np.asarray(centroid, float).copy()
@@ -149,16 +172,16 @@ def fit_screw(p: np.ndarray, samples_per_beat: int, n_independent: int | None = 
     s = samples_per_beat
     n_beats = (len(p) - 1) // s
     n_ind = n_independent if n_independent else len(p)
-    centre = p.mean(axis=0)
+    centre = column_sums(p) / len(p)
     p = p - centre  # rotations about the path's centroid: well conditioned, translation invariant
 
     def one(k: int) -> Screw:
         x, y = p[:-k * s], p[k * s:]
-        rot, d, res = fit_rigid(x, y)
+        rot, d, res, sx = _fit_rigid(x, y)
         rv = rot.as_rotvec()
         r = rv / np.linalg.norm(rv) if np.linalg.norm(rv) > 0 else np.array([0.0, 0.0, 1.0])
         # RMS distance from the axis r through the centroid: mean |xc|^2 - r.C.r (C: covariance of x)
-        m = x.mean(axis=0)
+        m = sx / len(x)
         cov = x.T @ x / len(x) - np.outer(m, m)
         lever = float(np.sqrt(max(np.trace(cov) - r @ cov @ r, 0.0)))
         n_eff = max(n_ind * (n_beats - k) / n_beats, 1.0)
@@ -173,15 +196,21 @@ def fit_screw(p: np.ndarray, samples_per_beat: int, n_independent: int | None = 
                  screw.rotation, screw.significance, screw.snapped)
 
 
-def corotating(p: np.ndarray, tau: np.ndarray, screw: Screw) -> np.ndarray:
+def axis_coordinates(p: np.ndarray, screw: Screw) -> np.ndarray:
+    """Lab positions ``(n, 3)`` in the screw's axis coordinates ``(u, v, w)`` (:meth:`Screw.basis`, origin on the axis)."""
+    return (p - screw.point) @ screw.basis().T
+
+
+def corotating(p: np.ndarray, tau: np.ndarray, screw: Screw, x: np.ndarray | None = None) -> np.ndarray:
     """Positions in the frame that follows the screw: axis coordinates ``(u, v, w)``.
 
     ``q(tau) = B . R(-angle * tau) (p - c) - advance * tau * e_w`` with ``B`` the basis of
     :meth:`Screw.basis`; for an exactly screw-periodic track ``q`` is periodic in ``tau``.
+    ``x``: :func:`axis_coordinates` of ``p``, when already computed.
     """
     # R(-angle tau) turns about the axis, the basis' third row: in axis coordinates it is the
     # plane rotation of (u, v) by -angle tau (no rotation object per sample)
-    x = (p - screw.point) @ screw.basis().T
+    x = axis_coordinates(p, screw) if x is None else x
     turn = -screw.angle * (tau - tau[0])
     c, s = np.cos(turn), np.sin(turn)
     return np.column_stack([x[:, 0] * c - x[:, 1] * s, x[:, 0] * s + x[:, 1] * c,
@@ -190,4 +219,4 @@ def corotating(p: np.ndarray, tau: np.ndarray, screw: Screw) -> np.ndarray:
 
 def projected(p: np.ndarray, screw: Screw) -> np.ndarray:
     """Lab path projected on the plane normal to the axis, in axis coordinates ``(u, v)``."""
-    return ((p - screw.point) @ screw.basis().T)[:, :2]
+    return axis_coordinates(p, screw)[:, :2]

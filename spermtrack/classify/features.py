@@ -261,10 +261,11 @@ def track_features(t: np.ndarray, p: np.ndarray, beat_frequency: float | None,
     tau_u, pu = geo.lowpass_resample(tau, p, s)
     # independent samples: the input samples, at most two per low-passed harmonic per beat
     screw = geo.fit_screw(pu, s, n_independent=int(min(n, 2 * geo.LOWPASS_HARMONIC * tau[-1])))
-    q = geo.corotating(pu, tau_u, screw)
+    x_axis = geo.axis_coordinates(pu, screw)
+    q = geo.corotating(pu, tau_u, screw, x=x_axis)
     avg, valid = geo.running_mean(q, s)
     wig = q[valid] - avg
-    lw, vw = np.linalg.eigh(np.cov(wig.T))  # ascending
+    lw, vw = np.linalg.eigh(geo.covariance(wig))  # ascending
     lw = np.clip(lw, 0, None)
     amp = float(np.sqrt(2 * lw[2]))
     if amp <= 0:
@@ -273,12 +274,12 @@ def track_features(t: np.ndarray, p: np.ndarray, beat_frequency: float | None,
     r_avg = float(np.median(np.hypot(avg[:, 0], avg[:, 1])))
     # ribbon plane: spanned by the wiggle's major axis and the average path's tangent
     # (co-rotating coordinates: tangent = theta e_w x a + h e_w)
-    a_mean = avg.mean(axis=0)
+    a_mean = geo.column_sums(avg) / len(avg)
     tangent = np.array([-theta * a_mean[1], theta * a_mean[0], screw.advance])
     normal = np.cross(vw[:, 2], tangent)
     sin_tilt = np.hypot(normal[0], normal[1]) / np.linalg.norm(normal) if np.linalg.norm(normal) > 0 else 0.0
-    kp = np.clip(np.linalg.eigvalsh(np.cov(pu.T)), 0, None)
-    xy = geo.projected(pu, screw)
+    kp = np.clip(np.linalg.eigvalsh(geo.covariance(pu)), 0, None)
+    xy = x_axis[:, :2]  # the path projected on the plane normal to the axis
     loops = local_loops(xy, max_gap=int(round(LOOP_MAX_GAP_BEATS * s)),
                         min_area=LOOP_MIN_AREA * amp ** 2, min_radius=CENTRE_RADIUS * amp)
     head_roll = np.nan

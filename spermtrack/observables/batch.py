@@ -15,9 +15,9 @@ import numpy as np
 from . import path as _path
 from . import phase as _phase
 from . import precession as _prec
-from .bootstrap import block_weights, contract, summarize
+from .bootstrap import block_weights, contract, standard_error, summarize
 from .error_model import default_error_model
-from .sampling import beat_blocks, block_sums, grouped_sum, phase_bins, shifted, whole_beat_window
+from .sampling import beat_blocks, block_products, block_sums, grouped_sum, phase_bins, shifted, whole_beat_window
 
 PSI = ["psi1_deg", "psi2_deg", "psi3_deg"]
 
@@ -84,12 +84,12 @@ def orientation(g: SimpleNamespace):
         # stage 1: one-beat lag -> folded roll angle -> the best number of whole beats m
         # (the roll from the lagged pairs' azimuths: unbiased by noise, unlike the size of the differences)
         L1 = np.maximum(np.rint(spb).astype(int), 1)
-        n1, _ = _prec.axis_from_scatter(_prec.scatter(_prec.lagged_differences(axes, L1, win)).sum(1))
+        n1, _ = _prec.axis_from_scatter(_prec.scatter(_prec.lagged_differences(axes, L1, win)))
         theta1, _ = _prec.stroboscopic_roll(_prec.components(axes, n1), spb, win, np.ones(B, int))
         m = _prec.best_lag_beats(np.abs(theta1), K // 2)
         # stage 2: scatter at lag m beats (the start of the refinement below)
         L = np.rint(m * spb).astype(int)
-        S = _prec.scatter(_prec.lagged_differences(axes, L, win)).sum(1)
+        S = _prec.scatter(_prec.lagged_differences(axes, L, win))
         evals, evecs = np.linalg.eigh(S)
         n, eig = evecs[:, :, 0], evals
         npair = np.maximum(np.minimum(N - L, J), 1)
@@ -176,10 +176,13 @@ def orientation(g: SimpleNamespace):
             psi_r = np.full((B, 0, A), np.nan)
         n_rot = np.abs(theta) * beats_total / (2 * np.pi)
         names = PSI if A == 3 else ["psi3_deg"]
-        stats: dict = {name: summarize(psi[:, a], psi_r[:, :, a], opts.ci, n_blocks) if R else (nan,) * 3
-                 for a, name in enumerate(names)}
+        stats: dict = {name: (nan,) * 3 for name in names}
+        if R:  # every angle's errors in one call: (angles x tracks) rows of replicates
+            se, lo, hi = (x.reshape(A, B) for x in summarize(psi.T.reshape(-1), np.moveaxis(psi_r, 2, 0).reshape(A * B, -1),
+                                                              opts.ci, np.tile(n_blocks, A)))
+            stats = {name: (se[a], lo[a], hi[a]) for a, name in enumerate(names)}
         dT = 360.0 / np.degrees(np.abs(theta))
-        dT_se = summarize(dT, 360.0 / np.degrees(np.abs(theta_r)), opts.ci, n_blocks)[0] if R else nan
+        dT_se = standard_error(dT, 360.0 / np.degrees(np.abs(theta_r)), n_blocks) if R else nan
         grow = np.ones((B, A))
         if R and opts.calibrated:
             # calibrated by simulation: bootstrap scale and the sampling error at this many samples per beat
@@ -233,25 +236,17 @@ def _phase_block_sums(X: np.ndarray, axes: np.ndarray, edges: np.ndarray):
     """Per-block ``X^T X`` (B, KB, P, P) and ``X^T xi`` (B, KB, P, A, 3) over contiguous blocks of whole beats."""
     B, N, P = X.shape
     A = axes.shape[2]
-    KB = edges.shape[1] - 1
-    G = np.zeros((B, KB, P, P))
-    xs = np.zeros((B, KB, P, A, 3))
-    for b in range(B):
-        for k in range(KB):
-            s0, s1 = int(edges[b, k]), int(edges[b, k + 1])
-            if s1 > s0:
-                Xb = X[b, s0:s1]
-                G[b, k] = Xb.T @ Xb
-                xs[b, k] = (Xb.T @ axes[b, s0:s1].reshape(s1 - s0, -1)).reshape(P, A, 3)
-    return G, xs
+    G = block_products(X, X, edges)
+    xs = block_products(X, axes.reshape(B, N, A * 3), edges)
+    return G, xs.reshape(xs.shape[:2] + (P, A, 3))
 
 
 def path_observables(g: SimpleNamespace, rotates, m, n_prog, theta, n_r_prog) -> None:
     """Screw fit of the path, central axis, helix, average path (with bootstrap); fills ``g.vals``."""
     (B, N, R, K, J, fbins, NBF, NB, n_blocks, edges, KB, Wb, bi, vals, to_s, nan, win, nwin, Pc, cell,
-     bc_blk, fcell, fcount, fps, spb, opts) = (
+     bc_blk, fcell, fcount, fps, spb) = (
         g.B, g.N, g.R, g.K, g.J, g.fbins, g.NBF, g.NB, g.n_blocks, g.edges, g.KB, g.Wb, g.bi, g.vals,
-        g.to_s, g.nan, g.win, g.nwin, g.Pc, g.cell, g.bc_blk, g.fcell, g.fcount, g.fps, g.spb, g.opts)
+        g.to_s, g.nan, g.win, g.nwin, g.Pc, g.cell, g.bc_blk, g.fcell, g.fcount, g.fps, g.spb)
     # ---------------- path: screw fit, central axis, helix ------------------------
     Lp = np.rint(m * spb).astype(int)
     own = ~rotates  # tracks whose screw lag comes from the path itself
@@ -290,8 +285,10 @@ def path_observables(g: SimpleNamespace, rotates, m, n_prog, theta, n_r_prog) ->
     # wiggle centre (average path), its phase-bin means minus that mean the wiggle
     phase = np.arange(N)[None, :] / spb[:, None]  # beats since the first sample
     cp = _prec.components(Pc - point[:, None, :], a)
-    z = (cp[..., 0] + 1j * cp[..., 1]) * np.exp(-1j * rho[:, None] * phase)
-    h = np.stack([z.real, z.imag, cp[..., 2] - (adv / m)[:, None] * phase], -1)  # (B, N, 3)
+    cos_t, sin_t = _phase.cos_sin_ramp(rho / spb, N)  # the turn rho per beat at every sample
+    # (u + i v) exp(-i rho phase)
+    h = np.stack([cp[..., 0] * cos_t + cp[..., 1] * sin_t, cp[..., 1] * cos_t - cp[..., 0] * sin_t,
+                  cp[..., 2] - (adv / m)[:, None] * phase], -1)  # (B, N, 3)
     d_axis = np.hypot(cp[..., 0], cp[..., 1])
     stats = np.concatenate([d_axis[..., None], h], -1)  # (B, N, 4)
     fst = grouped_sum(stats, fcell, NBF)
@@ -320,9 +317,11 @@ def path_observables(g: SimpleNamespace, rotates, m, n_prog, theta, n_r_prog) ->
         with np.errstate(invalid="ignore", divide="ignore"):
             hm = fst[..., 1:] / fcount[..., None]
         dh = h - hm[bi[:, None], np.where(win, fbins, 0)]
-        zr = (dh[..., 0] + 1j * dh[..., 1]) * np.exp(1j * rho[:, None] * phase)
+        # back to the lab: (du + i dv) exp(+i rho phase)
+        zr_re = dh[..., 0] * cos_t - dh[..., 1] * sin_t
+        zr_im = dh[..., 1] * cos_t + dh[..., 0] * sin_t
         u_, w_ = _prec.perpendicular_basis(a)
-        resid = zr.real[..., None] * u_[:, None] + zr.imag[..., None] * w_[:, None] + dh[..., 2:3] * a[:, None]
+        resid = zr_re[..., None] * u_[:, None] + zr_im[..., None] * w_[:, None] + dh[..., 2:3] * a[:, None]
         resid[~win] = 0.0
         G = _path.pair_sum_influence(Pc, resid, Lp, win, edges)
         base = [cnt.sum(1), sx.sum(1), sy.sum(1), sxy.sum(1)]
@@ -342,8 +341,10 @@ def path_observables(g: SimpleNamespace, rotates, m, n_prog, theta, n_r_prog) ->
         reps = dict(dT_tra_beats=dT_tra_r, dT_tra_s=dT_tra_r * to_s[:, None], gamma_deg=gamma_r, helix_radius=h_r,
                     average_path_radius=r_r, wiggle_amplitude=w_r, pitch=pitch_r, progressive_speed=speed_r,
                     kappa_swim=k_r, path_torsion=tor_r)
-        for k in path_pts:
-            path_se[k] = summarize(path_pts[k], reps[k], opts.ci, n_blocks)[0]
+        keys = list(path_pts)  # every column's errors in one call: (columns x tracks) rows of replicates
+        se_all = standard_error(np.concatenate([path_pts[k] for k in keys]), np.concatenate([reps[k] for k in keys]),
+                                np.tile(n_blocks, len(keys))).reshape(len(keys), B)
+        path_se = dict(zip(keys, se_all))
     for b in range(B):
         for k in path_pts:
             vals[b][k] = path_pts[k][b]

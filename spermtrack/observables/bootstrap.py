@@ -15,7 +15,6 @@ keeps the structure and gives tens of blocks.
 """
 from __future__ import annotations
 
-import warnings
 import zlib
 
 import numpy as np
@@ -45,53 +44,77 @@ def block_weights(n_blocks: np.ndarray, n_boot: int, k_max: int, track_ids, seed
     return w
 
 
+def _small_sample_variance(B: int, n_blocks: np.ndarray | None) -> np.ndarray:
+    """``K / (K - 1)`` per track for ``K`` resampled blocks (1 without blocks)."""
+    if n_blocks is None:
+        return np.ones(B)
+    K = np.maximum(np.asarray(n_blocks, float), 2)
+    with np.errstate(invalid="ignore"):
+        return np.where(np.isfinite(K), K / (K - 1), 1.0)
+
+
+def standard_error(point: np.ndarray, reps: np.ndarray, n_blocks: np.ndarray | None = None) -> np.ndarray:
+    """The standard error of :func:`summarize` alone (no percentiles: nothing is sorted).
+
+    ``sqrt(K/(K-1))`` times the standard deviation of the finite replicates ``(B, n_boot)``;
+    NaN where fewer than 10 are finite or ``point`` is not finite.
+    """
+    # rows contiguous whatever the caller's layout: the sums then run in the same order for a
+    # track in any batch (a track's numbers do not depend on its batch mates)
+    reps = np.ascontiguousarray(reps, float)
+    finite = np.isfinite(reps)
+    n_ok = finite.sum(axis=1)
+    x = np.where(finite, reps, 0.0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        dev = np.where(finite, x - (x.sum(axis=1) / n_ok)[:, None], 0.0)
+        se = np.sqrt(_small_sample_variance(len(reps), n_blocks) * (dev * dev).sum(axis=1) / (n_ok - 1))
+    return np.where((n_ok < 10) | ~np.isfinite(point), np.nan, se)
+
+
 def summarize(point: np.ndarray, reps: np.ndarray, ci: float, n_blocks: np.ndarray | None = None):
     """Standard error and interval from bootstrap replicates ``(B, n_boot)``.
 
     Returns ``(se, lo, hi)``. Small-sample corrections for ``n_blocks`` resampled blocks
     (the bootstrap variance of a mean of K blocks is low by (K-1)/K, and a K-block
     estimate of the spread calls for Student's t with K-1 degrees of freedom):
-    ``se = sqrt(K/(K-1)) * sd(replicates)`` and the interval is the percentile interval
-    of the replicates, re-centred on the point estimate (offsets from the replicate
-    median) and widened by ``sqrt(K/(K-1)) * t_{K-1} / z``. NaN where fewer than 10
+    ``se = sqrt(K/(K-1)) * sd(replicates)`` (:func:`standard_error`) and the interval is the
+    percentile interval of the replicates, re-centred on the point estimate (offsets from the
+    replicate median) and widened by ``sqrt(K/(K-1)) * t_{K-1} / z``. NaN where fewer than 10
     replicates are finite or the point estimate is not finite; infinite replicates (a
     period with no rotation) count in the percentiles but not in the standard error.
     """
-    reps = np.asarray(reps, float)
+    reps = np.ascontiguousarray(reps, float)
     B = len(reps)
-    finite = np.isfinite(reps)
-    n_ok = finite.sum(axis=1)
     q = (1 - ci) / 2
     K = np.full(B, np.inf) if n_blocks is None else np.maximum(np.asarray(n_blocks, float), 2)
-    var_f = np.where(np.isfinite(K), K / (K - 1), 1.0)
     t_f = np.where(np.isfinite(K), stats.t.ppf(1 - q, np.where(np.isfinite(K), K - 1, 1)), stats.norm.ppf(1 - q))
-    widen = np.sqrt(var_f) * t_f / stats.norm.ppf(1 - q)
-    with np.errstate(invalid="ignore", divide="ignore"), warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)
-        se = np.sqrt(var_f) * np.nanstd(np.where(finite, reps, np.nan), axis=1, ddof=1)
-    med = _percentiles(reps, 0.5)
+    widen = np.sqrt(_small_sample_variance(B, n_blocks)) * t_f / stats.norm.ppf(1 - q)
+    se = standard_error(point, reps, n_blocks)
+    med, low, high = _percentiles(reps, (0.5, q, 1 - q))
     with np.errstate(invalid="ignore"):
-        lo = point + widen * (_percentiles(reps, q) - med)
-        hi = point + widen * (_percentiles(reps, 1 - q) - med)
-    bad = (n_ok < 10) | ~np.isfinite(point)
-    se[bad] = np.nan
+        lo = point + widen * (low - med)
+        hi = point + widen * (high - med)
+    bad = np.isnan(se)
     lo[bad] = np.nan
     hi[bad] = np.nan
     return se, lo, hi
 
 
-def _percentiles(reps: np.ndarray, q: float) -> np.ndarray:
-    """Row-wise linear-interpolation quantile ignoring NaN (vectorised ``np.nanquantile``)."""
+def _percentiles(reps: np.ndarray, qs) -> list[np.ndarray]:
+    """Row-wise linear-interpolation quantiles ``qs`` ignoring NaN (vectorised ``np.nanquantile``), one sort."""
     srt = np.sort(reps, axis=1)  # NaN last
     n = (~np.isnan(reps)).sum(axis=1)
-    pos = q * np.maximum(n - 1, 0)
-    lo = np.floor(pos).astype(int)
-    hi = np.minimum(lo + 1, np.maximum(n - 1, 0))
     rows = np.arange(len(reps))
-    a, b = srt[rows, lo], srt[rows, hi]
-    with np.errstate(invalid="ignore"):
-        out = np.where(b == a, a, a + (pos - lo) * (b - a))
-    return np.where(n > 0, out, np.nan)
+    out = []
+    for q in qs:
+        pos = q * np.maximum(n - 1, 0)
+        lo = np.floor(pos).astype(int)
+        hi = np.minimum(lo + 1, np.maximum(n - 1, 0))
+        a, b = srt[rows, lo], srt[rows, hi]
+        with np.errstate(invalid="ignore"):
+            value = np.where(b == a, a, a + (pos - lo) * (b - a))
+        out.append(np.where(n > 0, value, np.nan))
+    return out
 
 
 def contract(weights: np.ndarray, block_stats: np.ndarray) -> np.ndarray:

@@ -51,15 +51,13 @@ def lagged_pair_sums(x: np.ndarray, lag: np.ndarray, use: np.ndarray, edges: np.
     -------
     count (B, G), sx (B, G, 3), sy (B, G, 3), sxy (B, G, 3, 3) with ``sxy = sum x y^T``.
     """
-    from .sampling import block_sums, shifted
+    from .sampling import block_products, shifted
 
-    B, N, _ = x.shape
     y, valid = shifted(x, lag)
-    ok = (valid & use)[..., None]
-    xm = x * ok
-    xy = np.matmul(xm[..., :, None], y[..., None, :]).reshape(B, N, 9)
-    s = block_sums(np.concatenate([ok.astype(float), xm, y * ok, xy], axis=2), edges)
-    return s[..., 0], s[..., 1:4], s[..., 4:7], s[..., 7:16].reshape(s.shape[:-1] + (3, 3))
+    ok = (valid & use)[..., None].astype(float)
+    # [ok, ok x]^T [1, y] per block: count, sy (first row), sx (first column), sxy
+    M = block_products(np.concatenate([ok, x * ok], axis=2), np.concatenate([np.ones_like(ok), y], axis=2), edges)
+    return M[..., 0, 0], M[..., 1:, 0], M[..., 0, 1:], M[..., 1:, 1:]
 
 
 def pair_sum_influence(x: np.ndarray, resid: np.ndarray, lag: np.ndarray, use: np.ndarray, edges: np.ndarray):
@@ -71,7 +69,7 @@ def pair_sum_influence(x: np.ndarray, resid: np.ndarray, lag: np.ndarray, use: n
     replicate resamples each sample's noise once. Returns ``(count, sx, sy, sxy)``
     influences per block (count: zeros).
     """
-    from .sampling import block_sums, shifted
+    from .sampling import block_products, shifted
 
     B, N, _ = x.shape
     y, valid = shifted(x, lag)
@@ -85,9 +83,11 @@ def pair_sum_influence(x: np.ndarray, resid: np.ndarray, lag: np.ndarray, use: n
             xprev[b, L:] = x[b, : N - L]
     r_s = resid * start[..., None]
     r_e = resid * end[..., None]
-    dxy = np.matmul(r_s[..., :, None], y[..., None, :]) + np.matmul(xprev[..., :, None], r_e[..., None, :])
-    st = block_sums(np.concatenate([r_s, r_e, dxy.reshape(B, N, 9)], axis=2), edges)
-    return (np.zeros(st.shape[:2]), st[..., 0:3], st[..., 3:6], st[..., 6:15].reshape(st.shape[:2] + (3, 3)))
+    one = np.ones((B, N, 1))
+    # [1, r_s, xprev]^T [1, y, r_e] per block: sum r_s (column 0), sum r_e (row 0), and
+    # dsxy = sum r_s y^T + sum xprev r_e^T (two diagonal blocks)
+    M = block_products(np.concatenate([one, r_s, xprev], axis=2), np.concatenate([one, y, r_e], axis=2), edges)
+    return (np.zeros(M.shape[:2]), M[..., 1:4, 0], M[..., 0, 4:7], M[..., 1:4, 1:4] + M[..., 4:7, 4:7])
 
 
 def kabsch(count, sx, sy, sxy) -> tuple[np.ndarray, np.ndarray]:
@@ -107,8 +107,10 @@ def kabsch(count, sx, sy, sxy) -> tuple[np.ndarray, np.ndarray]:
     return R, t
 
 
-def screw(R: np.ndarray, t: np.ndarray, straight_deg: float = 0.05):
+def screw(R: np.ndarray, t: np.ndarray, straight_deg: float = 0.05, rotvec: np.ndarray | None = None):
     """Screw decomposition of rigid motions ``x -> R x + t`` (leading shape S).
+
+    ``rotvec`` (S, 3), optional: the rotation vectors of ``R``, when the caller has them.
 
     Returns
     -------
@@ -119,7 +121,8 @@ def screw(R: np.ndarray, t: np.ndarray, straight_deg: float = 0.05):
     straight : (S,) bool, rotation below ``straight_deg``: axis = direction of t.
     """
     shape = R.shape[:-2]
-    rv = Rotation.from_matrix(R.reshape(-1, 3, 3)).as_rotvec().reshape(shape + (3,))
+    rv = (Rotation.from_matrix(R.reshape(-1, 3, 3)).as_rotvec().reshape(shape + (3,)) if rotvec is None
+          else np.asarray(rotvec, float))
     ang = np.linalg.norm(rv, axis=-1)
     straight = ang < np.radians(straight_deg)
     with np.errstate(invalid="ignore", divide="ignore"):

@@ -87,8 +87,14 @@ def basis(n_samples: int, spb: np.ndarray, J: np.ndarray, max_terms: int = MAX_T
     w = np.full((B, n_eval), 1.0 / n_eval)
     n_terms = np.zeros(B, int)
     nodes = np.zeros(B, int)
+    done: dict = {}  # tracks with the same sampling share a basis (one sidecar beat frequency, equal lengths)
     for b in range(B):
         Jb = int(J[b])
+        key = (float(spb[b]), Jb)
+        if key in done:
+            X[b], E[b], n_terms[b], nodes[b] = X[done[key]], E[done[key]], n_terms[done[key]], nodes[done[key]]
+            continue
+        done[key] = b
         phi = j[:Jb] / spb[b]
         p = phase_nodes(float(spb[b]), Jb, max_terms)
         if p:  # trigonometric interpolation through the p phase nodes
@@ -111,12 +117,19 @@ def basis(n_samples: int, spb: np.ndarray, J: np.ndarray, max_terms: int = MAX_T
 
 
 def _fourier(phi: np.ndarray, H: int, nyquist: bool = False) -> np.ndarray:
-    """Columns 1, cos, sin of harmonics 1..H of the beat phase ``phi`` [beats] (+ cos of harmonic H + 1)."""
+    """Columns 1, cos, sin of harmonics 1..H of the beat phase ``phi`` [beats] (+ cos of harmonic H + 1).
+
+    The harmonics come from the first by angle addition (two trigonometric calls per sample
+    instead of 2 H; the error grows by about one unit of round-off per harmonic).
+    """
+    c1, s1 = np.cos(2 * np.pi * phi), np.sin(2 * np.pi * phi)
     cols = [np.ones_like(phi)]
-    for h in range(1, H + 1):
-        cols += [np.cos(2 * np.pi * h * phi), np.sin(2 * np.pi * h * phi)]
+    c, s = np.ones_like(phi), np.zeros_like(phi)
+    for _ in range(H):
+        c, s = c * c1 - s * s1, s * c1 + c * s1
+        cols += [c, s]
     if nyquist:
-        cols.append(np.cos(2 * np.pi * (H + 1) * phi))
+        cols.append(c * c1 - s * s1)
     return np.stack(cols, axis=-1)
 
 
@@ -157,10 +170,10 @@ def corotating_many(axes_t: np.ndarray, n: np.ndarray, u_ref: np.ndarray, roll_p
     w = np.cross(n, u)
     frames = np.moveaxis(np.stack([u, w, n]), 2, 0)  # (B, 3 [u w n], S, 3)
     comp = np.matmul(frames.reshape(B, 3 * S, 3), axes_t.reshape(B, 3, A * N)).reshape(B, 3, S, A, N)
-    ang = roll_per_sample.T[:, :, None] * np.arange(N)  # (B, S', N)
+    cos_t, sin_t = cos_sin_ramp(roll_per_sample.T, N)  # (B, S', N)
     which = np.arange(S) if which is None else np.ravel(which)
-    c = np.cos(ang)[:, which, None, :]
-    s = np.sin(ang)[:, which, None, :]
+    c = cos_t[:, which, None, :]
+    s = sin_t[:, which, None, :]
     cu, cw = comp[:, 0], comp[:, 1]  # (B, S, A, N)
     out = np.empty((B, S, 3 * A, N))
     re, im, tmp = out[:, :, :A], out[:, :, A:2 * A], np.empty_like(cu)
@@ -170,6 +183,30 @@ def corotating_many(axes_t: np.ndarray, n: np.ndarray, u_ref: np.ndarray, roll_p
     im -= np.multiply(cu, s, out=tmp)
     out[:, :, 2 * A:] = comp[:, 2]
     return out
+
+
+#: Samples per block of :func:`cos_sin_ramp` (j = RAMP_BLOCK a + b).
+RAMP_BLOCK = 64
+
+
+def cos_sin_ramp(rate: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """``cos(rate j)`` and ``sin(rate j)`` for samples ``j = 0 .. n - 1``: (..., n) each for ``rate`` (...).
+
+    By angle addition over blocks, ``j = 64 a + b``: ``2 (64 + n / 64)`` trigonometric calls per
+    rate instead of ``2 n`` (each costs about 12 ns, the products about 1). The values agree
+    with ``np.cos(rate * j)`` to the round-off of the angle ``rate * j`` itself (a few 1e-14
+    for rolls of a few hundred radians).
+    """
+    rate = np.asarray(rate, float)
+    n_blocks = -(-n // RAMP_BLOCK)
+    fine = rate[..., None] * np.arange(RAMP_BLOCK)
+    coarse = rate[..., None] * (RAMP_BLOCK * np.arange(n_blocks))
+    cf, sf = np.cos(fine)[..., None, :], np.sin(fine)[..., None, :]
+    cc, sc = np.cos(coarse)[..., :, None], np.sin(coarse)[..., :, None]
+    shape = rate.shape + (n_blocks * RAMP_BLOCK,)
+    c = (cc * cf - sc * sf).reshape(shape)[..., :n]
+    s = (sc * cf + cc * sf).reshape(shape)[..., :n]
+    return c, s
 
 
 def _axis(n0: np.ndarray, u0: np.ndarray, w0: np.ndarray, p: np.ndarray) -> np.ndarray:
