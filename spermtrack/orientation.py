@@ -103,21 +103,31 @@ def continuity_signs(q: np.ndarray, groups: np.ndarray | None = None) -> np.ndar
     used). The first sample of each group keeps its sign; ``groups`` are labels (any type, each
     group's samples contiguous), e.g. integer codes of the track ids of a sorted table.
     """
+    return np.where(continuity_flips(q, groups), -1.0, 1.0)
+
+
+def continuity_flips(q: np.ndarray, groups: np.ndarray | None = None) -> np.ndarray:
+    """The samples whose sign :func:`continuity_signs` flips (bool ``(n,)``).
+
+    A sample is flipped when an odd number of sign changes (negative dot products of
+    consecutive quaternions) lies between it and the first sample of its group. Boolean work
+    arrays throughout: on 10⁷ rows the integer running counts cost more in fresh memory than
+    in arithmetic.
+    """
     n = len(q)
-    signs = np.ones(n)
-    if n > 1:
-        step_flip = np.einsum("ij,ij->i", q[1:], q[:-1]) < 0  # between samples i and i + 1
-        start = np.zeros(n, bool)
-        start[0] = True
-        if groups is not None:
-            groups = np.asarray(groups)
-            new_group = groups[1:] != groups[:-1]
-            step_flip &= ~new_group
-            start[1:] = new_group
-        parity = np.concatenate([[0], np.cumsum(step_flip)])
-        first = np.maximum.accumulate(np.where(start, np.arange(n), 0))  # first sample of each one's group
-        signs[(parity - parity[first]) % 2 == 1] = -1.0
-    return signs
+    if n < 2:
+        return np.zeros(n, bool)
+    step_flip = np.einsum("ij,ij->i", q[1:], q[:-1]) < 0  # between samples i and i + 1
+    starts = np.zeros(1, np.intp)
+    if groups is not None:
+        groups = np.asarray(groups)
+        new_group = groups[1:] != groups[:-1]
+        step_flip &= ~new_group
+        starts = np.concatenate([starts, 1 + np.flatnonzero(new_group)])
+    parity = np.empty(n, bool)  # odd number of sign changes since the first sample
+    parity[0] = False
+    np.logical_xor.accumulate(step_flip, out=parity[1:])
+    return parity ^ np.repeat(parity[starts], np.diff(np.append(starts, n)))
 
 
 def rotation_columns(rot: Rotation) -> pd.DataFrame:

@@ -39,6 +39,18 @@ def test_block_products_and_sums_equal_sums_over_each_block():
     assert (block_products(a[1:], b[1:], edges[1:]) == got[1:]).all()
 
 
+def test_block_products_of_a_track_are_the_same_alone_and_beside_longer_blocks():
+    """Uniform blocks are a view of the samples; beside a track with longer blocks they are
+    gathered and zero-padded. The sums are the same bits either way."""
+    rng = np.random.default_rng(6)
+    a, b = rng.normal(size=(2, 2000, 10)), rng.normal(size=(2, 2000, 9))
+    uniform, longer = np.arange(0, 201, 50), np.array([0, 80, 160, 240, 321])
+    alone = block_products(a[:1], b[:1], uniform[None])
+    beside = block_products(a, b, np.stack([uniform, longer]))
+    assert (beside[0] == alone[0]).all()
+    np.testing.assert_allclose(beside[1, 3], a[1, 240:321].T @ b[1, 240:321], rtol=1e-13)
+
+
 @pytest.mark.parametrize("n", [1, 63, 64, 65, 2000])
 def test_cos_sin_ramp_equals_the_trigonometric_functions(n):
     rate = np.array([[0.0, 1e-3, -0.4], [0.9, 2.5, -3.1]])
@@ -128,3 +140,21 @@ def test_casa_stacks_do_not_change_any_track(monkeypatch):
     assert batch.stack_size(300) == 1
     alone = casa(tracks)
     pd.testing.assert_frame_equal(stacked, alone, check_exact=True)
+
+
+def test_continuity_flips_equal_a_running_sign_per_track():
+    """Sign continuity from boolean running parities equals the sample-by-sample rule."""
+    from spermtrack.orientation import continuity_flips, continuity_signs
+
+    rng = np.random.default_rng(7)
+    q = rng.normal(size=(300, 4))
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    groups = np.repeat([3, 1, 2], [120, 1, 179])  # one single-sample track
+    expect = np.ones(len(q))
+    for i in range(1, len(q)):  # keep each track's first sign; flip whenever the next sample points away
+        if groups[i] == groups[i - 1]:
+            expect[i] = expect[i - 1] * (1.0 if q[i] @ q[i - 1] >= 0 else -1.0)
+    np.testing.assert_array_equal(continuity_flips(q, groups), expect < 0)
+    np.testing.assert_array_equal(continuity_signs(q, groups), expect)
+    assert ((continuity_signs(q)[:, None] * q)[1:] * (continuity_signs(q)[:, None] * q)[:-1]).sum(1).min() >= 0
+    assert continuity_flips(q[:1]).tolist() == [False]

@@ -127,7 +127,7 @@ def _fit_rigid(x: np.ndarray, y: np.ndarray) -> tuple[Rotation, np.ndarray, floa
     R, d = obs_path.kabsch(np.float64(len(x)), sx, column_sums(y), x.T @ y)
     misfit = x @ R.T + (d - y)
     resid = float(np.sqrt(np.einsum("ij,ij->", misfit, misfit) / len(x)))
-    return Rotation.from_matrix(R), d, resid, sx
+    return Rotation.from_matrix(R, assume_valid=True), d, resid, sx  # Kabsch: a rotation to round-off
 
 
 def screw_from_motion(rot: Rotation, d: np.ndarray, lag: float, centroid: np.ndarray,

@@ -19,7 +19,7 @@ import numpy as np
 import pandas as pd
 from scipy.spatial.transform import Rotation
 
-from ..orientation import E1_COLUMNS, E3_COLUMNS, QUAT_COLUMNS, continuity_signs
+from ..orientation import E1_COLUMNS, E3_COLUMNS, QUAT_COLUMNS, continuity_flips
 from ..problems import Problem
 from ..schema import tolerances
 
@@ -58,8 +58,9 @@ def repair_quaternions(df: pd.DataFrame, problems: list[Problem], file: str | No
     tol = tolerances()
     q = df[QUAT_COLUMNS].to_numpy(float, copy=True)
     ok = np.isfinite(q).all(axis=1)
-    norm = np.linalg.norm(np.where(ok[:, None], q, 0.0), axis=1)
-    dev = np.abs(norm - 1.0)
+    with np.errstate(invalid="ignore", over="ignore"):  # rows with NaN or inf are not ok: their norm is not used
+        dev = np.abs(np.sqrt(np.einsum("ij,ij->i", q, q)) - 1.0)
+    dev[~ok] = 0.0
     bad = ok & (dev > tol["quaternion_norm_error"])
     warn = ok & ~bad & (dev > tol["quaternion_norm_warn"])
     _report(problems, df, warn, "quaternion_norm", f"quaternion norm differs from 1 by more than "
@@ -67,16 +68,21 @@ def repair_quaternions(df: pd.DataFrame, problems: list[Problem], file: str | No
     _report(problems, df, bad, "quaternion_norm", f"quaternion norm differs from 1 by more than "
             f"{tol['quaternion_norm_error']}: orientation unusable (set to NaN)", "error", file, "qw")
     use = ok & ~bad
-    out = np.where(use[:, None], q, np.nan)
+    out = q  # (a copy of the table's columns)
+    out[~use] = np.nan
     # normalise only where needed, so clean canonical files round-trip bit for bit
     fix = use & (dev > 1e-12)
     if fix.any():
         out[fix] = Rotation.from_quat(q[fix], scalar_first=True).as_quat(scalar_first=True, canonical=False)
-    flips = np.zeros(len(q), bool)
-    idx = np.flatnonzero(use)  # rows are sorted by track and time here: each track's rows are contiguous
-    if len(idx) > 1:
-        groups = df["track_id"] if track_codes is None else track_codes
-        flips[idx] = continuity_signs(out[idx], groups=np.asarray(groups)[idx]) < 0
+    groups = np.asarray(df["track_id"] if track_codes is None else track_codes)
+    # rows are sorted by track and time here: each track's rows are contiguous
+    if use.all():  # (no gathered copy of every row)
+        flips = continuity_flips(out, groups=groups)
+    else:
+        flips = np.zeros(len(q), bool)
+        idx = np.flatnonzero(use)
+        if len(idx) > 1:
+            flips[idx] = continuity_flips(out[idx], groups=groups[idx])
     out[flips] = -out[flips]
     _report(problems, df, flips, "quaternion_sign", "quaternion sign flipped to make it continuous in time "
             "(same rotation)", "info", file, "qw")

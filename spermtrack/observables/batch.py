@@ -17,7 +17,7 @@ from . import phase as _phase
 from . import precession as _prec
 from .bootstrap import block_weights, contract, standard_error, summarize
 from .error_model import default_error_model
-from .sampling import beat_blocks, block_products, block_sums, grouped_sum, phase_bins, shifted, whole_beat_window
+from .sampling import beat_blocks, block_sums, grouped_sum, sample_blocks, phase_bins, shifted, whole_beat_window
 
 PSI = ["psi1_deg", "psi2_deg", "psi3_deg"]
 
@@ -236,8 +236,9 @@ def _phase_block_sums(X: np.ndarray, axes: np.ndarray, edges: np.ndarray):
     """Per-block ``X^T X`` (B, KB, P, P) and ``X^T xi`` (B, KB, P, A, 3) over contiguous blocks of whole beats."""
     B, N, P = X.shape
     A = axes.shape[2]
-    G = block_products(X, X, edges)
-    xs = block_products(X, axes.reshape(B, N, A * 3), edges)
+    Xt = np.swapaxes(sample_blocks(X, edges), -1, -2)  # the blocks of the basis, gathered once
+    G = np.matmul(Xt, sample_blocks(X, edges, zero_padding=False))
+    xs = np.matmul(Xt, sample_blocks(axes.reshape(B, N, A * 3), edges, zero_padding=False))
     return G, xs.reshape(xs.shape[:2] + (P, A, 3))
 
 

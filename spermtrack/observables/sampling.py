@@ -79,17 +79,34 @@ def block_index(edges: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.where(inside, edges[:, :-1, None] + np.arange(L), 0), inside
 
 
+def sample_blocks(a: np.ndarray, edges: np.ndarray, zero_padding: bool = True) -> np.ndarray:
+    """The samples of every block, ``(B, N, C)`` -> ``(B, KB, L, C)`` (``L`` the longest block).
+
+    Padding rows are zero (or, with ``zero_padding=False``, arbitrary samples: for the second
+    factor of a product whose first is zero-padded). When every block of every track has the
+    same length and start, the blocks are a view of ``a`` (no copy).
+    """
+    B, C = a.shape[0], a.shape[-1]
+    KB = edges.shape[1] - 1
+    lengths = np.diff(edges, axis=1)
+    if KB and (lengths == lengths[0, 0]).all() and (edges[:, 0] == edges[0, 0]).all():
+        s0, L = int(edges[0, 0]), int(lengths[0, 0])
+        if L:
+            return a[:, s0:s0 + KB * L].reshape(B, KB, L, C)
+    idx, inside = block_index(edges)
+    blocks = a[np.arange(B)[:, None, None], idx]
+    return blocks * inside[..., None] if zero_padding else blocks
+
+
 def block_products(a: np.ndarray, b: np.ndarray, edges: np.ndarray) -> np.ndarray:
     """``sum_n a_n b_n^T`` over each block of samples: (B, N, Ca), (B, N, Cb) -> (B, KB, Ca, Cb).
 
-    One matrix product per block over its samples (gathered, the padding zeroed), instead of
+    One matrix product per block over its samples (:func:`sample_blocks`), instead of
     per-sample outer products and running sums: 2-7 times faster, and no round-off from
-    differences of running sums.
+    differences of running sums. The zero padding of shorter blocks adds exact zeros, so a
+    track's sums do not depend on the blocks of the other tracks in the batch.
     """
-    idx, inside = block_index(edges)
-    bi = np.arange(a.shape[0])[:, None, None]
-    a_blocks = a[bi, idx] * inside[..., None]  # (B, KB, L, Ca)
-    return np.matmul(np.swapaxes(a_blocks, -1, -2), b[bi, idx])
+    return np.matmul(np.swapaxes(sample_blocks(a, edges), -1, -2), sample_blocks(b, edges, zero_padding=False))
 
 
 def block_sums(values: np.ndarray, edges: np.ndarray) -> np.ndarray:
