@@ -183,16 +183,17 @@ def head_roll_deg_per_beat(tau: np.ndarray, rotations: Rotation) -> float:
     m = int(np.searchsorted(tau, tau[-1] - 1.0, side="right"))  # samples tau <= tau[-1] - 1
     if m < 2:
         return np.nan
-    # Rotations shaped (1, n): scipy (1.17) composes these with its vectorised numpy backend,
-    # several times faster than 1-D rotation arrays (the Cython loop)
-    q = rotations.as_quat()[None]
-    steps = (Rotation.from_quat(q[:, :-1]).inv() * Rotation.from_quat(q[:, 1:])).as_rotvec()[0]
+    # Rotations shaped (n, 1): scipy (1.17) composes these with its vectorised numpy backend,
+    # several times faster than 1-D rotation arrays (the Cython loop), and indexing them along
+    # the first axis needs no renormalisation (as building each slice from quaternions would)
+    r = Rotation.from_quat(rotations.as_quat()[:, None])
+    steps = (r[:-1].inv() * r[1:]).as_rotvec()[:, 0]
     # R(tau + 1) as Slerp(tau, rotations) gives it; R(tau) at the samples themselves
     later = tau[:m] + 1.0
     ind = np.searchsorted(tau, later) - 1
     alpha = (later - tau[ind]) / (tau[ind + 1] - tau[ind])
-    ahead = Rotation.from_quat(q[:, ind]) * Rotation.from_rotvec((steps[ind] * alpha[:, None])[None])
-    roll = (ahead * Rotation.from_quat(q[:, :m]).inv()).as_quat()[0]
+    ahead = r[ind] * Rotation.from_rotvec((steps[ind] * alpha[:, None])[:, None])
+    roll = (ahead * r[:m].inv()).as_quat()[:, 0]
     return float(np.rad2deg(Rotation.from_quat(roll).mean().magnitude()))
 
 
