@@ -39,8 +39,9 @@ def block_weights(n_blocks: np.ndarray, n_boot: int, k_max: int, track_ids, seed
         if nb <= 0:
             continue
         idx = track_rng(seed, track_ids[b]).integers(0, nb, size=(n_boot, nb))
-        rows = np.repeat(np.arange(n_boot), nb)
-        np.add.at(w[b], (rows, idx.ravel()), 1.0)
+        # counts per (replicate, block): one bincount over flat slots (np.add.at is far slower)
+        slots = (np.arange(n_boot)[:, None] * k_max + idx).ravel()
+        w[b] = np.bincount(slots, minlength=n_boot * k_max).reshape(n_boot, k_max)
     return w
 
 

@@ -63,11 +63,15 @@ def lagged_roll_products(comp: np.ndarray, lag: np.ndarray, use: np.ndarray) -> 
     independent noise at the two ends of a pair averages out. Pairs not in ``use`` or
     running past the end are zero.
     """
+    return _lagged_products(comp[..., 0] + 1j * comp[..., 1], lag, use)
+
+
+def _lagged_products(z: np.ndarray, lag: np.ndarray, use: np.ndarray, z_conj: np.ndarray | None = None) -> np.ndarray:
+    """:func:`lagged_roll_products` from ``z = u + i w`` (B, N, A) (and its conjugate, when at hand)."""
     from .sampling import shifted
 
-    z = comp[..., 0] + 1j * comp[..., 1]  # (B, N, A)
     later, valid = shifted(z, lag)
-    prod = np.conj(z) * later
+    prod = (np.conj(z) if z_conj is None else z_conj) * later
     total = prod[..., 0]  # the sum over the axes, in order (the same sums as .sum(-1), faster for few axes)
     for a in range(1, prod.shape[-1]):
         total = total + prod[..., a]
@@ -86,11 +90,13 @@ def stroboscopic_roll(comp: np.ndarray, spb: np.ndarray, use: np.ndarray, m_fina
     """
     m_final = np.maximum(np.asarray(m_final, int), 1)
     m = np.ones_like(m_final)
-    prod = lagged_roll_products(comp, np.maximum(np.rint(spb), 1).astype(int), use)
+    z = comp[..., 0] + 1j * comp[..., 1]  # (B, N, A), once for every lag
+    z_conj = np.conj(z)
+    prod = _lagged_products(z, np.maximum(np.rint(spb), 1).astype(int), use, z_conj)
     theta = np.angle(prod.sum(1))
     while (m < m_final).any():
         m = np.minimum(2 * m, m_final)
-        prod = lagged_roll_products(comp, np.rint(m * spb).astype(int), use)
+        prod = _lagged_products(z, np.rint(m * spb).astype(int), use, z_conj)
         ang = np.angle(prod.sum(1))
         theta = (ang + 2 * np.pi * np.rint((theta * m - ang) / (2 * np.pi))) / m
     return theta, prod
