@@ -115,14 +115,11 @@ def covariance(x: np.ndarray) -> np.ndarray:
     return xc.T @ xc / (len(x) - 1)
 
 
-def fit_rigid(x: np.ndarray, y: np.ndarray) -> tuple[Rotation, np.ndarray, float]:
-    """Best rigid motion ``y ~ R x + d`` (least squares; the observables' Kabsch fit)."""
-    rot, d, resid, _ = _fit_rigid(x, y)
-    return rot, d, resid
+def fit_rigid(x: np.ndarray, y: np.ndarray) -> tuple[Rotation, np.ndarray, float, np.ndarray]:
+    """Best rigid motion ``y ~ R x + d`` (least squares; the observables' Kabsch fit).
 
-
-def _fit_rigid(x: np.ndarray, y: np.ndarray) -> tuple[Rotation, np.ndarray, float, np.ndarray]:
-    """:func:`fit_rigid` and the column sums of ``x``."""
+    Returns the rotation, ``d``, the RMS misfit and the column sums of ``x`` (for its mean).
+    """
     sx = column_sums(x)
     R, d = obs_path.kabsch(np.float64(len(x)), sx, column_sums(y), x.T @ y)
     misfit = x @ R.T + (d - y)
@@ -177,7 +174,7 @@ def fit_screw(p: np.ndarray, samples_per_beat: int, n_independent: int | None = 
 
     def one(k: int) -> Screw:
         x, y = p[:-k * s], p[k * s:]
-        rot, d, res, sx = _fit_rigid(x, y)
+        rot, d, res, sx = fit_rigid(x, y)
         rv = rot.as_rotvec()
         r = rv / np.linalg.norm(rv) if np.linalg.norm(rv) > 0 else np.array([0.0, 0.0, 1.0])
         # RMS distance from the axis r through the centroid: mean |xc|^2 - r.C.r (C: covariance of x)
@@ -215,8 +212,3 @@ def corotating(p: np.ndarray, tau: np.ndarray, screw: Screw, x: np.ndarray | Non
     c, s = np.cos(turn), np.sin(turn)
     return np.column_stack([x[:, 0] * c - x[:, 1] * s, x[:, 0] * s + x[:, 1] * c,
                             x[:, 2] - screw.advance * (tau - tau[0])])
-
-
-def projected(p: np.ndarray, screw: Screw) -> np.ndarray:
-    """Lab path projected on the plane normal to the axis, in axis coordinates ``(u, v)``."""
-    return axis_coordinates(p, screw)[:, :2]

@@ -52,26 +52,21 @@ def axis_from_scatter(S: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return v[..., :, 0], w
 
 
-def lagged_roll_products(comp: np.ndarray, lag: np.ndarray, use: np.ndarray) -> np.ndarray:
+def lagged_roll_products(z: np.ndarray, z_conj: np.ndarray, lag: np.ndarray, use: np.ndarray) -> np.ndarray:
     """Per-pair roll products ``sum_i conj(z_i(j)) z_i(j + lag)`` (B, N), complex.
 
-    ``comp`` (B, N, A, 3): axis components on ``(u, w, n)``, ``z_i = u_i + i w_i`` the part
-    of xi_i perpendicular to n. For whole-beat lags of a steady swimmer ``z_i(j + lag) =
-    exp(i m theta) z_i(j)`` exactly, so the argument of the sum over pairs is ``m theta``
-    (mod 2 pi), weighted by ``|z_i|^2``: samples where an axis passes close to n (where its
-    azimuth is ill-defined, e.g. xi3 with small psi3 and noise) count little, and
-    independent noise at the two ends of a pair averages out. Pairs not in ``use`` or
-    running past the end are zero.
+    ``z`` (B, N, A): ``z_i = u_i + i w_i``, the part of xi_i perpendicular to n from the axis
+    components on ``(u, w, n)``; ``z_conj`` its conjugate (formed once for every lag). For
+    whole-beat lags of a steady swimmer ``z_i(j + lag) = exp(i m theta) z_i(j)`` exactly, so
+    the argument of the sum over pairs is ``m theta`` (mod 2 pi), weighted by ``|z_i|^2``:
+    samples where an axis passes close to n (where its azimuth is ill-defined, e.g. xi3 with
+    small psi3 and noise) count little, and independent noise at the two ends of a pair
+    averages out. Pairs not in ``use`` or running past the end are zero.
     """
-    return _lagged_products(comp[..., 0] + 1j * comp[..., 1], lag, use)
-
-
-def _lagged_products(z: np.ndarray, lag: np.ndarray, use: np.ndarray, z_conj: np.ndarray | None = None) -> np.ndarray:
-    """:func:`lagged_roll_products` from ``z = u + i w`` (B, N, A) (and its conjugate, when at hand)."""
     from .sampling import shifted
 
     later, valid = shifted(z, lag)
-    prod = (np.conj(z) if z_conj is None else z_conj) * later
+    prod = z_conj * later
     total = prod[..., 0]  # the sum over the axes, in order (the same sums as .sum(-1), faster for few axes)
     for a in range(1, prod.shape[-1]):
         total = total + prod[..., a]
@@ -92,11 +87,11 @@ def stroboscopic_roll(comp: np.ndarray, spb: np.ndarray, use: np.ndarray, m_fina
     m = np.ones_like(m_final)
     z = comp[..., 0] + 1j * comp[..., 1]  # (B, N, A), once for every lag
     z_conj = np.conj(z)
-    prod = _lagged_products(z, np.maximum(np.rint(spb), 1).astype(int), use, z_conj)
+    prod = lagged_roll_products(z, z_conj, np.maximum(np.rint(spb), 1).astype(int), use)
     theta = np.angle(prod.sum(1))
     while (m < m_final).any():
         m = np.minimum(2 * m, m_final)
-        prod = _lagged_products(z, np.rint(m * spb).astype(int), use, z_conj)
+        prod = lagged_roll_products(z, z_conj, np.rint(m * spb).astype(int), use)
         ang = np.angle(prod.sum(1))
         theta = (ang + 2 * np.pi * np.rint((theta * m - ang) / (2 * np.pi))) / m
     return theta, prod
