@@ -487,8 +487,10 @@ def concat_parts(parts: list):
     import pandas as pd
 
     out = pd.concat(parts, ignore_index=True)
+    # the types from each part's dtypes: selecting a column of a table with attrs deep-copies them
+    types = [{c: str(t) for c, t in p.dtypes.items()} for p in parts]
     for c in out.columns:
-        if len({str(p[c].dtype) for p in parts if c in p.columns}) > 1:
+        if len({t[c] for t in types if c in t}) > 1:
             out[c] = pd.Series(out[c].astype(object).tolist(), index=out.index, name=c)
     out.attrs = dict(parts[0].attrs)
     return out
