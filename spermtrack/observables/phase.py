@@ -312,7 +312,8 @@ def refine(axes: np.ndarray, mask: np.ndarray, pb: PhaseBasis, n0: np.ndarray, t
     last = np.zeros(B, bool)  # tracks whose last step comes from the final evaluation's sums
     prev = np.full(B, np.nan)  # no rate before the second step
     for _ in range(n_iter):
-        step, ok = gauss_newton_step(*normal_equations(par), going)
+        JJ, Jr = normal_equations(par)
+        step, ok = gauss_newton_step(JJ, Jr, going)
         par = par + step
         size = np.abs(step).max(1)
         # converged: the step is at round-off (a refused step would be refused again); or the
