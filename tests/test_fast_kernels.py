@@ -158,3 +158,21 @@ def test_continuity_flips_equal_a_running_sign_per_track():
     np.testing.assert_array_equal(continuity_signs(q, groups), expect)
     assert ((continuity_signs(q)[:, None] * q)[1:] * (continuity_signs(q)[:, None] * q)[:-1]).sum(1).min() >= 0
     assert continuity_flips(q[:1]).tolist() == [False]
+
+
+def test_track_row_starts_are_the_runs_of_equal_ids():
+    """From factorize codes: the runs the direct comparison of the ids as objects finds, for text
+    ids of a pandas string column, object ids, and a table with no rows."""
+    import pandas as pd
+
+    from spermtrack.tracks import track_row_starts
+
+    ids = ["c2", "c2", "c10", "c10", "c10", "a", "c2", "x y", "x y"]  # c2 again after others: a new run
+    for col in (pd.Series(ids, dtype="str"), pd.Series(ids, dtype=object)):
+        starts, names = track_row_starts(col)
+        tid = col.to_numpy()
+        direct = np.flatnonzero(np.r_[True, tid[1:] != tid[:-1]])
+        np.testing.assert_array_equal(starts, direct)
+        assert names == [str(tid[s]) for s in direct] == ["c2", "c10", "a", "c2", "x y"]
+    starts, names = track_row_starts(pd.Series([], dtype="str"))
+    assert len(starts) == 0 and names == []

@@ -10,7 +10,7 @@ import pandas as pd
 
 from .._isolation import failure_status, map_isolated
 from ..problems import format_rows
-from ..tracks import Tracks
+from ..tracks import Tracks, track_row_starts
 from .classes import CasaThresholds, is_hyperactivated, motility_grade
 from .batch import stack_size, stacked_parameters
 from .geometry import project
@@ -172,9 +172,8 @@ def _stackable(tracks: Tracks, tracks_3d: bool, fps: float) -> tuple[np.ndarray,
     :data:`SAMPLING_TOLERANCE`). The others go through :func:`_one_track`, which says why.
     """
     data = tracks.data
-    tid = data["track_id"].to_numpy()
-    n = len(tid)
-    starts = np.flatnonzero(np.r_[True, tid[1:] != tid[:-1]]) if n else np.zeros(0, dtype=int)
+    n = len(data)
+    starts = track_row_starts(data["track_id"])[0]
     counts = np.diff(np.r_[starts, n])
     pos = data[["x", "y", "z"] if tracks_3d else ["x", "y"]].to_numpy(float)
     bad = ~np.all(np.isfinite(pos), axis=1)

@@ -88,7 +88,7 @@ from scipy.spatial.transform import Rotation
 from .._isolation import failure_status
 from ..orientation import (E1_COLUMNS, E3_COLUMNS, QUAT_COLUMNS, orientation_kind, rotations_from_directors,
                            rotations_from_quaternions)
-from ..tracks import Tracks
+from ..tracks import Tracks, track_row_starts
 from . import _geometry as geo
 from ._loops import centre_pass_fraction, local_loops
 
@@ -374,9 +374,8 @@ class _TrackArrays:
     @classmethod
     def of(cls, tracks: Tracks) -> "_TrackArrays":
         data = tracks.data
-        tid = data["track_id"].to_numpy()
-        n = len(tid)
-        starts = np.flatnonzero(np.r_[True, tid[1:] != tid[:-1]]) if n else np.zeros(0, int)
+        n = len(data)
+        starts, ids = track_row_starts(data["track_id"])
         bounds = np.r_[starts, n]
 
         def per_track_all(flags):  # flag true on every row of each track
@@ -397,7 +396,7 @@ class _TrackArrays:
         def cols(names, needed):
             return data[names].to_numpy(float) if needed else None
 
-        return cls(data=data, ids=[tid[s] for s in starts], starts=bounds, t=data["t"].to_numpy(float),
+        return cls(data=data, ids=ids, starts=bounds, t=data["t"].to_numpy(float),
                    pos=Tracks.positions(data) if has_z else np.zeros((n, 3)), clean=clean, kind=kind,
                    quat=cols(QUAT_COLUMNS, quat.any()), e3=cols(E3_COLUMNS, (dirs_e3 & dirs_e1).any()),
                    e1=cols(E1_COLUMNS, (dirs_e3 & dirs_e1).any()))

@@ -17,7 +17,7 @@ from ..orientation import (E1_COLUMNS, E3_COLUMNS, QUAT_COLUMNS, orientation_kin
                            rotations_from_quaternions)
 from .._isolation import batch_isolated, failure_status
 from ..limits import positive_finite
-from ..tracks import Tracks
+from ..tracks import Tracks, track_row_starts
 from . import batch as _batch_steps
 from . import beat as _beat
 from .batch import PSI
@@ -141,15 +141,13 @@ def estimate(tracks: Tracks, beat_frequency: float | dict | pd.Series | None = N
     data = tracks.data
     lu, tu = tracks.length_unit, tracks.time_unit
     kind = orientation_kind(data)
-    tid = data["track_id"].to_numpy()
-    n_rows = len(tid)
+    n_rows = len(data)
     if n_rows == 0:
         out = pd.DataFrame(columns=COLUMNS)
         out.attrs["units"] = column_units(lu, tu)
         return out
-    starts = np.flatnonzero(np.r_[True, tid[1:] != tid[:-1]])
+    starts, ids = track_row_starts(data["track_id"])
     counts = np.diff(np.r_[starts, n_rows])
-    ids = [str(tid[s]) for s in starts]
 
     t_all = data["t"].to_numpy(float)
     cols = [c for c in ("x", "y", "z") if c in data.columns]
