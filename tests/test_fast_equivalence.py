@@ -11,11 +11,7 @@ its Jacobian is a forward difference with steps of 1e-6, so round-off of 1e-16 i
 is 1e-10 in the Jacobian, and those columns are defined only to a few 1e-9 relative. Measured on
 the earlier code itself: moving every input coordinate by one unit in the last place (24 tracks
 x 2,000 frames) changed gamma_deg by up to 4.9e-9 relative, cov_psi1_psi2 by 2.2e-9, the
-precession axis by 6e-11 and the standard errors by up to 4e-10. Those columns get 2e-8, the
-covariances 2e-8 of the product of the two standard errors (they can be near zero). Since the
-refinement's last step comes from its final evaluation, the per-sample terms of the bootstrap
-are those of the iterate one step (about 1e-10 rad) before the estimate: standard errors move
-by up to 2e-8 relative and the covariances by 1e-9 of that product.
+precession axis by 6e-11 and the standard errors by up to 4e-10. Those columns get 2e-8.
 
 The standard errors are calibrated by the error model; the test uses the one the reference was
 written with (``tests/data/fast_equivalence_error_model.json``), so a refitted shipped model
@@ -54,13 +50,9 @@ def test_analyze_matches_the_reference_column_by_column(monkeypatch):
             same_special = (np.isnan(x) == np.isnan(y)).all() and (np.isinf(x) == np.isinf(y)).all()
             fin = np.isfinite(x) & np.isfinite(y)
             rtol = RTOL_REFINED if (c in REFINED or c.endswith(("_se", "_lo", "_hi"))) else RTOL
-            scale = np.maximum(np.abs(x[fin]), 1e-12)
-            if c.startswith("cov_psi"):  # a covariance's precision is relative to the product of the SEs
-                i, j = c[4:].split("_")
-                scale = np.maximum(scale, (ref[f"{i}_deg_se"] * ref[f"{j}_deg_se"]).to_numpy(float)[fin])
-            close = np.abs(x[fin] - y[fin]) <= rtol * scale
+            close = np.abs(x[fin] - y[fin]) <= rtol * np.maximum(np.abs(x[fin]), 1e-12)
             if not (same_special and close.all() and (x[np.isinf(x)] == y[np.isinf(x)]).all()):
-                worst = np.max(np.abs(x[fin] - y[fin]) / scale, initial=0.0)
+                worst = np.max(np.abs(x[fin] - y[fin]) / np.maximum(np.abs(x[fin]), 1e-12), initial=0.0)
                 bad.append(f"{c}: max relative difference {worst:.3g}, NaN/inf places same: {same_special}")
         elif not a.astype(object).equals(b.astype(object)):
             bad.append(f"{c}: {a[a != b].tolist()[:2]} -> {b[a != b].tolist()[:2]}")

@@ -1,11 +1,9 @@
 """The Gauss-Newton refinement of the precession axis and roll (spermtrack.observables.phase.refine).
 
 Its iterations use the normal equations formed from sums over the basis (no per-sample
-residuals) and stop once a step is at round-off (``CONVERGED_STEP``), or once the rate seen says
-the next one will be, taking that step from the final evaluation; the per-sample terms of the
-bootstrap come from that one explicit residual and Jacobian. Stopping early must not move the
-estimates: the same tracks refined for the full ``n_iter`` steps agree to 1e-10 relative, their
-standard errors (from terms of the iterate one step, about 1e-10 rad, before) to 2e-8.
+residuals) and stop once a step is at round-off (``CONVERGED_STEP``); the per-sample terms of
+the bootstrap come from one explicit residual and Jacobian at the end. Stopping early must not
+move the estimates: the same tracks refined for the full ``n_iter`` steps agree to 1e-12.
 """
 import numpy as np
 import pandas as pd
@@ -52,12 +50,8 @@ def test_early_stop_changes_nothing_and_saves_iterations(monkeypatch):
     n_full = sum(1 for s in calls if s == 4)
     assert (early["status"] == "ok").all()
     assert n_early < n_full  # the noisy tracks converge (linearly, about 100x per step) before step 6
-    # two chunks of tracks (REFINE_CHUNK = 4): steps of about 1e-4, 1e-6 and 1e-8 each, and the one of
-    # 1e-10 from the final evaluation (without it: four evaluations and the final one, 10 in all)
-    assert phase.REFINE_CHUNK == 4 and n_early <= 8
     for c in COLUMNS:
-        rtol = 2e-8 if c.endswith("_se") else 1e-10
-        np.testing.assert_allclose(early[c], full[c], rtol=rtol, atol=1e-12, err_msg=c)
+        np.testing.assert_allclose(early[c], full[c], rtol=1e-10, atol=1e-12, err_msg=c)
 
 
 @pytest.mark.parametrize("theta_deg", [25.0, -60.0, 150.0])

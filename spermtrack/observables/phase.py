@@ -235,9 +235,7 @@ def refine(axes: np.ndarray, mask: np.ndarray, pb: PhaseBasis, n0: np.ndarray, t
     steps solve normal equations formed from sums over the basis; each track stops after
     ``n_iter`` steps or once its step is below :data:`CONVERGED_STEP` (the convergence is
     linear, about 100-fold per step on noisy tracks, so what is left is about 1e-11), on its
-    own: a track's numbers do not depend on the tracks refined with it. When the rate seen
-    says the next step will be below :data:`CONVERGED_STEP`, that step is taken from the sums
-    of the final evaluation (the one that gives the per-sample terms) instead of one more.
+    own: a track's numbers do not depend on the tracks refined with it.
     ``mask`` (B, N): samples in the fit; ``active`` (B,): tracks to refine (others keep the start).
 
     Returns ``n`` (B, 3), ``theta`` (B,), and per-sample Gauss-Newton terms for the bootstrap:
@@ -302,25 +300,15 @@ def refine(axes: np.ndarray, mask: np.ndarray, pb: PhaseBasis, n0: np.ndarray, t
         JJ = M[:, 1:, 1:]
         return 0.5 * (JJ + np.swapaxes(JJ, 1, 2)), M[:, 1:, 0]
 
-    def gauss_newton_step(JJ, Jr, taking):
-        lam = 1e-9 * np.trace(JJ, axis1=1, axis2=2)[:, None, None] + 1e-300
-        step = -np.linalg.solve(JJ + lam * np.eye(3), Jr[..., None])[..., 0]
-        ok = taking & np.isfinite(step).all(1) & (np.abs(step[:, :2]).max(1) < 0.2)
-        return np.where(ok[:, None], step, 0.0), ok
-
     going = active.copy()  # tracks still taking steps: each stops on its own, whatever its chunk
-    last = np.zeros(B, bool)  # tracks whose last step comes from the final evaluation's sums
-    prev = np.full(B, np.nan)  # no rate before the second step
     for _ in range(n_iter):
         JJ, Jr = normal_equations(par)
-        step, ok = gauss_newton_step(JJ, Jr, going)
-        par = par + step
-        size = np.abs(step).max(1)
-        # converged: the step is at round-off (a refused step would be refused again); or the
-        # next step, at the rate seen (linear convergence), is: the final evaluation gives it
-        last |= going & ok & (size > CONVERGED_STEP) & (size * size <= CONVERGED_STEP * prev)
-        going &= ok & (size > CONVERGED_STEP) & ~last
-        prev = size
+        lam = 1e-9 * np.trace(JJ, axis1=1, axis2=2)[:, None, None] + 1e-300
+        step = -np.linalg.solve(JJ + lam * np.eye(3), Jr[..., None])[..., 0]
+        ok = going & np.isfinite(step).all(1) & (np.abs(step[:, :2]).max(1) < 0.2)
+        par = np.where(ok[:, None], par + step, par)
+        # converged: the step is at round-off (a refused step would be refused again)
+        going &= ok & (np.abs(step).max(1) > CONVERGED_STEP)
         if not going.any():
             break
     r, J = resid_and_jacobian(par)
@@ -330,12 +318,6 @@ def refine(axes: np.ndarray, mask: np.ndarray, pb: PhaseBasis, n0: np.ndarray, t
         for q in range(k, 3):
             JJn[:, :, k, q] = JJn[:, :, q, k] = (J[:, k] * J[:, q]).sum(1)
     Jrn = np.moveaxis((J * r[:, None]).sum(2), 1, 2)
-    if last.any():
-        # the last step from the same sums; the terms moved to the new point to first order
-        # (J r + J J step: what is left is of the order of the step squared, about 1e-20)
-        step, _ = gauss_newton_step(JJn.sum(1), Jrn.sum(1), last)
-        par = par + step
-        Jrn = Jrn + np.matmul(JJn, step[:, None, :, None])[..., 0]
     return _axis(n0, u0, w0, par), par[:, 2], JJn, Jrn, u0
 
 
