@@ -45,11 +45,13 @@ def block_weights(n_blocks: np.ndarray, n_boot: int, k_max: int, track_ids, seed
     return w
 
 
-def _small_sample_variance(B: int, n_blocks: np.ndarray | None) -> np.ndarray:
-    """``K / (K - 1)`` per track for ``K`` resampled blocks (1 without blocks)."""
-    if n_blocks is None:
-        return np.ones(B)
-    K = np.maximum(np.asarray(n_blocks, float), 2)
+def _resampled_blocks(B: int, n_blocks: np.ndarray | None) -> np.ndarray:
+    """``K`` per track: the resampled blocks (at least 2), infinite without blocks."""
+    return np.full(B, np.inf) if n_blocks is None else np.maximum(np.asarray(n_blocks, float), 2)
+
+
+def _small_sample_variance(K: np.ndarray) -> np.ndarray:
+    """``K / (K - 1)`` for ``K`` resampled blocks (1 for infinitely many)."""
     with np.errstate(invalid="ignore"):
         return np.where(np.isfinite(K), K / (K - 1), 1.0)
 
@@ -68,7 +70,8 @@ def standard_error(point: np.ndarray, reps: np.ndarray, n_blocks: np.ndarray | N
     x = np.where(finite, reps, 0.0)
     with np.errstate(invalid="ignore", divide="ignore"):
         dev = np.where(finite, x - (x.sum(axis=1) / n_ok)[:, None], 0.0)
-        se = np.sqrt(_small_sample_variance(len(reps), n_blocks) * (dev * dev).sum(axis=1) / (n_ok - 1))
+        se = np.sqrt(_small_sample_variance(_resampled_blocks(len(reps), n_blocks)) * (dev * dev).sum(axis=1)
+                     / (n_ok - 1))
     return np.where((n_ok < 10) | ~np.isfinite(point), np.nan, se)
 
 
@@ -87,9 +90,9 @@ def summarize(point: np.ndarray, reps: np.ndarray, ci: float, n_blocks: np.ndarr
     reps = np.ascontiguousarray(reps, float)
     B = len(reps)
     q = (1 - ci) / 2
-    K = np.full(B, np.inf) if n_blocks is None else np.maximum(np.asarray(n_blocks, float), 2)
+    K = _resampled_blocks(B, n_blocks)
     t_f = np.where(np.isfinite(K), stats.t.ppf(1 - q, np.where(np.isfinite(K), K - 1, 1)), stats.norm.ppf(1 - q))
-    widen = np.sqrt(_small_sample_variance(B, n_blocks)) * t_f / stats.norm.ppf(1 - q)
+    widen = np.sqrt(_small_sample_variance(K)) * t_f / stats.norm.ppf(1 - q)
     se = standard_error(point, reps, n_blocks)
     med, low, high = _percentiles(reps, (0.5, q, 1 - q))
     with np.errstate(invalid="ignore"):
